@@ -1,0 +1,39 @@
+"""lic3d: output-sensitive 3D line integral convolution on the GPU.
+
+Ray casting with the LIC integral evaluated inline, only at samples that can reach the image
+(Falk & Weiskopf, IEEE TVCG 14(4), 2008).
+
+>>> import lic3d
+>>> field = lic3d.datasets.tornado((64, 64, 64))
+>>> frame = lic3d.render(field, size=(256, 256))   # doctest: +SKIP
+>>> frame.save("tornado.png")                      # doctest: +SKIP
+"""
+
+from . import datasets, kernels, noise, reference, transfer
+from .camera import Camera
+from .field import NonFiniteWarning, VectorField
+from .frame import Frame
+from .gl import GLUnavailableError, ShaderCompileError
+from .noise import NoiseTemplate
+from .renderer import Renderer, render
+from .transfer import TransferFunction
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Camera",
+    "Frame",
+    "GLUnavailableError",
+    "NoiseTemplate",
+    "NonFiniteWarning",
+    "Renderer",
+    "ShaderCompileError",
+    "TransferFunction",
+    "VectorField",
+    "datasets",
+    "kernels",
+    "noise",
+    "reference",
+    "render",
+    "transfer",
+]

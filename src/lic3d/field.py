@@ -1,0 +1,229 @@
+"""3D vector fields on uniform grids and their texture encodings.
+
+A :class:`VectorField` holds numpy data only; the :class:`~lic3d.Renderer` uploads it to the GPU
+the first time it is drawn and keeps it there while the field object lives.
+
+Texture formats
+---------------
+The GPU stores the field in one RGBA 3D texture, one texel per grid node:
+
+* ``rgb`` holds the velocity divided by the field's largest speed ``vmax`` (so every component is
+  in [-1, 1] and no format overflows, whatever the units), and
+* ``a`` holds the speed ``|v| / vmax`` in [0, 1] (interpolated separately; it drives the
+  colour and importance transfer functions, as in the paper, sec. 6.1).
+
+The LIC traces along ``normalize(trilinear(rgb))``: the raw vectors are interpolated and then
+normalised, so a linear field is reproduced exactly and only the storage precision differs:
+
+``"rgba32f"``
+    32-bit floats: relative error about 6e-8 per component; the reference of the other two.
+``"rgba16f"`` (default)
+    16-bit floats: relative error at most 2**-11 (4.9e-4) per component, for components down to
+    6.1e-5 * vmax; smaller ones are subnormal (absolute error 3e-8 * vmax) and below 3e-8 * vmax
+    they are zero. The direction error is below 1e-3 rad wherever the speed exceeds 1e-3 * vmax.
+``"rgba8"``
+    8-bit normalised integers: components are stored as ``round(127 * v / vmax) + 128`` (zero is
+    exact), so the absolute error is at most 0.5/127 = 3.9e-3 * vmax per component and the
+    direction error about ``0.0068 * vmax / |v|`` rad: good where the speed is above ~10% of
+    ``vmax``, poor in slow regions. The speed channel is ``round(255 * |v| / vmax)``.
+
+Precision of the *filtering* (the interpolation weights the texture unit uses) adds to this; see
+ARCHITECTURE.md section 6.
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from typing import Literal
+
+import numpy as np
+
+from . import _validate
+
+TextureFormat = Literal["rgba8", "rgba16f", "rgba32f"]
+TEXTURE_FORMATS: tuple[str, ...] = ("rgba8", "rgba16f", "rgba32f")
+# moderngl dtype for each format ("nu1" is normalised RGBA8; "u1" would be an integer texture
+# that float samplers read as zero).
+GL_DTYPES = {"rgba8": "nu1", "rgba16f": "f2", "rgba32f": "f4"}
+
+_uid = itertools.count(1)
+
+
+class NonFiniteWarning(RuntimeWarning):
+    """Vectors with NaN or Inf components were replaced by zero ("no flow")."""
+
+
+class VectorField:
+    """A 3D vector field sampled on a uniform grid.
+
+    Parameters
+    ----------
+    data : array_like, shape (nz, ny, nx, 3)
+        Velocity at the grid nodes, C order, components ``(vx, vy, vz)`` in world units per unit
+        time. Node ``data[k, j, i]`` sits at ``origin + (i, j, k) * spacing``. Any real dtype;
+        float64 input is kept as float64, everything else becomes float32. Vectors with a NaN or
+        Inf component are set to zero (no flow: the LIC trace stops there) and one
+        :class:`NonFiniteWarning` reports how many.
+    spacing : float or (3,) floats, default 1
+        Distance between nodes along x, y, z in world units; must be > 0.
+    origin : (3,) floats, default 0
+        World position of node ``data[0, 0, 0]``, in ``(x, y, z)`` order.
+
+    Notes
+    -----
+    The data are copied and made read-only: the renderer caches the uploaded texture per field
+    object, so a changed field must be a new ``VectorField``.
+    """
+
+    def __init__(self, data, *, spacing=1.0, origin=0.0) -> None:
+        arr = np.asarray(data)
+        if arr.dtype.kind not in "iuf":
+            raise ValueError(
+                f"data must have a real numeric dtype (integer or float); got dtype {arr.dtype}"
+            )
+        if arr.ndim != 4 or arr.shape[-1] != 3:
+            raise ValueError(
+                f"data must have shape (nz, ny, nx, 3) with components (vx, vy, vz); "
+                f"got shape {arr.shape}"
+            )
+        if min(arr.shape[:3]) < 2:
+            raise ValueError(
+                f"data needs at least 2 nodes on every axis; got shape (nz, ny, nx) = "
+                f"{arr.shape[:3]}"
+            )
+        dtype = np.float64 if arr.dtype == np.float64 else np.float32
+        arr = np.array(arr, dtype=dtype, copy=True)
+        bad = ~np.all(np.isfinite(arr), axis=-1)
+        n_bad = int(np.count_nonzero(bad))
+        if n_bad:
+            arr[bad] = 0.0
+            warnings.warn(
+                f"{n_bad} of {bad.size} vectors have NaN or Inf components; they are treated "
+                "as zero velocity (no flow)",
+                NonFiniteWarning,
+                stacklevel=2,
+            )
+        arr.flags.writeable = False
+        self._data = arr
+        self._spacing = _validate.vector3("spacing", spacing, positive_only=True)
+        self._origin = _validate.vector3("origin", origin)
+        if not np.all(np.isfinite(self.extent)):
+            raise ValueError(f"spacing {self._spacing.tolist()} gives an infinite extent")
+        self.n_nonfinite = n_bad
+        self.uid = next(_uid)
+        self._max_magnitude: float | None = None
+
+    @classmethod
+    def from_xyz(cls, data, *, spacing=1.0, origin=0.0) -> VectorField:
+        """Build a field from pyvista/VTK-style ``(nx, ny, nz, 3)`` data (x varying slowest)."""
+        arr = np.asarray(data)
+        if arr.ndim != 4 or arr.shape[-1] != 3:
+            raise ValueError(f"data must have shape (nx, ny, nz, 3); got shape {arr.shape}")
+        return cls(np.transpose(arr, (2, 1, 0, 3)), spacing=spacing, origin=origin)
+
+    # -- geometry ---------------------------------------------------------------------------
+    @property
+    def data(self) -> np.ndarray:
+        """Read-only velocity array, shape (nz, ny, nx, 3)."""
+        return self._data
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Grid shape ``(nz, ny, nx)``."""
+        return tuple(self._data.shape[:3])  # type: ignore[return-value]
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """Node counts ``(nx, ny, nz)`` as an int array."""
+        return np.array(self.shape[::-1])
+
+    @property
+    def spacing(self) -> np.ndarray:
+        """Node spacing ``(dx, dy, dz)`` in world units."""
+        return self._spacing.copy()
+
+    @property
+    def origin(self) -> np.ndarray:
+        """World position ``(x, y, z)`` of the first node."""
+        return self._origin.copy()
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Size of the domain ``(lx, ly, lz) = (n - 1) * spacing`` in world units."""
+        return (self.nodes - 1) * self._spacing
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """Axis-aligned domain box, shape (2, 3): ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``."""
+        return np.stack([self._origin, self._origin + self.extent])
+
+    @property
+    def center(self) -> np.ndarray:
+        """Centre of the domain box in world coordinates."""
+        return self._origin + 0.5 * self.extent
+
+    # -- magnitudes ---------------------------------------------------------------------------
+    def magnitude(self) -> np.ndarray:
+        """Speed ``|v|`` at each node, shape (nz, ny, nx), float64 (no overflow for huge values)."""
+        amax = float(np.max(np.abs(self._data))) if self._data.size else 0.0
+        if amax == 0.0:
+            return np.zeros(self.shape)
+        scaled = self._data.astype(np.float64) / amax
+        return np.sqrt(np.einsum("...i,...i->...", scaled, scaled)) * amax
+
+    @property
+    def max_magnitude(self) -> float:
+        """Largest speed in the field (``vmax``); 0.0 for an all-zero field."""
+        if self._max_magnitude is None:
+            self._max_magnitude = float(self.magnitude().max())
+        return self._max_magnitude
+
+    @property
+    def velocity_scale(self) -> float:
+        """The divisor applied to velocities before storage: ``vmax``, or 1 for a zero field."""
+        vmax = self.max_magnitude
+        return vmax if vmax > 0 else 1.0
+
+    # -- texture encoding ---------------------------------------------------------------------
+    def texture_data(self, texture_format: TextureFormat = "rgba16f") -> np.ndarray:
+        """The RGBA texel array the GPU stores, shape (nz, ny, nx, 4).
+
+        dtype is uint8 for ``"rgba8"``, float16 for ``"rgba16f"`` and float32 for ``"rgba32f"``.
+        See the module docstring for the encoding.
+        """
+        _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
+        scale = self.velocity_scale
+        out_dtype = {"rgba8": np.uint8, "rgba16f": np.float16, "rgba32f": np.float32}
+        out = np.empty((*self.shape, 4), dtype=out_dtype[texture_format])
+        for k in range(self.shape[0]):  # slab by slab: no full float64 copy of a large field
+            v = self._data[k].astype(np.float64) / scale
+            m = np.sqrt(np.einsum("...i,...i->...", v, v))
+            np.clip(m, 0.0, 1.0, out=m)
+            if texture_format == "rgba8":
+                out[k, ..., :3] = np.rint(127.0 * np.clip(v, -1.0, 1.0)) + 128.0
+                out[k, ..., 3] = np.rint(255.0 * m)
+            else:
+                out[k, ..., :3] = v
+                out[k, ..., 3] = m
+        return out
+
+    def decoded(self, texture_format: TextureFormat = "rgba32f") -> np.ndarray:
+        """What the shader reads back from each texel, as float64, shape (nz, ny, nx, 4).
+
+        Channels are ``(vx, vy, vz) / vmax`` and ``|v| / vmax`` after the storage rounding of
+        ``texture_format``. :mod:`lic3d.reference` samples this array so that it sees the same
+        quantised data as the GPU.
+        """
+        texels = self.texture_data(texture_format).astype(np.float64)
+        if texture_format == "rgba8":
+            texels[..., :3] = (texels[..., :3] - 128.0) / 127.0
+            texels[..., 3] /= 255.0
+        return texels
+
+    def __repr__(self) -> str:
+        nz, ny, nx = self.shape
+        return (
+            f"VectorField(shape=(nz={nz}, ny={ny}, nx={nx}), spacing={self._spacing.tolist()}, "
+            f"origin={self._origin.tolist()}, max_magnitude={self.max_magnitude:.4g})"
+        )

@@ -1,0 +1,71 @@
+"""A rendered image with its statistics."""
+
+from __future__ import annotations
+
+import io
+import os
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+
+def to_uint8(pixels: np.ndarray) -> np.ndarray:
+    """Float RGBA in [0, 1] -> uint8 with rounding (values outside are clipped)."""
+    return np.rint(np.clip(pixels, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+class Frame:
+    """The result of a render.
+
+    Attributes
+    ----------
+    pixels : ndarray, shape (H, W, 4), float32
+        Straight-alpha RGBA in [0, 1] as the shader wrote it, row 0 at the top.
+    stats : dict
+        ``render_ms`` (wall time from the first draw call until the GPU finished: what the
+        image cost on any driver), ``gpu_time_ms`` (the GL timer query around the draw calls;
+        exact on hardware GPUs, but Mesa's llvmpipe rasterises later and reports only command
+        submission), ``wall_time_ms`` (the whole call, uploads included), ``gl_renderer``,
+        ``size`` and, when the render asked for ``counters=True``, ``ray_samples``,
+        ``lic_evaluations`` and ``lic_steps``; ``uploads`` lists what had to be sent to the GPU.
+    """
+
+    def __init__(self, pixels: np.ndarray, stats: dict[str, Any] | None = None) -> None:
+        pixels = np.asarray(pixels, dtype=np.float32)
+        if pixels.ndim != 3 or pixels.shape[2] != 4:
+            raise ValueError(f"pixels must have shape (H, W, 4); got {pixels.shape}")
+        self.pixels = pixels
+        self.stats: dict[str, Any] = dict(stats or {})
+        self._rgba: np.ndarray | None = None
+
+    @property
+    def rgba(self) -> np.ndarray:
+        """Straight-alpha RGBA, shape (H, W, 4), uint8, row 0 at the top."""
+        if self._rgba is None:
+            self._rgba = to_uint8(self.pixels)
+        return self._rgba
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)`` in pixels."""
+        return self.pixels.shape[1], self.pixels.shape[0]
+
+    def to_image(self) -> Image.Image:
+        """The frame as a Pillow RGBA image."""
+        return Image.fromarray(self.rgba)
+
+    def save(self, path: str | os.PathLike, **kwargs) -> None:
+        """Write the image; the format follows the file name (PNG keeps the alpha channel)."""
+        self.to_image().save(path, **kwargs)
+
+    def _repr_png_(self) -> bytes:
+        buf = io.BytesIO()
+        self.to_image().save(buf, format="PNG")
+        return buf.getvalue()
+
+    def __repr__(self) -> str:
+        w, h = self.size
+        ms = self.stats.get("render_ms")
+        timing = f", render_ms={ms:.1f}" if isinstance(ms, (int, float)) else ""
+        return f"Frame({w}x{h}{timing})"

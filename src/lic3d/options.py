@@ -1,0 +1,273 @@
+"""Validation and defaults of the keyword options shared by the renderer, probe and reference.
+
+The LIC keywords (:class:`LicOptions`) have the same names and meaning in
+:meth:`lic3d.Renderer.render`, :meth:`lic3d.Renderer.probe`, :func:`lic3d.reference.probe` and
+:func:`lic3d.reference.render`. Everything is checked here, before anything reaches the GPU.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from PIL import ImageColor
+
+from . import _validate, kernels
+from . import noise as noise_module
+from .camera import Camera
+from .field import TEXTURE_FORMATS, VectorField
+from .noise import NoiseTemplate
+from .transfer import TransferFunction
+
+Integrator = Literal["euler", "midpoint", "rk4"]
+INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
+
+#: Default streak half-length in integration steps (the paper used 20).
+DEFAULT_LIC_STEPS = 20
+#: Default noise voxel: the field's largest extent divided by this.
+NOISE_VOXELS_ACROSS = 192
+#: Most ray samples a single ray may take.
+MAX_RAY_SAMPLES = 100_000
+MAX_LIC_STEPS = 4096
+#: Speeds at or below this fraction of vmax count as zero: the LIC trace stops there.
+MIN_SPEED = 1e-6
+#: Edge of the tiled per-pixel jitter texture.
+JITTER_SIZE = 64
+
+
+def jitter_offsets() -> np.ndarray:
+    """The fixed per-pixel ray start offsets in [0, 1), shape (64, 64), float32.
+
+    Pixel ``(x, y)`` (y counted from the *bottom*, as ``gl_FragCoord``) uses entry
+    ``[y % 64, x % 64]``. Seeded, so every render of the same scene is identical.
+    """
+    return np.random.default_rng(0x11C3D).random((JITTER_SIZE, JITTER_SIZE), dtype=np.float32)
+
+
+def default_noise_scale(field: VectorField) -> float:
+    """World length of one noise voxel when none is given: ``max(extent) / 192``.
+
+    The noise should be resolved by the *image*, not by the data: tying it to the grid spacing
+    would make streaks 8x thicker on a 32^3 field than on a 256^3 field of the same domain. With
+    the default band (wavelengths of 4-8 voxels) a field that fills a 512-pixel image gets streaks
+    about 5-10 pixels apart: fine detail without aliasing. For a degenerate (zero-extent) grid the
+    smallest spacing is used.
+    """
+    extent = float(np.max(field.extent))
+    return extent / NOISE_VOXELS_ACROSS if extent > 0 else float(np.min(field.spacing))
+
+
+@dataclass(frozen=True, eq=False)
+class LicOptions:
+    """Resolved LIC parameters (see :func:`resolve_lic` for the meaning of each)."""
+
+    noise: NoiseTemplate
+    noise_scale: float
+    lic_steps: int
+    lic_step: float
+    kernel: str
+    integrator: str
+    texture_format: str
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Kernel weights of samples j = -n..n, shape (2n + 1,)."""
+        if "w" not in self._cache:
+            self._cache["w"] = kernels.weights(self.kernel, self.lic_steps)
+        return self._cache["w"]
+
+    @property
+    def rho_std(self) -> float:
+        """Predicted standard deviation of rho (straight streamlines), see :func:`noise.lic_std`."""
+        if "std" not in self._cache:
+            self._cache["std"] = noise_module.lic_std(
+                self.noise, self.weights, self.lic_step / self.noise_scale
+            )
+        return self._cache["std"]
+
+
+def resolve_lic(
+    field: VectorField,
+    *,
+    noise: NoiseTemplate | None = None,
+    noise_scale: float | None = None,
+    lic_steps: int = DEFAULT_LIC_STEPS,
+    lic_step: float | None = None,
+    kernel: str = "gaussian",
+    integrator: str = "euler",
+    texture_format: str = "rgba16f",
+) -> LicOptions:
+    """Validate the LIC keywords and fill in defaults.
+
+    Parameters
+    ----------
+    field : VectorField
+    noise : NoiseTemplate, optional
+        Default ``lic3d.noise.dense()`` (64^3, band (1/8, 1/4) cycles per voxel, seed 0).
+    noise_scale : float, optional
+        World length of one noise voxel; default :func:`default_noise_scale`.
+    lic_steps : int, default 20
+        Integration steps per direction, n (0 .. 4096). The streak is 2 n + 1 samples long.
+    lic_step : float, optional
+        Step h in world units along the streamline (both for tracing and for the quadrature);
+        default ``noise_scale``, i.e. 4 samples per shortest noise wavelength of the default band.
+    kernel : {"gaussian", "box"}
+    integrator : {"euler", "midpoint", "rk4"}
+        Euler is the paper's; midpoint (2 field fetches per step) and RK4 (4) are more accurate
+        on curved streamlines.
+    texture_format : {"rgba8", "rgba16f", "rgba32f"}
+        Storage of the field texture; see :mod:`lic3d.field` for the precision of each.
+    """
+    if not isinstance(field, VectorField):
+        raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
+    if noise is None:
+        noise = noise_module.dense()
+    elif not isinstance(noise, NoiseTemplate):
+        raise ValueError(
+            f"noise must be a lic3d.noise.NoiseTemplate (e.g. lic3d.noise.dense()); "
+            f"got {type(noise).__name__}"
+        )
+    scale = default_noise_scale(field) if noise_scale is None else noise_scale
+    scale = _validate.positive("noise_scale", scale)
+    n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
+    h = scale if lic_step is None else _validate.positive("lic_step", lic_step)
+    _validate.choice("kernel", kernel, kernels.KERNELS)
+    _validate.choice("integrator", integrator, INTEGRATORS)
+    _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
+    return LicOptions(noise, scale, n, h, kernel, integrator, texture_format)
+
+
+def resolve_background(background) -> tuple[float, float, float, float]:
+    """``None`` (transparent), a colour name / ``"#rrggbb"`` or 3-4 floats in [0, 1] -> RGBA."""
+    if background is None:
+        return (0.0, 0.0, 0.0, 0.0)
+    if isinstance(background, str):
+        try:
+            rgb = ImageColor.getrgb(background)
+        except ValueError:
+            raise ValueError(
+                f"background must be None, a colour name such as 'black' or '#rrggbb', or 3-4 "
+                f"floats in [0, 1]; got {background!r}"
+            ) from None
+        rgba = [c / 255.0 for c in rgb] + ([1.0] if len(rgb) == 3 else [])
+        return tuple(rgba)  # type: ignore[return-value]
+    arr = np.asarray(background, dtype=np.float64)
+    if (
+        arr.shape not in ((3,), (4,))
+        or not np.all(np.isfinite(arr))
+        or arr.min() < 0
+        or arr.max() > 1
+    ):
+        raise ValueError(
+            f"background must be None, a colour name, or 3-4 floats in [0, 1]; got {background!r}"
+        )
+    return tuple(arr.tolist()) + ((1.0,) if arr.size == 3 else ())  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, eq=False)
+class RenderOptions:
+    """Resolved render parameters (see :func:`resolve_render`)."""
+
+    lic: LicOptions
+    camera: Camera
+    ray_step: float
+    transfer: TransferFunction
+    background: tuple[float, float, float, float]
+    jitter: bool
+    early_termination: float
+    counters: bool
+
+    @property
+    def opacity_exponent(self) -> float:
+        """Opacity correction exponent ``ray_step / reference length`` (the noise voxel)."""
+        return self.ray_step / self.lic.noise_scale
+
+    def max_samples(self, field: VectorField) -> int:
+        """Upper bound on samples along one ray through the field's box."""
+        return int(math.ceil(float(np.linalg.norm(field.extent)) / self.ray_step)) + 2
+
+
+def _default_transfer(colormap) -> TransferFunction:
+    """The default transfer function, one object per colormap name so its tables upload once."""
+    if colormap is None or isinstance(colormap, str):
+        return _default_transfer_named(colormap or "magma")
+    return TransferFunction(colormap=colormap)
+
+
+@functools.lru_cache(maxsize=16)
+def _default_transfer_named(name: str) -> TransferFunction:
+    return TransferFunction(colormap=name)
+
+
+def resolve_render(
+    field: VectorField,
+    *,
+    camera: Camera | None = None,
+    ray_step: float | None = None,
+    transfer: TransferFunction | None = None,
+    colormap=None,
+    background=None,
+    jitter: bool = True,
+    early_termination: float = 0.99,
+    counters: bool = False,
+    **lic_options,
+) -> RenderOptions:
+    """Validate the render keywords and fill in defaults.
+
+    Parameters
+    ----------
+    field : VectorField
+    camera : Camera, optional
+        Default ``Camera.orbit(field)``: azimuth 30, elevation 20 degrees, whole field in view.
+    ray_step : float, optional
+        Distance between ray samples in world units; default ``noise_scale`` (the noise's
+        Nyquist spacing is 2 voxels for the default band).
+    transfer : TransferFunction, optional
+        Default ``TransferFunction()``.
+    colormap : str or array, optional
+        Shortcut that replaces the transfer function's colormap.
+    background : None, colour name or RGB(A) floats
+        What shows behind the volume; None is transparent.
+    jitter : bool, default True
+        Offset each ray's first sample by a fixed per-pixel random fraction of the ray step
+        (paper sec. 6.2), which turns wood-grain sampling artefacts into fine noise.
+    early_termination : float in (0, 1], default 0.99
+        Stop a ray once its accumulated opacity reaches this value; 1 disables.
+    counters : bool, default False
+        Count ray samples, LIC evaluations and LIC steps into ``Frame.stats`` (slower; compiled
+        in only when asked).
+    **lic_options
+        The LIC keywords of :func:`resolve_lic`.
+    """
+    lic = resolve_lic(field, **lic_options)
+    if camera is None:
+        camera = Camera.orbit(field)
+    elif not isinstance(camera, Camera):
+        raise ValueError(f"camera must be a lic3d.Camera; got {type(camera).__name__}")
+    step = lic.noise_scale if ray_step is None else _validate.positive("ray_step", ray_step)
+    diagonal = float(np.linalg.norm(field.extent))
+    if diagonal / step > MAX_RAY_SAMPLES:
+        raise ValueError(
+            f"ray_step must be >= {diagonal / MAX_RAY_SAMPLES:.3g} for this field (at most "
+            f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got {step:.3g}"
+        )
+    if transfer is None:
+        transfer = _default_transfer(colormap)
+    elif not isinstance(transfer, TransferFunction):
+        raise ValueError(
+            f"transfer must be a lic3d.TransferFunction; got {type(transfer).__name__}"
+        )
+    elif colormap is not None:
+        raise ValueError("give either transfer or colormap, not both (colormap is a shortcut)")
+    ert = _validate.real("early_termination", early_termination, low=0.0, high=1.0, low_open=True)
+    if not isinstance(jitter, bool):
+        raise ValueError(f"jitter must be True or False; got {jitter!r}")
+    if not isinstance(counters, bool):
+        raise ValueError(f"counters must be True or False; got {counters!r}")
+    return RenderOptions(
+        lic, camera, step, transfer, resolve_background(background), jitter, ert, counters
+    )

@@ -1,0 +1,222 @@
+"""NumPy/SciPy reference of the LIC probe and the ray caster, in float64.
+
+The same definitions as the GLSL code (``shaders/lic.glsl``, ``shaders/raycast.frag``), written
+for clarity, not speed: use it on small inputs to check the GPU and to measure its error.
+
+LIC definition
+--------------
+For a point r (world units) with the field's local position ``x = r - origin``::
+
+    rho(r) = sum_{j in taken} w_j N(p_j) / sum_{j in taken} w_j,     p_0 = x,
+
+where ``w_j`` (j = -n..n) are :func:`lic3d.kernels.weights` and ``p_j`` for ``j > 0`` (``j < 0``)
+are the points reached by ``|j|`` integrator steps of length ``h = lic_step`` along (against)
+the unit direction ``normalize(v(p))`` of the trilinearly interpolated field. A direction stops
+at the first point whose speed is at most ``MIN_SPEED * vmax`` or whose next point leaves the
+domain box; the samples taken are those before the stop (p_0 always, provided x is inside the
+domain; outside it rho is N(x)). The field is read as the GPU reads it (:meth:`VectorField.decoded`
+for ``texture_format``, clamped at the domain edges), and the noise is the periodic trilinear
+reconstruction of the template, scaled by ``noise_scale``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from .field import VectorField
+from .frame import Frame
+from .options import (
+    MIN_SPEED,
+    LicOptions,
+    jitter_offsets,
+    resolve_lic,
+    resolve_render,
+)
+from .transfer import Z_RANGE, sample_lut
+
+__all__ = ["probe", "render"]
+
+
+class _Scene:
+    """The field and noise as the shader samples them, in local coordinates."""
+
+    def __init__(self, field: VectorField, lic: LicOptions) -> None:
+        self.texels = field.decoded(lic.texture_format)  # (nz, ny, nx, 4)
+        self.spacing = field.spacing
+        self.extent = field.extent
+        self.opts = lic
+        self.noise = lic.noise.data.astype(np.float64)
+        tile = lic.noise_scale * lic.noise.size
+        self.noise_phase = np.mod(field.origin / tile, 1.0) * lic.noise.size
+        self.lic_evaluations = 0
+        self.lic_steps = 0
+
+    def field_at(self, p: np.ndarray) -> np.ndarray:
+        """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
+        coords = (p / self.spacing)[:, ::-1].T  # (z, y, x) index coordinates
+        return np.stack(
+            [
+                ndimage.map_coordinates(
+                    self.texels[..., c], coords, order=1, mode="nearest", prefilter=False
+                )
+                for c in range(4)
+            ],
+            axis=-1,
+        )
+
+    def noise_at(self, p: np.ndarray) -> np.ndarray:
+        coords = (p / self.opts.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
+        return ndimage.map_coordinates(
+            self.noise, coords, order=1, mode="grid-wrap", prefilter=False
+        )
+
+    def in_domain(self, p: np.ndarray) -> np.ndarray:
+        return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
+
+    @staticmethod
+    def unit(v: np.ndarray) -> np.ndarray:
+        speed = np.linalg.norm(v, axis=-1, keepdims=True)
+        ok = speed > MIN_SPEED
+        return np.where(ok, v / np.where(ok, speed, 1.0), 0.0)
+
+    def direction(self, p: np.ndarray) -> np.ndarray:
+        return self.unit(self.field_at(p)[:, :3])
+
+    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray) -> np.ndarray:
+        method = self.opts.integrator
+        if method == "euler":
+            return p + h * k1
+        k2 = self.direction(p + 0.5 * h * k1)
+        if method == "midpoint":
+            return p + h * k2
+        k3 = self.direction(p + 0.5 * h * k2)
+        k4 = self.direction(p + h * k3)
+        return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+    def lic(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there."""
+        n = self.opts.lic_steps
+        w = self.opts.weights
+        acc = w[n] * self.noise_at(r)
+        wsum = np.full(len(r), w[n])
+        k0 = np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+        self.lic_evaluations += len(r)
+        for sign in (1, -1):
+            p = r.copy()
+            k = k0.copy()
+            alive = np.ones(len(r), dtype=bool)
+            for j in range(1, n + 1):
+                alive &= np.any(k != 0.0, axis=-1)
+                idx = np.flatnonzero(alive)
+                if idx.size == 0:
+                    break
+                moved = self.integrate(p[idx], sign * self.opts.lic_step, k[idx])
+                inside = self.in_domain(moved)
+                alive[idx[~inside]] = False
+                idx, moved = idx[inside], moved[inside]
+                p[idx] = moved
+                acc[idx] += w[n + sign * j] * self.noise_at(moved)
+                wsum[idx] += w[n + sign * j]
+                self.lic_steps += idx.size
+                if j < n:
+                    k[idx] = self.direction(moved)
+        return acc / wsum
+
+
+def _points(points) -> np.ndarray:
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3); got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite (no NaN or Inf)")
+    return pts
+
+
+def probe(field: VectorField, points, **lic_options) -> np.ndarray:
+    """rho at world ``points`` (N, 3), the float64 counterpart of :meth:`lic3d.Renderer.probe`.
+
+    Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
+    ``kernel``, ``integrator``, ``texture_format``); returns shape (N,).
+    """
+    lic = resolve_lic(field, **lic_options)
+    pts = _points(points)
+    if len(pts) == 0:
+        return np.zeros(0)
+    scene = _Scene(field, lic)
+    local = pts - field.origin
+    return scene.lic(local, scene.field_at(local)[:, :3])
+
+
+def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
+    """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
+
+    Same keywords and the same meaning (rays through pixel centres from the focal plane, the
+    per-pixel jitter texture, importance check before each LIC, front-to-back compositing with
+    opacity correction, early ray termination, background). Slow: keep images small (the
+    default is 64 x 64). ``Frame.stats`` holds the exact ``ray_samples``, ``lic_evaluations`` and
+    ``lic_steps`` counts.
+    """
+    from . import _validate
+
+    width, height = _validate.size2("size", size)
+    opts = resolve_render(field, camera=camera, **options)
+    scene = _Scene(field, opts.lic)
+    cam = opts.camera
+    q, d, t_eye = cam.rays(width, height)
+    q = (q - field.origin).reshape(-1, 3)
+    d = d.reshape(-1, 3)
+    t_eye = t_eye.reshape(-1)
+    safe = np.where(np.abs(d) < 1e-20, 1e-20, d)
+    ta = (0.0 - q) / safe
+    tb = (field.extent - q) / safe
+    t0 = np.maximum(np.minimum(ta, tb).max(axis=-1), t_eye)
+    t1 = np.maximum(ta, tb).min(axis=-1)
+    if opts.jitter:
+        jit = jitter_offsets().astype(np.float64)
+        ys, xs = np.mgrid[0:height, 0:width]
+        u = jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
+    else:
+        u = np.zeros(width * height)
+    step = opts.ray_step
+    with np.errstate(invalid="ignore"):
+        count = np.where(t0 <= t1, np.floor((t1 - t0) / step - u) + 1.0, 0.0)
+    count = np.clip(count, 0, opts.max_samples(field)).astype(np.int64)
+    tables = opts.transfer.tables()
+    mag_a, mag_b = opts.transfer.magnitude_map(field.velocity_scale)
+    inv_std = 1.0 / opts.lic.rho_std
+    acc = np.zeros((width * height, 4))
+    alive = count > 0
+    ray_samples = 0
+    for i in range(int(count.max(initial=0))):
+        idx = np.flatnonzero(alive & (i < count))
+        if idx.size == 0:
+            break
+        ray_samples += idx.size
+        p = q[idx] + (t0[idx] + (i + u[idx]) * step)[:, None] * d[idx]
+        f = scene.field_at(p)
+        t = np.clip(mag_a * f[:, 3] + mag_b, 0.0, 1.0)
+        a_imp = sample_lut(tables["opacity"], t)
+        lit = a_imp > 0.0
+        idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
+        if idx.size == 0:
+            continue
+        z = scene.lic(p, f[:, :3]) * inv_std
+        lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
+        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** opts.opacity_exponent
+        c = sample_lut(tables["colors"], t) * lum_op[:, :1]
+        front = 1.0 - acc[idx, 3:4]
+        acc[idx, :3] += front * a[:, None] * c
+        acc[idx, 3:4] += front * a[:, None]
+        alive[idx[acc[idx, 3] >= opts.early_termination]] = False
+    bg = np.asarray(opts.background)
+    out = acc + (1.0 - acc[:, 3:4]) * np.append(bg[:3] * bg[3], bg[3])
+    a = out[:, 3:4]
+    pixels = np.where(a > 0, np.concatenate([out[:, :3] / np.where(a > 0, a, 1.0), a], axis=1), 0.0)
+    stats = {
+        "ray_samples": ray_samples,
+        "lic_evaluations": scene.lic_evaluations,
+        "lic_steps": scene.lic_steps,
+        "size": (width, height),
+    }
+    return Frame(pixels.reshape(height, width, 4)[::-1].astype(np.float32), stats)

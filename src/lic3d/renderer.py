@@ -1,0 +1,472 @@
+"""The GPU renderer: owns the EGL context, the textures and the compiled shader variants."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter, OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from . import _validate
+from .field import GL_DTYPES, VectorField
+from .frame import Frame
+from .gl import ProgramCache, create_context, describe
+from .options import (
+    MIN_SPEED,
+    LicOptions,
+    RenderOptions,
+    jitter_offsets,
+    resolve_lic,
+    resolve_render,
+)
+from .transfer import Z_RANGE, TransferFunction
+
+# texture units
+_UNITS = {
+    "u_field": 0,
+    "u_noise": 1,
+    "u_kernel": 2,
+    "u_jitter": 3,
+    "u_colors": 4,
+    "u_opacity": 5,
+    "u_density": 6,
+}
+_PROBE_WIDTH = 1024
+_COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """The features a draw uses; each distinct variant is one compiled program.
+
+    What a scene does not use is not compiled in (``#define``s, not runtime branches).
+    """
+
+    program: str  # "raycast" or "probe"
+    integrator: str
+    texture_format: str
+    perspective: bool = True
+    jitter: bool = True
+    counters: bool = False
+
+    def defines(self) -> dict[str, object]:
+        defines: dict[str, object] = {
+            f"INTEGRATOR_{self.integrator.upper()}": True,
+            "FIELD_RGBA8": self.texture_format == "rgba8",
+            "Z_RANGE": f"{Z_RANGE:.1f}",
+            "MIN_SPEED": f"{MIN_SPEED:.1e}",
+            "COUNTERS": self.counters,
+        }
+        if self.program == "raycast":
+            defines["PERSPECTIVE"] = self.perspective
+            defines["JITTER"] = self.jitter
+        return defines
+
+
+class _LRU(OrderedDict):
+    """A few GPU resources by key; the least recently used is released beyond ``capacity``."""
+
+    def __init__(self, capacity: int) -> None:
+        super().__init__()
+        self.capacity = capacity
+
+    def fetch(self, key, make: Callable[[], object]):
+        if key in self:
+            self.move_to_end(key)
+            return self[key], False
+        value = make()
+        self[key] = value
+        while len(self) > self.capacity:
+            _, old = self.popitem(last=False)
+            _release(old)
+        return value, True
+
+    def clear(self) -> None:
+        for value in self.values():
+            _release(value)
+        super().clear()
+
+
+def _release(resource) -> None:
+    if isinstance(resource, dict):
+        for item in resource.values():
+            item.release()
+    else:
+        resource.release()
+
+
+def _set(program: moderngl.Program, name: str, value) -> None:
+    """Set a uniform if the variant uses it (the compiler drops unused ones)."""
+    if name in program:
+        program[name].value = value
+
+
+class Renderer:
+    """Renders vector fields by ray casting with inline LIC, and probes LIC values.
+
+    Parameters
+    ----------
+    size : int or (width, height), default (512, 512)
+        Image size in pixels.
+
+    Notes
+    -----
+    Use it as a context manager, or call :meth:`close`. It keeps the field, noise, kernel and
+    transfer-function textures of recent calls on the GPU and re-uploads only what changed
+    (:attr:`uploads` counts each kind), and compiles each shader variant once
+    (:attr:`compiles`).
+
+    Examples
+    --------
+    >>> import lic3d
+    >>> field = lic3d.datasets.tornado((32, 32, 32))
+    >>> with lic3d.Renderer(size=(64, 64)) as r:
+    ...     frame = r.render(field)
+    >>> frame.rgba.shape
+    (64, 64, 4)
+    """
+
+    def __init__(self, size=(512, 512)) -> None:
+        self.size = _validate.size2("size", size)
+        self._ctx: moderngl.Context | None = create_context()
+        ctx = self._ctx
+        self._gl_info = describe(ctx)
+        self._programs = ProgramCache(ctx)
+        self._vaos: dict[int, moderngl.VertexArray] = {}
+        self._color = ctx.texture(self.size, 4, dtype="f4")
+        self._fbo = ctx.framebuffer(color_attachments=[self._color])
+        self._probe_targets = _LRU(2)
+        self._fields = _LRU(2)
+        self._noises = _LRU(2)
+        self._kernels = _LRU(4)
+        self._transfers = _LRU(4)
+        jitter = jitter_offsets()
+        self._jitter = ctx.texture(jitter.shape[::-1], 1, jitter.tobytes(), dtype="f4")
+        self._jitter.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._counter_buffer = ctx.buffer(reserve=4 * len(_COUNTERS))
+        self.uploads: Counter[str] = Counter()
+
+    # -- lifetime ---------------------------------------------------------------------------
+    def close(self) -> None:
+        """Release every GPU resource and the context; calling it again does nothing."""
+        if self._ctx is None:
+            return
+        for cache in (
+            self._fields,
+            self._noises,
+            self._kernels,
+            self._transfers,
+            self._probe_targets,
+        ):
+            cache.clear()
+        for vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+        self._programs.release()
+        for resource in (self._fbo, self._color, self._jitter, self._counter_buffer):
+            resource.release()
+        self._ctx.release()
+        self._ctx = None
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    @property
+    def ctx(self) -> moderngl.Context:
+        if self._ctx is None:
+            raise RuntimeError("this Renderer is closed")
+        return self._ctx
+
+    @property
+    def info(self) -> dict[str, object]:
+        """GL vendor, renderer, version and limits of the context."""
+        return dict(self._gl_info)
+
+    @property
+    def compiles(self) -> int:
+        """Number of shader programs compiled so far."""
+        return self._programs.compiles
+
+    def check_error(self) -> None:
+        """Raise ``RuntimeError`` if the GL error flag is set."""
+        err = self.ctx.error
+        if err != "GL_NO_ERROR":
+            raise RuntimeError(f"OpenGL error: {err}")
+
+    # -- resources ----------------------------------------------------------------------------
+    def _field_texture(self, field: VectorField, fmt: str) -> moderngl.Texture:
+        limit = int(self._gl_info.get("GL_MAX_3D_TEXTURE_SIZE") or 2048)
+        if int(field.nodes.max()) > limit:
+            raise ValueError(
+                f"field has {field.nodes.tolist()} nodes (x, y, z); this GL driver allows at most "
+                f"{limit} per axis of a 3D texture"
+            )
+
+        def make() -> moderngl.Texture:
+            texels = field.texture_data(fmt)
+            tex = self.ctx.texture3d(tuple(field.nodes), 4, texels.tobytes(), dtype=GL_DTYPES[fmt])
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+            return tex
+
+        tex, made = self._fields.fetch((field.uid, fmt), make)
+        self.uploads["field"] += made
+        return tex
+
+    def _noise_texture(self, lic: LicOptions) -> moderngl.Texture:
+        noise = lic.noise
+
+        def make() -> moderngl.Texture:
+            n = noise.size
+            tex = self.ctx.texture3d((n, n, n), 1, noise.data.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = True
+            return tex
+
+        tex, made = self._noises.fetch(noise.uid, make)
+        self.uploads["noise"] += made
+        return tex
+
+    def _kernel_texture(self, lic: LicOptions) -> moderngl.Texture:
+        def make() -> moderngl.Texture:
+            w = lic.weights.astype(np.float32)
+            tex = self.ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            return tex
+
+        tex, made = self._kernels.fetch((lic.kernel, lic.lic_steps), make)
+        self.uploads["kernel"] += made
+        return tex
+
+    def _transfer_textures(self, transfer: TransferFunction) -> dict[str, moderngl.Texture]:
+        def make() -> dict[str, moderngl.Texture]:
+            out = {}
+            for name, table in transfer.tables().items():
+                comps = 1 if table.ndim == 1 else table.shape[1]
+                tex = self.ctx.texture((table.shape[0], 1), comps, table.tobytes(), dtype="f4")
+                tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+                tex.repeat_x = tex.repeat_y = False
+                out[name] = tex
+            return out
+
+        textures, made = self._transfers.fetch(transfer.uid, make)
+        self.uploads["transfer"] += made
+        return textures
+
+    def _program(self, variant: Variant) -> tuple[moderngl.Program, moderngl.VertexArray]:
+        program = self._programs.get(
+            "fullscreen.vert", f"{variant.program}.frag", variant.defines()
+        )
+        vao = self._vaos.get(program.glo)
+        if vao is None:
+            for name, unit in _UNITS.items():
+                _set(program, name, unit)
+            vao = self._vaos[program.glo] = self.ctx.vertex_array(program, [])
+        return program, vao
+
+    def _bind_lic(self, program: moderngl.Program, field: VectorField, lic: LicOptions) -> None:
+        self._field_texture(field, lic.texture_format).use(_UNITS["u_field"])
+        self._noise_texture(lic).use(_UNITS["u_noise"])
+        self._kernel_texture(lic).use(_UNITS["u_kernel"])
+        nodes = field.nodes.astype(np.float64)
+        _set(program, "u_field_scale", tuple(1.0 / (field.spacing * nodes)))
+        _set(program, "u_field_offset", tuple(0.5 / nodes))
+        _set(program, "u_extent", tuple(field.extent))
+        inv_tile = 1.0 / (lic.noise_scale * lic.noise.size)
+        _set(program, "u_noise_inv_tile", inv_tile)
+        _set(program, "u_noise_offset", tuple(np.mod(field.origin * inv_tile, 1.0)))
+        _set(program, "u_lic_steps", lic.lic_steps)
+        _set(program, "u_lic_step", lic.lic_step)
+
+    def _read_counters(self) -> dict[str, int]:
+        values = np.frombuffer(self._counter_buffer.read(), dtype=np.uint32)
+        return {name: int(v) for name, v in zip(_COUNTERS, values)}
+
+    # -- public API ---------------------------------------------------------------------------
+    def render(
+        self,
+        field: VectorField,
+        *,
+        camera=None,
+        progress: Callable[[int, int], None] | None = None,
+        **options,
+    ) -> Frame:
+        """Ray cast ``field`` with inline LIC.
+
+        Parameters
+        ----------
+        field : VectorField
+        camera : Camera, optional
+            Default ``Camera.orbit(field)``.
+        progress : callable(done_rows, total_rows), optional
+            Called after each band of rows; the image is then drawn in bands of 64 rows.
+        **options
+            ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
+            ``early_termination``, ``counters`` (:func:`lic3d.options.resolve_render`) and the
+            LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
+            ``integrator``, ``texture_format`` (:func:`lic3d.options.resolve_lic`).
+
+        Returns
+        -------
+        Frame
+        """
+        start = time.perf_counter()
+        uploads_before = self.uploads.copy()
+        opts = resolve_render(field, camera=camera, **options)
+        ctx = self.ctx
+        variant = Variant(
+            "raycast",
+            opts.lic.integrator,
+            opts.lic.texture_format,
+            perspective=opts.camera.projection == "perspective",
+            jitter=opts.jitter,
+            counters=opts.counters,
+        )
+        program, vao = self._program(variant)
+        self._bind_lic(program, field, opts.lic)
+        self._bind_render(program, field, opts)
+        if opts.counters:
+            self._counter_buffer.clear()
+            self._counter_buffer.bind_to_storage_buffer(0)
+        width, height = self.size
+        self._fbo.use()
+        self._fbo.clear(0.0, 0.0, 0.0, 0.0)
+        query = ctx.query(time=True)
+        band = 64 if progress is not None else height
+        ctx.finish()
+        draw_start = time.perf_counter()
+        with query:
+            for y0 in range(0, height, band):
+                rows = min(band, height - y0)
+                ctx.scissor = (0, y0, width, rows)
+                vao.render(moderngl.TRIANGLES, vertices=3)
+                if progress is not None:
+                    ctx.finish()
+                    progress(y0 + rows, height)
+        ctx.scissor = None
+        ctx.finish()
+        render_ms = (time.perf_counter() - draw_start) * 1e3
+        raw = self._fbo.read(components=4, dtype="f4")
+        self.check_error()
+        pixels = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
+        stats: dict[str, object] = {
+            "render_ms": render_ms,
+            "gpu_time_ms": query.elapsed / 1e6,
+            "wall_time_ms": (time.perf_counter() - start) * 1e3,
+            "gl_renderer": self._gl_info["GL_RENDERER"],
+            "size": self.size,
+            "uploads": sorted((self.uploads - uploads_before).elements()),
+        }
+        if opts.counters:
+            stats.update(self._read_counters())
+        return Frame(pixels, stats)
+
+    def _bind_render(
+        self, program: moderngl.Program, field: VectorField, opts: RenderOptions
+    ) -> None:
+        width, height = self.size
+        cam = opts.camera
+        half_w, half_h = cam.half_extent(width / height)
+        origin = field.origin
+        textures = self._transfer_textures(opts.transfer)
+        for name, tex in textures.items():
+            tex.use(_UNITS[f"u_{name}"])
+        self._jitter.use(_UNITS["u_jitter"])
+        _set(program, "u_viewport", (float(width), float(height)))
+        _set(program, "u_focal", tuple(cam.focal_point - origin))
+        _set(program, "u_eye", tuple(cam.position - origin))
+        _set(program, "u_half_right", tuple(cam.right * half_w))
+        _set(program, "u_half_up", tuple(cam.up * half_h))
+        _set(program, "u_forward", tuple(cam.forward))
+        _set(program, "u_eye_distance", cam.distance)
+        _set(program, "u_ray_step", opts.ray_step)
+        _set(program, "u_max_samples", opts.max_samples(field))
+        _set(program, "u_mag_map", opts.transfer.magnitude_map(field.velocity_scale))
+        _set(program, "u_inv_rho_std", 1.0 / opts.lic.rho_std)
+        _set(program, "u_opacity_exponent", opts.opacity_exponent)
+        _set(program, "u_ert", opts.early_termination)
+        _set(program, "u_background", opts.background)
+
+    def probe(self, field: VectorField, points, **lic_options) -> np.ndarray:
+        """Evaluate the LIC value rho at world points with the ray caster's GLSL code.
+
+        Parameters
+        ----------
+        field : VectorField
+        points : array_like, shape (N, 3)
+            World positions ``(x, y, z)``. Outside the domain rho is the noise value there.
+        **lic_options
+            ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
+            ``texture_format``.
+
+        Returns
+        -------
+        ndarray, shape (N,), float64
+            rho at each point (unnormalised: the noise's units, unit variance before the LIC).
+        """
+        lic = resolve_lic(field, **lic_options)
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must have shape (N, 3); got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("points must be finite (no NaN or Inf)")
+        count = pts.shape[0]
+        if count == 0:
+            return np.zeros(0)
+        ctx = self.ctx
+        width = min(count, _PROBE_WIDTH)
+        height = -(-count // width)
+
+        def make() -> dict[str, object]:
+            tex = ctx.texture((width, height), 1, dtype="f4")
+            return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
+
+        target, _ = self._probe_targets.fetch((width, height), make)
+        program, vao = self._program(Variant("probe", lic.integrator, lic.texture_format))
+        self._bind_lic(program, field, lic)
+        local = np.zeros((count, 4), dtype=np.float32)
+        local[:, :3] = pts - field.origin
+        buffer = ctx.buffer(local.tobytes())
+        try:
+            buffer.bind_to_storage_buffer(1)
+            _set(program, "u_count", count)
+            _set(program, "u_width", width)
+            target["fbo"].use()
+            vao.render(moderngl.TRIANGLES, vertices=3)
+            raw = target["fbo"].read(components=1, dtype="f4")
+        finally:
+            buffer.release()
+        self.check_error()
+        return np.frombuffer(raw, dtype=np.float32)[:count].astype(np.float64)
+
+
+def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:
+    """Render ``field`` once with a temporary :class:`Renderer` (see :meth:`Renderer.render`).
+
+    For several images of the same field use a ``Renderer``: it keeps the textures and compiled
+    shaders between calls.
+
+    Parameters
+    ----------
+    field : VectorField
+    camera : Camera, optional
+        Default ``Camera.orbit(field)`` (the whole field in view).
+    size : int or (width, height), default (512, 512)
+        Image size in pixels.
+    **options
+        See :meth:`Renderer.render`.
+    """
+    with Renderer(size=size) as renderer:
+        return renderer.render(field, camera=camera, **options)

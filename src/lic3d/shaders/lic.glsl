@@ -1,0 +1,70 @@
+// The LIC integral, shared by the ray caster and the probe (lic3d/reference.py is the same math):
+//   rho(r) = sum_{j=-n..n} w_j N(sigma(s_j)) / sum_{taken} w_j,   s_j = j * h,
+// sigma traced in local world units along normalize(trilinear(v)); a direction stops where it
+// leaves the domain or the speed is below MIN_SPEED (relative to vmax).
+#include "field.glsl"
+#include "noise.glsl"
+#include "counters.glsl"
+
+uniform sampler2D u_kernel;  // (2n + 1) x 1, entry n + j = kernel weight of sample j
+uniform int u_lic_steps;     // n, steps per direction
+uniform float u_lic_step;    // h, world units
+
+#ifndef MIN_SPEED
+#error "MIN_SPEED is injected by the renderer"
+#endif
+
+vec3 unit_direction(vec3 v) {
+    float s = length(v);
+    return s > MIN_SPEED ? v / s : vec3(0.0);
+}
+
+vec3 direction(vec3 p) {
+    return unit_direction(field_texel(p).xyz);
+}
+
+// One step of signed length h from p, whose unit direction k1 is known and non-zero.
+vec3 integrate(vec3 p, float h, vec3 k1) {
+#if defined(INTEGRATOR_RK4)
+    vec3 k2 = direction(p + 0.5 * h * k1);
+    vec3 k3 = direction(p + 0.5 * h * k2);
+    vec3 k4 = direction(p + h * k3);
+    return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
+#elif defined(INTEGRATOR_MIDPOINT)
+    return p + h * direction(p + 0.5 * h * k1);
+#else
+    return p + h * k1;
+#endif
+}
+
+float kernel_weight(int j) {
+    return texelFetch(u_kernel, ivec2(u_lic_steps + j, 0), 0).r;
+}
+
+// rho at local position r, where v_r is the (already fetched) field vector at r.
+float lic(vec3 r, vec3 v_r) {
+    float w = kernel_weight(0);
+    float acc = w * noise_at(r);
+    float wsum = w;
+    vec3 k0 = in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+    int taken = 0;
+    for (int side = 0; side < 2; ++side) {
+        float h = side == 0 ? u_lic_step : -u_lic_step;
+        int sgn = side == 0 ? 1 : -1;
+        vec3 p = r;
+        vec3 k = k0;
+        for (int j = 1; j <= u_lic_steps; ++j) {
+            if (k == vec3(0.0)) break;   // the flow stops here
+            p = integrate(p, h, k);
+            if (!in_domain(p)) break;
+            w = kernel_weight(sgn * j);
+            acc += w * noise_at(p);
+            wsum += w;
+            ++taken;
+            if (j < u_lic_steps) k = direction(p);
+        }
+    }
+    COUNT(c_lic_evaluations, 1);
+    COUNT(c_lic_steps, taken);
+    return acc / wsum;
+}

@@ -1,0 +1,228 @@
+"""Transfer functions and colormaps (paper sec. 6.1: a separable 3-part transfer function).
+
+Each ray sample is classified in three steps:
+
+1. **Importance** -> opacity. The speed ``|v|`` is mapped to ``t = (|v| - lo) / (hi - lo)``
+   clamped to [0, 1] (``magnitude_range``, default ``(0, vmax)``) and looked up in ``opacity``.
+   A sample whose importance opacity is 0 is transparent: the renderer skips its LIC.
+2. **Colour**: ``t`` is looked up in the colormap.
+3. **Density**: the LIC value ``rho`` is normalised to ``z = rho / rho_std`` (``rho_std`` is the
+   predicted standard deviation of rho, so z has roughly unit variance whatever the noise, kernel
+   and streak length) and looked up in ``density_opacity`` and ``density_luminance`` over
+   ``z`` in ``[-Z_RANGE, Z_RANGE]``.
+
+The sample's colour is ``colormap(t) * density_luminance(z)`` and its opacity
+``opacity(t) * density_opacity(z)``. Opacities are per *reference length*, the world length of
+one noise voxel (``noise_scale``); the renderer corrects them for its ray step with
+``1 - (1 - a) ** (ray_step / noise_scale)`` so the image does not depend on the step.
+
+Lookup tables are sampled like an OpenGL 1D texture with linear filtering: entry ``i`` of an
+``m``-entry table sits at ``u = (i + 0.5) / m`` and values are clamped at the ends
+(:func:`sample_lut`), so the GPU and :mod:`lic3d.reference` read identical values.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+#: Density lookup tables cover z = rho / rho_std in [-Z_RANGE, Z_RANGE].
+Z_RANGE = 4.0
+#: Entries in the tables the renderer uploads.
+LUT_SIZE = 256
+
+_uid = itertools.count(1)
+
+BUILTIN_COLORMAPS: tuple[str, ...] = ("magma", "inferno", "plasma", "viridis", "cividis", "gray")
+
+
+@functools.cache
+def _builtin() -> dict[str, np.ndarray]:
+    # 256-entry RGB tables of matplotlib's viridis family (CC0; cividis: Nuñez et al. 2018).
+    with resources.files("lic3d").joinpath("data/colormaps.npz").open("rb") as fh:
+        maps = {k: v.astype(np.float32) / 255.0 for k, v in np.load(fh).items()}
+    maps["gray"] = np.repeat(np.linspace(0, 1, 256, dtype=np.float32)[:, None], 3, axis=1)
+    return maps
+
+
+def colormap(value) -> np.ndarray:
+    """Resolve a colormap to an ``(m, 3)`` float32 RGB table in [0, 1].
+
+    Parameters
+    ----------
+    value : str or array_like, shape (m, 3) or (m, 4)
+        A built-in name (:data:`BUILTIN_COLORMAPS`), any matplotlib colormap name when
+        matplotlib is installed, or a table of RGB(A) rows in [0, 1] (alpha is ignored).
+    """
+    if isinstance(value, str):
+        maps = _builtin()
+        if value in maps:
+            return maps[value]
+        try:
+            import matplotlib
+        except ImportError:
+            matplotlib = None
+        if matplotlib is not None and value in matplotlib.colormaps:
+            cmap = matplotlib.colormaps[value]
+            return np.asarray(cmap(np.linspace(0, 1, LUT_SIZE))[:, :3], dtype=np.float32)
+        hint = "" if matplotlib is not None else " (install matplotlib for its colormap names)"
+        raise ValueError(
+            f"colormap must be one of {', '.join(BUILTIN_COLORMAPS)} or an (m, 3) array{hint}; "
+            f"got {value!r}"
+        )
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] not in (3, 4) or arr.shape[0] < 2:
+        raise ValueError(f"colormap array must have shape (m, 3) with m >= 2; got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
+        raise ValueError("colormap array values must be finite and in [0, 1]")
+    return arr[:, :3].astype(np.float32)
+
+
+def piecewise(points, n: int = LUT_SIZE) -> np.ndarray:
+    """Tabulate a piecewise-linear function of [0, 1] given by ``(x, y)`` control points.
+
+    Parameters
+    ----------
+    points : sequence of (x, y)
+        Increasing x in [0, 1]; y is held constant outside the first and last x.
+    n : int
+        Table length.
+
+    Returns
+    -------
+    ndarray, shape (n,), float32, sampled at the texel centres ``(i + 0.5) / n``.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1:
+        raise ValueError(f"points must be a sequence of (x, y) pairs; got shape {pts.shape}")
+    if np.any(np.diff(pts[:, 0]) < 0) or not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite with non-decreasing x")
+    u = (np.arange(n) + 0.5) / n
+    return np.interp(u, pts[:, 0], pts[:, 1]).astype(np.float32)
+
+
+def sample_lut(lut: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Sample a table like a linearly filtered, edge-clamped OpenGL 1D texture.
+
+    ``lut`` has shape (m,) or (m, c); ``u`` any shape of coordinates in [0, 1] (clamped).
+    """
+    lut = np.asarray(lut, dtype=np.float64)
+    m = lut.shape[0]
+    x = np.clip(np.asarray(u, dtype=np.float64) * m - 0.5, 0.0, m - 1)
+    i0 = np.floor(x).astype(np.int64)
+    i1 = np.minimum(i0 + 1, m - 1)
+    f = x - i0
+    if lut.ndim == 2:
+        f = f[..., None]
+    return lut[i0] * (1.0 - f) + lut[i1] * f
+
+
+def _unit_table(name: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 1 or arr.size < 2:
+        raise ValueError(f"{name} must be a 1D table of at least 2 values; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
+        raise ValueError(f"{name} values must be finite and in [0, 1]")
+    out = arr.astype(np.float32)
+    out.flags.writeable = False
+    return out
+
+
+def _default_opacity() -> np.ndarray:
+    return piecewise([(0.0, 0.0), (0.15, 0.0), (1.0, 0.6)])
+
+
+def _default_density_opacity() -> np.ndarray:
+    # z in [-4, 4] -> u = (z + 4) / 8: transparent below z = -0.5, opaque streaks above z = 1.5
+    return piecewise(
+        [((-0.5 + Z_RANGE) / (2 * Z_RANGE), 0.0), ((1.5 + Z_RANGE) / (2 * Z_RANGE), 1.0)]
+    )
+
+
+def _default_density_luminance() -> np.ndarray:
+    return piecewise(
+        [((-1.0 + Z_RANGE) / (2 * Z_RANGE), 0.25), ((2.0 + Z_RANGE) / (2 * Z_RANGE), 1.0)]
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class TransferFunction:
+    """The three lookup tables that turn a ray sample into colour and opacity.
+
+    Parameters
+    ----------
+    colormap : str or array_like (m, 3), default "magma"
+        Colour by normalised speed t; see :func:`colormap`.
+    opacity : array_like (m,), default: 0 up to t = 0.15, then rising linearly to 0.6 at t = 1
+        Importance opacity per reference length (one noise voxel) as a function of t.
+        All zeros gives an empty scene.
+    magnitude_range : (lo, hi) or None, default None
+        Speeds (world units) mapped to t = 0 and t = 1; None means ``(0, vmax)``.
+    density_opacity : array_like (m,), default: ramp from 0 at z = -0.5 to 1 at z = 1.5
+        Opacity factor as a function of z = rho / rho_std over [-4, 4].
+    density_luminance : array_like (m,), default: ramp from 0.25 at z = -1 to 1 at z = 2
+        Brightness factor as a function of z.
+    """
+
+    colormap: str | np.ndarray = "magma"
+    opacity: np.ndarray = field(default_factory=_default_opacity)
+    magnitude_range: tuple[float, float] | None = None
+    density_opacity: np.ndarray = field(default_factory=_default_density_opacity)
+    density_luminance: np.ndarray = field(default_factory=_default_density_luminance)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "uid", next(_uid))
+        object.__setattr__(self, "colors", colormap(self.colormap))
+        object.__setattr__(self, "opacity", _unit_table("opacity", self.opacity))
+        object.__setattr__(
+            self, "density_opacity", _unit_table("density_opacity", self.density_opacity)
+        )
+        object.__setattr__(
+            self, "density_luminance", _unit_table("density_luminance", self.density_luminance)
+        )
+        if self.magnitude_range is not None:
+            try:
+                lo, hi = (float(x) for x in self.magnitude_range)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"magnitude_range must be (lo, hi) speeds or None; got {self.magnitude_range!r}"
+                ) from None
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+                raise ValueError(
+                    f"magnitude_range must satisfy 0 <= lo < hi (finite); got ({lo:g}, {hi:g})"
+                )
+            object.__setattr__(self, "magnitude_range", (lo, hi))
+
+    @property
+    def is_empty(self) -> bool:
+        """True when no sample can be visible (all importance opacities are 0)."""
+        return not np.any(self.opacity > 0) or not np.any(self.density_opacity > 0)
+
+    def magnitude_map(self, velocity_scale: float) -> tuple[float, float]:
+        """Coefficients ``(a, b)`` with ``t = clamp(a * m + b)`` for the stored speed ``m``.
+
+        ``m = |v| / velocity_scale`` is what the field texture's alpha holds.
+        """
+        lo, hi = self.magnitude_range if self.magnitude_range else (0.0, velocity_scale)
+        a = velocity_scale / (hi - lo)
+        return a, -lo / (hi - lo)
+
+    def tables(self) -> dict[str, np.ndarray]:
+        """The tables as the renderer uploads them, each resampled to :data:`LUT_SIZE` rows.
+
+        Keys ``"colors"`` (256, 3), ``"opacity"`` (256,), ``"density"`` (256, 2) with columns
+        (luminance, opacity).
+        """
+        u = (np.arange(LUT_SIZE) + 0.5) / LUT_SIZE
+        return {
+            "colors": sample_lut(self.colors, u).astype(np.float32),
+            "opacity": sample_lut(self.opacity, u).astype(np.float32),
+            "density": np.stack(
+                [sample_lut(self.density_luminance, u), sample_lut(self.density_opacity, u)],
+                axis=-1,
+            ).astype(np.float32),
+        }

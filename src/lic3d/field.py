@@ -108,7 +108,9 @@ class VectorField:
         self._data = arr
         self._spacing = _validate.vector3("spacing", spacing, positive_only=True)
         self._origin = _validate.vector3("origin", origin)
-        if not np.all(np.isfinite(self.extent)):
+        with np.errstate(over="ignore"):
+            finite_extent = np.all(np.isfinite(self.extent))
+        if not finite_extent:
             raise ValueError(f"spacing {self._spacing.tolist()} gives an infinite extent")
         self.n_nonfinite = n_bad
         self.uid = next(_uid)

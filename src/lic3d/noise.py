@@ -63,17 +63,41 @@ class NoiseTemplate:
         """Highest frequency in the template, cycles per voxel (0.5 when unknown)."""
         return self.band[1] if self.band else 0.5
 
-    def autocorrelation(self) -> np.ndarray:
-        """Periodic autocorrelation ``R[l] = mean(N(x) N(x + l e_x))`` for lags l = 0..n-1.
+    def autocorrelation(self, lags) -> np.ndarray:
+        """Autocorrelation of the *trilinearly reconstructed* noise along x, averaged over position.
 
-        Along x; for an isotropic template the other axes agree within sampling noise. Used to
-        predict the standard deviation of the LIC of this noise (:func:`lic_std`).
+        ``R~(d) = mean over positions a of N~(a) N~(a + d e_x)`` for lags ``d`` in voxels, where
+        N~ is the trilinear (GL) reconstruction. Writing the reconstruction with hat functions,
+        ``R~(d) = sum_m R(m) B(d_x - m_x) B(m_y) B(m_z)`` with R the template's periodic
+        autocorrelation at integer lags and ``B`` the cubic B-spline (the hat's autocorrelation:
+        ``B(0) = 2/3``, ``B(+-1) = 1/6``). This is the exact variance structure that the LIC of
+        straight streamlines through random positions sees; ``R~(0) < 1`` because interpolation
+        averages neighbouring voxels.
         """
         if "acf" not in self._cache:
-            spec = np.abs(np.fft.rfftn(self.data.astype(np.float64))) ** 2
-            acf = np.fft.irfftn(spec, s=self.data.shape) / self.data.size
-            self._cache["acf"] = acf[0, 0, :].copy()
-        return self._cache["acf"]
+            data = self.data.astype(np.float64)
+            spec = np.abs(np.fft.rfftn(data)) ** 2
+            acf = np.fft.irfftn(spec, s=data.shape, axes=(0, 1, 2)) / data.size  # [z, y, x]
+            b = (1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0)
+            yz = sum(
+                b[i + 1] * b[j + 1] * acf[i, j, :] for i in (-1, 0, 1) for j in (-1, 0, 1)
+            )
+            self._cache["acf"] = yz
+        yz = self._cache["acf"]
+        d = np.asarray(lags, dtype=np.float64)
+        base = np.floor(d).astype(np.int64)
+        out = np.zeros_like(d)
+        for offset in (-1, 0, 1, 2):
+            m = base + offset
+            out += yz[np.mod(m, yz.size)] * _cubic_bspline(d - m)
+        return out
+
+
+def _cubic_bspline(t: np.ndarray) -> np.ndarray:
+    t = np.abs(t)
+    return np.where(
+        t < 1.0, 2.0 / 3.0 - t**2 + 0.5 * t**3, np.where(t < 2.0, (2.0 - t) ** 3 / 6.0, 0.0)
+    )
 
 
 def _band_mask(n: int, lo: float, hi: float) -> np.ndarray:
@@ -97,7 +121,7 @@ def _dense(size: int, lo: float, hi: float, gen: np.random.Generator, seed) -> N
             f"band ({lo:g}, {hi:g}) holds no frequency of a {size}^3 grid (its frequencies are "
             f"multiples of 1/{size}); widen the band or increase size"
         )
-    data = np.fft.irfftn(np.fft.rfftn(white) * mask, s=white.shape)
+    data = np.fft.irfftn(np.fft.rfftn(white) * mask, s=white.shape, axes=(0, 1, 2))
     data -= data.mean()
     data /= data.std()
     return NoiseTemplate(data, kind="dense", band=(lo, hi), seed=seed)
@@ -141,20 +165,16 @@ def dense(size: int = 64, band: tuple[float, float] = (0.125, 0.25), rng=0) -> N
 
 
 def lic_std(noise: NoiseTemplate, weights: np.ndarray, step_voxels: float) -> float:
-    """Predicted standard deviation of the LIC of ``noise`` along a straight line.
+    """Predicted standard deviation of the LIC of ``noise`` along straight streamlines.
 
-    ``rho = sum_j w_j N(r + j h e)`` with normalised ``weights`` w (length 2n+1) and step ``h``
-    (``step_voxels`` in noise voxels) has variance ``sum_ij w_i w_j R(|i - j| h)``; R is the
-    template's autocorrelation, periodic and linearly interpolated between integer lags. The
-    renderer divides rho by this value so that its density transfer function sees a quantity of
-    roughly unit variance whatever the kernel, the number of steps and the noise.
+    ``rho = sum_j w_j N~(r + j h e)`` with normalised ``weights`` w (length 2n+1) and step ``h``
+    (``step_voxels``, in noise voxels) has variance ``sum_ij w_i w_j R~(|i - j| h)`` over random
+    positions r, with R~ from :meth:`NoiseTemplate.autocorrelation`. The renderer divides rho by
+    this value so that its density transfer function sees a quantity of unit variance whatever
+    the kernel, the number of steps and the noise.
     """
-    acf = noise.autocorrelation()
-    n = acf.size
     w = np.asarray(weights, dtype=np.float64)
-    lags = np.arange(w.size) * step_voxels
-    r = np.interp(np.mod(lags, n), np.arange(n + 1), np.append(acf, acf[0]))
-    # variance = sum_ij w_i w_j r[|i-j|]: r is symmetric Toeplitz, so use a correlation of w
+    r = noise.autocorrelation(np.arange(w.size) * float(step_voxels))
     corr = np.correlate(w, w, mode="full")[w.size - 1 :]  # c[l] = sum_i w_i w_{i+l}
     var = corr[0] * r[0] + 2.0 * np.dot(corr[1:], r[1:])
-    return float(np.sqrt(max(var, 1e-12 * r[0])))
+    return float(np.sqrt(max(var, 1e-12)))

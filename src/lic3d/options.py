@@ -25,10 +25,10 @@ from .transfer import TransferFunction
 Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
 
-#: Default streak half-length in integration steps (the paper used 20).
-DEFAULT_LIC_STEPS = 20
+#: Default streak half-length in integration steps (the paper used 20 in all).
+DEFAULT_LIC_STEPS = 30
 #: Default noise voxel: the field's largest extent divided by this.
-NOISE_VOXELS_ACROSS = 192
+NOISE_VOXELS_ACROSS = 256
 #: Most ray samples a single ray may take.
 MAX_RAY_SAMPLES = 100_000
 MAX_LIC_STEPS = 4096
@@ -48,12 +48,12 @@ def jitter_offsets() -> np.ndarray:
 
 
 def default_noise_scale(field: VectorField) -> float:
-    """World length of one noise voxel when none is given: ``max(extent) / 192``.
+    """World length of one noise voxel when none is given: ``max(extent) / 256``.
 
     The noise should be resolved by the *image*, not by the data: tying it to the grid spacing
     would make streaks 8x thicker on a 32^3 field than on a 256^3 field of the same domain. With
     the default band (wavelengths of 4-8 voxels) a field that fills a 512-pixel image gets streaks
-    about 5-10 pixels apart: fine detail without aliasing. For a degenerate (zero-extent) grid the
+    about 4-8 pixels apart: fine detail without aliasing. For a degenerate (zero-extent) grid the
     smallest spacing is used.
     """
     extent = float(np.max(field.extent))
@@ -110,7 +110,7 @@ def resolve_lic(
         Default ``lic3d.noise.dense()`` (64^3, band (1/8, 1/4) cycles per voxel, seed 0).
     noise_scale : float, optional
         World length of one noise voxel; default :func:`default_noise_scale`.
-    lic_steps : int, default 20
+    lic_steps : int, default 30
         Integration steps per direction, n (0 .. 4096). The streak is 2 n + 1 samples long.
     lic_step : float, optional
         Step h in world units along the streamline (both for tracing and for the quadrature);
@@ -139,6 +139,16 @@ def resolve_lic(
     _validate.choice("integrator", integrator, INTEGRATORS)
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
     return LicOptions(noise, scale, n, h, kernel, integrator, texture_format)
+
+
+def check_points(points) -> np.ndarray:
+    """Validate world points for a probe: finite, shape (N, 3); returns float64."""
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3) in world (x, y, z); got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite (no NaN or Inf)")
+    return pts
 
 
 def resolve_background(background) -> tuple[float, float, float, float]:
@@ -188,7 +198,7 @@ class RenderOptions:
 
     def max_samples(self, field: VectorField) -> int:
         """Upper bound on samples along one ray through the field's box."""
-        return int(math.ceil(float(np.linalg.norm(field.extent)) / self.ray_step)) + 2
+        return math.ceil(float(np.linalg.norm(field.extent)) / self.ray_step) + 2
 
 
 def _default_transfer(colormap) -> TransferFunction:

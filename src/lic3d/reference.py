@@ -29,13 +29,14 @@ from .frame import Frame
 from .options import (
     MIN_SPEED,
     LicOptions,
+    check_points,
     jitter_offsets,
     resolve_lic,
     resolve_render,
 )
 from .transfer import Z_RANGE, sample_lut
 
-__all__ = ["probe", "render"]
+__all__ = ["probe", "render", "trace"]
 
 
 class _Scene:
@@ -94,43 +95,52 @@ class _Scene:
         k4 = self.direction(p + h * k3)
         return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
-    def lic(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
-        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there."""
+    def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+
+    def side(self, r, k0, sign, acc, wsum) -> tuple[np.ndarray, np.ndarray]:
+        """One side of the streamline through r: adds to acc, wsum; returns (end, steps)."""
         n = self.opts.lic_steps
         w = self.opts.weights
-        acc = w[n] * self.noise_at(r)
-        wsum = np.full(len(r), w[n])
-        k0 = np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+        p = r.copy()
+        k = k0.copy()
+        steps = np.zeros(len(r), dtype=np.int64)
+        alive = np.ones(len(r), dtype=bool)
+        for j in range(1, n + 1):
+            alive &= np.any(k != 0.0, axis=-1)
+            idx = np.flatnonzero(alive)
+            if idx.size == 0:
+                break
+            moved = self.integrate(p[idx], sign * self.opts.lic_step, k[idx])
+            inside = self.in_domain(moved)
+            alive[idx[~inside]] = False
+            idx, moved = idx[inside], moved[inside]
+            p[idx] = moved
+            acc[idx] += w[n + sign * j] * self.noise_at(moved)
+            wsum[idx] += w[n + sign * j]
+            steps[idx] += 1
+            if j < n:
+                k[idx] = self.direction(moved)
+        self.lic_steps += int(steps.sum())
+        return p, steps
+
+    def lic(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there."""
+        w0 = self.opts.weights[self.opts.lic_steps]
+        acc = w0 * self.noise_at(r)
+        wsum = np.full(len(r), w0)
+        k0 = self.start_direction(r, v_r)
         self.lic_evaluations += len(r)
-        for sign in (1, -1):
-            p = r.copy()
-            k = k0.copy()
-            alive = np.ones(len(r), dtype=bool)
-            for j in range(1, n + 1):
-                alive &= np.any(k != 0.0, axis=-1)
-                idx = np.flatnonzero(alive)
-                if idx.size == 0:
-                    break
-                moved = self.integrate(p[idx], sign * self.opts.lic_step, k[idx])
-                inside = self.in_domain(moved)
-                alive[idx[~inside]] = False
-                idx, moved = idx[inside], moved[inside]
-                p[idx] = moved
-                acc[idx] += w[n + sign * j] * self.noise_at(moved)
-                wsum[idx] += w[n + sign * j]
-                self.lic_steps += idx.size
-                if j < n:
-                    k[idx] = self.direction(moved)
+        self.side(r, k0, 1, acc, wsum)
+        self.side(r, k0, -1, acc, wsum)
         return acc / wsum
 
 
-def _points(points) -> np.ndarray:
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"points must have shape (N, 3); got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("points must be finite (no NaN or Inf)")
-    return pts
+def _scene_points(field: VectorField, points, lic_options: dict):
+    lic = resolve_lic(field, **lic_options)
+    scene = _Scene(field, lic)
+    local = check_points(points) - field.origin
+    return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 
 def probe(field: VectorField, points, **lic_options) -> np.ndarray:
@@ -139,13 +149,16 @@ def probe(field: VectorField, points, **lic_options) -> np.ndarray:
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
     ``kernel``, ``integrator``, ``texture_format``); returns shape (N,).
     """
-    lic = resolve_lic(field, **lic_options)
-    pts = _points(points)
-    if len(pts) == 0:
-        return np.zeros(0)
-    scene = _Scene(field, lic)
-    local = pts - field.origin
-    return scene.lic(local, scene.field_at(local)[:, :3])
+    scene, local, v = _scene_points(field, points, lic_options)
+    return scene.lic(local, v) if len(local) else np.zeros(0)
+
+
+def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
+    """Forward streamline end points and step counts, as :meth:`lic3d.Renderer.trace`."""
+    scene, local, v = _scene_points(field, points, lic_options)
+    zeros = np.zeros(len(local))
+    end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy())
+    return end + field.origin, steps
 
 
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:

@@ -18,6 +18,7 @@ from .options import (
     MIN_SPEED,
     LicOptions,
     RenderOptions,
+    check_points,
     jitter_offsets,
     resolve_lic,
     resolve_render,
@@ -51,6 +52,7 @@ class Variant:
     perspective: bool = True
     jitter: bool = True
     counters: bool = False
+    trace: bool = False
 
     def defines(self) -> dict[str, object]:
         defines: dict[str, object] = {
@@ -63,6 +65,8 @@ class Variant:
         if self.program == "raycast":
             defines["PERSPECTIVE"] = self.perspective
             defines["JITTER"] = self.jitter
+        else:
+            defines["TRACE"] = self.trace
         return defines
 
 
@@ -292,7 +296,7 @@ class Renderer:
 
     def _read_counters(self) -> dict[str, int]:
         values = np.frombuffer(self._counter_buffer.read(), dtype=np.uint32)
-        return {name: int(v) for name, v in zip(_COUNTERS, values)}
+        return {name: int(v) for name, v in zip(_COUNTERS, values, strict=True)}
 
     # -- public API ---------------------------------------------------------------------------
     def render(
@@ -409,32 +413,49 @@ class Renderer:
             World positions ``(x, y, z)``. Outside the domain rho is the noise value there.
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
-            ``texture_format``.
+            ``texture_format`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
         ndarray, shape (N,), float64
-            rho at each point (unnormalised: the noise's units, unit variance before the LIC).
+            rho at each point (unnormalised: the noise has unit variance before the LIC).
         """
+        return self._points_pass(field, points, lic_options, trace=False)
+
+    def trace(self, field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
+        """Follow the streamline forward from each point as the LIC does.
+
+        Up to ``lic_steps`` steps of ``lic_step`` with the chosen ``integrator``, stopping where
+        the LIC stops (domain exit, zero speed). Same keywords as :meth:`probe`.
+
+        Returns
+        -------
+        end : ndarray, shape (N, 3), float64
+            World position of the last point reached.
+        steps : ndarray, shape (N,), int
+            Steps taken (``lic_steps`` unless the trace stopped early).
+        """
+        out = self._points_pass(field, points, lic_options, trace=True)
+        return out[:, :3] + field.origin, np.rint(out[:, 3]).astype(np.int64)
+
+    def _points_pass(self, field: VectorField, points, lic_options: dict, *, trace: bool):
         lic = resolve_lic(field, **lic_options)
-        pts = np.asarray(points, dtype=np.float64)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"points must have shape (N, 3); got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise ValueError("points must be finite (no NaN or Inf)")
+        pts = check_points(points)
         count = pts.shape[0]
+        comps = 4 if trace else 1
         if count == 0:
-            return np.zeros(0)
+            return np.zeros((0, comps) if trace else 0)
         ctx = self.ctx
         width = min(count, _PROBE_WIDTH)
         height = -(-count // width)
 
         def make() -> dict[str, object]:
-            tex = ctx.texture((width, height), 1, dtype="f4")
+            tex = ctx.texture((width, height), comps, dtype="f4")
             return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
 
-        target, _ = self._probe_targets.fetch((width, height), make)
-        program, vao = self._program(Variant("probe", lic.integrator, lic.texture_format))
+        target, _ = self._probe_targets.fetch((width, height, comps), make)
+        variant = Variant("probe", lic.integrator, lic.texture_format, trace=trace)
+        program, vao = self._program(variant)
         self._bind_lic(program, field, lic)
         local = np.zeros((count, 4), dtype=np.float32)
         local[:, :3] = pts - field.origin
@@ -445,11 +466,12 @@ class Renderer:
             _set(program, "u_width", width)
             target["fbo"].use()
             vao.render(moderngl.TRIANGLES, vertices=3)
-            raw = target["fbo"].read(components=1, dtype="f4")
+            raw = target["fbo"].read(components=comps, dtype="f4")
         finally:
             buffer.release()
         self.check_error()
-        return np.frombuffer(raw, dtype=np.float32)[:count].astype(np.float64)
+        values = np.frombuffer(raw, dtype=np.float32).reshape(-1, comps)[:count]
+        return values.astype(np.float64) if trace else values[:, 0].astype(np.float64)
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:

@@ -132,21 +132,27 @@ def _unit_table(name: str, value) -> np.ndarray:
     return out
 
 
+def z_table(points, n: int = LUT_SIZE) -> np.ndarray:
+    """Tabulate a piecewise-linear function of z = rho / rho_std given by ``(z, y)`` points.
+
+    The table covers z in [-Z_RANGE, Z_RANGE] (see :func:`piecewise`).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points must be a sequence of (z, y) pairs; got shape {pts.shape}")
+    return piecewise(np.column_stack([(pts[:, 0] + Z_RANGE) / (2 * Z_RANGE), pts[:, 1]]), n)
+
+
 def _default_opacity() -> np.ndarray:
-    return piecewise([(0.0, 0.0), (0.15, 0.0), (1.0, 0.6)])
+    return piecewise([(0.0, 0.0), (0.4, 0.0), (1.0, 1.0)])
 
 
 def _default_density_opacity() -> np.ndarray:
-    # z in [-4, 4] -> u = (z + 4) / 8: transparent below z = -0.5, opaque streaks above z = 1.5
-    return piecewise(
-        [((-0.5 + Z_RANGE) / (2 * Z_RANGE), 0.0), ((1.5 + Z_RANGE) / (2 * Z_RANGE), 1.0)]
-    )
+    return z_table([(0.3, 0.0), (1.2, 1.0)])
 
 
 def _default_density_luminance() -> np.ndarray:
-    return piecewise(
-        [((-1.0 + Z_RANGE) / (2 * Z_RANGE), 0.25), ((2.0 + Z_RANGE) / (2 * Z_RANGE), 1.0)]
-    )
+    return z_table([(-1.0, 0.3), (2.0, 1.0)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,14 +163,16 @@ class TransferFunction:
     ----------
     colormap : str or array_like (m, 3), default "magma"
         Colour by normalised speed t; see :func:`colormap`.
-    opacity : array_like (m,), default: 0 up to t = 0.15, then rising linearly to 0.6 at t = 1
+    opacity : array_like (m,), default: 0 up to t = 0.4, then rising linearly to 1 at t = 1
         Importance opacity per reference length (one noise voxel) as a function of t.
         All zeros gives an empty scene.
     magnitude_range : (lo, hi) or None, default None
         Speeds (world units) mapped to t = 0 and t = 1; None means ``(0, vmax)``.
-    density_opacity : array_like (m,), default: ramp from 0 at z = -0.5 to 1 at z = 1.5
-        Opacity factor as a function of z = rho / rho_std over [-4, 4].
-    density_luminance : array_like (m,), default: ramp from 0.25 at z = -1 to 1 at z = 2
+    density_opacity : array_like (m,), default: ramp from 0 at z = 0.3 to 1 at z = 1.2
+        Opacity factor as a function of z = rho / rho_std over [-4, 4] (see :func:`z_table`).
+        The default makes the bright third of the streaks opaque and the rest clear, so the
+        first few visible samples of a ray decide its pixel: crisp streaks, not a fog.
+    density_luminance : array_like (m,), default: ramp from 0.3 at z = -1 to 1 at z = 2
         Brightness factor as a function of z.
     """
 

@@ -20,7 +20,7 @@ class GLUnavailableError(RuntimeError):
 
 
 def create_context() -> moderngl.Context:
-    """Create a standalone EGL context, or raise :class:`GLUnavailableError` saying what to install."""
+    """Create a standalone EGL context; :class:`GLUnavailableError` says what to install."""
     try:
         return moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
     except Exception as exc:  # glcontext raises plain Exceptions with driver-specific text

@@ -41,29 +41,40 @@ float kernel_weight(int j) {
     return texelFetch(u_kernel, ivec2(u_lic_steps + j, 0), 0).r;
 }
 
+// Walks one side (sgn = +1 forward, -1 backward) of the streamline through r, whose unit
+// direction k0 is known (zero: the flow stops at r), adding w_j N(p_j) to acc and w_j to wsum.
+// Returns the last point reached; `taken` counts the steps taken.
+vec3 lic_side(vec3 r, vec3 k0, int sgn, inout float acc, inout float wsum, inout int taken) {
+    float h = float(sgn) * u_lic_step;
+    vec3 p = r;
+    vec3 k = k0;
+    for (int j = 1; j <= u_lic_steps; ++j) {
+        if (k == vec3(0.0)) break;   // the flow stops here
+        vec3 next = integrate(p, h, k);
+        if (!in_domain(next)) break;
+        p = next;
+        float w = kernel_weight(sgn * j);
+        acc += w * noise_at(p);
+        wsum += w;
+        ++taken;
+        if (j < u_lic_steps) k = direction(p);
+    }
+    return p;
+}
+
+// Unit direction at r if r is inside the domain, else zero (outside, rho is N(r)).
+vec3 start_direction(vec3 r, vec3 v_r) {
+    return in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+}
+
 // rho at local position r, where v_r is the (already fetched) field vector at r.
 float lic(vec3 r, vec3 v_r) {
-    float w = kernel_weight(0);
-    float acc = w * noise_at(r);
-    float wsum = w;
-    vec3 k0 = in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+    float wsum = kernel_weight(0);
+    float acc = wsum * noise_at(r);
+    vec3 k0 = start_direction(r, v_r);
     int taken = 0;
-    for (int side = 0; side < 2; ++side) {
-        float h = side == 0 ? u_lic_step : -u_lic_step;
-        int sgn = side == 0 ? 1 : -1;
-        vec3 p = r;
-        vec3 k = k0;
-        for (int j = 1; j <= u_lic_steps; ++j) {
-            if (k == vec3(0.0)) break;   // the flow stops here
-            p = integrate(p, h, k);
-            if (!in_domain(p)) break;
-            w = kernel_weight(sgn * j);
-            acc += w * noise_at(p);
-            wsum += w;
-            ++taken;
-            if (j < u_lic_steps) k = direction(p);
-        }
-    }
+    lic_side(r, k0, 1, acc, wsum, taken);
+    lic_side(r, k0, -1, acc, wsum, taken);
     COUNT(c_lic_evaluations, 1);
     COUNT(c_lic_steps, taken);
     return acc / wsum;

@@ -1,18 +1,27 @@
 #version 430
-// Evaluates rho at a list of points: fragment (x, y) handles point y * u_width + x.
+// Evaluates rho at a list of points (or, with TRACE, where the forward trace from each ends):
+// fragment (x, y) handles point y * u_width + x.
 #include "lic.glsl"
 
 layout(std430, binding = 1) readonly buffer Points { vec4 points[]; };
 uniform int u_count;
 uniform int u_width;
-out float frag_rho;
+#ifdef TRACE
+out vec4 frag_out;   // end point of the forward trace (local) and the number of steps taken
+#else
+out float frag_out;  // rho
+#endif
 
 void main() {
     int i = int(gl_FragCoord.y) * u_width + int(gl_FragCoord.x);
-    if (i >= u_count) {
-        frag_rho = 0.0;
-        return;
-    }
-    vec3 r = points[i].xyz;
-    frag_rho = lic(r, field_texel(r).xyz);
+    vec3 r = points[min(i, u_count - 1)].xyz;
+    vec3 v_r = field_texel(r).xyz;
+#ifdef TRACE
+    float acc = 0.0, wsum = 0.0;
+    int taken = 0;
+    vec3 end = lic_side(r, start_direction(r, v_r), 1, acc, wsum, taken);
+    frag_out = vec4(end, float(taken));
+#else
+    frag_out = lic(r, v_r);
+#endif
 }

@@ -1,0 +1,85 @@
+"""Cameras and the rays they generate (no GL)."""
+
+import numpy as np
+import pytest
+
+import lic3d
+from lic3d import Camera
+
+
+def test_basis_and_centre_ray():
+    cam = Camera((0, -5, 0), (0, 0, 0), (0, 0, 1))
+    np.testing.assert_allclose(cam.forward, [0, 1, 0])
+    np.testing.assert_allclose(cam.right, [1, 0, 0])
+    np.testing.assert_allclose(cam.up, [0, 0, 1])
+    q, d, t_eye = cam.rays(3, 3)
+    np.testing.assert_allclose(q[1, 1], [0, 0, 0])
+    np.testing.assert_allclose(d[1, 1], [0, 1, 0])
+    np.testing.assert_allclose(t_eye[1, 1], -5)
+    # every ray starts at the eye
+    eye = q + t_eye[..., None] * d
+    np.testing.assert_allclose(eye, np.broadcast_to([0, -5, 0], q.shape), atol=1e-12)
+
+
+def test_field_of_view():
+    cam = Camera((0, 0, 10), (0, 0, 0), (0, 1, 0), fov=90)
+    q, d, _ = cam.rays(2, 2)
+    # pixel centres at ndc +-0.5; the focal plane spans +-10 at 90 degrees
+    np.testing.assert_allclose(np.abs(q[..., :2]), 5.0)
+    assert cam.half_extent(2.0) == pytest.approx((20.0, 10.0))
+
+
+def test_orthographic_rays_are_parallel():
+    cam = Camera((0, 0, 10), (0, 0, 0), (0, 1, 0), projection="orthographic", parallel_scale=2)
+    q, d, t_eye = cam.rays(4, 2)
+    np.testing.assert_allclose(d, np.broadcast_to([0, 0, -1], d.shape))
+    np.testing.assert_allclose(t_eye, -10)
+    assert q[..., 1].max() == pytest.approx(1.0)  # row centres at +-0.5 of the half height 2
+
+
+def test_orbit_frames_the_field():
+    field = lic3d.datasets.uniform((4, 4, 4))
+    cam = Camera.orbit(field, azimuth=0, elevation=0)
+    np.testing.assert_allclose(cam.focal_point, [0.5, 0.5, 0.5])
+    np.testing.assert_allclose(cam.forward, [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(cam.right, [1, 0, 0], atol=1e-12)
+    radius = np.sqrt(3) / 2
+    # the bounding sphere fits in the vertical field of view
+    assert radius / cam.distance < np.sin(np.radians(cam.fov / 2))
+    side = Camera.orbit(field, azimuth=90, elevation=0)
+    np.testing.assert_allclose(side.forward, [-1, 0, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("elevation", [90, -90])
+def test_orbit_straight_down_or_up(elevation):
+    cam = Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), azimuth=0, elevation=elevation)
+    np.testing.assert_allclose(cam.forward, [0, 0, -np.sign(elevation)], atol=1e-12)
+    assert abs(np.dot(cam.up, cam.forward)) < 1e-12
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"view_up": (0, 1, 0)}, "view_up .* is parallel to the view direction"),
+        ({"view_up": (0, 0, 0)}, "view_up must be a non-zero vector"),
+        ({"focal_point": (0, -5, 0)}, "focal_point must differ from position"),
+        ({"fov": 0}, "fov must be > 0"),
+        ({"fov": 180}, "fov must be <= 179"),
+        ({"projection": "fisheye"}, "projection must be one of 'perspective', 'orthographic'"),
+        ({"position": (np.nan, 0, 0)}, "position must be finite"),
+        ({"parallel_scale": -1.0}, "parallel_scale must be > 0"),
+    ],
+)
+def test_camera_errors(kwargs, match):
+    args = {"position": (0, -5, 0), "focal_point": (0, 0, 0), "view_up": (0, 0, 1)} | kwargs
+    with pytest.raises(ValueError, match=match):
+        Camera(**args)
+
+
+def test_orbit_errors():
+    with pytest.raises(ValueError, match="field_or_bounds must be a VectorField"):
+        Camera.orbit([1, 2, 3])
+    with pytest.raises(ValueError, match="elevation must be <= 90"):
+        Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), elevation=91)
+    with pytest.raises(ValueError, match="distance must be > 0"):
+        Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), distance=0)

@@ -68,7 +68,8 @@ def compare_reference(request):
             Image.fromarray(rgba).save(path)
             return
         assert path.exists(), f"missing {path}; run pytest --regenerate-references"
-        expected = np.asarray(Image.open(path).convert("RGBA"))
+        with Image.open(path) as image:
+            expected = np.asarray(image.convert("RGBA"))
         assert expected.shape == rgba.shape, f"{name}: shape {rgba.shape} != {expected.shape}"
         diff = np.abs(rgba.astype(np.int16) - expected.astype(np.int16))
         worst = int(diff.max())

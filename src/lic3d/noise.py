@@ -79,9 +79,7 @@ class NoiseTemplate:
             spec = np.abs(np.fft.rfftn(data)) ** 2
             acf = np.fft.irfftn(spec, s=data.shape, axes=(0, 1, 2)) / data.size  # [z, y, x]
             b = (1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0)
-            yz = sum(
-                b[i + 1] * b[j + 1] * acf[i, j, :] for i in (-1, 0, 1) for j in (-1, 0, 1)
-            )
+            yz = sum(b[i + 1] * b[j + 1] * acf[i, j, :] for i in (-1, 0, 1) for j in (-1, 0, 1))
             self._cache["acf"] = yz
         yz = self._cache["acf"]
         d = np.asarray(lags, dtype=np.float64)

@@ -1,0 +1,140 @@
+"""Shader preprocessing and compile errors, the GL context error, and the command line."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import lic3d
+from lic3d import cli
+from lic3d.gl import shaders
+
+
+def test_preprocess_keeps_version_first_and_inserts_defines():
+    src = shaders.preprocess("raycast.frag", {"FOO": True, "BAR": 3, "OFF": False})
+    lines = src.splitlines()
+    assert lines[0] == "#version 430"
+    assert lines[1:3] == ["#define BAR 3", "#define FOO"]
+    assert "OFF" not in src
+    assert "#include" not in src
+    # field.glsl is included by lic.glsl only once although raycast.frag needs it through lic
+    assert src.count("vec4 field_texel(vec3 p)") == 1
+    assert src.count("float lic(vec3 r, vec3 v_r)") == 1
+
+
+def test_variants_compile_out_unused_features():
+    from lic3d.renderer import Variant
+
+    euler = shaders.preprocess("raycast.frag", Variant("raycast", "euler", "rgba16f").defines())
+    rk4 = Variant("raycast", "rk4", "rgba8", counters=True).defines()
+    assert "#define INTEGRATOR_EULER" in euler and "#define COUNTERS" not in euler
+    assert "#define FIELD_RGBA8" not in euler
+    assert {"INTEGRATOR_RK4", "FIELD_RGBA8", "COUNTERS"} <= set(rk4)
+
+
+def test_compile_error_carries_defines_and_numbered_source(renderer, monkeypatch):
+    original = shaders.load
+    broken = original("probe.frag").replace("frag_out = lic(r, v_r);", "frag_out = nope;")
+    monkeypatch.setattr(
+        shaders, "load", lambda name: broken if name == "broken.frag" else original(name)
+    )
+    cache = shaders.ProgramCache(renderer.ctx)
+    with pytest.raises(lic3d.ShaderCompileError) as info:
+        cache.get("fullscreen.vert", "broken.frag", {"INTEGRATOR_EULER": True, "MIN_SPEED": "1e-6"})
+    message = str(info.value)
+    assert "INTEGRATOR_EULER" in message and "nope" in message
+    assert "   1  #version 430" in message
+
+
+def test_missing_egl_says_what_to_install(monkeypatch):
+    import moderngl
+
+    def fail(**kwargs):
+        raise Exception("libEGL.so: cannot open shared object file")
+
+    monkeypatch.setattr(moderngl, "create_context", fail)
+    with pytest.raises(lic3d.GLUnavailableError, match="libegl1.*libgl1-mesa-dri"):
+        lic3d.Renderer(size=8)
+
+
+def test_close_is_idempotent():
+    r = lic3d.Renderer(size=8)
+    r.close()
+    r.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        r.render(lic3d.datasets.uniform((3, 3, 3)))
+
+
+def test_render_function(tornado_small):
+    frame = lic3d.render(tornado_small, size=(20, 10))
+    assert frame.rgba.shape == (10, 20, 4)
+
+
+def test_cli_render_dataset(tmp_path, capsys):
+    out = tmp_path / "rot.png"
+    rc = cli.main(
+        [
+            "render",
+            "rotation",
+            "--shape",
+            "12",
+            "--size",
+            "40x24",
+            "--out",
+            str(out),
+            "--azimuth",
+            "10",
+            "--integrator",
+            "rk4",
+            "--lic-steps",
+            "8",
+        ]
+    )
+    assert rc == 0
+    with Image.open(out) as image:
+        assert image.size == (40, 24) and image.mode == "RGBA"
+        assert np.asarray(image)[..., 3].min() == 255  # CLI default background is black
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_cli_render_npy_and_errors(tmp_path, capsys):
+    npy = tmp_path / "f.npy"
+    np.save(npy, lic3d.datasets.uniform((4, 5, 6)).data)
+    out = tmp_path / "u.png"
+    assert (
+        cli.main(
+            [
+                "render",
+                str(npy),
+                "--out",
+                str(out),
+                "--size",
+                "16",
+                "--spacing",
+                "0.2,0.25,0.3",
+                "--background",
+                "none",
+                "-q",
+            ]
+        )
+        == 0
+    )
+    with Image.open(out) as image:
+        assert image.size == (16, 16)
+    assert cli.main(["render", "nothing", "--out", str(out)]) == 2
+    assert "source must be one of tornado" in capsys.readouterr().err
+    assert cli.main(["render", str(tmp_path / "missing.npy"), "--out", str(out)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert cli.main(["render", "tornado", "--out", str(out), "--lic-steps", "-1"]) == 2
+    assert "lic_steps must be" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["render", "tornado", "--out", str(out), "--size", "0x"])
+
+
+def test_cli_info_and_module_entry_point():
+    result = subprocess.run(
+        [sys.executable, "-m", "lic3d", "info"], capture_output=True, text=True, check=True
+    )
+    assert "GL_RENDERER:" in result.stdout and "GL_MAX_3D_TEXTURE_SIZE" in result.stdout

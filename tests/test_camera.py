@@ -23,7 +23,7 @@ def test_basis_and_centre_ray():
 
 def test_field_of_view():
     cam = Camera((0, 0, 10), (0, 0, 0), (0, 1, 0), fov=90)
-    q, d, _ = cam.rays(2, 2)
+    q, _, _ = cam.rays(2, 2)
     # pixel centres at ndc +-0.5; the focal plane spans +-10 at 90 degrees
     np.testing.assert_allclose(np.abs(q[..., :2]), 5.0)
     assert cam.half_extent(2.0) == pytest.approx((20.0, 10.0))

@@ -185,7 +185,7 @@ def test_probe_input_errors(renderer, tornado_small):
         renderer.probe(tornado_small, np.zeros((1, 3)), lic_step=0)
     with pytest.raises(ValueError, match="noise_scale must be finite"):
         renderer.probe(tornado_small, np.zeros((1, 3)), noise_scale=np.inf)
-    with pytest.raises(ValueError, match="noise must be a lic3d.noise.NoiseTemplate"):
+    with pytest.raises(ValueError, match=r"noise must be a lic3d\.noise\.NoiseTemplate"):
         renderer.probe(tornado_small, np.zeros((1, 3)), noise=np.zeros((4, 4, 4)))
-    with pytest.raises(ValueError, match="field must be a lic3d.VectorField"):
+    with pytest.raises(ValueError, match=r"field must be a lic3d\.VectorField"):
         renderer.probe(np.zeros((4, 4, 4, 3)), np.zeros((1, 3)))

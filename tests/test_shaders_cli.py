@@ -55,7 +55,7 @@ def test_missing_egl_says_what_to_install(monkeypatch):
         raise Exception("libEGL.so: cannot open shared object file")
 
     monkeypatch.setattr(moderngl, "create_context", fail)
-    with pytest.raises(lic3d.GLUnavailableError, match="libegl1.*libgl1-mesa-dri"):
+    with pytest.raises(lic3d.GLUnavailableError, match=r"libegl1.*libgl1-mesa-dri"):
         lic3d.Renderer(size=8)
 
 

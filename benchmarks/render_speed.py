@@ -76,7 +76,9 @@ def median_time(fn, repeats: int) -> float:
 def raw_fetch_rate(ctx: moderngl.Context, size: int, pairs: int, repeats: int) -> float:
     """Dependent trilinear fetches per second at a size x size viewport."""
     rng = np.random.default_rng(0)
-    field = ctx.texture3d((128,) * 3, 4, rng.random((128,) * 3 + (4,)).astype("f2").tobytes(), dtype="f2")
+    field = ctx.texture3d(
+        (128,) * 3, 4, rng.random((128,) * 3 + (4,)).astype("f2").tobytes(), dtype="f2"
+    )
     noise = ctx.texture3d((64,) * 3, 1, rng.random((64,) * 3).astype("f4").tobytes(), dtype="f4")
     for tex in (field, noise):
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -119,7 +121,10 @@ def main() -> int:
     with lic3d.Renderer(size=(64, 64)) as small, lic3d.Renderer(size=(big, big)) as r:
         info = r.info
         out("lic3d render_speed benchmark")
-        out(f"machine: {platform.platform()}, {os.cpu_count()} CPUs, Python {sys.version.split()[0]}")
+        out(
+            f"machine: {platform.platform()}, {os.cpu_count()} CPUs, "
+            f"Python {platform.python_version()}"
+        )
         out(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
         out(f"date: {time.strftime('%Y-%m-%d %H:%M:%S')}")
         out()
@@ -128,29 +133,37 @@ def main() -> int:
         gpu_s = median_time(lambda: small.render(small_field), repeats)
         ref_s = median_time(lambda: lic3d.reference.render(small_field, size=(64, 64)), 1)
         out("1. GPU render vs NumPy reference (tornado 32^3, 64x64, default settings)")
-        out(f"   GPU {gpu_s * 1e3:9.1f} ms | reference {ref_s * 1e3:9.1f} ms | "
-            f"reference / GPU = {ref_s / gpu_s:.1f}x")
+        out(
+            f"   GPU {gpu_s * 1e3:9.1f} ms | reference {ref_s * 1e3:9.1f} ms | "
+            f"reference / GPU = {ref_s / gpu_s:.1f}x"
+        )
         out()
 
         # 3. raw fetch rate (measured before 2 so 2 can be expressed against it)
         rate = raw_fetch_rate(r.ctx, big, pairs=32, repeats=repeats)
-        out(f"3. raw dependent trilinear fetch rate ({big}x{big}, RGBA16F 128^3 + R32F 64^3): "
-            f"{rate / 1e6:.0f} M fetches/s")
+        out(
+            f"3. raw dependent trilinear fetch rate ({big}x{big}, RGBA16F 128^3 + R32F 64^3): "
+            f"{rate / 1e6:.0f} M fetches/s"
+        )
         out()
 
         # 2. LIC inner loop
         out(f"2. LIC inner loop (tornado 128^3, {big}x{big}, default settings)")
-        out("   integrator | render ms | LIC evals | LIC steps | M steps/s | M fetches/s | "
-            "of raw rate")
+        out(
+            "   integrator | render ms | LIC evals | LIC steps | M steps/s | M fetches/s | "
+            "of raw rate"
+        )
         for integrator in ("euler", "midpoint", "rk4"):
             counted = r.render(field, integrator=integrator, counters=True).stats
             seconds = median_time(lambda i=integrator: r.render(field, integrator=i), repeats)
             steps = counted["lic_steps"]
             # ray samples also fetch the field once each; count them as fetches too
             fetches = steps * FETCHES_PER_STEP[integrator] + counted["ray_samples"]
-            out(f"   {integrator:10s} | {seconds * 1e3:9.1f} | {counted['lic_evaluations']:9d} | "
+            out(
+                f"   {integrator:10s} | {seconds * 1e3:9.1f} | {counted['lic_evaluations']:9d} | "
                 f"{steps:9d} | {steps / seconds / 1e6:9.1f} | {fetches / seconds / 1e6:11.1f} | "
-                f"{fetches / seconds / rate:10.0%}")
+                f"{fetches / seconds / rate:10.0%}"
+            )
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "render_speed.txt").write_text("\n".join(lines) + "\n")
     return 0

@@ -138,3 +138,29 @@ def test_cli_info_and_module_entry_point():
         [sys.executable, "-m", "lic3d", "info"], capture_output=True, text=True, check=True
     )
     assert "GL_RENDERER:" in result.stdout and "GL_MAX_3D_TEXTURE_SIZE" in result.stdout
+
+
+def test_matplotlib_colormap_names_are_accepted(monkeypatch):
+    """Any matplotlib colormap name works when matplotlib is importable (stubbed here)."""
+    import types
+
+    class Map:
+        def __call__(self, u):
+            u = np.asarray(u)
+            return np.stack([u, 1 - u, np.full_like(u, 0.5), np.ones_like(u)], axis=-1)
+
+    stub = types.ModuleType("matplotlib")
+    stub.colormaps = {"stubmap": Map()}
+    monkeypatch.setitem(sys.modules, "matplotlib", stub)
+    table = lic3d.transfer.colormap("stubmap")
+    assert table.shape == (256, 3)
+    np.testing.assert_allclose(table[-1], [1, 0, 0.5])
+    with pytest.raises(ValueError, match="colormap must be one of magma"):
+        lic3d.transfer.colormap("not-in-stub")
+
+
+def test_builtin_colormaps():
+    for name in lic3d.transfer.BUILTIN_COLORMAPS:
+        table = lic3d.transfer.colormap(name)
+        assert table.shape == (256, 3) and 0 <= table.min() and table.max() <= 1
+    np.testing.assert_allclose(lic3d.transfer.colormap("gray")[[0, -1]], [[0, 0, 0], [1, 1, 1]])

@@ -42,27 +42,26 @@ def oblique():
 TOLERANCE = {"rgba32f": 1e-3, "rgba16f": 1e-3, "rgba8": 2e-2}
 
 
+ORACLE = dict(noise=noise.dense(32, rng=4), noise_scale=1 / 40, lic_steps=12, lic_step=0.01)
+
+
+def oracle(points, kernel):
+    """sum_j w_j N(r + j h d) for the straight streamlines of the oblique uniform flow."""
+    n, h = ORACLE["lic_steps"], ORACLE["lic_step"]
+    w = lic3d.kernels.weights(kernel, n)
+    return sum(
+        w[j + n]
+        * trilinear_periodic(ORACLE["noise"], ORACLE["noise_scale"], points + j * h * DIRECTION)
+        for j in range(-n, n + 1)
+    )
+
+
 @pytest.mark.parametrize("fmt", ["rgba32f", "rgba16f", "rgba8"])
 @pytest.mark.parametrize("kernel", ["gaussian", "box"])
 def test_uniform_flow_oracle(renderer, oblique, fmt, kernel):
     field, points = oblique
-    tpl = noise.dense(32, rng=4)
-    n, h, scale = 12, 0.01, 1 / 40
-    rho = renderer.probe(
-        field,
-        points,
-        noise=tpl,
-        noise_scale=scale,
-        lic_steps=n,
-        lic_step=h,
-        kernel=kernel,
-        texture_format=fmt,
-    )
-    w = lic3d.kernels.weights(kernel, n)
-    expected = np.zeros(len(points))
-    for j in range(-n, n + 1):
-        expected += w[j + n] * trilinear_periodic(tpl, scale, points + j * h * DIRECTION)
-    err = np.abs(rho - expected)
+    rho = renderer.probe(field, points, kernel=kernel, texture_format=fmt, **ORACLE)
+    err = np.abs(rho - oracle(points, kernel))
     assert err.max() < TOLERANCE[fmt], f"{fmt}: max error {err.max():.2e}"
     if fmt != "rgba32f":  # the tolerance is not so loose that it hides the format's real error
         assert err.max() > TOLERANCE[fmt] / 20
@@ -70,23 +69,8 @@ def test_uniform_flow_oracle(renderer, oblique, fmt, kernel):
 
 def test_uniform_flow_oracle_reference(oblique):
     field, points = oblique
-    tpl = noise.dense(32, rng=4)
-    n, h, scale = 12, 0.01, 1 / 40
-    rho = lic3d.reference.probe(
-        field,
-        points,
-        noise=tpl,
-        noise_scale=scale,
-        lic_steps=n,
-        lic_step=h,
-        texture_format="rgba32f",
-    )
-    w = lic3d.kernels.weights("gaussian", n)
-    expected = sum(
-        w[j + n] * trilinear_periodic(tpl, scale, points + j * h * DIRECTION)
-        for j in range(-n, n + 1)
-    )
-    np.testing.assert_allclose(rho, expected, atol=1e-6)
+    rho = lic3d.reference.probe(field, points, texture_format="rgba32f", **ORACLE)
+    np.testing.assert_allclose(rho, oracle(points, "gaussian"), atol=1e-6)
 
 
 @pytest.mark.parametrize("integrator", ["euler", "midpoint", "rk4"])

@@ -34,7 +34,7 @@ def _no_gl_error(request):
     """Every test that used the shared renderer must leave the GL error flag clear."""
     yield
     if "renderer" in request.fixturenames:
-        assert request.getfixturevalue("renderer").ctx.error == "GL_NO_ERROR"
+        request.getfixturevalue("renderer").check_error()
 
 
 @pytest.fixture(scope="session")

@@ -59,6 +59,18 @@ def test_missing_egl_says_what_to_install(monkeypatch):
         lic3d.Renderer(size=8)
 
 
+def test_interleaved_renderers(tornado_small):
+    """Each Renderer makes its own context current; closing one leaves the other working."""
+    a = lic3d.Renderer(size=8)
+    b = lic3d.Renderer(size=8)
+    first = a.render(tornado_small).pixels
+    b.render(tornado_small)
+    b.close()
+    np.testing.assert_array_equal(a.render(tornado_small, counters=True).pixels, first)
+    a.check_error()
+    a.close()
+
+
 def test_close_is_idempotent():
     r = lic3d.Renderer(size=8)
     r.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections import Counter, OrderedDict
 from collections.abc import Callable
@@ -102,6 +103,24 @@ def _release(resource) -> None:
         resource.release()
 
 
+def _current(method):
+    """Run a Renderer method with its context current (another Renderer may have been used or
+    closed since, which leaves a different context, or none, current on this thread)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        if self._entered:  # glcontext cannot nest: enter once per outermost call
+            return method(self, *args, **kwargs)
+        self._entered = True
+        try:
+            with self.ctx:
+                return method(self, *args, **kwargs)
+        finally:
+            self._entered = False
+
+    return wrapper
+
+
 def _set(program: moderngl.Program, name: str, value) -> None:
     """Set a uniform if the variant uses it (the compiler drops unused ones)."""
     if name in program:
@@ -135,6 +154,7 @@ class Renderer:
 
     def __init__(self, size=(512, 512)) -> None:
         self.size = _validate.size2("size", size)
+        self._entered = False
         self._ctx: moderngl.Context | None = create_context()
         ctx = self._ctx
         self._gl_info = describe(ctx)
@@ -158,6 +178,12 @@ class Renderer:
         """Release every GPU resource and the context; calling it again does nothing."""
         if self._ctx is None:
             return
+        with self._ctx:
+            self._release_resources()
+        self._ctx.release()
+        self._ctx = None
+
+    def _release_resources(self) -> None:
         for cache in (
             self._fields,
             self._noises,
@@ -172,8 +198,6 @@ class Renderer:
         self._programs.release()
         for resource in (self._fbo, self._color, self._jitter, self._counter_buffer):
             resource.release()
-        self._ctx.release()
-        self._ctx = None
 
     def __enter__(self) -> Renderer:
         return self
@@ -203,6 +227,7 @@ class Renderer:
         """Number of shader programs compiled so far."""
         return self._programs.compiles
 
+    @_current
     def check_error(self) -> None:
         """Raise ``RuntimeError`` if the GL error flag is set."""
         err = self.ctx.error
@@ -299,6 +324,7 @@ class Renderer:
         return {name: int(v) for name, v in zip(_COUNTERS, values, strict=True)}
 
     # -- public API ---------------------------------------------------------------------------
+    @_current
     def render(
         self,
         field: VectorField,
@@ -438,6 +464,7 @@ class Renderer:
         out = self._points_pass(field, points, lic_options, trace=True)
         return out[:, :3] + field.origin, np.rint(out[:, 3]).astype(np.int64)
 
+    @_current
     def _points_pass(self, field: VectorField, points, lic_options: dict, *, trace: bool):
         lic = resolve_lic(field, **lic_options)
         pts = check_points(points)

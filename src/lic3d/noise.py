@@ -46,8 +46,12 @@ class NoiseTemplate:
         arr = np.asarray(self.data)
         if arr.ndim != 3 or len(set(arr.shape)) != 1 or arr.shape[0] < 2:
             raise ValueError(f"noise data must have shape (n, n, n) with n >= 2; got {arr.shape}")
-        if arr.dtype.kind not in "iuf" or not np.all(np.isfinite(arr)):
-            raise ValueError("noise data must be finite real numbers")
+        if arr.dtype.kind not in "iuf":
+            raise ValueError(f"noise data must be real numbers; got dtype {arr.dtype}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"noise data must be finite; got {int(np.sum(~np.isfinite(arr)))} NaN or Inf values"
+            )
         arr = np.array(arr, dtype=np.float32, copy=True)
         arr.flags.writeable = False
         object.__setattr__(self, "data", arr)

@@ -146,8 +146,12 @@ def check_points(points) -> np.ndarray:
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points must have shape (N, 3) in world (x, y, z); got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("points must be finite (no NaN or Inf)")
+    bad = ~np.all(np.isfinite(pts), axis=1)
+    if bad.any():
+        raise ValueError(
+            f"points must be finite; got {int(bad.sum())} of {len(pts)} points with NaN or Inf "
+            f"(first: row {int(np.argmax(bad))})"
+        )
     return pts
 
 

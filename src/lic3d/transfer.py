@@ -77,8 +77,7 @@ def colormap(value) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] not in (3, 4) or arr.shape[0] < 2:
         raise ValueError(f"colormap array must have shape (m, 3) with m >= 2; got {arr.shape}")
-    if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
-        raise ValueError("colormap array values must be finite and in [0, 1]")
+    _check_unit_range("colormap array", arr)
     return arr[:, :3].astype(np.float32)
 
 
@@ -99,8 +98,10 @@ def piecewise(points, n: int = LUT_SIZE) -> np.ndarray:
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1:
         raise ValueError(f"points must be a sequence of (x, y) pairs; got shape {pts.shape}")
-    if np.any(np.diff(pts[:, 0]) < 0) or not np.all(np.isfinite(pts)):
-        raise ValueError("points must be finite with non-decreasing x")
+    if not np.all(np.isfinite(pts)) or np.any(np.diff(pts[:, 0]) < 0):
+        raise ValueError(
+            f"points must be finite with non-decreasing x; got x = {pts[:, 0].tolist()}"
+        )
     u = (np.arange(n) + 0.5) / n
     return np.interp(u, pts[:, 0], pts[:, 1]).astype(np.float32)
 
@@ -121,12 +122,20 @@ def sample_lut(lut: np.ndarray, u: np.ndarray) -> np.ndarray:
     return lut[i0] * (1.0 - f) + lut[i1] * f
 
 
+def _check_unit_range(name: str, arr: np.ndarray) -> None:
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} values must be finite and in [0, 1]; got NaN or Inf")
+    if arr.min() < 0 or arr.max() > 1:
+        raise ValueError(
+            f"{name} values must be in [0, 1]; got values from {arr.min():g} to {arr.max():g}"
+        )
+
+
 def _unit_table(name: str, value) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim != 1 or arr.size < 2:
         raise ValueError(f"{name} must be a 1D table of at least 2 values; got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
-        raise ValueError(f"{name} values must be finite and in [0, 1]")
+    _check_unit_range(name, arr)
     out = arr.astype(np.float32)
     out.flags.writeable = False
     return out

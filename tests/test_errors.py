@@ -1,0 +1,341 @@
+"""Every ValueError names the argument, shows the bad value and says what is allowed.
+
+One case per message in the package. GPU-free except the renderer-level options, which are all
+validated before anything is sent to the GPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+
+import lic3d
+from lic3d import Camera, TransferFunction, VectorField, cli, datasets, kernels, noise, transfer
+from lic3d.options import check_points, resolve_background, resolve_lic, resolve_render
+
+Z = np.zeros((3, 3, 3, 3))
+FIELD = VectorField(Z)
+CAM = {"position": (0, -5, 0), "focal_point": (0, 0, 0)}
+BOX = np.array([[0, 0, 0], [1, 1, 1]])
+
+CASES = {
+    # VectorField
+    "data dtype": (
+        lambda: VectorField(Z.astype(complex)),
+        r"data must have a real numeric dtype .*got dtype complex128",
+    ),
+    "data shape": (
+        lambda: VectorField(Z[..., :2]),
+        r"data must have shape \(nz, ny, nx, 3\).*got shape \(3, 3, 3, 2\)",
+    ),
+    "data nodes": (
+        lambda: VectorField(Z[:1]),
+        r"data needs at least 2 nodes on every axis; got .* = \(1, 3, 3\)",
+    ),
+    "spacing sign": (
+        lambda: VectorField(Z, spacing=(1, 0, 1)),
+        r"spacing must be > 0 on every axis; got \[1.0, 0.0, 1.0\]",
+    ),
+    "spacing shape": (
+        lambda: VectorField(Z, spacing=(1, 1)),
+        r"spacing must be 3 real numbers \(x, y, z\); got shape \(2,\)",
+    ),
+    "spacing type": (
+        lambda: VectorField(Z, spacing="x"),
+        r"spacing must be 3 real numbers; got 'x'",
+    ),
+    "spacing finite": (
+        lambda: VectorField(Z, spacing=np.nan),
+        r"spacing must be finite; got \[nan, nan, nan\]",
+    ),
+    "spacing extent": (
+        lambda: VectorField(Z, spacing=1e308),
+        r"spacing \[1e\+308, .*\] gives an infinite extent",
+    ),
+    "origin finite": (
+        lambda: VectorField(Z, origin=(0, np.inf, 0)),
+        r"origin must be finite; got \[0.0, inf, 0.0\]",
+    ),
+    "from_xyz shape": (
+        lambda: VectorField.from_xyz(Z[..., 0]),
+        r"data must have shape \(nx, ny, nz, 3\); got shape \(3, 3, 3\)",
+    ),
+    "texture_format": (
+        lambda: FIELD.texture_data("rgb8"),
+        r"texture_format must be one of 'rgba8', 'rgba16f', 'rgba32f'; got 'rgb8'",
+    ),
+    # noise
+    "band order": (
+        lambda: noise.dense(8, band=(0.3, 0.1)),
+        r"band must satisfy 0 < lo < hi < 0.5 .*got \(0.3, 0.1\)",
+    ),
+    "band shape": (
+        lambda: noise.dense(8, band=0.2),
+        r"band must be \(lo, hi\) in cycles per voxel; got 0.2",
+    ),
+    "band empty": (
+        lambda: noise.dense(8, band=(0.01, 0.02)),
+        r"band \(0.01, 0.02\) holds no frequency of a 8\^3 grid",
+    ),
+    "noise size": (lambda: noise.dense(2), r"size must be an integer in \[4, 512\]; got 2"),
+    "noise size type": (lambda: noise.dense(8.5), r"size must be an integer; got 8.5"),
+    "rng negative": (
+        lambda: noise.dense(8, rng=np.int8(-1)),
+        r"rng must be a non-negative integer seed; got -1",
+    ),
+    "rng type": (
+        lambda: noise.dense(8, rng="seed"),
+        r"rng must be an int seed, a numpy Generator or None; got 'seed'",
+    ),
+    "template shape": (
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 2))),
+        r"noise data must have shape \(n, n, n\) with n >= 2; got \(4, 4, 2\)",
+    ),
+    "template dtype": (
+        lambda: lic3d.NoiseTemplate(np.zeros((2, 2, 2), bool)),
+        r"noise data must be real numbers; got dtype bool",
+    ),
+    "template finite": (
+        lambda: lic3d.NoiseTemplate(np.full((2, 2, 2), np.nan)),
+        r"noise data must be finite; got 8 NaN or Inf values",
+    ),
+    # kernels
+    "kernel": (
+        lambda: kernels.weights("tent", 2),
+        r"kernel must be one of 'gaussian', 'box'; got 'tent'",
+    ),
+    "kernel steps": (
+        lambda: kernels.weights("box", -1),
+        r"lic_steps must be an integer >= 0; got -1",
+    ),
+    # camera
+    "camera same point": (
+        lambda: Camera((1, 2, 3), (1, 2, 3)),
+        r"focal_point must differ from position; both are \[1.0, 2.0, 3.0\]",
+    ),
+    "camera up zero": (
+        lambda: Camera(**CAM, view_up=(0, 0, 0)),
+        r"view_up must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "camera up parallel": (
+        lambda: Camera(**CAM, view_up=(0, 2, 0)),
+        r"view_up \[0.0, 2.0, 0.0\] is parallel to the view direction \[0.0, 1.0, 0.0\]",
+    ),
+    "camera fov": (lambda: Camera(**CAM, fov=200), r"fov must be <= 179; got 200"),
+    "camera fov zero": (lambda: Camera(**CAM, fov=0), r"fov must be > 0; got 0"),
+    "camera projection": (
+        lambda: Camera(**CAM, projection="fish"),
+        r"projection must be one of 'perspective', 'orthographic'; got 'fish'",
+    ),
+    "camera position": (
+        lambda: Camera((np.nan, 0, 0), (0, 0, 0)),
+        r"position must be finite; got \[nan, 0.0, 0.0\]",
+    ),
+    "camera parallel_scale": (
+        lambda: Camera(**CAM, parallel_scale=-2),
+        r"parallel_scale must be > 0; got -2",
+    ),
+    "orbit bounds": (
+        lambda: Camera.orbit([[1, 1, 1], [0, 0, 0]]),
+        r"field_or_bounds must be a VectorField or \[\[xmin, .*got \[\[1, 1, 1\], \[0, 0, 0\]\]",
+    ),
+    "orbit elevation": (
+        lambda: Camera.orbit(BOX, elevation=-100),
+        r"elevation must be >= -90; got -100",
+    ),
+    "orbit azimuth": (
+        lambda: Camera.orbit(BOX, azimuth=np.inf),
+        r"azimuth must be finite; got inf",
+    ),
+    "orbit distance": (lambda: Camera.orbit(BOX, distance=-1), r"distance must be > 0; got -1"),
+    "orbit fov type": (
+        lambda: Camera.orbit(BOX, fov="wide"),
+        r"fov must be a real number; got 'wide'",
+    ),
+    # datasets
+    "dataset shape": (
+        lambda: datasets.tornado((4, 4)),
+        r"shape must be \(nz, ny, nx\) or an int; got \(4, 4\)",
+    ),
+    "dataset shape value": (
+        lambda: datasets.tornado((4, 1, 4)),
+        r"shape\[1\] must be an integer in \[2, 4096\]; got 1",
+    ),
+    "dataset time": (lambda: datasets.tornado(4, time=np.nan), r"time must be finite; got nan"),
+    "uniform direction": (
+        lambda: datasets.uniform(4, direction=0),
+        r"direction must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "uniform speed": (lambda: datasets.uniform(4, speed=-1), r"speed must be >= 0; got -1"),
+    "rotation axis": (
+        lambda: datasets.rotation(4, axis=(0, 0, 0)),
+        r"axis must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "rotation center": (
+        lambda: datasets.rotation(4, center=(0, 1)),
+        r"center must be 3 real numbers \(x, y, z\); got shape \(2,\)",
+    ),
+    # transfer functions
+    "colormap name": (
+        lambda: transfer.colormap("jet2"),
+        r"colormap must be one of magma, .* or an \(m, 3\) array.*; got 'jet2'",
+    ),
+    "colormap shape": (
+        lambda: transfer.colormap(np.zeros((5, 2))),
+        r"colormap array must have shape \(m, 3\) with m >= 2; got \(5, 2\)",
+    ),
+    "colormap range": (
+        lambda: transfer.colormap(np.full((2, 3), 2.0)),
+        r"colormap array values must be in \[0, 1\]; got values from 2 to 2",
+    ),
+    "colormap finite": (
+        lambda: transfer.colormap(np.full((2, 3), np.nan)),
+        r"colormap array values must be finite and in \[0, 1\]; got NaN or Inf",
+    ),
+    "opacity range": (
+        lambda: TransferFunction(opacity=[0, 1.5]),
+        r"opacity values must be in \[0, 1\]; got values from 0 to 1.5",
+    ),
+    "opacity shape": (
+        lambda: TransferFunction(opacity=[0.5]),
+        r"opacity must be a 1D table of at least 2 values; got shape \(1,\)",
+    ),
+    "density_luminance": (
+        lambda: TransferFunction(density_luminance=[-1, 1]),
+        r"density_luminance values must be in \[0, 1\]; got values from -1 to 1",
+    ),
+    "magnitude_range shape": (
+        lambda: TransferFunction(magnitude_range=3),
+        r"magnitude_range must be \(lo, hi\) speeds or None; got 3",
+    ),
+    "magnitude_range order": (
+        lambda: TransferFunction(magnitude_range=(2, 1)),
+        r"magnitude_range must satisfy 0 <= lo < hi \(finite\); got \(2, 1\)",
+    ),
+    "piecewise shape": (
+        lambda: transfer.piecewise([1, 2, 3]),
+        r"points must be a sequence of \(x, y\) pairs; got shape \(3,\)",
+    ),
+    "piecewise order": (
+        lambda: transfer.piecewise([(0.5, 0), (0.2, 1)]),
+        r"points must be finite with non-decreasing x; got x = \[0.5, 0.2\]",
+    ),
+    "z_table shape": (
+        lambda: transfer.z_table([0, 1]),
+        r"points must be a sequence of \(z, y\) pairs; got shape \(2,\)",
+    ),
+    # shared LIC / render options (validated before the GPU sees them)
+    "field type": (lambda: resolve_lic(Z), r"field must be a lic3d.VectorField; got ndarray"),
+    "noise type": (
+        lambda: resolve_lic(FIELD, noise="white"),
+        r"noise must be a lic3d.noise.NoiseTemplate .*; got str",
+    ),
+    "noise_scale": (lambda: resolve_lic(FIELD, noise_scale=0), r"noise_scale must be > 0; got 0"),
+    "lic_steps": (
+        lambda: resolve_lic(FIELD, lic_steps=10_000),
+        r"lic_steps must be an integer in \[0, 4096\]; got 10000",
+    ),
+    "lic_steps type": (
+        lambda: resolve_lic(FIELD, lic_steps=2.0),
+        r"lic_steps must be an integer; got 2.0",
+    ),
+    "lic_step": (lambda: resolve_lic(FIELD, lic_step=-0.1), r"lic_step must be > 0; got -0.1"),
+    "integrator": (
+        lambda: resolve_lic(FIELD, integrator="rk2"),
+        r"integrator must be one of 'euler', 'midpoint', 'rk4'; got 'rk2'",
+    ),
+    "lic texture_format": (
+        lambda: resolve_lic(FIELD, texture_format="f4"),
+        r"texture_format must be one of .*; got 'f4'",
+    ),
+    "camera type": (
+        lambda: resolve_render(FIELD, camera="front"),
+        r"camera must be a lic3d.Camera; got str",
+    ),
+    "ray_step": (lambda: resolve_render(FIELD, ray_step=0), r"ray_step must be > 0; got 0"),
+    "ray_step small": (
+        lambda: resolve_render(FIELD, ray_step=1e-7),
+        r"ray_step must be >= 3.46e-05 .*; got 1e-07",
+    ),
+    "transfer type": (
+        lambda: resolve_render(FIELD, transfer={}),
+        r"transfer must be a lic3d.TransferFunction; got dict",
+    ),
+    "transfer and colormap": (
+        lambda: resolve_render(FIELD, transfer=TransferFunction(), colormap="gray"),
+        r"give either transfer or colormap, not both",
+    ),
+    "early_termination": (
+        lambda: resolve_render(FIELD, early_termination=2),
+        r"early_termination must be <= 1; got 2",
+    ),
+    "jitter": (
+        lambda: resolve_render(FIELD, jitter="on"),
+        r"jitter must be True or False; got 'on'",
+    ),
+    "counters": (
+        lambda: resolve_render(FIELD, counters=1),
+        r"counters must be True or False; got 1",
+    ),
+    "background name": (
+        lambda: resolve_background("blurple"),
+        r"background must be None, a colour name .*; got 'blurple'",
+    ),
+    "background values": (
+        lambda: resolve_background((0, 0, 2)),
+        r"background must be None, a colour name, or 3-4 floats in \[0, 1\]; got \(0, 0, 2\)",
+    ),
+    "points shape": (
+        lambda: check_points(np.zeros(3)),
+        r"points must have shape \(N, 3\) in world \(x, y, z\); got \(3,\)",
+    ),
+    "points finite": (
+        lambda: check_points([[0, 0, 0], [np.nan, 0, 0]]),
+        r"points must be finite; got 1 of 2 points with NaN or Inf \(first: row 1\)",
+    ),
+    "renderer size": (
+        lambda: lic3d.Renderer(size=(8, -1)),
+        r"size\[1\] \(height\) must be an integer in \[1, 16384\]; got -1",
+    ),
+    "renderer size type": (
+        lambda: lic3d.Renderer(size=(8, 8, 8)),
+        r"size must be \(width, height\) in pixels; got \(8, 8, 8\)",
+    ),
+    "frame pixels": (
+        lambda: lic3d.Frame(np.zeros((4, 4, 3))),
+        r"pixels must have shape \(H, W, 4\); got \(4, 4, 3\)",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_error_message(case):
+    call, pattern = CASES[case]
+    with pytest.raises(ValueError, match=pattern):
+        call()
+
+
+def test_texture_larger_than_the_driver_allows(monkeypatch):
+    with lic3d.Renderer(size=4) as r:
+        monkeypatch.setitem(r._gl_info, "GL_MAX_3D_TEXTURE_SIZE", 2)
+        with pytest.raises(
+            ValueError,
+            match=r"field has \[3, 3, 3\] nodes \(x, y, z\); this GL driver allows at most 2",
+        ):
+            r.render(FIELD)
+
+
+@pytest.mark.parametrize(
+    ("parse", "text", "pattern"),
+    [
+        (cli._size, "big", r"size must be N or WxH \(512, 640x480\); got 'big'"),
+        (cli._size, "3x4x5", r"size must be N or WxH with positive N; got '3x4x5'"),
+        (cli._floats3, "1,2", r"expected 1 or 3 comma-separated numbers; got '1,2'"),
+        (cli._floats3, "a", r"expected 1 or 3 comma-separated numbers; got 'a'"),
+    ],
+)
+def test_cli_argument_messages(parse, text, pattern):
+    with pytest.raises(argparse.ArgumentTypeError, match=pattern):
+        parse(text)

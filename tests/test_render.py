@@ -188,7 +188,7 @@ def test_size_errors():
 
 
 def test_transfer_function_errors():
-    with pytest.raises(ValueError, match="opacity values must be finite and in \\[0, 1\\]"):
+    with pytest.raises(ValueError, match=r"opacity values must be in \[0, 1\]"):
         TransferFunction(opacity=[0, 2])
     with pytest.raises(ValueError, match="density_opacity must be a 1D table"):
         TransferFunction(density_opacity=[[0, 1]])

@@ -173,3 +173,22 @@ def test_probe_input_errors(renderer, tornado_small):
         renderer.probe(tornado_small, np.zeros((1, 3)), noise=np.zeros((4, 4, 4)))
     with pytest.raises(ValueError, match=r"field must be a lic3d\.VectorField"):
         renderer.probe(np.zeros((4, 4, 4, 3)), np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("fmt", ["rgba8", "rgba16f", "rgba32f"])
+def test_exact_interpolation_matches_reference(renderer, tornado_small, fmt):
+    """interpolation="exact" blends 8 texelFetch in float32: the GPU then reads exactly what the
+    reference reads, even for 8-bit textures whose hardware filter uses coarse weights (there
+    the hardware path differs by up to ~0.3)."""
+    points = np.random.default_rng(6).random((400, 3))
+    opts = dict(lic_steps=16, lic_step=0.02, texture_format=fmt)
+    ref = lic3d.reference.probe(tornado_small, points, **opts)
+    exact = renderer.probe(tornado_small, points, interpolation="exact", **opts)
+    assert np.abs(exact - ref).max() < 1e-4
+
+
+def test_exact_interpolation_wraps_the_noise(renderer, oblique):
+    """Negative and far noise coordinates (origin (0.3, -1.2, 5)) wrap periodically."""
+    field, points = oblique
+    rho = renderer.probe(field, points, interpolation="exact", texture_format="rgba32f", **ORACLE)
+    assert np.abs(rho - oracle(points, "gaussian")).max() < 1e-4

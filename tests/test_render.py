@@ -30,6 +30,17 @@ def test_gpu_matches_reference_render(renderer, tornado_small):
         assert gpu.stats[key] == pytest.approx(ref.stats[key], rel=1e-3), key
 
 
+def test_exact_interpolation_render_matches_reference_for_rgba8(renderer, tornado_small):
+    opts = dict(texture_format="rgba8", lic_steps=12)
+    ref = lic3d.reference.render(tornado_small, size=renderer.size, **opts)
+    exact = renderer.render(tornado_small, interpolation="exact", **opts)
+    hardware = renderer.render(tornado_small, **opts)
+    err_exact = np.abs(exact.pixels - ref.pixels)
+    assert np.mean(err_exact > 1 / 255) < 0.005 and err_exact.max() < 0.1
+    # the hardware filter's 8-bit weights are what the exact mode removes
+    assert np.abs(hardware.pixels - ref.pixels).mean() > 3 * err_exact.mean()
+
+
 def _top_down(field):
     c = field.center
     return Camera(c + (0, 0, 3), c, view_up=(0, 1, 0), fov=25)

@@ -24,6 +24,8 @@ from .transfer import TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
+Interpolation = Literal["hardware", "exact"]
+INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
 
 #: Default streak half-length in integration steps (the paper used 20 in all).
 DEFAULT_LIC_STEPS = 30
@@ -71,6 +73,7 @@ class LicOptions:
     kernel: str
     integrator: str
     texture_format: str
+    interpolation: str = "hardware"
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -100,6 +103,7 @@ def resolve_lic(
     kernel: str = "gaussian",
     integrator: str = "euler",
     texture_format: str = "rgba16f",
+    interpolation: str = "hardware",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -121,6 +125,12 @@ def resolve_lic(
         on curved streamlines.
     texture_format : {"rgba8", "rgba16f", "rgba32f"}
         Storage of the field texture; see :mod:`lic3d.field` for the precision of each.
+    interpolation : {"hardware", "exact"}
+        ``"hardware"``: the texture unit's trilinear filter (one fetch; on many GPUs, and on
+        llvmpipe for 8-bit textures, with reduced-precision weights). ``"exact"``: the shader
+        blends 8 ``texelFetch`` in float32, for the field and the noise, so the GPU matches
+        :mod:`lic3d.reference` whatever the hardware (slower; see
+        ``benchmarks/time_vs_error.py``). The reference always interpolates exactly.
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -138,7 +148,8 @@ def resolve_lic(
     _validate.choice("kernel", kernel, kernels.KERNELS)
     _validate.choice("integrator", integrator, INTEGRATORS)
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
-    return LicOptions(noise, scale, n, h, kernel, integrator, texture_format)
+    _validate.choice("interpolation", interpolation, INTERPOLATIONS)
+    return LicOptions(noise, scale, n, h, kernel, integrator, texture_format, interpolation)
 
 
 def check_points(points) -> np.ndarray:

@@ -16,7 +16,8 @@ at the first point whose speed is at most ``MIN_SPEED * vmax`` or whose next poi
 domain box; the samples taken are those before the stop (p_0 always, provided x is inside the
 domain; outside it rho is N(x)). The field is read as the GPU reads it (:meth:`VectorField.decoded`
 for ``texture_format``, clamped at the domain edges), and the noise is the periodic trilinear
-reconstruction of the template, scaled by ``noise_scale``.
+reconstruction of the template, scaled by ``noise_scale``. Interpolation is always exact
+(float64), so ``interpolation=`` is accepted and has no effect here.
 """
 
 from __future__ import annotations

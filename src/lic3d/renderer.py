@@ -50,6 +50,7 @@ class Variant:
     program: str  # "raycast" or "probe"
     integrator: str
     texture_format: str
+    interpolation: str = "hardware"
     perspective: bool = True
     jitter: bool = True
     counters: bool = False
@@ -59,6 +60,7 @@ class Variant:
         defines: dict[str, object] = {
             f"INTEGRATOR_{self.integrator.upper()}": True,
             "FIELD_RGBA8": self.texture_format == "rgba8",
+            "INTERP_EXACT": self.interpolation == "exact",
             "Z_RANGE": f"{Z_RANGE:.1f}",
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
             "COUNTERS": self.counters,
@@ -313,6 +315,8 @@ class Renderer:
         _set(program, "u_field_scale", tuple(1.0 / (field.spacing * nodes)))
         _set(program, "u_field_offset", tuple(0.5 / nodes))
         _set(program, "u_extent", tuple(field.extent))
+        _set(program, "u_field_inv_spacing", tuple(1.0 / field.spacing))
+        _set(program, "u_noise_size", float(lic.noise.size))
         inv_tile = 1.0 / (lic.noise_scale * lic.noise.size)
         _set(program, "u_noise_inv_tile", inv_tile)
         _set(program, "u_noise_offset", tuple(np.mod(field.origin * inv_tile, 1.0)))
@@ -346,7 +350,8 @@ class Renderer:
             ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
             ``early_termination``, ``counters`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
-            ``integrator``, ``texture_format`` (:func:`lic3d.options.resolve_lic`).
+            ``integrator``, ``texture_format``, ``interpolation``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -360,6 +365,7 @@ class Renderer:
             "raycast",
             opts.lic.integrator,
             opts.lic.texture_format,
+            opts.lic.interpolation,
             perspective=opts.camera.projection == "perspective",
             jitter=opts.jitter,
             counters=opts.counters,
@@ -481,7 +487,9 @@ class Renderer:
             return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
 
         target, _ = self._probe_targets.fetch((width, height, comps), make)
-        variant = Variant("probe", lic.integrator, lic.texture_format, trace=trace)
+        variant = Variant(
+            "probe", lic.integrator, lic.texture_format, lic.interpolation, trace=trace
+        )
         program, vao = self._program(variant)
         self._bind_lic(program, field, lic)
         local = np.zeros((count, 4), dtype=np.float32)

@@ -54,3 +54,17 @@ def test_rotation_is_solid_body():
 def test_shape_errors(shape):
     with pytest.raises(ValueError, match="shape"):
         datasets.tornado(shape)
+
+
+def test_abc_is_a_beltrami_field():
+    """curl v = v (central differences, interior nodes) and div v = 0."""
+    f = datasets.abc((33, 33, 33), a=1.0, b=0.7, c=0.4)
+    np.testing.assert_allclose(f.bounds[1], [2 * np.pi] * 3)
+    v = f.data.astype(np.float64)
+    h = f.spacing[0]
+    d = [np.gradient(v[..., i], h, axis=(2, 1, 0)) for i in range(3)]  # d[i][j] = dv_i / dx_j
+    curl = np.stack([d[2][1] - d[1][2], d[0][2] - d[2][0], d[1][0] - d[0][1]], axis=-1)
+    inner = (slice(1, -1),) * 3
+    np.testing.assert_allclose(curl[inner], v[inner], atol=0.02)
+    div = d[0][0] + d[1][1] + d[2][2]
+    assert np.abs(div[inner]).max() < 0.02

@@ -15,7 +15,12 @@ from .field import TEXTURE_FORMATS, VectorField
 from .kernels import KERNELS
 from .options import INTEGRATORS
 
-DATASETS = {"tornado": datasets.tornado, "uniform": datasets.uniform, "rotation": datasets.rotation}
+DATASETS = {
+    "tornado": datasets.tornado,
+    "abc": datasets.abc,
+    "uniform": datasets.uniform,
+    "rotation": datasets.rotation,
+}
 
 
 def _size(text: str) -> tuple[int, int]:

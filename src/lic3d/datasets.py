@@ -1,7 +1,8 @@
 """Procedural vector fields (formulas in ``MATH.md`` section 9).
 
-Every dataset is sampled on the unit cube ``[0, 1]^3`` with ``np.linspace`` nodes (the last node
-included), so ``spacing = 1 / (n - 1)`` per axis and ``origin = (0, 0, 0)``.
+Every dataset is sampled with ``np.linspace`` nodes (the last node included) on the unit cube
+``[0, 1]^3``, so ``spacing = 1 / (n - 1)`` per axis and ``origin = (0, 0, 0)``, except where its
+docstring names another domain.
 """
 
 from __future__ import annotations
@@ -12,8 +13,9 @@ from . import _validate
 from .field import VectorField
 
 
-def _grid(shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Node coordinates ``(z, y, x)`` as broadcastable arrays, and the spacing (dx, dy, dz)."""
+def _grid(shape, length: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Node coordinates ``(z, y, x)`` on ``[0, length]^3`` as broadcastable arrays, and the
+    spacing (dx, dy, dz)."""
     if isinstance(shape, (int, np.integer)):
         shape = (shape, shape, shape)
     try:
@@ -23,10 +25,10 @@ def _grid(shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     nz, ny, nx = (
         _validate.integer(f"shape[{i}]", n, low=2, high=4096) for i, n in enumerate((nz, ny, nx))
     )
-    z = np.linspace(0.0, 1.0, nz)[:, None, None]
-    y = np.linspace(0.0, 1.0, ny)[None, :, None]
-    x = np.linspace(0.0, 1.0, nx)[None, None, :]
-    return z, y, x, 1.0 / (np.array([nx, ny, nz]) - 1.0)
+    z = np.linspace(0.0, length, nz)[:, None, None]
+    y = np.linspace(0.0, length, ny)[None, :, None]
+    x = np.linspace(0.0, length, nx)[None, None, :]
+    return z, y, x, length / (np.array([nx, ny, nz]) - 1.0)
 
 
 def tornado(shape=(128, 128, 128), time: int = 0) -> VectorField:
@@ -106,4 +108,20 @@ def rotation(
     px, py, pz = np.broadcast_arrays(x - c[0], y - c[1], z - c[2])
     p = np.stack([px, py, pz], axis=-1)
     data = (rate * np.cross(a, p)).astype(np.float32)
+    return VectorField(data, spacing=spacing)
+
+
+def abc(shape=(64, 64, 64), a: float = 1.0, b: float = 1.0, c: float = 1.0) -> VectorField:
+    """Arnold-Beltrami-Childress flow on ``[0, 2 pi]^3`` (periodic; the last node repeats the
+    first): ``u = a sin z + c cos y``, ``v = b sin x + a cos z``, ``w = c sin y + b cos x``.
+
+    Divergence-free with ``curl v = v``; for a = b = c = 1 it has 8 stagnation points, at odd
+    multiples of pi/4, and chaotic streamlines: a curved-flow test case.
+    """
+    z, y, x, spacing = _grid(shape, 2.0 * np.pi)
+    a, b, c = (_validate.real(n, v) for n, v in (("a", a), ("b", b), ("c", c)))
+    u = a * np.sin(z) + c * np.cos(y)
+    v = b * np.sin(x) + a * np.cos(z)
+    w = c * np.sin(y) + b * np.cos(x)
+    data = np.stack(np.broadcast_arrays(u, v, w), axis=-1).astype(np.float32)
     return VectorField(data, spacing=spacing)

@@ -41,6 +41,40 @@ def test_exact_interpolation_render_matches_reference_for_rgba8(renderer, tornad
     assert np.abs(hardware.pixels - ref.pixels).mean() > 3 * err_exact.mean()
 
 
+def test_multi_pass_rays_equal_single_pass(renderer, tornado_small):
+    """Splitting rays into segments (one pass each, continuing from the previous pass's
+    accumulated colour) changes nothing, bit for bit."""
+    budget = renderer.loop_budget
+    try:
+        renderer.loop_budget = None
+        single = renderer.render(tornado_small, lic_steps=10, counters=True)
+        renderer.loop_budget = 21 * 7  # 7 samples per pass
+        multi = renderer.render(tornado_small, lic_steps=10, counters=True)
+    finally:
+        renderer.loop_budget = budget
+    assert single.stats["passes"] == 1 and multi.stats["passes"] > 10
+    assert multi.pixels.tobytes() == single.pixels.tobytes()
+    for key in ("ray_samples", "lic_evaluations", "lic_steps"):
+        assert multi.stats[key] == single.stats[key]
+
+
+def test_long_rays_with_long_streaks_are_not_truncated(renderer):
+    """llvmpipe silently ends every loop of a shader invocation after 65535 iterations in all;
+    the renderer splits rays so that no sample is lost: here each of ~16000 samples takes a
+    full 2 x 1000-step LIC, far beyond one invocation's budget."""
+    field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0.3, 0.2))
+    faint = TransferFunction(opacity=[1e-3, 1e-3], density_opacity=[1.0, 1.0])
+    cam = Camera((0.5, 0.5, 3.0), (0.5, 0.5, 0.0), view_up=(0, 1, 0), fov=12)
+    opts = dict(camera=cam, transfer=faint, ray_step=0.002, lic_step=1e-9, noise_scale=0.05)
+    with lic3d.Renderer(size=(4, 4)) as r:
+        frame = r.render(field, lic_steps=1000, counters=True, **opts)
+    expected = lic3d.reference.render(field, size=(4, 4), lic_steps=0, **opts).stats
+    s = frame.stats
+    assert s["ray_samples"] == expected["ray_samples"] > 8000
+    assert s["lic_evaluations"] == s["ray_samples"]
+    assert s["lic_steps"] == 2000 * s["lic_evaluations"]
+
+
 def _top_down(field):
     c = field.center
     return Camera(c + (0, 0, 3), c, view_up=(0, 1, 0), fov=25)

@@ -9,7 +9,7 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 >>> frame.save("tornado.png")                      # doctest: +SKIP
 """
 
-from . import datasets, kernels, noise, reference, transfer
+from . import datasets, kernels, metrics, noise, reference, transfer
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
@@ -32,6 +32,7 @@ __all__ = [
     "VectorField",
     "datasets",
     "kernels",
+    "metrics",
     "noise",
     "reference",
     "render",

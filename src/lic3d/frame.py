@@ -10,6 +10,18 @@ import numpy as np
 from PIL import Image
 
 
+def composite(premultiplied: np.ndarray, background) -> np.ndarray:
+    """Put premultiplied RGBA (H, W, 4) over a straight-alpha ``background`` colour (4,) and
+    return straight-alpha RGBA, float32 (fully transparent pixels are 0)."""
+    acc = np.asarray(premultiplied, dtype=np.float64)
+    bg = np.asarray(background, dtype=np.float64)
+    out = acc + (1.0 - acc[..., 3:]) * np.append(bg[:3] * bg[3], bg[3])
+    alpha = out[..., 3:]
+    visible = alpha > 0
+    rgb = np.where(visible, out[..., :3] / np.where(visible, alpha, 1.0), 0.0)
+    return np.concatenate([np.clip(rgb, 0.0, 1.0), alpha], axis=-1).astype(np.float32)
+
+
 def to_uint8(pixels: np.ndarray) -> np.ndarray:
     """Float RGBA in [0, 1] -> uint8 with rounding (values outside are clipped)."""
     return np.rint(np.clip(pixels, 0.0, 1.0) * 255.0).astype(np.uint8)

@@ -26,7 +26,7 @@ import numpy as np
 from scipy import ndimage
 
 from .field import VectorField
-from .frame import Frame
+from .frame import Frame, composite
 from .options import (
     MIN_SPEED,
     LicOptions,
@@ -223,14 +223,11 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         acc[idx, :3] += front * a[:, None] * c
         acc[idx, 3:4] += front * a[:, None]
         alive[idx[acc[idx, 3] >= opts.early_termination]] = False
-    bg = np.asarray(opts.background)
-    out = acc + (1.0 - acc[:, 3:4]) * np.append(bg[:3] * bg[3], bg[3])
-    a = out[:, 3:4]
-    pixels = np.where(a > 0, np.concatenate([out[:, :3] / np.where(a > 0, a, 1.0), a], axis=1), 0.0)
+    pixels = composite(acc.reshape(height, width, 4)[::-1], opts.background)
     stats = {
         "ray_samples": ray_samples,
         "lic_evaluations": scene.lic_evaluations,
         "lic_steps": scene.lic_steps,
         "size": (width, height),
     }
-    return Frame(pixels.reshape(height, width, 4)[::-1].astype(np.float32), stats)
+    return Frame(pixels, stats)

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import _validate
 from .field import GL_DTYPES, VectorField
-from .frame import Frame
+from .frame import Frame, composite
 from .gl import ProgramCache, create_context, describe
 from .options import (
     MIN_SPEED,
@@ -35,7 +35,12 @@ _UNITS = {
     "u_colors": 4,
     "u_opacity": 5,
     "u_density": 6,
+    "u_previous": 7,
 }
+#: Loop iterations one shader invocation may run on drivers that cap them (llvmpipe stops
+#: every loop of an invocation after 65535 iterations in all, LP_MAX_TGSI_LOOP_ITERATIONS),
+#: with a margin.
+SOFTWARE_LOOP_BUDGET = 65000
 _PROBE_WIDTH = 1024
 _COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps")
 
@@ -162,8 +167,12 @@ class Renderer:
         self._gl_info = describe(ctx)
         self._programs = ProgramCache(ctx)
         self._vaos: dict[int, moderngl.VertexArray] = {}
-        self._color = ctx.texture(self.size, 4, dtype="f4")
-        self._fbo = ctx.framebuffer(color_attachments=[self._color])
+        # ping-pong accumulation targets (premultiplied RGBA) for multi-pass rays
+        self._accum = [ctx.texture(self.size, 4, dtype="f4") for _ in range(2)]
+        self._fbos = [ctx.framebuffer(color_attachments=[tex]) for tex in self._accum]
+        renderer_name = str(self._gl_info.get("GL_RENDERER", "")).lower()
+        software = any(name in renderer_name for name in ("llvmpipe", "softpipe"))
+        self.loop_budget: int | None = SOFTWARE_LOOP_BUDGET if software else None
         self._probe_targets = _LRU(2)
         self._fields = _LRU(2)
         self._noises = _LRU(2)
@@ -198,7 +207,7 @@ class Renderer:
             vao.release()
         self._vaos.clear()
         self._programs.release()
-        for resource in (self._fbo, self._color, self._jitter, self._counter_buffer):
+        for resource in (*self._fbos, *self._accum, self._jitter, self._counter_buffer):
             resource.release()
 
     def __enter__(self) -> Renderer:
@@ -323,6 +332,16 @@ class Renderer:
         _set(program, "u_lic_steps", lic.lic_steps)
         _set(program, "u_lic_step", lic.lic_step)
 
+    def samples_per_pass(self, lic_steps: int, max_samples: int) -> int:
+        """Ray samples per pass: all of them, unless the driver caps loop iterations.
+
+        A sample costs at most 1 + 2 ``lic_steps`` loop iterations (the ray loop and both LIC
+        directions), so a pass of ``loop_budget // (1 + 2 lic_steps)`` samples cannot hit the cap.
+        """
+        if self.loop_budget is None:
+            return max(1, max_samples)
+        return max(1, min(max_samples, self.loop_budget // (1 + 2 * lic_steps)))
+
     def _read_counters(self) -> dict[str, int]:
         values = np.frombuffer(self._counter_buffer.read(), dtype=np.uint32)
         return {name: int(v) for name, v in zip(_COUNTERS, values, strict=True)}
@@ -344,8 +363,9 @@ class Renderer:
         field : VectorField
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
-        progress : callable(done_rows, total_rows), optional
-            Called after each band of rows; the image is then drawn in bands of 64 rows.
+        progress : callable(done, total), optional
+            Called after each band of 64 rows of each pass with the rows done so far and the
+            total (rows times passes); the image is then drawn band by band.
         **options
             ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
             ``early_termination``, ``counters`` (:func:`lic3d.options.resolve_render`) and the
@@ -377,32 +397,42 @@ class Renderer:
             self._counter_buffer.clear()
             self._counter_buffer.bind_to_storage_buffer(0)
         width, height = self.size
-        self._fbo.use()
-        self._fbo.clear(0.0, 0.0, 0.0, 0.0)
-        query = ctx.query(time=True)
+        max_samples = opts.max_samples(field)
+        per_pass = self.samples_per_pass(opts.lic.lic_steps, max_samples)
+        passes = -(-max_samples // per_pass)
+        _set(program, "u_pass_samples", per_pass)
         band = 64 if progress is not None else height
+        query = ctx.query(time=True)
         ctx.finish()
         draw_start = time.perf_counter()
         with query:
-            for y0 in range(0, height, band):
-                rows = min(band, height - y0)
-                ctx.scissor = (0, y0, width, rows)
-                vao.render(moderngl.TRIANGLES, vertices=3)
-                if progress is not None:
-                    ctx.finish()
-                    progress(y0 + rows, height)
+            for k in range(passes):
+                target = self._fbos[k % 2]
+                self._accum[(k + 1) % 2].use(_UNITS["u_previous"])
+                _set(program, "u_first_sample", k * per_pass)
+                target.use()
+                for y0 in range(0, height, band):
+                    rows = min(band, height - y0)
+                    ctx.scissor = (0, y0, width, rows)
+                    vao.render(moderngl.TRIANGLES, vertices=3)
+                    if progress is not None:
+                        ctx.finish()
+                        progress(k * height + y0 + rows, passes * height)
         ctx.scissor = None
         ctx.finish()
         render_ms = (time.perf_counter() - draw_start) * 1e3
-        raw = self._fbo.read(components=4, dtype="f4")
+        raw = target.read(components=4, dtype="f4")
         self.check_error()
-        pixels = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
+        acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
+        pixels = composite(acc, opts.background)
+
         stats: dict[str, object] = {
             "render_ms": render_ms,
             "gpu_time_ms": query.elapsed / 1e6,
             "wall_time_ms": (time.perf_counter() - start) * 1e3,
             "gl_renderer": self._gl_info["GL_RENDERER"],
             "size": self.size,
+            "passes": passes,
             "uploads": sorted((self.uploads - uploads_before).elements()),
         }
         if opts.counters:
@@ -433,7 +463,6 @@ class Renderer:
         _set(program, "u_inv_rho_std", 1.0 / opts.lic.rho_std)
         _set(program, "u_opacity_exponent", opts.opacity_exponent)
         _set(program, "u_ert", opts.early_termination)
-        _set(program, "u_background", opts.background)
 
     def probe(self, field: VectorField, points, **lic_options) -> np.ndarray:
         """Evaluate the LIC value rho at world points with the ray caster's GLSL code.

@@ -1,7 +1,9 @@
 #version 430
-// Single-pass ray caster with inline LIC (paper sec. 6.2): rays from the focal plane, clipped to
-// the domain box, front-to-back emission-absorption, importance check before each LIC, early
-// ray termination on the accumulated opacity.
+// Ray caster with inline LIC (paper sec. 6.2): rays from the focal plane, clipped to the domain
+// box, front-to-back emission-absorption, importance check before each LIC, early ray
+// termination on the accumulated opacity. One pass normally; where the driver caps the loop
+// iterations of a shader invocation (llvmpipe: 65535, all loops together) the renderer splits
+// each ray into segments of u_pass_samples samples, one pass each, continuing from u_previous.
 #include "lic.glsl"
 
 uniform vec2 u_viewport;      // image size in pixels
@@ -21,17 +23,18 @@ uniform vec2 u_mag_map;       // t = clamp(a * m + b)
 uniform float u_inv_rho_std;  // z = rho / rho_std
 uniform float u_opacity_exponent; // ray_step / reference length
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
-uniform vec4 u_background;    // straight-alpha RGBA behind the volume
+uniform int u_first_sample;   // this pass takes samples [u_first_sample, + u_pass_samples)
+uniform int u_pass_samples;
+uniform sampler2D u_previous; // premultiplied RGBA accumulated by the earlier passes
 
-out vec4 frag_color;          // straight-alpha RGBA
-
-vec4 composite_background(vec4 acc) {
-    vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    vec4 c = acc + (1.0 - acc.a) * bg;
-    return c.a > 0.0 ? vec4(c.rgb / c.a, c.a) : vec4(0.0);
-}
+out vec4 frag_color;          // premultiplied RGBA accumulated so far (background: lic3d/frame.py)
 
 void main() {
+    vec4 acc = u_first_sample > 0 ? texelFetch(u_previous, ivec2(gl_FragCoord.xy), 0) : vec4(0.0);
+    if (acc.a >= u_ert) {      // terminated in an earlier pass
+        frag_color = acc;
+        return;
+    }
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     vec3 q = u_focal + ndc.x * u_half_right + ndc.y * u_half_up;
 #ifdef PERSPECTIVE
@@ -51,7 +54,6 @@ void main() {
     vec3 tmax = max(ta, tb);
     float t0 = max(max(max(tmin.x, tmin.y), tmin.z), t_eye);
     float t1 = min(min(tmax.x, tmax.y), tmax.z);
-    vec4 acc = vec4(0.0);
     int samples = 0;
     if (t0 <= t1) {
 #ifdef JITTER
@@ -60,7 +62,8 @@ void main() {
         float u = 0.0;
 #endif
         int n = int(min(floor((t1 - t0) / u_ray_step - u) + 1.0, float(u_max_samples)));
-        for (int i = 0; i < n; ++i) {
+        n = min(n, u_first_sample + u_pass_samples);
+        for (int i = u_first_sample; i < n; ++i) {
             vec3 p = q + (t0 + (float(i) + u) * u_ray_step) * d;
             ++samples;
             vec4 f = field_texel(p);
@@ -77,5 +80,5 @@ void main() {
         }
     }
     COUNT(c_ray_samples, samples);
-    frag_color = composite_background(acc);
+    frag_color = acc;
 }

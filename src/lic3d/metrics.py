@@ -1,0 +1,54 @@
+"""Image error metrics for comparing renders (used by ``benchmarks/time_vs_error.py``).
+
+Both take :class:`~lic3d.Frame` objects or float RGBA arrays of shape (H, W, 4) in [0, 1] with
+straight alpha (``Frame.pixels``) and compare them *premultiplied* (over black), so the colour of
+an invisible pixel does not count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+#: Rec. 709 luma weights.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _premultiplied(image) -> np.ndarray:
+    px = np.asarray(getattr(image, "pixels", image), dtype=np.float64)
+    if px.ndim != 3 or px.shape[2] != 4:
+        raise ValueError(f"images must have shape (H, W, 4); got {px.shape}")
+    return np.concatenate([px[..., :3] * px[..., 3:], px[..., 3:]], axis=-1)
+
+
+def _pair(a, b) -> tuple[np.ndarray, np.ndarray]:
+    pa, pb = _premultiplied(a), _premultiplied(b)
+    if pa.shape != pb.shape:
+        raise ValueError(f"images must have the same shape; got {pa.shape} and {pb.shape}")
+    return pa, pb
+
+
+def rmse(a, b) -> float:
+    """Root mean square difference of premultiplied linear RGBA over all pixels and channels."""
+    pa, pb = _pair(a, b)
+    return float(np.sqrt(np.mean((pa - pb) ** 2)))
+
+
+def ssim(a, b, *, sigma: float = 1.5) -> float:
+    """Mean structural similarity (Wang et al. 2004) of the luminance, Gaussian window.
+
+    Luminance of the premultiplied colour; window standard deviation ``sigma`` pixels;
+    constants ``C1 = 0.01^2``, ``C2 = 0.03^2`` for a dynamic range of 1. 1 means identical.
+    """
+    pa, pb = _pair(a, b)
+    la, lb = pa[..., :3] @ LUMA, pb[..., :3] @ LUMA
+    blur = lambda x: ndimage.gaussian_filter(x, sigma, mode="reflect", truncate=3.5)  # noqa: E731
+    mu_a, mu_b = blur(la), blur(lb)
+    var_a = blur(la * la) - mu_a**2
+    var_b = blur(lb * lb) - mu_b**2
+    cov = blur(la * lb) - mu_a * mu_b
+    c1, c2 = 0.01**2, 0.03**2
+    s = ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / (
+        (mu_a**2 + mu_b**2 + c1) * (var_a + var_b + c2)
+    )
+    return float(s.mean())

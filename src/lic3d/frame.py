@@ -33,14 +33,15 @@ class Frame:
     Attributes
     ----------
     pixels : ndarray, shape (H, W, 4), float32
-        Straight-alpha RGBA in [0, 1] as the shader wrote it, row 0 at the top.
+        Straight-alpha RGBA in [0, 1], composited over the background, row 0 at the top.
     stats : dict
         ``render_ms`` (wall time from the first draw call until the GPU finished: what the
         image cost on any driver), ``gpu_time_ms`` (the GL timer query around the draw calls;
         exact on hardware GPUs, but Mesa's llvmpipe rasterises later and reports only command
         submission), ``wall_time_ms`` (the whole call, uploads included), ``gl_renderer``,
-        ``size`` and, when the render asked for ``counters=True``, ``ray_samples``,
-        ``lic_evaluations`` and ``lic_steps``; ``uploads`` lists what had to be sent to the GPU.
+        ``size``, ``passes`` (ray segments drawn; 1 unless the driver caps loop iterations),
+        ``uploads`` (what had to be sent to the GPU) and, when the render asked for
+        ``counters=True``, ``ray_samples``, ``lic_evaluations`` and ``lic_steps``.
     """
 
     def __init__(self, pixels: np.ndarray, stats: dict[str, Any] | None = None) -> None:

@@ -147,7 +147,14 @@ class Renderer:
     Use it as a context manager, or call :meth:`close`. It keeps the field, noise, kernel and
     transfer-function textures of recent calls on the GPU and re-uploads only what changed
     (:attr:`uploads` counts each kind), and compiles each shader variant once
-    (:attr:`compiles`).
+    (:attr:`compiles`). Each call makes the renderer's own context current, so several
+    renderers can be used in turn.
+
+    Software rasterisers cap the loop iterations of one shader invocation (llvmpipe ends every
+    loop after 65535 iterations in all, silently). There :attr:`loop_budget` is set and a ray is
+    drawn in segments of :meth:`samples_per_pass` samples, one pass each, each continuing from
+    the colour the previous pass accumulated; the image is the same as in one pass
+    (``Frame.stats["passes"]`` tells how many were needed). On GPUs every ray is one pass.
 
     Examples
     --------

@@ -189,6 +189,7 @@ class Renderer:
         self._jitter = ctx.texture(jitter.shape[::-1], 1, jitter.tobytes(), dtype="f4")
         self._jitter.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._counter_buffer = ctx.buffer(reserve=4 * len(_COUNTERS))
+        self._query = ctx.query(time=True)  # one for all renders: moderngl cannot free queries
         self.uploads: Counter[str] = Counter()
 
     # -- lifetime ---------------------------------------------------------------------------
@@ -409,7 +410,7 @@ class Renderer:
         passes = -(-max_samples // per_pass)
         _set(program, "u_pass_samples", per_pass)
         band = 64 if progress is not None else height
-        query = ctx.query(time=True)
+        query = self._query
         ctx.finish()
         draw_start = time.perf_counter()
         with query:

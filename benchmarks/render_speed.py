@@ -140,7 +140,8 @@ def main() -> int:
         out()
 
         # 3. raw fetch rate (measured before 2 so 2 can be expressed against it)
-        rate = raw_fetch_rate(r.ctx, big, pairs=32, repeats=repeats)
+        with r.ctx:  # make this renderer's context current for the raw GL calls
+            rate = raw_fetch_rate(r.ctx, big, pairs=32, repeats=repeats)
         out(
             f"3. raw dependent trilinear fetch rate ({big}x{big}, RGBA16F 128^3 + R32F 64^3): "
             f"{rate / 1e6:.0f} M fetches/s"

@@ -98,10 +98,13 @@ def test_streaks_follow_the_flow(renderer, direction, horizontal):
 
 
 def test_empty_scene_is_transparent_and_computes_no_lic(renderer, tornado_small):
-    frame = renderer.render(tornado_small, transfer=EMPTY, counters=True, background=None)
-    assert frame.rgba[..., 3].max() == 0
-    assert frame.stats["ray_samples"] > 0
-    assert frame.stats["lic_evaluations"] == 0 and frame.stats["lic_steps"] == 0
+    plain = renderer.render(tornado_small, transfer=EMPTY, counters=True, empty_space="none")
+    assert plain.rgba[..., 3].max() == 0
+    assert plain.stats["ray_samples"] > 0
+    assert plain.stats["lic_evaluations"] == 0 and plain.stats["lic_steps"] == 0
+    bricks = renderer.render(tornado_small, transfer=EMPTY, counters=True)  # default: bricks
+    assert bricks.rgba[..., 3].max() == 0
+    assert bricks.stats["ray_samples"] == 0 < bricks.stats["empty_space_work"]
 
 
 def test_transparent_samples_cost_no_lic(renderer, tornado_small):
@@ -131,8 +134,11 @@ def test_uploads_only_when_data_changed(renderer):
     compiles = renderer.compiles
     renderer.render(field, lic_steps=5)  # new kernel table, same program
     assert renderer.compiles == compiles
-    other = renderer.render(lic3d.datasets.uniform((6, 6, 6)))
-    assert other.stats["uploads"] == ["field"]
+    other = lic3d.datasets.uniform((6, 6, 6))
+    assert renderer.render(other).stats["uploads"] == ["bricks", "field"]  # new occupancy too
+    tf = TransferFunction(opacity=[0.2, 0.2])
+    assert renderer.render(other, transfer=tf).stats["uploads"] == ["bricks", "transfer"]
+    assert renderer.render(other, transfer=tf).stats["uploads"] == []
 
 
 def test_deterministic(renderer, tornado_small):

@@ -36,6 +36,17 @@ MAX_RAY_SAMPLES = 100_000
 MAX_LIC_STEPS = 4096
 #: Speeds at or below this fraction of vmax count as zero: the LIC trace stops there.
 MIN_SPEED = 1e-6
+Culling = Literal["none", "ert", "full"]
+CULLINGS: tuple[str, ...] = ("none", "ert", "full")
+EmptySpace = Literal["none", "bricks", "layers"]
+EMPTY_SPACES: tuple[str, ...] = ("none", "bricks", "layers")
+#: Empty-space skipping used by ``culling="full"`` unless told otherwise (chosen from
+#: benchmarks/output_sensitivity.py).
+DEFAULT_EMPTY_SPACE = "bricks"
+#: Ray samples per slab of the layered empty-space structure (the paper used 50).
+LAYER_SAMPLES = 64
+#: Grid cells per brick edge of the brick occupancy grid.
+BRICK_CELLS = 8
 #: Edge of the tiled per-pixel jitter texture.
 JITTER_SIZE = 64
 
@@ -205,6 +216,8 @@ class RenderOptions:
     jitter: bool
     early_termination: float
     counters: bool
+    culling: str = "full"
+    empty_space: str = DEFAULT_EMPTY_SPACE
 
     @property
     def opacity_exponent(self) -> float:
@@ -239,6 +252,8 @@ def resolve_render(
     jitter: bool = True,
     early_termination: float = 0.99,
     counters: bool = False,
+    culling: str = "full",
+    empty_space: str | None = None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -263,8 +278,19 @@ def resolve_render(
     early_termination : float in (0, 1], default 0.99
         Stop a ray once its accumulated opacity reaches this value; 1 disables.
     counters : bool, default False
-        Count ray samples, LIC evaluations and LIC steps into ``Frame.stats`` (slower; compiled
-        in only when asked).
+        Count ray samples, LIC evaluations, LIC steps and empty-space work into
+        ``Frame.stats`` (slower; compiled in only when asked).
+    culling : {"full", "ert", "none"}, default "full"
+        Which samples skip work. ``"none"``: the LIC at every ray sample (the paper's
+        non-optimised renderer). ``"ert"``: early ray termination only. ``"full"``: early ray
+        termination, empty-space skipping and the importance check before each LIC. All give
+        the same image up to the opacity left behind by early termination (below
+        ``1 - early_termination``).
+    empty_space : {"bricks", "layers", "none"}, optional
+        Empty-space skipping of ``culling="full"``. ``"bricks"`` (default): a coarse grid of
+        8^3-cell bricks marks where some sample may be visible, and rays jump over the others.
+        ``"layers"``: the paper's layered structure, a pass that records per 64-sample slab how
+        many leading samples are transparent. Only valid with ``culling="full"``.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -293,6 +319,23 @@ def resolve_render(
         raise ValueError(f"jitter must be True or False; got {jitter!r}")
     if not isinstance(counters, bool):
         raise ValueError(f"counters must be True or False; got {counters!r}")
+    _validate.choice("culling", culling, CULLINGS)
+    if empty_space is None:
+        empty_space = DEFAULT_EMPTY_SPACE if culling == "full" else "none"
+    _validate.choice("empty_space", empty_space, EMPTY_SPACES)
+    if empty_space != "none" and culling != "full":
+        raise ValueError(
+            f"empty_space={empty_space!r} needs culling='full'; got culling={culling!r}"
+        )
     return RenderOptions(
-        lic, camera, step, transfer, resolve_background(background), jitter, ert, counters
+        lic,
+        camera,
+        step,
+        transfer,
+        resolve_background(background),
+        jitter,
+        ert,
+        counters,
+        culling,
+        empty_space,
     )

@@ -167,9 +167,11 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
 
     Same keywords and the same meaning (rays through pixel centres from the focal plane, the
     per-pixel jitter texture, importance check before each LIC, front-to-back compositing with
-    opacity correction, early ray termination, background). Slow: keep images small (the
-    default is 64 x 64). ``Frame.stats`` holds the exact ``ray_samples``, ``lic_evaluations`` and
-    ``lic_steps`` counts.
+    opacity correction, early ray termination, background, ``culling``). Slow: keep images
+    small (the default is 64 x 64). ``Frame.stats`` holds the exact ``ray_samples``,
+    ``lic_evaluations`` and ``lic_steps`` counts. ``empty_space`` is accepted and changes no
+    pixel (it only skips samples that cannot contribute), so the reference visits every sample:
+    its ``ray_samples`` are those of ``empty_space="none"``.
     """
     from . import _validate
 
@@ -211,7 +213,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         f = scene.field_at(p)
         t = np.clip(mag_a * f[:, 3] + mag_b, 0.0, 1.0)
         a_imp = sample_lut(tables["opacity"], t)
-        lit = a_imp > 0.0
+        lit = a_imp > 0.0 if opts.culling == "full" else np.ones(a_imp.shape, dtype=bool)
         idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
         if idx.size == 0:
             continue
@@ -222,7 +224,8 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         front = 1.0 - acc[idx, 3:4]
         acc[idx, :3] += front * a[:, None] * c
         acc[idx, 3:4] += front * a[:, None]
-        alive[idx[acc[idx, 3] >= opts.early_termination]] = False
+        if opts.culling != "none":
+            alive[idx[acc[idx, 3] >= opts.early_termination]] = False
     pixels = composite(acc.reshape(height, width, 4)[::-1], opts.background)
     stats = {
         "ray_samples": ray_samples,

@@ -12,10 +12,13 @@ import moderngl
 import numpy as np
 
 from . import _validate
+from .empty_space import brick_occupancy
 from .field import GL_DTYPES, VectorField
 from .frame import Frame, composite
 from .gl import ProgramCache, create_context, describe
 from .options import (
+    BRICK_CELLS,
+    LAYER_SAMPLES,
     MIN_SPEED,
     LicOptions,
     RenderOptions,
@@ -36,13 +39,15 @@ _UNITS = {
     "u_opacity": 5,
     "u_density": 6,
     "u_previous": 7,
+    "u_bricks": 8,
+    "u_layers": 9,
 }
 #: Loop iterations one shader invocation may run on drivers that cap them (llvmpipe stops
 #: every loop of an invocation after 65535 iterations in all, LP_MAX_TGSI_LOOP_ITERATIONS),
 #: with a margin.
 SOFTWARE_LOOP_BUDGET = 65000
 _PROBE_WIDTH = 1024
-_COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps")
+_COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,8 @@ class Variant:
     jitter: bool = True
     counters: bool = False
     trace: bool = False
+    culling: str = "full"
+    empty_space: str = "none"
 
     def defines(self) -> dict[str, object]:
         defines: dict[str, object] = {
@@ -70,11 +77,17 @@ class Variant:
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
             "COUNTERS": self.counters,
         }
-        if self.program == "raycast":
-            defines["PERSPECTIVE"] = self.perspective
-            defines["JITTER"] = self.jitter
-        else:
+        if self.program == "probe":
             defines["TRACE"] = self.trace
+            return defines
+        defines["PERSPECTIVE"] = self.perspective
+        defines["JITTER"] = self.jitter
+        defines["LAYER_SAMPLES"] = LAYER_SAMPLES
+        if self.program == "raycast":
+            defines["CULL_ERT"] = self.culling in ("ert", "full")
+            defines["CULL_IMPORTANCE"] = self.culling == "full"
+            defines["ESS_BRICKS"] = self.empty_space == "bricks"
+            defines["ESS_LAYERS"] = self.empty_space == "layers"
         return defines
 
 
@@ -185,6 +198,8 @@ class Renderer:
         self._noises = _LRU(2)
         self._kernels = _LRU(4)
         self._transfers = _LRU(4)
+        self._bricks = _LRU(2)
+        self._layers = _LRU(1)
         jitter = jitter_offsets()
         self._jitter = ctx.texture(jitter.shape[::-1], 1, jitter.tobytes(), dtype="f4")
         self._jitter.filter = (moderngl.NEAREST, moderngl.NEAREST)
@@ -204,6 +219,8 @@ class Renderer:
 
     def _release_resources(self) -> None:
         for cache in (
+            self._bricks,
+            self._layers,
             self._fields,
             self._noises,
             self._kernels,
@@ -313,6 +330,54 @@ class Renderer:
         self.uploads["transfer"] += made
         return textures
 
+    def _brick_texture(self, field: VectorField, opts: RenderOptions) -> moderngl.Texture:
+        """Occupancy of the field's bricks under the importance transfer function; recomputed
+        only when the field, its texture format or the transfer function changes."""
+        fmt = opts.lic.texture_format
+
+        def make() -> moderngl.Texture:
+            occ = brick_occupancy(field, fmt, opts.transfer)
+            tex = self.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            return tex
+
+        tex, made = self._bricks.fetch((field.uid, fmt, opts.transfer.uid), make)
+        self.uploads["bricks"] += made
+        return tex
+
+    def _layer_pass(self, field: VectorField, opts: RenderOptions, variant: Variant) -> None:
+        """Fill the layered empty-space structure (one image layer per slab of samples)."""
+        slabs = -(-opts.max_samples(field) // LAYER_SAMPLES)
+        width, height = self.size
+
+        def make() -> moderngl.TextureArray:
+            return self.ctx.texture_array((width, height, slabs), 1, dtype="u1")
+
+        layers, _ = self._layers.fetch((width, height, slabs), make)
+        empty = Variant(
+            "empty",
+            variant.integrator,
+            variant.texture_format,
+            variant.interpolation,
+            variant.perspective,
+            variant.jitter,
+            variant.counters,
+        )
+        program, vao = self._program(empty)
+        self._bind_lic(program, field, opts.lic)
+        self._bind_render(program, field, opts)
+        per_draw = slabs
+        if self.loop_budget is not None:
+            per_draw = max(1, self.loop_budget // (LAYER_SAMPLES + 1))
+        layers.bind_to_image(0, read=False, write=True)
+        _set(program, "u_slabs", per_draw)
+        self._fbos[1].use()  # colour output unused; the layers are written as an image
+        for first in range(0, slabs, per_draw):
+            _set(program, "u_first_slab", first)
+            vao.render(moderngl.TRIANGLES, vertices=3)
+        self.ctx.memory_barrier()
+        layers.use(_UNITS["u_layers"])
+
     def _program(self, variant: Variant) -> tuple[moderngl.Program, moderngl.VertexArray]:
         program = self._programs.get(
             "fullscreen.vert", f"{variant.program}.frag", variant.defines()
@@ -397,13 +462,24 @@ class Renderer:
             perspective=opts.camera.projection == "perspective",
             jitter=opts.jitter,
             counters=opts.counters,
+            culling=opts.culling,
+            empty_space=opts.empty_space,
         )
-        program, vao = self._program(variant)
-        self._bind_lic(program, field, opts.lic)
-        self._bind_render(program, field, opts)
         if opts.counters:
             self._counter_buffer.clear()
             self._counter_buffer.bind_to_storage_buffer(0)
+        if opts.empty_space == "layers":
+            ctx.finish()
+            layer_start = time.perf_counter()
+            self._layer_pass(field, opts, variant)
+            ctx.finish()
+            layer_ms = (time.perf_counter() - layer_start) * 1e3
+        program, vao = self._program(variant)
+        self._bind_lic(program, field, opts.lic)
+        self._bind_render(program, field, opts)
+        if opts.empty_space == "bricks":
+            self._brick_texture(field, opts).use(_UNITS["u_bricks"])
+            _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing))
         width, height = self.size
         max_samples = opts.max_samples(field)
         per_pass = self.samples_per_pass(opts.lic.lic_steps, max_samples)
@@ -429,6 +505,8 @@ class Renderer:
         ctx.scissor = None
         ctx.finish()
         render_ms = (time.perf_counter() - draw_start) * 1e3
+        if opts.empty_space == "layers":
+            render_ms += layer_ms
         raw = target.read(components=4, dtype="f4")
         self.check_error()
         acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
@@ -441,6 +519,8 @@ class Renderer:
             "gl_renderer": self._gl_info["GL_RENDERER"],
             "size": self.size,
             "passes": passes,
+            "culling": opts.culling,
+            "empty_space": opts.empty_space,
             "uploads": sorted((self.uploads - uploads_before).elements()),
         }
         if opts.counters:

@@ -1,0 +1,92 @@
+"""Empty-space structures for ``culling="full"`` (numpy only).
+
+The brick occupancy grid marks, per brick of ``BRICK_CELLS^3`` grid cells, whether any point in
+it can have a non-zero importance opacity. It is conservative by construction, so skipping the
+empty bricks changes no pixel:
+
+* the importance at a point depends on the speed channel interpolated from the 8 nodes of its
+  cell, so it lies between their minimum and maximum;
+* each brick takes the range over its cells and one cell of apron around them (points on a
+  brick face may be assigned to either neighbour by float rounding);
+* the importance opacity table is piecewise linear (a linearly filtered 1D texture), so its
+  maximum over a speed range ``[t_lo, t_hi]`` is the larger end value or an entry inside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from .field import VectorField
+from .options import BRICK_CELLS
+from .transfer import TransferFunction, sample_lut
+
+
+def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int, int]:
+    """Bricks per axis ``(nbz, nby, nbx)``: ``ceil((n - 1) / cells)``."""
+    return tuple(-(-(n - 1) // cells) for n in field.shape)  # type: ignore[return-value]
+
+
+def _cell_range(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max over the 8 corner nodes of every cell, shape (nz-1, ny-1, nx-1)."""
+    corners = [
+        m[dz : m.shape[0] - 1 + dz, dy : m.shape[1] - 1 + dy, dx : m.shape[2] - 1 + dx]
+        for dz in (0, 1)
+        for dy in (0, 1)
+        for dx in (0, 1)
+    ]
+    return np.minimum.reduce(corners), np.maximum.reduce(corners)
+
+
+def _block_reduce(a: np.ndarray, cells: int, reduce) -> np.ndarray:
+    pad = [(0, -s % cells) for s in a.shape]
+    a = np.pad(a, pad, mode="edge")
+    nb = [s // cells for s in a.shape]
+    blocks = a.reshape(nb[0], cells, nb[1], cells, nb[2], cells)
+    return reduce(blocks, axis=(1, 3, 5))
+
+
+def speed_ranges(
+    field: VectorField, texture_format: str, cells: int = BRICK_CELLS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range ``(lo, hi)`` of the stored speed ``|v| / vmax`` over each brick and its apron.
+
+    Uses the speed channel as the GPU stores it (``texture_format``). Shape of each:
+    :func:`brick_shape`.
+    """
+    m = field.decoded(texture_format)[..., 3]
+    lo, hi = _cell_range(m)
+    lo = ndimage.minimum_filter(lo, size=3, mode="nearest")  # one cell of apron
+    hi = ndimage.maximum_filter(hi, size=3, mode="nearest")
+    return _block_reduce(lo, cells, np.min), _block_reduce(hi, cells, np.max)
+
+
+def max_opacity(table: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> np.ndarray:
+    """Maximum of a linearly filtered table over ``[t_lo, t_hi]`` (elementwise)."""
+    table = np.asarray(table, dtype=np.float64)
+    m = table.size
+    ends = np.maximum(sample_lut(table, t_lo), sample_lut(table, t_hi))
+    # entries whose texel centre (i + 0.5) / m lies inside the range
+    first = np.clip(np.ceil(t_lo * m - 0.5), 0, m).astype(np.int64)
+    last = np.clip(np.floor(t_hi * m - 0.5), -1, m - 1).astype(np.int64)
+    # running maximum from each start: a sparse table would do; m = 256 keeps this small
+    best = np.zeros(np.broadcast(t_lo, t_hi).shape)
+    for i in np.flatnonzero(table > 0):
+        inside = (first <= i) & (i <= last)
+        best = np.where(inside, np.maximum(best, table[i]), best)
+    return np.maximum(ends, best)
+
+
+def brick_occupancy(
+    field: VectorField,
+    texture_format: str,
+    transfer: TransferFunction,
+    cells: int = BRICK_CELLS,
+) -> np.ndarray:
+    """1 where a brick may hold a visible sample, 0 where it cannot; uint8, :func:`brick_shape`."""
+    lo, hi = speed_ranges(field, texture_format, cells)
+    a, b = transfer.magnitude_map(field.velocity_scale)
+    t_lo = np.clip(a * lo + b, 0.0, 1.0)
+    t_hi = np.clip(a * hi + b, 0.0, 1.0)
+    opacity = transfer.tables()["opacity"]
+    return (max_opacity(opacity, t_lo, t_hi) > 0.0).astype(np.uint8)

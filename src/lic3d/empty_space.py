@@ -66,9 +66,9 @@ def max_opacity(table: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> np.nda
     table = np.asarray(table, dtype=np.float64)
     m = table.size
     ends = np.maximum(sample_lut(table, t_lo), sample_lut(table, t_hi))
-    # entries whose texel centre (i + 0.5) / m lies inside the range
-    first = np.clip(np.ceil(t_lo * m - 0.5), 0, m).astype(np.int64)
-    last = np.clip(np.floor(t_hi * m - 0.5), -1, m - 1).astype(np.int64)
+    # entries (at i / (m - 1)) inside the range
+    first = np.clip(np.ceil(t_lo * (m - 1)), 0, m).astype(np.int64)
+    last = np.clip(np.floor(t_hi * (m - 1)), -1, m - 1).astype(np.int64)
     # running maximum from each start: a sparse table would do; m = 256 keeps this small
     best = np.zeros(np.broadcast(t_lo, t_hi).shape)
     for i in np.flatnonzero(table > 0):

@@ -27,7 +27,7 @@ from .options import (
     resolve_lic,
     resolve_render,
 )
-from .transfer import Z_RANGE, TransferFunction
+from .transfer import LUT_SIZE, Z_RANGE, TransferFunction
 
 # texture units
 _UNITS = {
@@ -74,6 +74,7 @@ class Variant:
             "FIELD_RGBA8": self.texture_format == "rgba8",
             "INTERP_EXACT": self.interpolation == "exact",
             "Z_RANGE": f"{Z_RANGE:.1f}",
+            "LUT_SIZE": LUT_SIZE,
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
             "COUNTERS": self.counters,
         }

@@ -16,9 +16,11 @@ The sample's colour is ``colormap(t) * density_luminance(z)`` and its opacity
 one noise voxel (``noise_scale``); the renderer corrects them for its ray step with
 ``1 - (1 - a) ** (ray_step / noise_scale)`` so the image does not depend on the step.
 
-Lookup tables are sampled like an OpenGL 1D texture with linear filtering: entry ``i`` of an
-``m``-entry table sits at ``u = (i + 0.5) / m`` and values are clamped at the ends
-(:func:`sample_lut`), so the GPU and :mod:`lic3d.reference` read identical values.
+Lookup tables hold equally spaced samples that include both ends: entry ``i`` of an ``m``-entry
+table is the value at ``u = i / (m - 1)``, and values in between are interpolated linearly
+(:func:`sample_lut`; the shader maps ``u`` to the texel centres of a linearly filtered texture),
+so a table that is 0 at ``u = 0`` gives exactly 0 there, and the GPU and :mod:`lic3d.reference`
+read identical values.
 """
 
 from __future__ import annotations
@@ -93,7 +95,7 @@ def piecewise(points, n: int = LUT_SIZE) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (n,), float32, sampled at the texel centres ``(i + 0.5) / n``.
+    ndarray, shape (n,), float32: the function at ``i / (n - 1)``.
     """
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1:
@@ -102,18 +104,18 @@ def piecewise(points, n: int = LUT_SIZE) -> np.ndarray:
         raise ValueError(
             f"points must be finite with non-decreasing x; got x = {pts[:, 0].tolist()}"
         )
-    u = (np.arange(n) + 0.5) / n
+    u = np.linspace(0.0, 1.0, n)
     return np.interp(u, pts[:, 0], pts[:, 1]).astype(np.float32)
 
 
 def sample_lut(lut: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Sample a table like a linearly filtered, edge-clamped OpenGL 1D texture.
+    """Linear interpolation in a table of samples at ``i / (m - 1)``, as the shader reads it.
 
     ``lut`` has shape (m,) or (m, c); ``u`` any shape of coordinates in [0, 1] (clamped).
     """
     lut = np.asarray(lut, dtype=np.float64)
     m = lut.shape[0]
-    x = np.clip(np.asarray(u, dtype=np.float64) * m - 0.5, 0.0, m - 1)
+    x = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0) * (m - 1)
     i0 = np.floor(x).astype(np.int64)
     i1 = np.minimum(i0 + 1, m - 1)
     f = x - i0
@@ -234,7 +236,7 @@ class TransferFunction:
         Keys ``"colors"`` (256, 3), ``"opacity"`` (256,), ``"density"`` (256, 2) with columns
         (luminance, opacity).
         """
-        u = (np.arange(LUT_SIZE) + 0.5) / LUT_SIZE
+        u = np.linspace(0.0, 1.0, LUT_SIZE)
         return {
             "colors": sample_lut(self.colors, u).astype(np.float32),
             "opacity": sample_lut(self.opacity, u).astype(np.float32),

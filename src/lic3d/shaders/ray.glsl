@@ -64,8 +64,14 @@ float speed_t(vec4 f) {
     return clamp(u_mag_map.x * f.a + u_mag_map.y, 0.0, 1.0);
 }
 
+// Texture coordinate of u in [0, 1] for a LUT_SIZE-entry table whose entry i holds the value
+// at i / (LUT_SIZE - 1): the ends fall on the first and last texel centres.
+vec2 lut_coord(float u) {
+    return vec2(clamp(u, 0.0, 1.0) * (float(LUT_SIZE - 1) / float(LUT_SIZE)) + 0.5 / float(LUT_SIZE), 0.5);
+}
+
 float importance(float t) {
-    return textureLod(u_opacity, vec2(t, 0.5), 0.0).r;
+    return textureLod(u_opacity, lut_coord(t), 0.0).r;
 }
 
 #ifdef ESS_BRICKS

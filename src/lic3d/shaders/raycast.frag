@@ -66,9 +66,9 @@ void main() {
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
 #endif
         float z = lic(p, f.xyz) * u_inv_rho_std;
-        vec2 lum_op = textureLod(u_density, vec2(z / (2.0 * Z_RANGE) + 0.5, 0.5), 0.0).rg;
+        vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, u_opacity_exponent);
-        vec3 c = textureLod(u_colors, vec2(t, 0.5), 0.0).rgb * lum_op.x;
+        vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;
         acc += (1.0 - acc.a) * vec4(a * c, a);
 #ifdef CULL_ERT
         if (acc.a >= u_ert) break;

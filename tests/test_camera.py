@@ -83,3 +83,24 @@ def test_orbit_errors():
         Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), elevation=91)
     with pytest.raises(ValueError, match="distance must be > 0"):
         Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), distance=0)
+
+
+def test_sphere_positions_cover_the_sphere_evenly():
+    d = Camera.sphere_positions(120)
+    assert d.shape == (120, 3)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    # equal-area bands and octants get nearly equal shares (a Halton set, not random clumps)
+    bands = np.histogram(d[:, 2], bins=4, range=(-1, 1))[0]
+    assert bands.min() >= 27 and bands.max() <= 33
+    octants = np.unique((d > 0) @ [1, 2, 4], return_counts=True)[1]
+    assert len(octants) == 8 and octants.min() >= 11
+    np.testing.assert_array_equal(Camera.sphere_positions(5), d[:5])  # deterministic prefix
+
+
+@pytest.mark.parametrize("direction", [(1, 0, 0), (0, -1, 0), (0.3, 0.4, -0.866), (0, 0, 1)])
+def test_orbit_angles_round_trip(direction):
+    box = np.array([[0, 0, 0], [1, 1, 1]])
+    az, el = Camera.orbit_angles(direction)
+    cam = Camera.orbit(box, azimuth=az, elevation=el)
+    unit = np.asarray(direction) / np.linalg.norm(direction)
+    np.testing.assert_allclose(-cam.forward, unit, atol=1e-12)

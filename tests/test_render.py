@@ -279,3 +279,19 @@ def test_reference_images(renderer, compare_reference):
         noise_scale=1 / 80,
     )
     compare_reference("uniform_inside_box_midpoint", frame.rgba)
+
+
+def test_two_step_pipeline_matches_on_the_fly(renderer):
+    """rho precomputed at every node (the two-step pipeline) and then interpolated gives nearly
+    the on-the-fly image when the grid resolves the noise, without a single LIC at render time;
+    its cost is one LIC per node."""
+    field = lic3d.datasets.tornado((40, 40, 40))
+    opts = dict(noise_scale=3 / 39, lic_steps=8)  # 3 grid cells per noise voxel
+    volume = renderer.lic_volume(field, **opts)
+    assert volume.shape == field.shape
+    two_step = renderer.render(field, lic_volume=volume, counters=True, **opts)
+    on_the_fly = renderer.render(field, counters=True, **opts)
+    assert two_step.stats["lic_evaluations"] == 0 < on_the_fly.stats["lic_evaluations"]
+    assert lic3d.metrics.ssim(two_step, on_the_fly) > 0.9
+    with pytest.raises(ValueError, match=r"lic_volume must be finite with the field's shape"):
+        renderer.render(field, lic_volume=volume[:-1])

@@ -197,6 +197,39 @@ class Camera:
         up = np.array([-math.sin(el) * math.sin(az), math.sin(el) * math.cos(az), math.cos(el)])
         return cls(center + distance * back, center, up, fov=fov, projection=projection)
 
+    @staticmethod
+    def sphere_positions(n: int) -> np.ndarray:
+        """``n`` quasi-random directions spread evenly over the unit sphere, shape (n, 3).
+
+        The 2D Halton sequence (bases 2 and 3, unscrambled, first point skipped) mapped by
+        ``z = 1 - 2 u``, ``phi = 2 pi v``: equal areas get equal shares of points, as for the
+        120 camera positions of the paper's fig. 8d. Use ``center + distance * directions`` as
+        camera positions, or :meth:`orbit_angles` with :meth:`orbit`.
+        """
+        from scipy.stats import qmc
+
+        n = _validate.integer("n", n, low=1, high=1_000_000)
+        sampler = qmc.Halton(d=2, scramble=False)
+        sampler.fast_forward(1)
+        u, v = sampler.random(n).T
+        z = 1.0 - 2.0 * u
+        r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+        phi = 2.0 * np.pi * v
+        return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+    @staticmethod
+    def orbit_angles(direction) -> tuple[float, float]:
+        """``(azimuth, elevation)`` in degrees of :meth:`orbit` for a camera in ``direction``
+        from the centre."""
+        d = _validate.vector3("direction", direction)
+        norm = float(np.linalg.norm(d))
+        if norm == 0.0:
+            raise ValueError("direction must be a non-zero vector; got [0, 0, 0]")
+        d = d / norm
+        azimuth = math.degrees(math.atan2(d[0], -d[1]))
+        elevation = math.degrees(math.asin(max(-1.0, min(1.0, d[2]))))
+        return azimuth, elevation
+
     def __repr__(self) -> str:
         return (
             f"Camera(position={np.round(self.position, 6).tolist()}, "

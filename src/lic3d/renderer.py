@@ -41,6 +41,7 @@ _UNITS = {
     "u_previous": 7,
     "u_bricks": 8,
     "u_layers": 9,
+    "u_lic_volume": 10,
 }
 #: Loop iterations one shader invocation may run on drivers that cap them (llvmpipe stops
 #: every loop of an invocation after 65535 iterations in all, LP_MAX_TGSI_LOOP_ITERATIONS),
@@ -67,6 +68,7 @@ class Variant:
     trace: bool = False
     culling: str = "full"
     empty_space: str = "none"
+    lic_volume: bool = False
 
     def defines(self) -> dict[str, object]:
         defines: dict[str, object] = {
@@ -89,6 +91,7 @@ class Variant:
             defines["CULL_IMPORTANCE"] = self.culling == "full"
             defines["ESS_BRICKS"] = self.empty_space == "bricks"
             defines["ESS_LAYERS"] = self.empty_space == "layers"
+            defines["LIC_VOLUME"] = self.lic_volume
         return defines
 
 
@@ -428,6 +431,7 @@ class Renderer:
         *,
         camera=None,
         progress: Callable[[int, int], None] | None = None,
+        lic_volume: np.ndarray | None = None,
         **options,
     ) -> Frame:
         """Ray cast ``field`` with inline LIC.
@@ -437,6 +441,11 @@ class Renderer:
         field : VectorField
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
+        lic_volume : ndarray, shape (nz, ny, nx), optional
+            rho precomputed at the field's nodes (:meth:`lic_volume`): the ray caster then
+            interpolates it instead of integrating the LIC at each sample. This is the two-step
+            pipeline of earlier 3D LIC methods, kept to measure what on-the-fly LIC saves
+            (``benchmarks/output_sensitivity.py``); its streaks are only as fine as the grid.
         progress : callable(done, total), optional
             Called after each band of 64 rows of each pass with the rows done so far and the
             total (rows times passes); the image is then drawn band by band.
@@ -465,6 +474,7 @@ class Renderer:
             counters=opts.counters,
             culling=opts.culling,
             empty_space=opts.empty_space,
+            lic_volume=lic_volume is not None,
         )
         if opts.counters:
             self._counter_buffer.clear()
@@ -478,6 +488,19 @@ class Renderer:
         program, vao = self._program(variant)
         self._bind_lic(program, field, opts.lic)
         self._bind_render(program, field, opts)
+        volume_texture = None
+        if lic_volume is not None:
+            rho = np.asarray(lic_volume, dtype=np.float32)
+            if rho.shape != field.shape or not np.all(np.isfinite(rho)):
+                raise ValueError(
+                    f"lic_volume must be finite with the field's shape {field.shape}; got "
+                    f"shape {rho.shape}"
+                )
+            volume_texture = ctx.texture3d(tuple(field.nodes), 1, rho.tobytes(), dtype="f4")
+            volume_texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            volume_texture.repeat_x = volume_texture.repeat_y = volume_texture.repeat_z = False
+            volume_texture.use(_UNITS["u_lic_volume"])
+            self.uploads["lic_volume"] += 1
         if opts.empty_space == "bricks":
             self._brick_texture(field, opts).use(_UNITS["u_bricks"])
             _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing))
@@ -509,6 +532,8 @@ class Renderer:
         if opts.empty_space == "layers":
             render_ms += layer_ms
         raw = target.read(components=4, dtype="f4")
+        if volume_texture is not None:
+            volume_texture.release()
         self.check_error()
         acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
         pixels = composite(acc, opts.background)
@@ -571,6 +596,18 @@ class Renderer:
             rho at each point (unnormalised: the noise has unit variance before the LIC).
         """
         return self._points_pass(field, points, lic_options, trace=False)
+
+    def lic_volume(self, field: VectorField, **lic_options) -> np.ndarray:
+        """rho at every node of the field, shape (nz, ny, nx), float64 (see :meth:`probe`).
+
+        The first step of the two-step pipeline (compute the LIC everywhere, then render it,
+        ``render(field, lic_volume=...)``): its cost grows with the number of nodes, not with
+        what the image shows.
+        """
+        nz, ny, nx = field.shape
+        z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+        nodes = np.column_stack([x.ravel(), y.ravel(), z.ravel()]) * field.spacing + field.origin
+        return self.probe(field, nodes, **lic_options).reshape(field.shape)
 
     def trace(self, field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
         """Follow the streamline forward from each point as the LIC does.

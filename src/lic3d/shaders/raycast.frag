@@ -5,6 +5,8 @@
 //   CULL_IMPORTANCE  skip the LIC of samples whose importance opacity is 0;
 //   ESS_BRICKS       jump over bricks that hold no visible sample;
 //   ESS_LAYERS       start each slab of LAYER_SAMPLES samples past its leading empty samples.
+// LIC_VOLUME reads rho from a precomputed volume instead (the two-step pipeline the paper
+// argues against; kept for comparison).
 // One pass normally; where the driver caps the loop iterations of a shader invocation
 // (llvmpipe: 65535, all loops together) the renderer splits each ray into segments of
 // u_pass_samples samples, one pass each, continuing from u_previous.
@@ -21,6 +23,9 @@ uniform int u_pass_samples;
 uniform sampler2D u_previous; // premultiplied RGBA accumulated by the earlier passes
 #ifdef ESS_LAYERS
 uniform usampler2DArray u_layers;  // leading empty samples per slab (empty.frag)
+#endif
+#ifdef LIC_VOLUME
+uniform sampler3D u_lic_volume;    // rho precomputed at the field's nodes (two-step pipeline)
 #endif
 
 out vec4 frag_color;          // premultiplied RGBA accumulated so far (background: lic3d/frame.py)
@@ -65,7 +70,11 @@ void main() {
 #ifdef CULL_IMPORTANCE
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
 #endif
+#ifdef LIC_VOLUME
+        float z = textureLod(u_lic_volume, p * u_field_scale + u_field_offset, 0.0).r * u_inv_rho_std;
+#else
         float z = lic(p, f.xyz) * u_inv_rho_std;
+#endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, u_opacity_exponent);
         vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;

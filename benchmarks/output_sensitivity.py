@@ -1,0 +1,334 @@
+"""Output sensitivity: the cost must follow what is visible, not the data size (paper sec. 7).
+
+Run: ``python benchmarks/output_sensitivity.py [--quick] [--parts table1,table2,...]``. Each
+part prints a table, appends it to ``benchmarks/results/output_sensitivity.txt`` and, when
+matplotlib is installed, writes ``benchmarks/results/output_sensitivity_<part>.png``. Ratios
+compare measurements of this run only.
+
+Parts
+-----
+``table1``   LIC evaluations and render time for culling none / ert / full (no empty-space
+             skipping, bricks, layers), almost opaque and semi-transparent transfer functions
+             (paper table 1: opaque 31x fewer evaluations with ert, semi-transparent 7.5x with
+             ert + empty space).
+``table2``   render time of the same view of the tornado resampled at 32^3 .. 256^3 (512^3 with
+             ``--big``), upload excluded (paper table 2: 32^3 -> 256^3 costs 1.24x).
+``viewport`` time against viewport size 128^2 .. 1024^2 (paper fig. 8b).
+``steps``    time against lic_steps (paper fig. 8c): linear, constant cost per LIC step.
+``cameras``  render time over 120 camera positions on a sphere (Halton), box plot (fig. 8d).
+``twostep``  against the two-step pipeline (LIC at every node, then ray cast the LIC volume):
+             time and memory at 64^3 .. 256^3 for the same image; where they cross.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import lic3d
+from lic3d import Camera, TransferFunction
+from lic3d.transfer import piecewise, z_table
+
+RESULTS = Path(__file__).parent / "results"
+# "almost opaque": every sample at least 0.76 opaque, the streaks modulating it a little
+OPAQUE = TransferFunction(opacity=[0.95, 0.95], density_opacity=z_table([(-1.0, 0.8), (1.0, 1.0)]))
+# "semi-transparent": velocity masking as in the paper's fig. 9c, the faster half of the speed
+# range shown at up to 0.3 opacity per noise voxel, the rest clear
+SEMI = TransferFunction(opacity=piecewise([(0.0, 0.0), (0.5, 0.0), (1.0, 0.3)]))
+
+
+def median_ms(renderer, field, repeats, **opts) -> tuple[float, lic3d.Frame]:
+    frame = renderer.render(field, **opts)  # warm-up: compile, upload
+    times = []
+    for _ in range(repeats):
+        frame = renderer.render(field, **opts)
+        times.append(frame.stats["render_ms"])
+    return statistics.median(times), frame
+
+
+def plt_or_none():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    return plt
+
+
+def part_table1(out, args):
+    size = 128 if args.quick else 256
+    field = lic3d.datasets.tornado((64, 64, 64) if args.quick else (128, 128, 128))
+    modes = [
+        ("none", "none", "none"),
+        ("ert", "ert", "none"),
+        ("full (importance only)", "full", "none"),
+        ("full + bricks", "full", "bricks"),
+        ("full + layers", "full", "layers"),
+    ]
+    out(f"\n## table1: culling, tornado {field.shape[0]}^3, {size}x{size}")
+    results = {}
+    with lic3d.Renderer(size=(size, size)) as r:
+        for tf_name, tf in (("almost opaque", OPAQUE), ("semi-transparent", SEMI)):
+            out(f"   {tf_name} transfer function")
+            out(
+                f"   {'mode':24s} {'LIC evals':>11s} {'ray samples':>12s} {'ms':>9s} "
+                f"{'evals: none/x':>14s} {'time: none/x':>13s}"
+            )
+            rows = []
+            for name, culling, ess in modes:
+                opts = dict(transfer=tf, culling=culling, empty_space=ess)
+                counted = r.render(field, counters=True, **opts).stats
+                ms, _ = median_ms(r, field, args.repeats, **opts)
+                rows.append((name, counted["lic_evaluations"], counted["ray_samples"], ms))
+            none_evals, none_ms = rows[0][1], rows[0][3]
+            visible = rows[2][1] / rows[1][2]
+            out(f"   ({visible:.0%} of the samples before termination are visible)")
+            for name, evals, samples, ms in rows:
+                out(
+                    f"   {name:24s} {evals:11d} {samples:12d} {ms:9.1f} "
+                    f"{none_evals / max(evals, 1):13.1f}x {none_ms / ms:12.1f}x"
+                )
+            results[tf_name] = rows
+    plt = plt_or_none()
+    if plt:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        for ax, (tf_name, rows) in zip(axes, results.items(), strict=True):
+            names = [row[0] for row in rows]
+            ax.barh(names, [row[1] for row in rows], color="C0")
+            ax.set_xscale("log")
+            ax.set_xlabel("LIC evaluations")
+            ax.set_title(tf_name)
+            for i, row in enumerate(rows):
+                ax.text(row[1], i, f" {row[3]:.0f} ms", va="center", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_table1.png", dpi=110)
+
+
+def part_table2(out, args):
+    size = 128 if args.quick else 256
+    shapes = [32, 64, 128] if args.quick else [32, 64, 128, 256]
+    if args.big:
+        shapes.append(512)
+    out(f"\n## table2: data size, same view of the tornado, {size}x{size}, upload excluded")
+    out(f"   {'nodes':>7s} {'texture MiB':>12s} {'ms':>9s} {'x 32^3':>8s} {'LIC evals':>10s}")
+    rows = []
+    with lic3d.Renderer(size=(size, size)) as r:
+        for n in shapes:
+            field = lic3d.datasets.tornado((n, n, n))
+            ms, _ = median_ms(r, field, args.repeats)
+            evals = r.render(field, counters=True).stats["lic_evaluations"]
+            rows.append((n, n**3 * 8 / 2**20, ms, evals))
+            del field
+    base = rows[0][2]
+    for n, mib, ms, evals in rows:
+        out(f"   {n:5d}^3 {mib:12.1f} {ms:9.1f} {ms / base:8.2f} {evals:10d}")
+    big = [row for row in rows if row[0] == 256]
+    if big:
+        out(f"   32^3 -> 256^3: {big[0][2] / base:.2f}x (paper 1.24x, target <= 1.15x)")
+    plt = plt_or_none()
+    if plt:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot([f"{r[0]}^3" for r in rows], [r[2] for r in rows], "o-")
+        ax.set(
+            ylabel="render time [ms]",
+            xlabel="field size",
+            ylim=(0, None),
+            title="render time vs data size",
+        )
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_table2.png", dpi=110)
+
+
+def part_viewport(out, args):
+    sizes = [128, 256, 512] if args.quick else [128, 256, 512, 1024]
+    field = lic3d.datasets.tornado((96, 96, 96))
+    out("\n## viewport: time against viewport size (tornado 96^3, default settings)")
+    out(f"   {'pixels':>10s} {'ms':>9s} {'ms / Mpixel':>12s} {'x previous':>11s}")
+    rows = []
+    for s in sizes:
+        with lic3d.Renderer(size=(s, s)) as r:
+            ms, _ = median_ms(r, field, args.repeats)
+        rows.append((s, ms))
+    for i, (s, ms) in enumerate(rows):
+        prev = f"{ms / rows[i - 1][1]:11.2f}" if i else f"{'':11s}"
+        out(f"   {s:4d}x{s:<5d} {ms:9.1f} {ms / (s * s / 1e6):12.1f} {prev}")
+    out("   (4x the pixels; the paper measured 2.3x from 512^2 to 1024^2)")
+    plt = plt_or_none()
+    if plt:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.loglog([s * s for s, _ in rows], [ms for _, ms in rows], "o-")
+        ax.set(xlabel="pixels", ylabel="render time [ms]", title="time vs viewport")
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_viewport.png", dpi=110)
+
+
+def part_steps(out, args):
+    size = 128 if args.quick else 256
+    field = lic3d.datasets.tornado((96, 96, 96))
+    steps = [5, 10, 20, 30, 45, 60]
+    out(f"\n## steps: time against lic_steps (tornado 96^3, {size}x{size}, lic_step fixed)")
+    rows = []
+    with lic3d.Renderer(size=(size, size)) as r:
+        for n in steps:
+            ms, _ = median_ms(r, field, args.repeats, lic_steps=n)
+            total = r.render(field, lic_steps=n, counters=True).stats["lic_steps"]
+            rows.append((n, ms, total))
+    x = np.array([row[2] for row in rows], dtype=float)
+    y = np.array([row[1] for row in rows])
+    slope, offset = np.polyfit(x, y, 1)
+    fit = slope * x + offset
+    r2 = 1 - np.sum((y - fit) ** 2) / np.sum((y - y.mean()) ** 2)
+    out(f"   {'lic_steps':>9s} {'LIC steps':>11s} {'ms':>9s} {'ns / step':>10s}")
+    for n, ms, total in rows:
+        out(f"   {n:9d} {total:11d} {ms:9.1f} {ms * 1e6 / total:10.2f}")
+    out(f"   linear fit: {slope * 1e6:.2f} ns per LIC step + {offset:.1f} ms, R^2 = {r2:.4f}")
+    plt = plt_or_none()
+    if plt:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot(steps, y, "o", label="measured")
+        ax.plot(steps, fit, "-", label=f"linear fit, R²={r2:.3f}")
+        ax.set(xlabel="lic_steps (per direction)", ylabel="render time [ms]", ylim=(0, None))
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_steps.png", dpi=110)
+
+
+def part_cameras(out, args):
+    size = 128 if args.quick else 256
+    n = 30 if args.quick else 120
+    field = lic3d.datasets.tornado((96, 96, 96))
+    out(f"\n## cameras: {n} camera positions on a sphere (Halton), {size}x{size}")
+    times = []
+    with lic3d.Renderer(size=(size, size)) as r:
+        r.render(field)
+        for direction in Camera.sphere_positions(n):
+            az, el = Camera.orbit_angles(direction)
+            frame = r.render(field, camera=Camera.orbit(field, azimuth=az, elevation=el))
+            times.append(frame.stats["render_ms"])
+    q = np.percentile(times, [0, 25, 50, 75, 100])
+    out(
+        f"   min {q[0]:.1f} | lower quartile {q[1]:.1f} | median {q[2]:.1f} | upper quartile "
+        f"{q[3]:.1f} | max {q[4]:.1f} ms; max / min = {q[4] / q[0]:.2f}"
+    )
+    plt = plt_or_none()
+    if plt:
+        fig, ax = plt.subplots(figsize=(3.5, 4))
+        ax.boxplot(times, whis=(0, 100))
+        ax.set(ylabel="render time [ms]", xticks=[], title=f"{n} cameras")
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_cameras.png", dpi=110)
+
+
+def part_twostep(out, args):
+    size = 128 if args.quick else 256
+    shapes = [32, 64, 96] if args.quick else [64, 128, 192, 256]
+    out(f"\n## twostep: LIC at every node then ray cast, vs on the fly ({size}x{size})")
+    out("   noise_scale = 2 grid cells, so the LIC volume resolves the noise in both pipelines")
+    out(
+        f"   {'nodes':>7s} | {'on the fly ms':>13s} {'MiB':>6s} | {'LIC volume ms':>13s} "
+        f"{'ray cast ms':>11s} {'total ms':>9s} {'MiB':>6s} | {'two-step / on the fly':>21s} "
+        f"{'RMSE':>8s}"
+    )
+    rows = []
+    with lic3d.Renderer(size=(size, size)) as r:
+        for n in shapes:
+            field = lic3d.datasets.tornado((n, n, n))
+            opts = dict(noise_scale=2.0 / (n - 1))
+            fly_ms, fly = median_ms(r, field, args.repeats, **opts)
+            start = time.perf_counter()
+            volume = r.lic_volume(field, **opts)
+            volume_ms = (time.perf_counter() - start) * 1e3
+            cast_ms, two = median_ms(r, field, args.repeats, lic_volume=volume, **opts)
+            field_mib = n**3 * 8 / 2**20  # rgba16f field texture
+            noise_mib = 64**3 * 4 / 2**20
+            volume_mib = n**3 * 4 / 2**20
+            total = volume_ms + cast_ms
+            rmse = lic3d.metrics.rmse(fly, two)
+            rows.append((n, fly_ms, total))
+            out(
+                f"   {n:5d}^3 | {fly_ms:13.1f} {field_mib + noise_mib:6.1f} | {volume_ms:13.1f} "
+                f"{cast_ms:11.1f} {total:9.1f} {field_mib + noise_mib + volume_mib:6.1f} | "
+                f"{total / fly_ms:20.1f}x {rmse:8.4f}"
+            )
+    faster = [n for n, fly_ms, total in rows if total < fly_ms]
+    if faster:
+        out(f"   the two-step pipeline wins up to {max(faster)}^3 nodes for one frame")
+    else:
+        out(
+            "   on-the-fly LIC wins at every size measured (crossover below "
+            f"{shapes[0]}^3 for one frame); the two-step pipeline pays off only when the LIC "
+            "volume is reused over many frames of a static field and noise"
+        )
+    ratio = [total / fly for _, fly, total in rows]
+    out(
+        "   frames needed to amortise the LIC volume: "
+        + ", ".join(
+            f"{n}^3: {volume:.0f}"
+            for (n, _, _), volume in zip(rows, [max(0.0, x - 1) for x in ratio], strict=True)
+        )
+    )
+    plt = plt_or_none()
+    if plt:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot([f"{n}^3" for n, _, _ in rows], [f for _, f, _ in rows], "o-", label="on the fly")
+        ax.plot([f"{n}^3" for n, _, _ in rows], [t for _, _, t in rows], "s-", label="two-step")
+        ax.set(yscale="log", ylabel="time for one frame [ms]", xlabel="field size")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(RESULTS / "output_sensitivity_twostep.png", dpi=110)
+
+
+PARTS = {
+    "table1": part_table1,
+    "table2": part_table2,
+    "viewport": part_viewport,
+    "steps": part_steps,
+    "cameras": part_cameras,
+    "twostep": part_twostep,
+}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller scenes, fewer repeats")
+    parser.add_argument("--big", action="store_true", help="table2 also at 512^3 (~2 GB RAM)")
+    parser.add_argument("--parts", default=",".join(PARTS), help="comma-separated parts")
+    args = parser.parse_args()
+    args.repeats = 2 if args.quick else 3
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / "output_sensitivity.txt"
+    lines: list[str] = []
+
+    def out(text: str = "") -> None:
+        print(text, flush=True)
+        lines.append(text)
+
+    with lic3d.Renderer(size=4) as probe:
+        info = probe.info
+    out("lic3d output_sensitivity benchmark")
+    out(f"machine: {platform.platform()} | Python {platform.python_version()}")
+    out(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
+    out(
+        f"date: {time.strftime('%Y-%m-%d %H:%M:%S')} | parts: {', '.join(parts)}"
+        + (" | quick" if args.quick else "")
+    )
+    for part in parts:
+        PARTS[part](out, args)
+    path.write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -23,19 +23,17 @@ Parts
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from _report import Report, pyplot
 
 import lic3d
 from lic3d import Camera, TransferFunction
 from lic3d.transfer import piecewise, z_table
 
-RESULTS = Path(__file__).parent / "results"
 # "almost opaque": every sample at least 0.76 opaque, the streaks modulating it a little
 OPAQUE = TransferFunction(opacity=[0.95, 0.95], density_opacity=z_table([(-1.0, 0.8), (1.0, 1.0)]))
 # "semi-transparent": velocity masking as in the paper's fig. 9c, the faster half of the speed
@@ -50,17 +48,6 @@ def median_ms(renderer, field, repeats, **opts) -> tuple[float, lic3d.Frame]:
         frame = renderer.render(field, **opts)
         times.append(frame.stats["render_ms"])
     return statistics.median(times), frame
-
-
-def plt_or_none():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    return plt
 
 
 def part_table1(out, args):
@@ -97,7 +84,7 @@ def part_table1(out, args):
                     f"{none_evals / max(evals, 1):13.1f}x {none_ms / ms:12.1f}x"
                 )
             results[tf_name] = rows
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
         for ax, (tf_name, rows) in zip(axes, results.items(), strict=True):
@@ -109,7 +96,7 @@ def part_table1(out, args):
             for i, row in enumerate(rows):
                 ax.text(row[1], i, f" {row[3]:.0f} ms", va="center", fontsize=8)
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_table1.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_table1.png"), dpi=110)
 
 
 def part_table2(out, args):
@@ -133,7 +120,7 @@ def part_table2(out, args):
     big = [row for row in rows if row[0] == 256]
     if big:
         out(f"   32^3 -> 256^3: {big[0][2] / base:.2f}x (paper 1.24x, target <= 1.15x)")
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
         ax.plot([f"{r[0]}^3" for r in rows], [r[2] for r in rows], "o-")
@@ -144,7 +131,7 @@ def part_table2(out, args):
             title="render time vs data size",
         )
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_table2.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_table2.png"), dpi=110)
 
 
 def part_viewport(out, args):
@@ -161,13 +148,13 @@ def part_viewport(out, args):
         prev = f"{ms / rows[i - 1][1]:11.2f}" if i else f"{'':11s}"
         out(f"   {s:4d}x{s:<5d} {ms:9.1f} {ms / (s * s / 1e6):12.1f} {prev}")
     out("   (4x the pixels; the paper measured 2.3x from 512^2 to 1024^2)")
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
         ax.loglog([s * s for s, _ in rows], [ms for _, ms in rows], "o-")
         ax.set(xlabel="pixels", ylabel="render time [ms]", title="time vs viewport")
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_viewport.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_viewport.png"), dpi=110)
 
 
 def part_steps(out, args):
@@ -190,7 +177,7 @@ def part_steps(out, args):
     for n, ms, total in rows:
         out(f"   {n:9d} {total:11d} {ms:9.1f} {ms * 1e6 / total:10.2f}")
     out(f"   linear fit: {slope * 1e6:.2f} ns per LIC step + {offset:.1f} ms, R^2 = {r2:.4f}")
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
         ax.plot(steps, y, "o", label="measured")
@@ -198,7 +185,7 @@ def part_steps(out, args):
         ax.set(xlabel="lic_steps (per direction)", ylabel="render time [ms]", ylim=(0, None))
         ax.legend()
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_steps.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_steps.png"), dpi=110)
 
 
 def part_cameras(out, args):
@@ -218,13 +205,13 @@ def part_cameras(out, args):
         f"   min {q[0]:.1f} | lower quartile {q[1]:.1f} | median {q[2]:.1f} | upper quartile "
         f"{q[3]:.1f} | max {q[4]:.1f} ms; max / min = {q[4] / q[0]:.2f}"
     )
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(3.5, 4))
         ax.boxplot(times, whis=(0, 100))
         ax.set(ylabel="render time [ms]", xticks=[], title=f"{n} cameras")
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_cameras.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_cameras.png"), dpi=110)
 
 
 def part_twostep(out, args):
@@ -275,7 +262,7 @@ def part_twostep(out, args):
             for (n, _, _), volume in zip(rows, [max(0.0, x - 1) for x in ratio], strict=True)
         )
     )
-    plt = plt_or_none()
+    plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
         ax.plot([f"{n}^3" for n, _, _ in rows], [f for _, f, _ in rows], "o-", label="on the fly")
@@ -283,7 +270,7 @@ def part_twostep(out, args):
         ax.set(yscale="log", ylabel="time for one frame [ms]", xlabel="field size")
         ax.legend()
         fig.tight_layout()
-        fig.savefig(RESULTS / "output_sensitivity_twostep.png", dpi=110)
+        fig.savefig(out.path("output_sensitivity_twostep.png"), dpi=110)
 
 
 PARTS = {
@@ -307,26 +294,10 @@ def main() -> int:
     unknown = set(parts) - set(PARTS)
     if unknown:
         parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
-    RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "output_sensitivity.txt"
-    lines: list[str] = []
-
-    def out(text: str = "") -> None:
-        print(text, flush=True)
-        lines.append(text)
-
-    with lic3d.Renderer(size=4) as probe:
-        info = probe.info
-    out("lic3d output_sensitivity benchmark")
-    out(f"machine: {platform.platform()} | Python {platform.python_version()}")
-    out(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
-    out(
-        f"date: {time.strftime('%Y-%m-%d %H:%M:%S')} | parts: {', '.join(parts)}"
-        + (" | quick" if args.quick else "")
-    )
+    out = Report("output_sensitivity", f"parts: {', '.join(parts)}", quick=args.quick)
     for part in parts:
         PARTS[part](out, args)
-    path.write_text("\n".join(lines) + "\n")
+    out.save("output_sensitivity.txt")
     return 0
 
 

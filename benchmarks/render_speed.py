@@ -18,19 +18,16 @@ measurements taken in this run on this machine; absolute times mean something on
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import moderngl
 import numpy as np
+from _report import Report
 
 import lic3d
 
-RESULTS = Path(__file__).parent / "results"
 FETCHES_PER_STEP = {"euler": 2, "midpoint": 3, "rk4": 5}
 
 FETCH_SHADER = """
@@ -110,23 +107,10 @@ def main() -> int:
     args = parser.parse_args()
     repeats = 2 if args.quick else 5
     big = 256 if args.quick else 512
-    lines: list[str] = []
-
-    def out(text: str = "") -> None:
-        print(text)
-        lines.append(text)
-
+    out = Report("render_speed", quick=args.quick)
     small_field = lic3d.datasets.tornado((32, 32, 32))
     field = lic3d.datasets.tornado((128, 128, 128))
     with lic3d.Renderer(size=(64, 64)) as small, lic3d.Renderer(size=(big, big)) as r:
-        info = r.info
-        out("lic3d render_speed benchmark")
-        out(
-            f"machine: {platform.platform()}, {os.cpu_count()} CPUs, "
-            f"Python {platform.python_version()}"
-        )
-        out(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
-        out(f"date: {time.strftime('%Y-%m-%d %H:%M:%S')}")
         out()
 
         # 1. GPU vs reference
@@ -165,8 +149,7 @@ def main() -> int:
                 f"{steps:9d} | {steps / seconds / 1e6:9.1f} | {fetches / seconds / 1e6:11.1f} | "
                 f"{fetches / seconds / rate:10.0%}"
             )
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "render_speed.txt").write_text("\n".join(lines) + "\n")
+    out.save("render_speed.txt")
     return 0
 
 

@@ -27,20 +27,19 @@ from __future__ import annotations
 
 import argparse
 import math
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _report import Report, pyplot
 
 import lic3d
 from lic3d import metrics
 from lic3d.options import resolve_render
 from lic3d.transfer import TransferFunction, piecewise
 
-RESULTS = Path(__file__).parent / "results"
 FINE = 8  # reference refinement of the ray and LIC steps
 
 
@@ -279,12 +278,8 @@ def part_filtering(out, size, repeats):
 
 
 def plot(results, path: Path) -> bool:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return False
     fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4.2))
     for ax, (scene, (rows, front)) in zip(np.atleast_1d(axes), results.items(), strict=True):
@@ -327,26 +322,14 @@ def main() -> int:
     size = args.size or (64 if args.quick else 128)
     repeats = 2 if args.quick else 3
     confirm = 12 if args.quick else 20
-    lines: list[str] = []
-
-    def out(text: str = "") -> None:
-        print(text, flush=True)
-        lines.append(text)
-
-    with lic3d.Renderer(size=4) as probe:
-        info = probe.info
-    out("lic3d time_vs_error benchmark")
-    out(f"machine: {platform.platform()} | Python {platform.python_version()}")
-    out(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
-    out(f"date: {time.strftime('%Y-%m-%d %H:%M:%S')}")
+    out = Report("time_vs_error", quick=args.quick)
     out("times are medians of render_ms (draw to finish); compare them only within this run")
     results = part_images(out, size, repeats, confirm)
     part_analytic(out)
     part_filtering(out, size, repeats)
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "time_vs_error.txt").write_text("\n".join(lines) + "\n")
-    if plot(results, RESULTS / "time_vs_error.png"):
-        print(f"wrote {RESULTS / 'time_vs_error.png'}")
+    out.save("time_vs_error.txt")
+    if plot(results, out.path("time_vs_error.png")):
+        print(f"wrote {out.path('time_vs_error.png')}")
     else:
         print("matplotlib not installed: no plot (pip install lic3d[plot])")
     return 0

@@ -40,7 +40,8 @@ def test_ssim_orders_distortions():
     small, large = a.copy(), a.copy()
     small[..., :3] = np.clip(a[..., :3] + 0.02 * rng.standard_normal(a[..., :3].shape), 0, 1)
     large[..., :3] = np.clip(a[..., :3] + 0.2 * rng.standard_normal(a[..., :3].shape), 0, 1)
-    assert 1.0 > metrics.ssim(a, small) > metrics.ssim(a, large) > 0.0
+    assert metrics.ssim(a, large) < metrics.ssim(a, small) < 1.0
+    assert metrics.ssim(a, large) > 0.0
     assert metrics.ssim(a, image(5)) < 0.2  # unrelated noise images
 
 

@@ -62,11 +62,6 @@ class NoiseTemplate:
         """Edge length ``n`` of the template in voxels."""
         return self.data.shape[0]
 
-    @property
-    def max_frequency(self) -> float:
-        """Highest frequency in the template, cycles per voxel (0.5 when unknown)."""
-        return self.band[1] if self.band else 0.5
-
     def autocorrelation(self, lags) -> np.ndarray:
         """Autocorrelation of the *trilinearly reconstructed* noise along x, averaged over position.
 

@@ -216,11 +216,6 @@ class TransferFunction:
                 )
             object.__setattr__(self, "magnitude_range", (lo, hi))
 
-    @property
-    def is_empty(self) -> bool:
-        """True when no sample can be visible (all importance opacities are 0)."""
-        return not np.any(self.opacity > 0) or not np.any(self.density_opacity > 0)
-
     def magnitude_map(self, velocity_scale: float) -> tuple[float, float]:
         """Coefficients ``(a, b)`` with ``t = clamp(a * m + b)`` for the stored speed ``m``.
 

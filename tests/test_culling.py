@@ -119,6 +119,14 @@ def test_counts_match_the_reference(tornado_small, culling):
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
 
 
+def test_layer_pass_compiles_once_for_all_integrators(tornado_small):
+    with lic3d.Renderer(size=8) as r:
+        r.render(tornado_small, empty_space="layers")
+        assert r.compiles == 2  # layer pass + euler ray caster
+        r.render(tornado_small, empty_space="layers", integrator="rk4")
+        assert r.compiles == 3  # the rk4 ray caster; the layer pass is reused
+
+
 def test_layers_with_multi_pass_rays(renderer, tornado_small):
     """Layer slabs and ray segments interleave: still bit-identical."""
     single = renderer.render(tornado_small, empty_space="layers")

@@ -358,9 +358,11 @@ class Renderer:
             return self.ctx.texture_array((width, height, slabs), 1, dtype="u1")
 
         layers, _ = self._layers.fetch((width, height, slabs), make)
+        # the layer pass reads only the field: the integrator is not compiled in, so one
+        # variant serves every integrator
         empty = Variant(
             "empty",
-            variant.integrator,
+            "euler",
             variant.texture_format,
             variant.interpolation,
             variant.perspective,
@@ -446,12 +448,14 @@ class Renderer:
             interpolates it instead of integrating the LIC at each sample. This is the two-step
             pipeline of earlier 3D LIC methods, kept to measure what on-the-fly LIC saves
             (``benchmarks/output_sensitivity.py``); its streaks are only as fine as the grid.
+            The volume is uploaded at every call (arrays are mutable, so it is not cached).
         progress : callable(done, total), optional
             Called after each band of 64 rows of each pass with the rows done so far and the
             total (rows times passes); the image is then drawn band by band.
         **options
             ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
-            ``early_termination``, ``counters`` (:func:`lic3d.options.resolve_render`) and the
+            ``early_termination``, ``counters``, ``culling``, ``empty_space``
+            (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``
             (:func:`lic3d.options.resolve_lic`).
@@ -506,7 +510,9 @@ class Renderer:
             _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing))
         width, height = self.size
         max_samples = opts.max_samples(field)
-        per_pass = self.samples_per_pass(opts.lic.lic_steps, max_samples)
+        # a precomputed LIC volume runs no LIC loop: only the ray loop counts against the budget
+        loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
+        per_pass = self.samples_per_pass(loop_steps, max_samples)
         passes = -(-max_samples // per_pass)
         _set(program, "u_pass_samples", per_pass)
         band = 64 if progress is not None else height

@@ -93,3 +93,198 @@ def test_lic_std_predicts_uniform_flow_lic():
         w = lic3d.kernels.weights("gaussian", steps)
         predicted = noise.lic_std(tpl, w, h)
         assert np.std(rho) == pytest.approx(predicted, rel=0.05)
+
+
+# -- sparse noise -----------------------------------------------------------------------------
+def local_maxima(data: np.ndarray, threshold: float) -> np.ndarray:
+    """Voxels above ``threshold`` that exceed all 26 periodic neighbours."""
+    peak = data > threshold
+    for dz in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dx or dy or dz:
+                    peak &= data > np.roll(data, (dz, dy, dx), axis=(0, 1, 2))
+    return np.argwhere(peak)
+
+
+@pytest.mark.parametrize("points", [8, 20, 40])
+def test_sparse_blob_count_is_the_point_count(points):
+    """Halton points are well separated (these sets: at least 4.9 voxels apart, about 5
+    sigma), so every point is one blob with its own maximum."""
+    tpl = noise.sparse(32, points=points, sigma=1.0, rng=2)
+    assert tpl.kind == "sparse" and tpl.params == {"size": 32, "points": points, "sigma": 1.0}
+    assert abs(float(tpl.data.mean())) < 1e-5
+    assert float(tpl.data.std()) == pytest.approx(1.0, abs=1e-5)
+    assert len(local_maxima(tpl.data, float(tpl.data.mean()))) == points
+
+
+def test_sparse_points_follow_the_shifted_halton_sequence():
+    from scipy.stats import qmc
+
+    tpl = noise.sparse(32, points=20, sigma=0.75, rng=4)
+    shift = np.random.default_rng(4).random(3)
+    halton = qmc.Halton(d=3, scramble=False)
+    halton.fast_forward(1)
+    expected = np.floor(np.mod(halton.random(20) + shift, 1.0) * 32).astype(int) % 32
+    peaks = local_maxima(tpl.data, 0.0)[:, ::-1]  # (x, y, z)
+    assert sorted(map(tuple, peaks)) == sorted(map(tuple, expected))
+
+
+@pytest.mark.parametrize("sigma", [0.75, 1.0, 2.0, 3.0])
+def test_sparse_blob_width_is_sigma(sigma):
+    """One blob is the separable kernel ifft(exp(-sigma^2 k^2 / 2)) per axis: a Gaussian of
+    width sigma up to the spectrum's truncation at the Nyquist frequency, exp(-sigma^2 pi^2/2)
+    (0.6% at sigma = 1)."""
+    tpl = noise.sparse(32, points=1, sigma=sigma, rng=0)
+    data = tpl.data.astype(np.float64)
+    k, j, i = np.unravel_index(np.argmax(data), data.shape)
+    profile = np.roll(data[k, j, :], -i)
+    kernel = np.fft.ifft(np.exp(-0.5 * sigma**2 * (2 * np.pi * np.fft.fftfreq(32)) ** 2)).real
+    # affine normalisation: profile = a * kernel + b
+    a, b = np.polyfit(kernel, profile, 1)
+    np.testing.assert_allclose(profile, a * kernel + b, atol=1e-5)
+    if sigma < 1:
+        return  # sub-voxel blobs are band-limited, not Gaussian (documented in sparse())
+    truncation = 2 * np.exp(-(sigma**2) * np.pi**2 / 2)
+    for m in range(2):
+        ratio = kernel[m + 1] / kernel[m]
+        gauss = np.exp(-(2 * m + 1) / (2 * sigma**2))
+        assert ratio == pytest.approx(gauss, rel=max(truncation, 1e-4))
+    # and a blob is isotropic
+    assert data[(k + 1) % 32, j, i] == pytest.approx(data[k, (j + 1) % 32, i], rel=1e-5)
+
+
+def test_sparse_is_periodic_and_density_controlled():
+    tpl = noise.sparse(32, points=200, sigma=1.5, rng=1)
+    data = tpl.data.astype(np.float64)
+    for axis in range(3):
+        seam = np.take(data, 0, axis) - np.take(data, -1, axis)
+        inner = np.diff(data, axis=axis)
+        assert 0.8 < np.sqrt(np.mean(seam**2)) / np.sqrt(np.mean(inner**2)) < 1.2
+    assert noise.sparse(64).params["points"] == noise.default_points(64) == 512
+
+
+def test_sparse_deterministic_and_seeded():
+    a = noise.sparse(16, points=10, rng=3)
+    assert a is noise.sparse(16, points=10, rng=3)
+    c = noise.sparse(16, points=10, rng=np.random.default_rng(3))
+    np.testing.assert_array_equal(a.data, c.data)
+    assert not np.array_equal(a.data, noise.sparse(16, points=10, rng=4).data)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"points": 0}, "points must be"),
+        ({"points": 16**3 + 1}, "points must be"),
+        ({"sigma": 0.2}, "sigma must be"),
+        ({"sigma": 5.0}, "sigma must be"),
+        ({"size": 2}, "size must be"),
+    ],
+)
+def test_sparse_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        noise.sparse(**{"size": 16, **kwargs})
+
+
+# -- gradients and quantisation -------------------------------------------------------------
+def sine_template(n=16, freq=(2, 1, 3)):
+    """N = sin(2 pi (a x + b y + c z) / n) at voxel indices: one Fourier mode."""
+    k, j, i = np.meshgrid(*(np.arange(n),) * 3, indexing="ij")
+    phase = 2 * np.pi * (freq[0] * i + freq[1] * j + freq[2] * k) / n
+    return noise.NoiseTemplate(np.sin(phase)), phase
+
+
+def test_spectral_gradient_matches_analytic_sine():
+    tpl, phase = sine_template()
+    freq = np.array([2, 1, 3])
+    for scale in (1.0, 0.25):
+        grad = tpl.gradient(noise_scale=scale)
+        expected = np.cos(phase)[..., None] * (2 * np.pi * freq / 16) / scale
+        assert grad.shape == (16, 16, 16, 3) and grad.dtype == np.float32
+        np.testing.assert_allclose(grad, expected, atol=2e-6 / scale)
+    # central differences are off by sin(kh)/(kh): the spectral gradient is the exact one
+    central = (np.roll(tpl.data, -1, axis=2) - np.roll(tpl.data, 1, axis=2)) / 2
+    assert np.abs(central - tpl.gradient()[..., 0]).max() > 0.01
+
+
+def test_spectral_gradient_drops_the_nyquist_mode():
+    n = 8
+    i = np.arange(n)
+    nyquist = np.broadcast_to(np.cos(np.pi * i), (n, n, n))  # (-1)^i along x
+    grad = noise.NoiseTemplate(nyquist).gradient()
+    np.testing.assert_allclose(grad, 0.0, atol=1e-6)
+
+
+def test_dense_gradient_is_consistent_with_the_noise_spectrum():
+    """Parseval: mean |grad N|^2 = sum |k|^2 |N^|^2 / n^6, for a band-limited template."""
+    tpl = noise.dense(32, rng=2)
+    spec = np.abs(np.fft.fftn(tpl.data.astype(np.float64))) ** 2
+    k2 = (2 * np.pi * radial_frequency(32)) ** 2
+    expected = (k2 * spec).sum() / 32**6
+    grad = tpl.gradient().astype(np.float64)
+    assert np.mean(np.sum(grad**2, axis=-1)) == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("fmt", "bound"), [("unorm8", 0.5 / 127), ("float16", 2.0**-11), ("float32", 1e-7)]
+)
+@pytest.mark.parametrize("gradient", [False, True])
+def test_noise_quantisation_error_bounds(fmt, bound, gradient):
+    tpl = noise.dense(16, rng=6)
+    texels, (s_n, s_g) = tpl.texture_data(fmt, gradient=gradient)
+    assert texels.shape == ((16,) * 3 + ((4,) if gradient else ()))
+    assert texels.dtype == {"unorm8": np.uint8, "float16": np.float16, "float32": np.float32}[fmt]
+    assert s_n == pytest.approx(np.abs(tpl.data).max())
+    decoded = tpl.decoded(fmt, gradient=gradient)
+    values = (
+        tpl.data if not gradient else np.concatenate([tpl.gradient(), tpl.data[..., None]], axis=-1)
+    )
+    scales = s_n if not gradient else np.array([s_g, s_g, s_g, s_n])
+    err = np.abs(decoded - values) / scales
+    assert err.max() <= bound * (1 + 1e-6)
+    if fmt == "unorm8":
+        assert err.max() > 0.5 * bound  # the bound is tight: rounding, not truncation
+        assert abs(float(np.mean(decoded - values))) < 1e-3 * float(np.max(scales))  # unbiased
+
+
+def test_gradient_quantisation_uses_one_global_scale():
+    """LIC is linear, so grad LIC(N) = LIC(grad N) needs one scale for every voxel."""
+    tpl = noise.dense(16, rng=6)
+    texels, (_, s_g) = tpl.texture_data("float32", gradient=True)
+    np.testing.assert_allclose(texels[..., :3] * s_g, tpl.gradient(), atol=1e-6)
+    assert s_g == pytest.approx(float(np.abs(tpl.gradient()).max()))
+
+
+# -- caching ---------------------------------------------------------------------------------
+def test_disk_cache_round_trip(tmp_path, monkeypatch):
+    a = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
+    files = list(tmp_path.glob("lic3d-noise-sparse-16-*.npy"))
+    assert len(files) == 1
+    noise._MEMORY.clear()  # a new process: only the disk cache remains
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the FFT ran although the template was on disk")
+
+    monkeypatch.setattr(noise.np.fft, "irfftn", fail)
+    b = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
+    np.testing.assert_array_equal(a.data, b.data)
+    assert b.seed == 11 and b.params == a.params
+
+
+def test_disk_cache_distinguishes_parameters_and_recovers_from_bad_files(tmp_path):
+    noise._MEMORY.clear()
+    a = noise.dense(16, rng=1, cache_dir=tmp_path)
+    b = noise.dense(16, band=(0.1, 0.3), rng=1, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("*.npy"))) == 2
+    assert not np.array_equal(a.data, b.data)
+    for path in tmp_path.glob("*.npy"):
+        path.write_bytes(b"truncated")
+    noise._MEMORY.clear()
+    c = noise.dense(16, rng=1, cache_dir=tmp_path)
+    np.testing.assert_array_equal(a.data, c.data)
+
+
+def test_generator_seeded_noise_is_not_cached(tmp_path):
+    noise.dense(16, rng=np.random.default_rng(1), cache_dir=tmp_path)
+    assert not list(tmp_path.iterdir())

@@ -8,13 +8,24 @@ reconstructed trilinearly between voxel centres, the OpenGL convention for a ``R
 
 from __future__ import annotations
 
-import functools
+import hashlib
 import itertools
+import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from . import _validate
+
+#: Storage formats of the noise texture (one global scale per quantity, see
+#: :meth:`NoiseTemplate.texture_data`).
+NoiseFormat = Literal["unorm8", "float16", "float32"]
+NOISE_FORMATS: tuple[str, ...] = ("unorm8", "float16", "float32")
+#: moderngl dtype per noise format ("nu1": normalised bytes, not the integer "u1").
+NOISE_GL_DTYPES = {"unorm8": "nu1", "float16": "f2", "float32": "f4"}
 
 _uid = itertools.count(1)
 
@@ -26,19 +37,23 @@ class NoiseTemplate:
     Attributes
     ----------
     data : ndarray, shape (n, n, n), float32
-        Noise values, read-only; zero mean and unit variance for :func:`dense`.
+        Noise values, read-only; zero mean and unit variance for :func:`dense` and
+        :func:`sparse`.
     kind : str
-        How it was made (``"dense"``).
-    band : tuple of float
-        Pass band ``(lo, hi)`` in cycles per noise voxel.
+        How it was made (``"dense"``, ``"sparse"`` or ``"custom"``).
+    band : tuple of float or None
+        Pass band ``(lo, hi)`` in cycles per noise voxel (dense noise).
     seed : int or None
         The integer seed it was generated from, if any.
+    params : dict
+        The other generation parameters (``points`` and ``sigma`` for sparse noise).
     """
 
     data: np.ndarray
     kind: str = "custom"
     band: tuple[float, float] | None = None
     seed: int | None = None
+    params: dict = field(default_factory=dict)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
     uid: int = field(init=False, repr=False, compare=False)
 
@@ -61,6 +76,81 @@ class NoiseTemplate:
     def size(self) -> int:
         """Edge length ``n`` of the template in voxels."""
         return self.data.shape[0]
+
+    def gradient(self, noise_scale: float = 1.0) -> np.ndarray:
+        """Exact spectral gradient of the periodic template, shape (n, n, n, 3), float32.
+
+        ``grad N = ifftn(i k N^)`` with ``k = 2 pi fftfreq(n)`` radians per voxel (the Nyquist
+        bin of each derivative is zeroed for even n, where its derivative is not real), divided
+        by ``noise_scale`` so that the components ``(dN/dx, dN/dy, dN/dz)`` are per world length.
+        Unlike central differences, which scale each mode by ``sin(kh)/(kh)`` (0.90 at 1/8
+        cycles per voxel), this is exact for every frequency the template holds.
+        """
+        scale = _validate.positive("noise_scale", noise_scale)
+        if "grad" not in self._cache:
+            n = self.size
+            spec = np.fft.rfftn(self.data.astype(np.float64))
+            k = 2.0 * np.pi * np.fft.fftfreq(n)
+            kr = 2.0 * np.pi * np.fft.rfftfreq(n)
+            if n % 2 == 0:  # the Nyquist mode's derivative is imaginary: drop it
+                k[n // 2] = 0.0
+                kr[-1] = 0.0
+            ks = (kr[None, None, :], k[None, :, None], k[:, None, None])  # d/dx, d/dy, d/dz
+            grad = np.stack(
+                [np.fft.irfftn(1j * kj * spec, s=self.data.shape, axes=(0, 1, 2)) for kj in ks],
+                axis=-1,
+            ).astype(np.float32)
+            grad.flags.writeable = False
+            self._cache["grad"] = grad
+        grad = self._cache["grad"]
+        return grad if scale == 1.0 else grad / np.float32(scale)
+
+    def texture_data(
+        self, noise_format: NoiseFormat = "float32", *, gradient: bool = False
+    ) -> tuple[np.ndarray, tuple[float, float]]:
+        """The template as the renderer uploads it, and the scales that decode it.
+
+        Without ``gradient`` the texture has one channel, ``N / s_N``; with it four,
+        ``(grad N / s_g, N / s_N)`` with the gradient per noise voxel. ``s_N = max |N|`` and
+        ``s_g = max |grad N|`` are ONE global scale per quantity, never per voxel: per-voxel
+        normalisation would break the linearity that makes ``LIC(grad N) = grad LIC(N)``
+        (``MATH.md`` 3). The shader multiplies by the scales again.
+
+        ``"unorm8"`` stores ``round(127 x) + 128`` in a normalised byte (zero exact, error at most
+        0.5/127 = 3.9e-3 of the scale, the field's rgba8 encoding); ``"float16"`` rounds to half
+        floats (relative error 4.9e-4); ``"float32"`` is exact.
+
+        Returns
+        -------
+        texels : ndarray, shape (n, n, n) or (n, n, n, 4)
+            uint8, float16 or float32.
+        scales : (float, float)
+            ``(s_N, s_g)``; ``s_g`` is 1 without ``gradient``.
+        """
+        noise_format = _validate.choice("noise_format", noise_format, NOISE_FORMATS)
+        s_n = float(np.max(np.abs(self.data))) or 1.0
+        values = self.data / np.float32(s_n)
+        s_g = 1.0
+        if gradient:
+            grad = self.gradient()
+            s_g = float(np.max(np.abs(grad))) or 1.0
+            values = np.concatenate([grad / np.float32(s_g), values[..., None]], axis=-1)
+        if noise_format == "unorm8":
+            texels = (np.rint(np.clip(values, -1.0, 1.0) * 127.0) + 128.0).astype(np.uint8)
+        else:
+            texels = values.astype(np.float16 if noise_format == "float16" else np.float32)
+        return np.ascontiguousarray(texels), (s_n, s_g)
+
+    def decoded(self, noise_format: NoiseFormat = "float32", *, gradient: bool = False):
+        """What the shader reads back from :meth:`texture_data`: ``N`` (n, n, n), or with
+        ``gradient`` ``(grad N per voxel, N)`` as (n, n, n, 4), float64."""
+        texels, (s_n, s_g) = self.texture_data(noise_format, gradient=gradient)
+        values = texels.astype(np.float64)
+        if noise_format == "unorm8":
+            values = (values - 128.0) / 127.0
+        if not gradient:
+            return values * s_n
+        return values * np.array([s_g, s_g, s_g, s_n])
 
     def autocorrelation(self, lags) -> np.ndarray:
         """Autocorrelation of the *trilinearly reconstructed* noise along x, averaged over position.
@@ -105,27 +195,67 @@ def _band_mask(n: int, lo: float, hi: float) -> np.ndarray:
     return (radius >= lo) & (radius < hi)
 
 
-@functools.lru_cache(maxsize=8)
-def _dense_cached(size: int, lo: float, hi: float, seed: int) -> NoiseTemplate:
-    return _dense(size, lo, hi, np.random.default_rng(seed), seed)
+_MEMORY: OrderedDict[tuple, NoiseTemplate] = OrderedDict()
+_MEMORY_SIZE = 8
 
 
-def _dense(size: int, lo: float, hi: float, gen: np.random.Generator, seed) -> NoiseTemplate:
-    white = gen.standard_normal((size, size, size))
-    mask = _band_mask(size, lo, hi)
-    if not mask.any():
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) holds no frequency of a {size}^3 grid (its frequencies are "
-            f"multiples of 1/{size}); widen the band or increase size"
-        )
-    data = np.fft.irfftn(np.fft.rfftn(white) * mask, s=white.shape, axes=(0, 1, 2))
-    data -= data.mean()
-    data /= data.std()
-    return NoiseTemplate(data, kind="dense", band=(lo, hi), seed=seed)
+def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
+    """Generate a template with ``make(generator)`` -> (data, band), or fetch it from the caches.
+
+    Integer seeds make a template deterministic, so it is kept in memory (the last
+    ``_MEMORY_SIZE``) and, given ``cache_dir``, as a ``.npy`` file keyed by a hash of the kind,
+    the parameters and the seed: a notebook re-render or a new process skips the FFT. Generators
+    (and None) give fresh noise every call and are never cached.
+    """
+    seed = rng if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) else None
+    if seed is None or seed < 0:
+        data, band = make(_validate.rng(rng))
+        return NoiseTemplate(data, kind=kind, band=band, params=params)
+    seed = int(seed)
+    key = (kind, tuple(sorted(params.items())), seed)
+    if key in _MEMORY:
+        _MEMORY.move_to_end(key)
+        return _MEMORY[key]
+    path = None
+    if cache_dir is not None:
+        name = hashlib.sha1(repr(key).encode()).hexdigest()[:20]
+        path = Path(cache_dir) / f"lic3d-noise-{kind}-{params['size']}-{name}.npy"
+    data = band = None
+    if path is not None and path.is_file():
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError):
+            data = None  # unreadable (e.g. a truncated write): regenerate below
+        if data is not None and data.shape != (params["size"],) * 3:
+            data = None
+        band = params.get("band")
+    if data is None:
+        data, band = make(np.random.default_rng(seed))
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp.npy")
+            np.save(tmp, data.astype(np.float32))
+            os.replace(tmp, path)  # atomic: readers never see a partial file
+    template = NoiseTemplate(data, kind=kind, band=band, seed=seed, params=params)
+    _MEMORY[key] = template
+    while len(_MEMORY) > _MEMORY_SIZE:
+        _MEMORY.popitem(last=False)
+    return template
 
 
-def dense(size: int = 64, band: tuple[float, float] = (0.125, 0.25), rng=0) -> NoiseTemplate:
-    """Band-pass filtered white noise (paper sec. 4.3).
+def _normalise(data: np.ndarray) -> np.ndarray:
+    data = data - data.mean()
+    return data / data.std()
+
+
+def dense(
+    size: int = 64,
+    band: tuple[float, float] = (0.125, 0.25),
+    rng=0,
+    *,
+    cache_dir: str | os.PathLike | None = None,
+) -> NoiseTemplate:
+    """Band-pass filtered white noise (paper sec. 4.3, fig. 3a).
 
     White Gaussian noise on a periodic ``size^3`` grid is transformed by FFT, multiplied by the
     ideal band mask ``lo <= |f| < hi`` and transformed back; the result has zero mean and unit
@@ -140,7 +270,10 @@ def dense(size: int = 64, band: tuple[float, float] = (0.125, 0.25), rng=0) -> N
         trilinear reconstruction loss small (sinc^2(1/4) = 0.81 at the top of the band) and lets
         LIC and ray steps of one voxel sample the noise at twice its Nyquist rate.
     rng : int, numpy.random.Generator or None, default 0
-        Seed or generator. Integer seeds are cached: the same call returns the same template.
+        Seed or generator. Integer seeds are deterministic and cached: the same call returns the
+        same template object.
+    cache_dir : path, optional
+        Folder for an on-disk cache of integer-seeded templates (created if missing).
 
     Returns
     -------
@@ -156,9 +289,95 @@ def dense(size: int = 64, band: tuple[float, float] = (0.125, 0.25), rng=0) -> N
         raise ValueError(
             f"band must satisfy 0 < lo < hi < 0.5 (cycles per voxel); got ({lo:g}, {hi:g})"
         )
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) and rng >= 0:
-        return _dense_cached(size, lo, hi, int(rng))
-    return _dense(size, lo, hi, _validate.rng(rng), None)
+    mask = _band_mask(size, lo, hi)
+    if not mask.any():
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) holds no frequency of a {size}^3 grid (its frequencies are "
+            f"multiples of 1/{size}); widen the band or increase size"
+        )
+
+    def make(gen: np.random.Generator):
+        white = gen.standard_normal((size, size, size))
+        data = np.fft.irfftn(np.fft.rfftn(white) * mask, s=white.shape, axes=(0, 1, 2))
+        return _normalise(data), (lo, hi)
+
+    return _template("dense", {"size": size, "band": (lo, hi)}, rng, cache_dir, make)
+
+
+def default_points(size: int) -> int:
+    """Default number of sparse-noise points: one per 8^3 voxels (512 in a 64^3 template)."""
+    return max(1, size**3 // 512)
+
+
+def sparse(
+    size: int = 64,
+    points: int | None = None,
+    sigma: float = 1.0,
+    rng=0,
+    *,
+    cache_dir: str | os.PathLike | None = None,
+) -> NoiseTemplate:
+    """Sparse noise: Gaussian blobs at low-discrepancy points (paper sec. 4.3, figs. 3b-d, 4).
+
+    The first ``points`` points of the 3D Halton sequence (bases 2, 3, 5; unscrambled, with the
+    origin, its point 0, skipped) are shifted by one random vector from ``rng`` modulo 1 (a
+    Cranley-Patterson rotation), rasterised into the periodic grid at voxel
+    ``floor(p * size) mod size`` and blurred by multiplying the spectrum with
+    ``exp(-sigma^2 |k|^2 / 2)`` (k in radians per voxel): exactly periodic Gaussian blobs of
+    standard deviation ``sigma`` voxels. LIC smears each blob into one streak, so ``points``
+    sets how many streaks a region holds and ``sigma`` their thickness. Like dense noise the
+    result is scaled to zero mean and unit variance (the density transfer function expects
+    that): blobs are positive, the background slightly negative.
+
+    Parameters
+    ----------
+    size : int, default 64
+        Edge length in voxels, 4..512.
+    points : int, optional
+        Number of blobs, 1..size^3; default :func:`default_points` (one per 8^3 voxels).
+    sigma : float, default 1.0
+        Blob standard deviation in voxels, 0.5..size/4. Its spectrum falls to exp(-2) at
+        ``1/(pi sigma)`` cycles per voxel, so a ray step of one voxel resolves sigma >= 1.
+        The grid truncates the spectrum at 1/2 cycle per voxel, so blobs are Gaussian to
+        ``2 exp(-sigma^2 pi^2 / 2)`` (0.6% at sigma = 1); below one voxel they are band-limited
+        points rather than Gaussians.
+    rng : int, numpy.random.Generator or None, default 0
+        Seed of the random shift; integer seeds are deterministic and cached.
+    cache_dir : path, optional
+        Folder for an on-disk cache of integer-seeded templates.
+
+    Returns
+    -------
+    NoiseTemplate
+        ``data`` of shape (size, size, size), float32, ``kind="sparse"``.
+    """
+    from scipy.stats import qmc
+
+    size = _validate.integer("size", size, low=4, high=512)
+    points = default_points(size) if points is None else points
+    points = _validate.integer("points", points, low=1, high=size**3)
+    sigma = _validate.real("sigma", sigma, low=0.5, high=size / 4.0)
+
+    def make(gen: np.random.Generator):
+        halton = qmc.Halton(d=3, scramble=False)
+        halton.fast_forward(1)  # point 0 is the origin
+        p = np.mod(halton.random(points) + gen.random(3), 1.0)
+        ijk = np.mod(np.floor(p * size).astype(np.int64), size)
+        grid = np.zeros((size, size, size))
+        np.add.at(grid, (ijk[:, 2], ijk[:, 1], ijk[:, 0]), 1.0)
+        k = 2.0 * np.pi * np.fft.fftfreq(size)
+        kr = 2.0 * np.pi * np.fft.rfftfreq(size)
+        k2 = k[:, None, None] ** 2 + k[None, :, None] ** 2 + kr[None, None, :] ** 2
+        blur = np.exp(-0.5 * sigma**2 * k2)
+        data = np.fft.irfftn(np.fft.rfftn(grid) * blur, s=grid.shape, axes=(0, 1, 2))
+        if np.ptp(data) == 0:  # every voxel holds a point: constant, no texture to show
+            raise ValueError(
+                f"points={points} fill every voxel of a {size}^3 template evenly; use fewer"
+            )
+        return _normalise(data), None
+
+    params = {"size": size, "points": points, "sigma": sigma}
+    return _template("sparse", params, rng, cache_dir, make)
 
 
 def lic_std(noise: NoiseTemplate, weights: np.ndarray, step_voxels: float) -> float:

@@ -6,6 +6,7 @@ import pytest
 import lic3d
 from lic3d import Camera, TransferFunction, VectorField
 from lic3d.empty_space import brick_occupancy, brick_shape, max_opacity
+from lic3d.importance import resolve_importance
 from lic3d.transfer import piecewise
 
 OPAQUE = TransferFunction(opacity=[1.0, 1.0], density_opacity=[1.0, 1.0])
@@ -163,7 +164,7 @@ def test_occupancy_is_conservative():
     data[:, :, 12:] = 0.0  # no flow beyond x = 12 cells: those bricks must come out empty
     field = VectorField(data, spacing=(0.3, 0.2, 0.1))
     tf = TransferFunction(opacity=piecewise([(0, 0), (0.55, 0), (0.6, 1), (0.7, 0)]))
-    occ = brick_occupancy(field, "rgba16f", tf)
+    occ = brick_occupancy(field, "rgba16f", tf, resolve_importance(field, None))
     assert occ.shape == brick_shape(field) == (3, 3, 4)
     assert 0 < occ.sum() < occ.size  # neither trivially full nor empty
     pts = rng.random((20000, 3)) * field.extent
@@ -171,7 +172,7 @@ def test_occupancy_is_conservative():
     from lic3d.reference import _Scene
 
     scene = _Scene(field, resolve_lic(field, texture_format="rgba16f"))
-    a, b = tf.magnitude_map(field.velocity_scale)
+    a, b = resolve_importance(field, None).value_map(field, tf.value_range)
     t = np.clip(a * scene.field_at(pts)[:, 3] + b, 0, 1)
     visible = lic3d.transfer.sample_lut(tf.tables()["opacity"], t) > 0
     brick = np.minimum((pts / (8 * field.spacing)).astype(int), np.array(occ.shape[::-1]) - 1)
@@ -183,7 +184,8 @@ def test_occupancy_marks_empty_regions():
     n = 33
     data = np.zeros((n, n, n, 3))
     data[:, :, 20:] = (1.0, 0.0, 0.0)  # flow only for x >= 20 cells
-    occ = brick_occupancy(VectorField(data), "rgba32f", TransferFunction())
+    field = VectorField(data)
+    occ = brick_occupancy(field, "rgba32f", TransferFunction(), resolve_importance(field, None))
     assert occ.shape == (4, 4, 4)
     np.testing.assert_array_equal(occ[:, :, :2], 0)  # cells 0..15 plus apron: still empty
     np.testing.assert_array_equal(occ[:, :, 2:], 1)

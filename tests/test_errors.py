@@ -206,13 +206,13 @@ CASES = {
         lambda: TransferFunction(density_luminance=[-1, 1]),
         r"density_luminance values must be in \[0, 1\]; got values from -1 to 1",
     ),
-    "magnitude_range shape": (
-        lambda: TransferFunction(magnitude_range=3),
-        r"magnitude_range must be \(lo, hi\) speeds or None; got 3",
+    "value_range shape": (
+        lambda: TransferFunction(value_range=3),
+        r"value_range must be \(lo, hi\) importance values or None; got 3",
     ),
-    "magnitude_range order": (
-        lambda: TransferFunction(magnitude_range=(2, 1)),
-        r"magnitude_range must satisfy 0 <= lo < hi \(finite\); got \(2, 1\)",
+    "value_range order": (
+        lambda: TransferFunction(value_range=(2, 1)),
+        r"value_range must satisfy lo < hi \(finite\); got \(2, 1\)",
     ),
     "piecewise shape": (
         lambda: transfer.piecewise([1, 2, 3]),

@@ -243,8 +243,8 @@ def test_transfer_function_errors():
         TransferFunction(opacity=[0, 2])
     with pytest.raises(ValueError, match="density_opacity must be a 1D table"):
         TransferFunction(density_opacity=[[0, 1]])
-    with pytest.raises(ValueError, match="magnitude_range must satisfy 0 <= lo < hi"):
-        TransferFunction(magnitude_range=(1, 1))
+    with pytest.raises(ValueError, match="value_range must satisfy lo < hi"):
+        TransferFunction(value_range=(1, 1))
     with pytest.raises(ValueError, match=r"colormap array must have shape \(m, 3\)"):
         TransferFunction(colormap=np.zeros((4, 2)))
 

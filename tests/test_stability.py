@@ -299,8 +299,8 @@ def test_tiny_early_termination(renderer, tornado_small):
     sane(renderer.render(tornado_small, early_termination=1e-6, **NOISE), "covered")
 
 
-def test_magnitude_range_above_the_data_is_empty(renderer, tornado_small):
-    tf = TransferFunction(magnitude_range=(10.0, 20.0))
+def test_value_range_above_the_data_is_empty(renderer, tornado_small):
+    tf = TransferFunction(value_range=(10.0, 20.0))
     sane(renderer.render(tornado_small, transfer=tf), "empty")
 
 

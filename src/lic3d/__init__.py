@@ -9,11 +9,12 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 >>> frame.save("tornado.png")                      # doctest: +SKIP
 """
 
-from . import datasets, kernels, metrics, noise, reference, transfer
+from . import datasets, features, importance, kernels, lighting, metrics, noise, reference, transfer
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
 from .gl import GLUnavailableError, ShaderCompileError
+from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
 from .transfer import TransferFunction
@@ -24,6 +25,7 @@ __all__ = [
     "Camera",
     "Frame",
     "GLUnavailableError",
+    "Light",
     "NoiseTemplate",
     "NonFiniteWarning",
     "Renderer",
@@ -31,7 +33,10 @@ __all__ = [
     "TransferFunction",
     "VectorField",
     "datasets",
+    "features",
+    "importance",
     "kernels",
+    "lighting",
     "metrics",
     "noise",
     "reference",

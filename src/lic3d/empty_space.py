@@ -4,8 +4,8 @@ The brick occupancy grid marks, per brick of ``BRICK_CELLS^3`` grid cells, wheth
 it can have a non-zero importance opacity. It is conservative by construction, so skipping the
 empty bricks changes no pixel:
 
-* the importance at a point depends on the speed channel interpolated from the 8 nodes of its
-  cell, so it lies between their minimum and maximum;
+* the importance at a point is interpolated from the 8 nodes of its cell (the speed channel of
+  the field texture, or the importance volume), so it lies between their minimum and maximum;
 * each brick takes the range over its cells and one cell of apron around them (points on a
   brick face may be assigned to either neighbour by float rounding);
 * the importance opacity table is piecewise linear (a linearly filtered 1D texture), so its
@@ -18,6 +18,7 @@ import numpy as np
 from scipy import ndimage
 
 from .field import VectorField
+from .importance import Importance
 from .options import BRICK_CELLS
 from .transfer import TransferFunction, sample_lut
 
@@ -46,16 +47,12 @@ def _block_reduce(a: np.ndarray, cells: int, reduce) -> np.ndarray:
     return reduce(blocks, axis=(1, 3, 5))
 
 
-def speed_ranges(
-    field: VectorField, texture_format: str, cells: int = BRICK_CELLS
-) -> tuple[np.ndarray, np.ndarray]:
-    """Range ``(lo, hi)`` of the stored speed ``|v| / vmax`` over each brick and its apron.
+def value_ranges(values: np.ndarray, cells: int = BRICK_CELLS) -> tuple[np.ndarray, np.ndarray]:
+    """Range ``(lo, hi)`` of node ``values`` (nz, ny, nx) over each brick and its apron.
 
-    Uses the speed channel as the GPU stores it (``texture_format``). Shape of each:
-    :func:`brick_shape`.
+    ``values`` are the importance as the GPU stores it. Shape of each: :func:`brick_shape`.
     """
-    m = field.decoded(texture_format)[..., 3]
-    lo, hi = _cell_range(m)
+    lo, hi = _cell_range(values)
     lo = ndimage.minimum_filter(lo, size=3, mode="nearest")  # one cell of apron
     hi = ndimage.maximum_filter(hi, size=3, mode="nearest")
     return _block_reduce(lo, cells, np.min), _block_reduce(hi, cells, np.max)
@@ -81,11 +78,12 @@ def brick_occupancy(
     field: VectorField,
     texture_format: str,
     transfer: TransferFunction,
+    importance: Importance,
     cells: int = BRICK_CELLS,
 ) -> np.ndarray:
     """1 where a brick may hold a visible sample, 0 where it cannot; uint8, :func:`brick_shape`."""
-    lo, hi = speed_ranges(field, texture_format, cells)
-    a, b = transfer.magnitude_map(field.velocity_scale)
+    lo, hi = value_ranges(importance.stored(field, texture_format), cells)
+    a, b = importance.value_map(field, transfer.value_range)
     t_lo = np.clip(a * lo + b, 0.0, 1.0)
     t_hi = np.clip(a * hi + b, 0.0, 1.0)
     opacity = transfer.tables()["opacity"]

@@ -7,6 +7,7 @@ The LIC keywords (:class:`LicOptions`) have the same names and meaning in
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -19,7 +20,9 @@ from . import _validate, kernels
 from . import noise as noise_module
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
-from .noise import NoiseTemplate
+from .importance import Importance, resolve_importance
+from .lighting import LIGHTINGS, Light
+from .noise import NOISE_FORMATS, NoiseTemplate
 from .transfer import TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
@@ -85,6 +88,9 @@ class LicOptions:
     integrator: str
     texture_format: str
     interpolation: str = "hardware"
+    noise_format: str = "float32"
+    #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
+    gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -115,6 +121,7 @@ def resolve_lic(
     integrator: str = "euler",
     texture_format: str = "rgba16f",
     interpolation: str = "hardware",
+    noise_format: str = "float32",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -142,6 +149,10 @@ def resolve_lic(
         blends 8 ``texelFetch`` in float32, for the field and the noise, so the GPU matches
         :mod:`lic3d.reference` whatever the hardware (slower; see
         ``benchmarks/time_vs_error.py``). The reference always interpolates exactly.
+    noise_format : {"float32", "float16", "unorm8"}, default "float32"
+        Storage of the noise texture, one global scale per quantity
+        (:meth:`lic3d.noise.NoiseTemplate.texture_data`): ``"unorm8"`` is the paper's 8-bit
+        noise (a quarter of the memory traffic, error 3.9e-3 of max |N|).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -160,7 +171,10 @@ def resolve_lic(
     _validate.choice("integrator", integrator, INTEGRATORS)
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
     _validate.choice("interpolation", interpolation, INTERPOLATIONS)
-    return LicOptions(noise, scale, n, h, kernel, integrator, texture_format, interpolation)
+    _validate.choice("noise_format", noise_format, NOISE_FORMATS)
+    return LicOptions(
+        noise, scale, n, h, kernel, integrator, texture_format, interpolation, noise_format
+    )
 
 
 def check_points(points) -> np.ndarray:
@@ -218,6 +232,9 @@ class RenderOptions:
     counters: bool
     culling: str = "full"
     empty_space: str = DEFAULT_EMPTY_SPACE
+    importance: Importance | None = None
+    lighting: str = "none"
+    light: Light = field(default_factory=Light)
 
     @property
     def opacity_exponent(self) -> float:
@@ -254,6 +271,9 @@ def resolve_render(
     counters: bool = False,
     culling: str = "full",
     empty_space: str | None = None,
+    importance="magnitude",
+    lighting: str = "none",
+    light: Light | None = None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -291,6 +311,15 @@ def resolve_render(
         8^3-cell bricks marks where some sample may be visible, and rays jump over the others.
         ``"layers"``: the paper's layered structure, a pass that records per 64-sample slab how
         many leading samples are transparent. Only valid with ``culling="full"``.
+    importance : "magnitude", "lambda2", "q" or ndarray (nz, ny, nx), default "magnitude"
+        The scalar the transfer function's colour and opacity are indexed by
+        (:func:`lic3d.importance.resolve_importance`). The speed rides in the field texture; any
+        other importance is one more single-channel 3D texture.
+    lighting : {"none", "gradient"}, default "none"
+        ``"gradient"``: Blinn-Phong shading with normals from the LIC of precomputed noise
+        gradients (:mod:`lic3d.lighting`); the noise texture then holds ``(grad N, N)``.
+    light : Light, optional
+        Light and material for ``lighting="gradient"``; default ``Light()`` (a headlight).
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -327,6 +356,13 @@ def resolve_render(
         raise ValueError(
             f"empty_space={empty_space!r} needs culling='full'; got culling={culling!r}"
         )
+    _validate.choice("lighting", lighting, LIGHTINGS)
+    if light is None:
+        light = Light()
+    elif not isinstance(light, Light):
+        raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
+    if lighting == "gradient":
+        lic = dataclasses.replace(lic, gradient=True, _cache={})
     return RenderOptions(
         lic,
         camera,
@@ -338,4 +374,7 @@ def resolve_render(
         counters,
         culling,
         empty_space,
+        resolve_importance(field, importance),
+        lighting,
+        light,
     )

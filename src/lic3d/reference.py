@@ -22,11 +22,14 @@ reconstruction of the template, scaled by ``noise_scale``. Interpolation is alwa
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy import ndimage
 
 from .field import VectorField
 from .frame import Frame, composite
+from .lighting import GRADIENT_EPS, shade
 from .options import (
     MIN_SPEED,
     LicOptions,
@@ -48,7 +51,10 @@ class _Scene:
         self.spacing = field.spacing
         self.extent = field.extent
         self.opts = lic
-        self.noise = lic.noise.data.astype(np.float64)
+        noise = lic.noise.decoded(lic.noise_format, gradient=lic.gradient)
+        if lic.gradient:  # (grad N per voxel, N) -> per world length
+            noise = noise * np.array([1.0 / lic.noise_scale] * 3 + [1.0])
+        self.noise = noise
         tile = lic.noise_scale * lic.noise.size
         self.noise_phase = np.mod(field.origin / tile, 1.0) * lic.noise.size
         self.lic_evaluations = 0
@@ -56,22 +62,19 @@ class _Scene:
 
     def field_at(self, p: np.ndarray) -> np.ndarray:
         """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
-        coords = (p / self.spacing)[:, ::-1].T  # (z, y, x) index coordinates
-        return np.stack(
-            [
-                ndimage.map_coordinates(
-                    self.texels[..., c], coords, order=1, mode="nearest", prefilter=False
-                )
-                for c in range(4)
-            ],
-            axis=-1,
-        )
+        index = p / self.spacing
+        return np.stack([_interpolate(self.texels[..., c], index) for c in range(4)], axis=-1)
 
     def noise_at(self, p: np.ndarray) -> np.ndarray:
+        """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4)."""
         coords = (p / self.opts.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
-        return ndimage.map_coordinates(
-            self.noise, coords, order=1, mode="grid-wrap", prefilter=False
-        )
+        if self.noise.ndim == 3:
+            return self._wrap(self.noise, coords)
+        return np.stack([self._wrap(self.noise[..., c], coords) for c in range(4)], axis=-1)
+
+    @staticmethod
+    def _wrap(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
+        return ndimage.map_coordinates(volume, coords, order=1, mode="grid-wrap", prefilter=False)
 
     def in_domain(self, p: np.ndarray) -> np.ndarray:
         return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
@@ -134,24 +137,29 @@ class _Scene:
         self.lic_evaluations += len(r)
         self.side(r, k0, 1, acc, wsum)
         self.side(r, k0, -1, acc, wsum)
-        return acc / wsum
+        return acc / (wsum if acc.ndim == 1 else wsum[:, None])
 
 
-def _scene_points(field: VectorField, points, lic_options: dict):
+def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool = False):
     lic = resolve_lic(field, **lic_options)
+    if gradient:
+        lic = dataclasses.replace(lic, gradient=True, _cache={})
     scene = _Scene(field, lic)
     local = check_points(points) - field.origin
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 
-def probe(field: VectorField, points, **lic_options) -> np.ndarray:
+def probe(field: VectorField, points, *, gradient: bool = False, **lic_options) -> np.ndarray:
     """rho at world ``points`` (N, 3), the float64 counterpart of :meth:`lic3d.Renderer.probe`.
 
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
-    ``kernel``, ``integrator``, ``texture_format``); returns shape (N,).
+    ``kernel``, ``integrator``, ``texture_format``, ``noise_format``); returns shape (N,), or
+    with ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
     """
-    scene, local, v = _scene_points(field, points, lic_options)
-    return scene.lic(local, v) if len(local) else np.zeros(0)
+    scene, local, v = _scene_points(field, points, lic_options, gradient)
+    if not len(local):
+        return np.zeros((0, 4) if gradient else 0)
+    return scene.lic(local, v)
 
 
 def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +168,14 @@ def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.nda
     zeros = np.zeros(len(local))
     end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy())
     return end + field.origin, steps
+
+
+def _interpolate(volume: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Trilinear value of a node volume (nz, ny, nx) at index coordinates (M, 3) in (x, y, z),
+    clamped at the edges (as the field)."""
+    return ndimage.map_coordinates(
+        volume, index[:, ::-1].T, order=1, mode="nearest", prefilter=False
+    )
 
 
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
@@ -199,7 +215,12 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         count = np.where(t0 <= t1, np.floor((t1 - t0) / step - u) + 1.0, 0.0)
     count = np.clip(count, 0, opts.max_samples(field)).astype(np.int64)
     tables = opts.transfer.tables()
-    mag_a, mag_b = opts.transfer.magnitude_map(field.velocity_scale)
+    importance = opts.importance
+    mag_a, mag_b = importance.value_map(field, opts.transfer.value_range)
+    stored = importance.texture_data(field).astype(np.float64) if importance.is_volume else None
+    if opts.lighting == "gradient":
+        s_g = float(np.abs(opts.lic.noise.gradient()).max()) or 1.0
+        eps = GRADIENT_EPS * s_g / opts.lic.noise_scale
     inv_std = 1.0 / opts.lic.rho_std
     acc = np.zeros((width * height, 4))
     alive = count > 0
@@ -211,16 +232,20 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         ray_samples += idx.size
         p = q[idx] + (t0[idx] + (i + u[idx]) * step)[:, None] * d[idx]
         f = scene.field_at(p)
-        t = np.clip(mag_a * f[:, 3] + mag_b, 0.0, 1.0)
+        s = f[:, 3] if stored is None else _interpolate(stored, p / field.spacing)
+        t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
         a_imp = sample_lut(tables["opacity"], t)
         lit = a_imp > 0.0 if opts.culling == "full" else np.ones(a_imp.shape, dtype=bool)
         idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
         if idx.size == 0:
             continue
-        z = scene.lic(p, f[:, :3]) * inv_std
+        rho = scene.lic(p, f[:, :3])
+        z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** opts.opacity_exponent
         c = sample_lut(tables["colors"], t) * lum_op[:, :1]
+        if opts.lighting == "gradient":
+            c = shade(c, rho[:, :3], -d[idx], opts.light, eps)
         front = 1.0 - acc[idx, 3:4]
         acc[idx, :3] += front * a[:, None] * c
         acc[idx, 3:4] += front * a[:, None]

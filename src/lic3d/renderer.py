@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections import Counter, OrderedDict
@@ -16,6 +17,9 @@ from .empty_space import brick_occupancy
 from .field import GL_DTYPES, VectorField
 from .frame import Frame, composite
 from .gl import ProgramCache, create_context, describe
+from .importance import Importance
+from .lighting import GRADIENT_EPS
+from .noise import NOISE_GL_DTYPES
 from .options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -42,6 +46,7 @@ _UNITS = {
     "u_bricks": 8,
     "u_layers": 9,
     "u_lic_volume": 10,
+    "u_importance": 11,
 }
 #: Loop iterations one shader invocation may run on drivers that cap them (llvmpipe stops
 #: every loop of an invocation after 65535 iterations in all, LP_MAX_TGSI_LOOP_ITERATIONS),
@@ -69,12 +74,18 @@ class Variant:
     culling: str = "full"
     empty_space: str = "none"
     lic_volume: bool = False
+    noise_format: str = "float32"
+    gradient: bool = False
+    lighting: str = "none"
+    importance_volume: bool = False
 
     def defines(self) -> dict[str, object]:
         defines: dict[str, object] = {
             f"INTEGRATOR_{self.integrator.upper()}": True,
             "FIELD_RGBA8": self.texture_format == "rgba8",
             "INTERP_EXACT": self.interpolation == "exact",
+            "NOISE_UNORM8": self.noise_format == "unorm8",
+            "NOISE_GRADIENT": self.gradient,
             "Z_RANGE": f"{Z_RANGE:.1f}",
             "LUT_SIZE": LUT_SIZE,
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
@@ -86,12 +97,14 @@ class Variant:
         defines["PERSPECTIVE"] = self.perspective
         defines["JITTER"] = self.jitter
         defines["LAYER_SAMPLES"] = LAYER_SAMPLES
+        defines["IMPORTANCE_VOLUME"] = self.importance_volume
         if self.program == "raycast":
             defines["CULL_ERT"] = self.culling in ("ert", "full")
             defines["CULL_IMPORTANCE"] = self.culling == "full"
             defines["ESS_BRICKS"] = self.empty_space == "bricks"
             defines["ESS_LAYERS"] = self.empty_space == "layers"
             defines["LIC_VOLUME"] = self.lic_volume
+            defines["LIGHTING_GRADIENT"] = self.lighting == "gradient"
         return defines
 
 
@@ -117,6 +130,17 @@ class _LRU(OrderedDict):
         for value in self.values():
             _release(value)
         super().clear()
+
+
+@dataclass
+class _Scaled:
+    """A texture whose texels are values divided by ``scales``."""
+
+    texture: moderngl.Texture
+    scales: tuple[float, float]
+
+    def release(self) -> None:
+        self.texture.release()
 
 
 def _release(resource) -> None:
@@ -200,6 +224,7 @@ class Renderer:
         self._probe_targets = _LRU(2)
         self._fields = _LRU(2)
         self._noises = _LRU(2)
+        self._importances = _LRU(2)
         self._kernels = _LRU(4)
         self._transfers = _LRU(4)
         self._bricks = _LRU(2)
@@ -227,6 +252,7 @@ class Renderer:
             self._layers,
             self._fields,
             self._noises,
+            self._importances,
             self._kernels,
             self._transfers,
             self._probe_targets,
@@ -294,18 +320,35 @@ class Renderer:
         self.uploads["field"] += made
         return tex
 
-    def _noise_texture(self, lic: LicOptions) -> moderngl.Texture:
+    def _noise_texture(self, lic: LicOptions) -> tuple[moderngl.Texture, tuple[float, float]]:
+        """The noise texture (one channel, or (grad N, N) when the scene needs gradients) and
+        its decode scales (s_N, s_g)."""
         noise = lic.noise
 
-        def make() -> moderngl.Texture:
+        def make() -> tuple[moderngl.Texture, tuple[float, float]]:
             n = noise.size
-            tex = self.ctx.texture3d((n, n, n), 1, noise.data.tobytes(), dtype="f4")
+            texels, scales = noise.texture_data(lic.noise_format, gradient=lic.gradient)
+            comps = 4 if lic.gradient else 1
+            dtype = NOISE_GL_DTYPES[lic.noise_format]
+            tex = self.ctx.texture3d((n, n, n), comps, texels.tobytes(), dtype=dtype)
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = tex.repeat_z = True
+            return _Scaled(tex, scales)
+
+        entry, made = self._noises.fetch((noise.uid, lic.noise_format, lic.gradient), make)
+        self.uploads["noise"] += made
+        return entry.texture, entry.scales
+
+    def _importance_texture(self, field: VectorField, importance: Importance) -> moderngl.Texture:
+        def make() -> moderngl.Texture:
+            data = importance.texture_data(field)
+            tex = self.ctx.texture3d(tuple(field.nodes), 1, data.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
             return tex
 
-        tex, made = self._noises.fetch(noise.uid, make)
-        self.uploads["noise"] += made
+        tex, made = self._importances.fetch(importance.key, make)
+        self.uploads["importance"] += made
         return tex
 
     def _kernel_texture(self, lic: LicOptions) -> moderngl.Texture:
@@ -340,12 +383,13 @@ class Renderer:
         fmt = opts.lic.texture_format
 
         def make() -> moderngl.Texture:
-            occ = brick_occupancy(field, fmt, opts.transfer)
+            occ = brick_occupancy(field, fmt, opts.transfer, opts.importance)
             tex = self.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             return tex
 
-        tex, made = self._bricks.fetch((field.uid, fmt, opts.transfer.uid), make)
+        key = (field.uid, fmt, opts.transfer.uid, opts.importance.key)
+        tex, made = self._bricks.fetch(key, make)
         self.uploads["bricks"] += made
         return tex
 
@@ -368,6 +412,7 @@ class Renderer:
             variant.perspective,
             variant.jitter,
             variant.counters,
+            importance_volume=variant.importance_volume,
         )
         program, vao = self._program(empty)
         self._bind_lic(program, field, opts.lic)
@@ -397,8 +442,12 @@ class Renderer:
 
     def _bind_lic(self, program: moderngl.Program, field: VectorField, lic: LicOptions) -> None:
         self._field_texture(field, lic.texture_format).use(_UNITS["u_field"])
-        self._noise_texture(lic).use(_UNITS["u_noise"])
+        noise_tex, (s_n, s_g) = self._noise_texture(lic)
+        noise_tex.use(_UNITS["u_noise"])
         self._kernel_texture(lic).use(_UNITS["u_kernel"])
+        g = s_g / lic.noise_scale
+        _set(program, "u_noise_decode", (g, g, g, s_n))
+        _set(program, "u_gradient_eps", GRADIENT_EPS * g)
         nodes = field.nodes.astype(np.float64)
         _set(program, "u_field_scale", tuple(1.0 / (field.spacing * nodes)))
         _set(program, "u_field_offset", tuple(0.5 / nodes))
@@ -467,6 +516,11 @@ class Renderer:
         start = time.perf_counter()
         uploads_before = self.uploads.copy()
         opts = resolve_render(field, camera=camera, **options)
+        if lic_volume is not None and opts.lighting != "none":
+            raise ValueError(
+                f"lighting={opts.lighting!r} needs the inline LIC of the noise gradients; a "
+                f"lic_volume holds rho only: use lighting='none' with it"
+            )
         ctx = self.ctx
         variant = Variant(
             "raycast",
@@ -479,6 +533,10 @@ class Renderer:
             culling=opts.culling,
             empty_space=opts.empty_space,
             lic_volume=lic_volume is not None,
+            noise_format=opts.lic.noise_format,
+            gradient=opts.lic.gradient,
+            lighting=opts.lighting,
+            importance_volume=opts.importance.is_volume,
         )
         if opts.counters:
             self._counter_buffer.clear()
@@ -579,12 +637,20 @@ class Renderer:
         _set(program, "u_eye_distance", cam.distance)
         _set(program, "u_ray_step", opts.ray_step)
         _set(program, "u_max_samples", opts.max_samples(field))
-        _set(program, "u_mag_map", opts.transfer.magnitude_map(field.velocity_scale))
+        importance = opts.importance
+        _set(program, "u_mag_map", importance.value_map(field, opts.transfer.value_range))
+        if importance.is_volume:
+            self._importance_texture(field, importance).use(_UNITS["u_importance"])
+        light = opts.light
+        _set(program, "u_light", light.coefficients)
+        _set(program, "u_light_dir", light.direction or (0.0, 0.0, 0.0))
         _set(program, "u_inv_rho_std", 1.0 / opts.lic.rho_std)
         _set(program, "u_opacity_exponent", opts.opacity_exponent)
         _set(program, "u_ert", opts.early_termination)
 
-    def probe(self, field: VectorField, points, **lic_options) -> np.ndarray:
+    def probe(
+        self, field: VectorField, points, *, gradient: bool = False, **lic_options
+    ) -> np.ndarray:
         """Evaluate the LIC value rho at world points with the ray caster's GLSL code.
 
         Parameters
@@ -592,16 +658,24 @@ class Renderer:
         field : VectorField
         points : array_like, shape (N, 3)
             World positions ``(x, y, z)``. Outside the domain rho is the noise value there.
+        gradient : bool, default False
+            Also integrate the precomputed noise gradient along the same streamline, as
+            ``lighting="gradient"`` does: ``LIC(grad N)``, per world length, which is
+            ``grad rho`` for straight streamlines.
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
-            ``texture_format`` (:func:`lic3d.options.resolve_lic`).
+            ``texture_format``, ``interpolation``, ``noise_format``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
-        ndarray, shape (N,), float64
-            rho at each point (unnormalised: the noise has unit variance before the LIC).
+        ndarray, shape (N,) or with ``gradient`` (N, 4), float64
+            rho at each point (unnormalised: the noise has unit variance before the LIC); with
+            ``gradient`` the columns are ``(G_x, G_y, G_z, rho)``.
         """
-        return self._points_pass(field, points, lic_options, trace=False)
+        if not isinstance(gradient, bool):
+            raise ValueError(f"gradient must be True or False; got {gradient!r}")
+        return self._points_pass(field, points, lic_options, trace=False, gradient=gradient)
 
     def lic_volume(self, field: VectorField, **lic_options) -> np.ndarray:
         """rho at every node of the field, shape (nz, ny, nx), float64 (see :meth:`probe`).
@@ -632,13 +706,18 @@ class Renderer:
         return out[:, :3] + field.origin, np.rint(out[:, 3]).astype(np.int64)
 
     @_current
-    def _points_pass(self, field: VectorField, points, lic_options: dict, *, trace: bool):
+    def _points_pass(
+        self, field: VectorField, points, lic_options: dict, *, trace: bool, gradient=False
+    ):
         lic = resolve_lic(field, **lic_options)
+        if gradient:
+            lic = dataclasses.replace(lic, gradient=True, _cache={})
         pts = check_points(points)
         count = pts.shape[0]
-        comps = 4 if trace else 1
+        vector = trace or gradient
+        comps = 4 if vector else 1
         if count == 0:
-            return np.zeros((0, comps) if trace else 0)
+            return np.zeros((0, comps) if vector else 0)
         ctx = self.ctx
         width = min(count, _PROBE_WIDTH)
         height = -(-count // width)
@@ -649,7 +728,13 @@ class Renderer:
 
         target, _ = self._probe_targets.fetch((width, height, comps), make)
         variant = Variant(
-            "probe", lic.integrator, lic.texture_format, lic.interpolation, trace=trace
+            "probe",
+            lic.integrator,
+            lic.texture_format,
+            lic.interpolation,
+            trace=trace,
+            noise_format=lic.noise_format,
+            gradient=lic.gradient,
         )
         program, vao = self._program(variant)
         self._bind_lic(program, field, lic)
@@ -667,7 +752,7 @@ class Renderer:
             buffer.release()
         self.check_error()
         values = np.frombuffer(raw, dtype=np.float32).reshape(-1, comps)[:count]
-        return values.astype(np.float64) if trace else values[:, 0].astype(np.float64)
+        return values.astype(np.float64) if vector else values[:, 0].astype(np.float64)
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:

@@ -2,9 +2,11 @@
 
 Each ray sample is classified in three steps:
 
-1. **Importance** -> opacity. The speed ``|v|`` is mapped to ``t = (|v| - lo) / (hi - lo)``
-   clamped to [0, 1] (``magnitude_range``, default ``(0, vmax)``) and looked up in ``opacity``.
-   A sample whose importance opacity is 0 is transparent: the renderer skips its LIC.
+1. **Importance** -> opacity. The importance ``s`` (the speed ``|v|`` by default, or a feature
+   volume such as ``-lambda2``: :mod:`lic3d.importance`) is mapped to
+   ``t = (s - lo) / (hi - lo)`` clamped to [0, 1] (``value_range``, default ``(0, vmax)`` for
+   the speed) and looked up in ``opacity``. A sample whose importance opacity is 0 is
+   transparent: the renderer skips its LIC.
 2. **Colour**: ``t`` is looked up in the colormap.
 3. **Density**: the LIC value ``rho`` is normalised to ``z = rho / rho_std`` (``rho_std`` is the
    predicted standard deviation of rho, so z has roughly unit variance whatever the noise, kernel
@@ -173,12 +175,15 @@ class TransferFunction:
     Parameters
     ----------
     colormap : str or array_like (m, 3), default "magma"
-        Colour by normalised speed t; see :func:`colormap`.
+        Colour by the normalised importance t (the speed, unless the render names another
+        ``importance``); see :func:`colormap`.
     opacity : array_like (m,), default: 0 up to t = 0.4, then rising linearly to 1 at t = 1
         Importance opacity per reference length (one noise voxel) as a function of t.
         All zeros gives an empty scene.
-    magnitude_range : (lo, hi) or None, default None
-        Speeds (world units) mapped to t = 0 and t = 1; None means ``(0, vmax)``.
+    value_range : (lo, hi) or None, default None
+        Importance values mapped to t = 0 and t = 1, in the importance's units (speeds in world
+        units for the default importance, the magnitude). None means ``(0, vmax)`` for the speed
+        and the range described in :func:`lic3d.importance.resolve_importance` otherwise.
     density_opacity : array_like (m,), default: ramp from 0 at z = 0.3 to 1 at z = 1.2
         Opacity factor as a function of z = rho / rho_std over [-4, 4] (see :func:`z_table`).
         The default makes the bright third of the streaks opaque and the rest clear, so the
@@ -189,7 +194,7 @@ class TransferFunction:
 
     colormap: str | np.ndarray = "magma"
     opacity: np.ndarray = field(default_factory=_default_opacity)
-    magnitude_range: tuple[float, float] | None = None
+    value_range: tuple[float, float] | None = None
     density_opacity: np.ndarray = field(default_factory=_default_density_opacity)
     density_luminance: np.ndarray = field(default_factory=_default_density_luminance)
 
@@ -203,27 +208,17 @@ class TransferFunction:
         object.__setattr__(
             self, "density_luminance", _unit_table("density_luminance", self.density_luminance)
         )
-        if self.magnitude_range is not None:
+        if self.value_range is not None:
             try:
-                lo, hi = (float(x) for x in self.magnitude_range)
+                lo, hi = (float(x) for x in self.value_range)
             except (TypeError, ValueError):
                 raise ValueError(
-                    f"magnitude_range must be (lo, hi) speeds or None; got {self.magnitude_range!r}"
+                    f"value_range must be (lo, hi) importance values or None; got "
+                    f"{self.value_range!r}"
                 ) from None
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-                raise ValueError(
-                    f"magnitude_range must satisfy 0 <= lo < hi (finite); got ({lo:g}, {hi:g})"
-                )
-            object.__setattr__(self, "magnitude_range", (lo, hi))
-
-    def magnitude_map(self, velocity_scale: float) -> tuple[float, float]:
-        """Coefficients ``(a, b)`` with ``t = clamp(a * m + b)`` for the stored speed ``m``.
-
-        ``m = |v| / velocity_scale`` is what the field texture's alpha holds.
-        """
-        lo, hi = self.magnitude_range if self.magnitude_range else (0.0, velocity_scale)
-        a = velocity_scale / (hi - lo)
-        return a, -lo / (hi - lo)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise ValueError(f"value_range must satisfy lo < hi (finite); got ({lo:g}, {hi:g})")
+            object.__setattr__(self, "value_range", (lo, hi))
 
     def tables(self) -> dict[str, np.ndarray]:
         """The tables as the renderer uploads them, each resampled to :data:`LUT_SIZE` rows.

@@ -22,7 +22,8 @@ void main() {
         int i = start;
         for (; i < stop; ++i) {
             ++visited;
-            if (importance(speed_t(field_texel(sample_point(r, i)))) > 0.0) break;
+            vec3 p = sample_point(r, i);
+            if (importance(importance_t(p, field_texel(p))) > 0.0) break;
         }
         // a slab past the ray's end is all empty
         imageStore(u_layers_out, ivec3(px, s), uvec4(i < stop ? i - start : LAYER_SAMPLES));

@@ -42,9 +42,10 @@ float kernel_weight(int j) {
 }
 
 // Walks one side (sgn = +1 forward, -1 backward) of the streamline through r, whose unit
-// direction k0 is known (zero: the flow stops at r), adding w_j N(p_j) to acc and w_j to wsum.
+// direction k0 is known (zero: the flow stops at r), adding w_j N(p_j) to acc and w_j to wsum
+// (with NOISE_GRADIENT, N is the vec4 (grad N, N): the same weights integrate both).
 // Returns the last point reached; `taken` counts the steps taken.
-vec3 lic_side(vec3 r, vec3 k0, int sgn, inout float acc, inout float wsum, inout int taken) {
+vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, inout int taken) {
     float h = float(sgn) * u_lic_step;
     vec3 p = r;
     vec3 k = k0;
@@ -67,10 +68,11 @@ vec3 start_direction(vec3 r, vec3 v_r) {
     return in_domain(r) ? unit_direction(v_r) : vec3(0.0);
 }
 
-// rho at local position r, where v_r is the (already fetched) field vector at r.
-float lic(vec3 r, vec3 v_r) {
+// rho at local position r, where v_r is the (already fetched) field vector at r; with
+// NOISE_GRADIENT (LIC(grad N), rho), LIC(grad N) being grad rho for straight streamlines.
+NOISE_T lic(vec3 r, vec3 v_r) {
     float wsum = kernel_weight(0);
-    float acc = wsum * noise_at(r);
+    NOISE_T acc = wsum * noise_at(r);
     vec3 k0 = start_direction(r, v_r);
     int taken = 0;
     lic_side(r, k0, 1, acc, wsum, taken);

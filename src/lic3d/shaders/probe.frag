@@ -6,8 +6,9 @@
 layout(std430, binding = 1) readonly buffer Points { vec4 points[]; };
 uniform int u_count;
 uniform int u_width;
-#ifdef TRACE
-out vec4 frag_out;   // end point of the forward trace (local) and the number of steps taken
+#if defined(TRACE) || defined(NOISE_GRADIENT)
+out vec4 frag_out;   // TRACE: end point of the forward trace (local) and the steps taken;
+                     // NOISE_GRADIENT: (LIC(grad N), rho)
 #else
 out float frag_out;  // rho
 #endif
@@ -17,7 +18,8 @@ void main() {
     vec3 r = points[min(i, u_count - 1)].xyz;
     vec3 v_r = field_texel(r).xyz;
 #ifdef TRACE
-    float acc = 0.0, wsum = 0.0;
+    NOISE_T acc = NOISE_T(0.0);
+    float wsum = 0.0;
     int taken = 0;
     vec3 end = lic_side(r, start_direction(r, v_r), 1, acc, wsum, taken);
     frag_out = vec4(end, float(taken));

@@ -12,6 +12,9 @@
 // u_pass_samples samples, one pass each, continuing from u_previous.
 #include "ray.glsl"
 #include "lic.glsl"
+#ifdef LIGHTING_GRADIENT
+#include "lighting.glsl"
+#endif
 
 uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
@@ -65,7 +68,7 @@ void main() {
 #endif
         ++samples;
         vec4 f = field_texel(p);
-        float t = speed_t(f);
+        float t = importance_t(p, f);
         float a_imp = importance(t);
 #ifdef CULL_IMPORTANCE
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
@@ -73,11 +76,15 @@ void main() {
 #ifdef LIC_VOLUME
         float z = textureLod(u_lic_volume, p * u_field_scale + u_field_offset, 0.0).r * u_inv_rho_std;
 #else
-        float z = lic(p, f.xyz) * u_inv_rho_std;
+        NOISE_T rho = lic(p, f.xyz);
+        float z = NOISE_VALUE(rho) * u_inv_rho_std;
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, u_opacity_exponent);
         vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;
+#ifdef LIGHTING_GRADIENT
+        c = shade_gradient(c, rho.xyz, -r.d);
+#endif
         acc += (1.0 - acc.a) * vec4(a * c, a);
 #ifdef CULL_ERT
         if (acc.a >= u_ert) break;

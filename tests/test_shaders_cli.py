@@ -176,3 +176,40 @@ def test_builtin_colormaps():
         table = lic3d.transfer.colormap(name)
         assert table.shape == (256, 3) and 0 <= table.min() and table.max() <= 1
     np.testing.assert_allclose(lic3d.transfer.colormap("gray")[[0, -1]], [[0, 0, 0], [1, 1, 1]])
+
+
+@pytest.mark.parametrize("name", lic3d.datasets.NAMES)
+def test_cli_knows_every_dataset(name):
+    assert cli.DATASETS[name] is getattr(lic3d.datasets, name)
+
+
+def test_cli_importance_lighting_sparse_noise(tmp_path):
+    out = tmp_path / "tg.png"
+    common = ["render", "taylor_green", "--shape", "12", "--size", "24", "--lic-steps", "4"]
+    assert cli.main([*common, "--out", str(out), "-q"]) == 0
+    plain = np.asarray(Image.open(out)).copy()
+    args = ["--importance", "lambda2", "--lighting", "gradient", "--noise", "sparse"]
+    assert cli.main([*common, *args, "--out", str(out), "-q"]) == 0
+    styled = np.asarray(Image.open(out))
+    assert styled.shape == plain.shape and np.abs(styled.astype(int) - plain).mean() > 1
+    gyre = tmp_path / "gyre.png"
+    assert (
+        cli.main(
+            [
+                "render",
+                "double_gyre",
+                "--shape",
+                "8",
+                "--size",
+                "16",
+                "--time",
+                "2.5",
+                "--lic-steps",
+                "2",
+                "--out",
+                str(gyre),
+                "-q",
+            ]
+        )
+        == 0
+    )

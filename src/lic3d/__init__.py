@@ -14,6 +14,7 @@ from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
 from .gl import GLUnavailableError, ShaderCompileError
+from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
@@ -37,6 +38,7 @@ __all__ = [
     "importance",
     "kernels",
     "lighting",
+    "load",
     "metrics",
     "noise",
     "reference",

@@ -7,20 +7,17 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
-from . import datasets
+from . import datasets, io, noise
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
+from .importance import IMPORTANCES
 from .kernels import KERNELS
+from .lighting import LIGHTINGS
 from .options import INTEGRATORS
 
-DATASETS = {
-    "tornado": datasets.tornado,
-    "abc": datasets.abc,
-    "uniform": datasets.uniform,
-    "rotation": datasets.rotation,
-}
+DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
+#: datasets whose ``time`` argument ``--time`` sets
+TIMED = ("tornado", "double_gyre")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -55,17 +52,34 @@ def _parser() -> argparse.ArgumentParser:
         prog="lic3d", description="Output-sensitive 3D line integral convolution on the GPU."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render a dataset or a .npy field to an image")
+    r = sub.add_parser("render", help="render a dataset or a field file to an image")
     r.add_argument(
         "source",
-        help=f"a dataset name ({', '.join(DATASETS)}) or a .npy file holding (nz, ny, nx, 3) data",
+        help=f"a dataset name ({', '.join(DATASETS)}) or a vector-field file: .npy holding "
+        "(nz, ny, nx, 3) data, .npz (key 'velocity', optional 'spacing', 'origin'), VTK XML "
+        "ImageData .vti or legacy VTK .vtk (STRUCTURED_POINTS); see lic3d.io.load",
     )
     r.add_argument("--out", "-o", required=True, help="output image (PNG keeps transparency)")
     r.add_argument("--size", type=_size, default=(512, 512), help="N or WxH pixels (512)")
     r.add_argument("--shape", type=int, default=128, help="nodes per axis of a dataset (128)")
-    r.add_argument("--time", type=float, default=0.0, help="time (frame) of the tornado (0)")
-    r.add_argument("--spacing", type=_floats3, default=(1.0, 1.0, 1.0), help="for .npy: dx,dy,dz")
-    r.add_argument("--origin", type=_floats3, default=(0.0, 0.0, 0.0), help="for .npy: x,y,z")
+    r.add_argument(
+        "--time", type=float, default=0.0, help="time of the tornado (frame) or double_gyre (0)"
+    )
+    r.add_argument(
+        "--array", default=None, help="array of a .npz/.vti/.vtk file (default: its vectors)"
+    )
+    r.add_argument(
+        "--spacing",
+        type=_floats3,
+        default=None,
+        help="dx,dy,dz of a file's grid, overriding the file's own (.npy: 1)",
+    )
+    r.add_argument(
+        "--origin",
+        type=_floats3,
+        default=None,
+        help="x,y,z of a file's first node, overriding the file's own (.npy: 0)",
+    )
     r.add_argument("--azimuth", type=float, default=30.0, help="degrees about z (30)")
     r.add_argument("--elevation", type=float, default=20.0, help="degrees above xy (20)")
     r.add_argument(
@@ -82,6 +96,19 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--texture-format", choices=TEXTURE_FORMATS, default="rgba16f")
     r.add_argument("--colormap", default="magma", help="colormap name (magma)")
     r.add_argument(
+        "--noise",
+        choices=("dense", "sparse"),
+        default="dense",
+        help="band-pass white noise (dense) or Halton blobs (sparse: separate streaks)",
+    )
+    r.add_argument(
+        "--importance",
+        choices=IMPORTANCES,
+        default="magnitude",
+        help="what colour and opacity show: speed (magnitude), vortices (lambda2, q)",
+    )
+    r.add_argument("--lighting", choices=LIGHTINGS, default="none", help="gradient: shaded streaks")
+    r.add_argument(
         "--background", default="black", help="colour name, #rrggbb or 'none' for transparent"
     )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
@@ -92,18 +119,18 @@ def _parser() -> argparse.ArgumentParser:
 def _load_field(args) -> VectorField:
     if args.source in DATASETS:
         shape = (args.shape,) * 3
-        if args.source == "tornado":
-            return datasets.tornado(shape, time=args.time)
+        if args.source in TIMED:
+            return DATASETS[args.source](shape, time=args.time)
         return DATASETS[args.source](shape)
     path = Path(args.source)
-    if path.suffix != ".npy":
+    if path.suffix.lower() not in io.SUFFIXES:
         raise ValueError(
-            f"source must be one of {', '.join(DATASETS)} or a .npy file; got {args.source!r}"
+            f"source must be one of {', '.join(DATASETS)} or a {', '.join(io.SUFFIXES)} file; "
+            f"got {args.source!r}"
         )
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"source file {str(path)!r} does not exist")
-    data = np.load(path, allow_pickle=False)
-    return VectorField(data, spacing=args.spacing, origin=args.origin)
+    return io.load(path, array=args.array, spacing=args.spacing, origin=args.origin)
 
 
 def _render(args) -> int:
@@ -141,6 +168,9 @@ def _render(args) -> int:
             texture_format=args.texture_format,
             colormap=args.colormap,
             background=background,
+            noise=noise.dense() if args.noise == "dense" else noise.sparse(),
+            importance=args.importance,
+            lighting=args.lighting,
             progress=progress if show else None,
             **options,
         )

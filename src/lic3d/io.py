@@ -1,0 +1,862 @@
+"""Reading vector fields from files: numpy ``.npy``/``.npz``, VTK image data ``.vti``/``.vtk``.
+
+:func:`load` is plain numpy plus the standard library (``zlib``, ``lzma``, ``base64``,
+``xml.etree``); it needs no VTK installation. See its docstring for the formats and encodings.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import lzma
+import os
+import re
+import warnings
+import xml.etree.ElementTree as ET
+import zipfile
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from . import _validate
+from .field import NonFiniteWarning, VectorField
+
+SUFFIXES: tuple[str, ...] = (".npy", ".npz", ".vti", ".vtk")
+"""File name endings :func:`load` reads (case-insensitive)."""
+
+# The first of these keys found in a .npz holds the (nz, ny, nx, 3) data.
+NPZ_DATA_KEYS: tuple[str, ...] = ("velocity", "data")
+NPZ_COMPONENT_KEYS: tuple[str, ...] = ("vx", "vy", "vz")
+
+
+def load(path, *, array: str | None = None, spacing=None, origin=None) -> VectorField:
+    """Read a vector field on a uniform grid from a file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; its ending (case-insensitive) selects the format:
+
+        ``.npy``
+            One array of shape (nz, ny, nx, 3), components ``(vx, vy, vz)``, x varying fastest.
+            The file holds no geometry: spacing 1 and origin 0 unless given here.
+        ``.npz``
+            Keys ``velocity`` (or ``data``): the (nz, ny, nx, 3) array; or ``vx``, ``vy``,
+            ``vz``: one (nz, ny, nx) array per component. Optional ``spacing`` (3,) and
+            ``origin`` (3,), in (x, y, z) order (a scalar spacing is used on all axes).
+        ``.vti``
+            VTK XML ImageData, one ``Piece``. Data arrays in ``ascii``, inline ``binary``
+            (base64) or ``appended`` (``raw`` or ``base64``) format, uncompressed or compressed
+            with ``vtkZLibDataCompressor`` or ``vtkLZMADataCompressor``, either ``byte_order``,
+            ``header_type`` UInt32 or UInt64, any integer or float ``type``.
+        ``.vtk``
+            Legacy VTK, ``ASCII`` or ``BINARY`` (big-endian), ``DATASET STRUCTURED_POINTS``
+            with ``DIMENSIONS``, ``SPACING`` (or ``ASPECT_RATIO``) and ``ORIGIN``. Other
+            attributes (``SCALARS``, ``FIELD``, ``CELL_DATA``, ``METADATA``, ...) are skipped.
+
+    array : str, optional
+        Name of the array to read: a ``DataArray`` ``Name`` (.vti), an attribute or field-array
+        name (.vtk) or a key (.npz). By default a .vti uses the array its ``PointData Vectors``
+        attribute names, a .vtk its ``VECTORS`` (either falls back to the only 3-component
+        point array) and a .npz the keys above. Not allowed for .npy.
+    spacing : float or (3,) floats, optional
+        Node spacing ``(dx, dy, dz)`` in world units, > 0. Overrides what the file stores.
+    origin : (3,) floats, optional
+        World position ``(x, y, z)`` of node ``data[0, 0, 0]``. Overrides what the file stores.
+
+    Returns
+    -------
+    VectorField
+        Data of shape (nz, ny, nx, 3): float64 if the file stores float64, otherwise float32.
+        Node ``data[k, j, i]`` sits at ``origin + (i, j, k) * spacing``, in the file's units.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        For an unknown ending, a file that is not of its format or is truncated, a grid that is
+        not uniform and axis-aligned, or no (or more than one candidate) vector array. The
+        message names the file and what is wrong.
+
+    Notes
+    -----
+    VTK stores points with x varying fastest, the same order as ``data[k, j, i]``, so no
+    transposition is needed. The node at VTK extent index ``(i0, j0, k0)`` (the start of
+    ``WholeExtent``) becomes ``data[0, 0, 0]``, at ``Origin + (i0, j0, k0) * Spacing``. A
+    negative VTK spacing is turned into a positive one by reversing that axis of the data (the
+    vectors are unchanged). Not supported: multi-piece and parallel (``.pvti``) files, a
+    non-identity ``Direction``, cell data (the field must be given at the grid nodes; VTK's
+    ``CellDataToPointData`` filter converts it), other dataset types, ``vtkLZ4DataCompressor``.
+    NaN or Inf vectors become zero with a :class:`~lic3d.NonFiniteWarning`, as in
+    :class:`~lic3d.VectorField`.
+    """
+    file = Path(path)
+    name = os.fspath(path)
+    if spacing is not None:
+        spacing = _validate.vector3("spacing", spacing, positive_only=True)
+    if origin is not None:
+        origin = _validate.vector3("origin", origin)
+    if array is not None and not isinstance(array, str):
+        raise ValueError(f"array must be an array name (str) or None; got {_validate._show(array)}")
+    suffix = file.suffix.lower()
+    if suffix not in _READERS:
+        raise ValueError(
+            f"{name}: unknown file type {file.suffix!r}; load reads "
+            f"{', '.join(SUFFIXES[:-1])} and {SUFFIXES[-1]} files"
+        )
+    if not file.exists():
+        raise FileNotFoundError(f"{name}: no such file")
+    if not file.is_file():
+        raise ValueError(f"{name}: not a file")
+    data, file_spacing, file_origin = _READERS[suffix](file, name, array)
+    return _make_field(
+        name,
+        data,
+        file_spacing if spacing is None else spacing,
+        file_origin if origin is None else origin,
+    )
+
+
+def _make_field(name: str, data, spacing, origin) -> VectorField:
+    """VectorField(data, ...) with the file name in its errors and its NonFiniteWarning."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", NonFiniteWarning)
+        try:
+            field = VectorField(data, spacing=spacing, origin=origin)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+    for w in caught:
+        if issubclass(w.category, NonFiniteWarning):
+            warnings.warn(f"{name}: {w.message}", NonFiniteWarning, stacklevel=3)
+        else:  # pragma: no cover - VectorField emits no other warning
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return field
+
+
+def _native(values: np.ndarray) -> np.ndarray:
+    """The array in native byte order (VectorField keeps only native float64 as float64)."""
+    return values.astype(values.dtype.newbyteorder("="), copy=False)
+
+
+def _positive_spacing(data: np.ndarray, spacing: np.ndarray, origin: np.ndarray):
+    """Reverse the data axes with negative spacing so that every spacing is positive."""
+    spacing = spacing.copy()
+    origin = origin.copy()
+    for axis in range(3):
+        if spacing[axis] < 0:
+            n = data.shape[2 - axis]
+            origin[axis] += (n - 1) * spacing[axis]
+            spacing[axis] = -spacing[axis]
+            data = np.flip(data, axis=2 - axis)
+    return data, spacing, origin
+
+
+def _numbers(name: str, what: str, text: str | None, count: int, kind=float) -> np.ndarray:
+    """Parse ``count`` whitespace-separated numbers of an attribute or keyword line."""
+    parts = (text or "").split()
+    try:
+        values = [kind(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(np.isfinite(values)):
+        raise ValueError(f"{name}: {what} must be {count} finite numbers; got {text!r}")
+    return np.array(values, dtype=np.int64 if kind is int else np.float64)
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+# -- numpy -----------------------------------------------------------------------------------
+def _np_load(file: Path, name: str):
+    try:
+        return np.load(file, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise ValueError(
+            f"{name}: cannot read it as a {file.suffix.lower()} file ({exc})"
+        ) from None
+
+
+def _check_vectors(name: str, what: str, data: np.ndarray) -> np.ndarray:
+    if data.ndim != 4 or data.shape[-1] != 3:
+        raise ValueError(
+            f"{name}: {what} must have shape (nz, ny, nx, 3) with components (vx, vy, vz); "
+            f"got shape {data.shape}"
+        )
+    return data
+
+
+def _read_npy(file: Path, name: str, array: str | None):
+    if array is not None:
+        raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
+    data = _np_load(file, name)
+    if not isinstance(data, np.ndarray):  # pragma: no cover - np.load of .npy gives an array
+        raise ValueError(f"{name}: not a .npy file")
+    return _check_vectors(name, "the array", data), 1.0, 0.0
+
+
+def _read_npz(file: Path, name: str, array: str | None):
+    archive = _np_load(file, name)
+    if isinstance(archive, np.ndarray):
+        raise ValueError(f"{name}: not a .npz archive (it is a single .npy array)")
+    with archive:
+        keys = list(archive.files)
+
+        def get(key: str) -> np.ndarray:
+            try:
+                return archive[key]
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+                raise ValueError(f"{name}: cannot read key {key!r} ({exc})") from None
+
+        found = f"the file has keys {keys}" if keys else "the file has no arrays"
+        if array is not None:
+            if array not in keys:
+                raise ValueError(f"{name}: no key {array!r}; {found}")
+            data = _check_vectors(name, f"key {array!r}", get(array))
+        elif any(k in keys for k in NPZ_DATA_KEYS):
+            key = next(k for k in NPZ_DATA_KEYS if k in keys)
+            data = _check_vectors(name, f"key {key!r}", get(key))
+        elif all(k in keys for k in NPZ_COMPONENT_KEYS):
+            parts = [get(k) for k in NPZ_COMPONENT_KEYS]
+            shapes = [p.shape for p in parts]
+            if any(p.ndim != 3 for p in parts) or len(set(shapes)) != 1:
+                raise ValueError(
+                    f"{name}: vx, vy, vz must be arrays of one shape (nz, ny, nx); got shapes "
+                    f"{shapes}"
+                )
+            data = np.stack(parts, axis=-1)
+        else:
+            raise ValueError(
+                f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "
+                f"nx, 3) array) or keys 'vx', 'vy', 'vz' (or pass array=); {found}"
+            )
+        spacing = get("spacing") if "spacing" in keys else 1.0
+        origin = get("origin") if "origin" in keys else 0.0
+    return data, spacing, origin
+
+
+# -- VTK XML ImageData (.vti) ----------------------------------------------------------------
+_XML_TYPES = {
+    "Int8": "i1",
+    "UInt8": "u1",
+    "Int16": "i2",
+    "UInt16": "u2",
+    "Int32": "i4",
+    "UInt32": "u4",
+    "Int64": "i8",
+    "UInt64": "u8",
+    "Float32": "f4",
+    "Float64": "f8",
+}
+_BYTE_ORDERS = {"LittleEndian": "<", "BigEndian": ">"}
+_HEADER_TYPES = {"UInt32": "u4", "UInt64": "u8"}
+_DECOMPRESSORS: dict[str, Callable[[bytes], bytes]] = {
+    "vtkZLibDataCompressor": zlib.decompress,
+    "vtkLZMADataCompressor": lzma.decompress,
+}
+
+
+class _XmlContext(NamedTuple):
+    name: str
+    order: str  # "<" or ">"
+    header: np.dtype  # UInt32 or UInt64 in the file's byte order
+    decompress: Callable[[bytes], bytes] | None
+    appended: bytes | str | None  # raw bytes or base64 text after the "_" marker
+    appended_ends: dict[int, int]  # appended offset -> end of that array's base64 text
+
+
+def _b64decode(text: str) -> bytes:
+    """Decode base64 that may be several encodings one after another (VTK writes a compressed
+    array's header and its data as two), by splitting after each padded 4-character group."""
+    text = re.sub(r"\s+", "", text)
+    if len(text) % 4:
+        raise ValueError(f"base64 text of length {len(text)} is not a multiple of 4")
+    ends = sorted({(m.start() // 4 + 1) * 4 for m in re.finditer("=", text)})
+    out, start = [], 0
+    for end in [*ends, len(text)]:
+        if end > start:
+            out.append(base64.b64decode(text[start:end], validate=True))
+            start = end
+    return b"".join(out)
+
+
+def _split_appended(raw: bytes, name: str) -> tuple[bytes, bytes]:
+    """The XML part of a .vti (with AppendedData closed empty) and the appended payload.
+
+    Raw appended data is not valid XML, so the parser only sees the file up to its start tag.
+    """
+    tag = raw.find(b"<AppendedData")
+    if tag < 0:
+        return raw, b""
+    tag_end = raw.find(b">", tag)
+    if tag_end < 0:
+        raise ValueError(f"{name}: the AppendedData element is cut off")
+    xml = raw[: tag_end + 1]
+    if xml.endswith(b"/>"):
+        return xml[:-2] + b"></AppendedData></VTKFile>", b""
+    marker = raw.find(b"_", tag_end)
+    if marker < 0 or raw[tag_end + 1 : marker].strip():
+        raise ValueError(f"{name}: AppendedData must start with '_'")
+    return xml + b"</AppendedData></VTKFile>", raw[marker + 1 :]
+
+
+def _read_vti(file: Path, name: str, array: str | None):
+    raw = file.read_bytes()
+    xml, payload = _split_appended(raw, name)
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise ValueError(f"{name}: not a valid VTK XML file ({exc})") from None
+    if root.tag != "VTKFile":
+        raise ValueError(f"{name}: not a VTK XML file (root element <{root.tag}>, not <VTKFile>)")
+    kind = root.get("type")
+    if kind != "ImageData":
+        raise ValueError(
+            f"{name}: VTK XML type {kind!r} is not supported; load reads 'ImageData' "
+            "(uniform grids) only"
+        )
+    order = _attr_choice(name, root, "byte_order", _BYTE_ORDERS, "LittleEndian")
+    header = np.dtype(_attr_choice(name, root, "header_type", _HEADER_TYPES, "UInt32"))
+    compressor = root.get("compressor") or None
+    decompress = None
+    if compressor is not None:
+        if compressor not in _DECOMPRESSORS:
+            raise ValueError(
+                f"{name}: compressor {compressor!r} is not supported; load reads "
+                f"{' and '.join(map(repr, _DECOMPRESSORS))} (or uncompressed) files"
+            )
+        decompress = _DECOMPRESSORS[compressor]
+
+    appended: bytes | str | None = None
+    ends: dict[int, int] = {}
+    block = root.find("AppendedData")
+    if block is not None:
+        encoding = block.get("encoding", "raw")
+        if encoding == "raw":
+            appended = payload
+        elif encoding == "base64":
+            text = payload.decode("ascii", errors="replace")
+            stop = text.rfind("</AppendedData>")
+            appended = re.sub(r"\s+", "", text[:stop] if stop >= 0 else text)
+            offsets = sorted(
+                {_offset(name, e) for e in root.iter("DataArray") if e.get("format") == "appended"}
+            )
+            ends = dict(zip(offsets, [*offsets[1:], len(appended)], strict=True))
+        else:
+            raise ValueError(
+                f"{name}: AppendedData encoding {encoding!r} is not supported; "
+                "use 'raw' or 'base64'"
+            )
+    ctx = _XmlContext(name, order, header.newbyteorder(order), decompress, appended, ends)
+
+    image = root.find("ImageData")
+    if image is None:
+        raise ValueError(f"{name}: VTKFile of type 'ImageData' has no <ImageData> element")
+    pieces = image.findall("Piece")
+    if len(pieces) != 1:
+        raise ValueError(
+            f"{name}: has {len(pieces)} Piece elements; load reads single-piece files only"
+        )
+    piece = pieces[0]
+    extent_text = piece.get("Extent") or image.get("WholeExtent")
+    extent = _numbers(name, "Extent", extent_text, 6, int)
+    lo, hi = extent[0::2], extent[1::2]
+    nodes = hi - lo + 1  # (nx, ny, nz)
+    if np.any(nodes < 1):
+        raise ValueError(f"{name}: Extent {extent_text!r} is empty (needs x0 <= x1 etc.)")
+    spacing = _numbers(name, "Spacing", image.get("Spacing", "1 1 1"), 3)
+    origin = _numbers(name, "Origin", image.get("Origin", "0 0 0"), 3) + lo * spacing
+    direction = image.get("Direction")
+    if direction is not None:
+        matrix = _numbers(name, "Direction", direction, 9)
+        if not np.allclose(matrix, np.eye(3).ravel(), rtol=0.0, atol=1e-12):
+            raise ValueError(
+                f"{name}: Direction {direction!r} is not the identity; load reads "
+                "axis-aligned grids only"
+            )
+
+    element = _choose_xml_array(name, piece, array)
+    nx, ny, nz = (int(n) for n in nodes)
+    values = _read_data_array(ctx, element, nx * ny * nz * 3)
+    data = values.reshape(nz, ny, nx, 3)
+    return _positive_spacing(data, spacing, origin)
+
+
+def _attr_choice(name: str, element, attr: str, choices: dict[str, str], default: str) -> str:
+    value = element.get(attr, default)
+    if value not in choices:
+        allowed = " or ".join(repr(c) for c in choices)
+        raise ValueError(f"{name}: {attr} must be {allowed}; got {value!r}")
+    return choices[value]
+
+
+def _offset(name: str, element) -> int:
+    text = element.get("offset")
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        value = -1
+    if value < 0:
+        raise ValueError(
+            f"{name}: appended DataArray {element.get('Name')!r} needs an offset >= 0; got {text!r}"
+        )
+    return value
+
+
+def _components(name: str, element) -> int:
+    text = element.get("NumberOfComponents", "1")
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(
+            f"{name}: DataArray {element.get('Name')!r} has NumberOfComponents {text!r}; "
+            "it must be an integer"
+        ) from None
+
+
+def _describe(name: str, elements) -> str:
+    if not elements:
+        return "none"
+    return ", ".join(
+        f"{e.get('Name')!r} ({_plural(_components(name, e), 'component')})" for e in elements
+    )
+
+
+def _choose_xml_array(name: str, piece, array: str | None):
+    point = piece.find("PointData")
+    cell = piece.find("CellData")
+    points = point.findall("DataArray") if point is not None else []
+    cells = cell.findall("DataArray") if cell is not None else []
+    need_points = (
+        "load needs the vectors as point data (values at the grid nodes); VTK's "
+        "CellDataToPointData filter converts cell data"
+    )
+    if array is not None:
+        chosen = next((e for e in points if e.get("Name") == array), None)
+        if chosen is None:
+            if any(e.get("Name") == array for e in cells):
+                raise ValueError(f"{name}: DataArray {array!r} is cell data; {need_points}")
+            raise ValueError(
+                f"{name}: no point-data DataArray named {array!r}; point arrays: "
+                f"{_describe(name, points)}"
+            )
+    elif point is not None and point.get("Vectors"):
+        vectors = point.get("Vectors")
+        chosen = next((e for e in points if e.get("Name") == vectors), None)
+        if chosen is None:
+            raise ValueError(
+                f"{name}: PointData names Vectors={vectors!r} but has no DataArray of that "
+                f"name; point arrays: {_describe(name, points)}"
+            )
+    else:
+        candidates = [e for e in points if _components(name, e) == 3]
+        if len(candidates) > 1:
+            raise ValueError(
+                f"{name}: {len(candidates)} 3-component point arrays "
+                f"({', '.join(repr(e.get('Name')) for e in candidates)}) and no PointData "
+                "Vectors attribute; choose one with array="
+            )
+        if not candidates:
+            cell_vectors = [e for e in cells if _components(name, e) == 3]
+            if cell_vectors:
+                raise ValueError(
+                    f"{name}: the only vectors are cell data "
+                    f"({', '.join(repr(e.get('Name')) for e in cell_vectors)}); {need_points}"
+                )
+            raise ValueError(
+                f"{name}: no 3-component point-data array to read as vectors; point arrays: "
+                f"{_describe(name, points)}"
+            )
+        chosen = candidates[0]
+    n = _components(name, chosen)
+    if n != 3:
+        raise ValueError(
+            f"{name}: DataArray {chosen.get('Name')!r} has {_plural(n, 'component')}; "
+            "a vector field needs 3"
+        )
+    return chosen
+
+
+def _read_data_array(ctx: _XmlContext, element, expected: int) -> np.ndarray:
+    """The values of a DataArray element as a flat native-order array of ``expected`` values."""
+    name, label = ctx.name, f"DataArray {element.get('Name')!r}"
+    type_name = element.get("type")
+    if type_name not in _XML_TYPES:
+        raise ValueError(
+            f"{name}: {label} has type {type_name!r}; load reads {', '.join(_XML_TYPES)}"
+        )
+    dtype = np.dtype(_XML_TYPES[type_name]).newbyteorder(ctx.order)
+    fmt = element.get("format", "ascii")
+    if fmt == "ascii":
+        tokens = (element.text or "").split()
+        if len(tokens) != expected:
+            raise ValueError(f"{name}: {label}: expected {expected} values, got {len(tokens)}")
+        return _parse_tokens(name, label, tokens, dtype.newbyteorder("="))
+    if fmt == "binary":
+        try:
+            buf = _b64decode(element.text or "")
+        except (ValueError, binascii.Error) as exc:
+            raise ValueError(f"{name}: {label}: invalid base64 data ({exc})") from None
+    elif fmt == "appended":
+        if ctx.appended is None:
+            raise ValueError(f"{name}: {label} is appended but the file has no AppendedData")
+        start = _offset(name, element)
+        if isinstance(ctx.appended, str):
+            text = ctx.appended[start : ctx.appended_ends.get(start, len(ctx.appended))]
+            try:
+                buf = _b64decode(text)
+            except (ValueError, binascii.Error) as exc:
+                raise ValueError(f"{name}: {label}: invalid base64 data ({exc})") from None
+        else:
+            buf = memoryview(ctx.appended)[start:]
+    else:
+        raise ValueError(
+            f"{name}: {label} has format {fmt!r}; load reads 'ascii', 'binary' and 'appended'"
+        )
+    data = _unpack(ctx, label, buf, dtype.itemsize)
+    got = len(data) // dtype.itemsize
+    if got != expected or len(data) % dtype.itemsize:
+        raise ValueError(f"{name}: {label}: expected {expected} values, got {got}")
+    return _native(np.frombuffer(data, dtype))
+
+
+def _header_words(ctx: _XmlContext, label: str, buf, count: int, start: int = 0) -> list[int]:
+    size = ctx.header.itemsize
+    chunk = buf[start : start + count * size]
+    if len(chunk) < count * size:
+        raise ValueError(f"{ctx.name}: {label}: the binary data header is truncated")
+    return [int(v) for v in np.frombuffer(chunk, ctx.header)]
+
+
+def _unpack(ctx: _XmlContext, label: str, buf, itemsize: int) -> bytes:
+    """Header plus (possibly compressed) data of one binary array -> the data bytes."""
+    name, size = ctx.name, ctx.header.itemsize
+    if ctx.decompress is None:
+        (nbytes,) = _header_words(ctx, label, buf, 1)
+        data = bytes(buf[size : size + nbytes])
+        if len(data) < nbytes:
+            raise ValueError(
+                f"{name}: {label} is truncated: expected {nbytes // itemsize} values "
+                f"({nbytes} bytes, says its header), got {len(data) // itemsize}"
+            )
+    else:
+        nblocks, block_size, last_size = _header_words(ctx, label, buf, 3)
+        sizes = _header_words(ctx, label, buf, nblocks, 3 * size)
+        start = (3 + nblocks) * size
+        total = sum(sizes)
+        compressed = bytes(buf[start : start + total])
+        if len(compressed) < total:
+            raise ValueError(
+                f"{name}: {label} is truncated: its header gives {total} compressed bytes, "
+                f"the file holds {len(compressed)}"
+            )
+        blocks, pos = [], 0
+        for i, n in enumerate(sizes):
+            want = last_size if (i == nblocks - 1 and last_size) else block_size
+            try:
+                block = ctx.decompress(compressed[pos : pos + n])
+            except (zlib.error, lzma.LZMAError) as exc:
+                raise ValueError(f"{name}: {label}: corrupt compressed block {i} ({exc})") from None
+            if len(block) != want:
+                raise ValueError(
+                    f"{name}: {label}: compressed block {i} holds {len(block)} bytes; its "
+                    f"header says {want}"
+                )
+            blocks.append(block)
+            pos += n
+        data = b"".join(blocks)
+    return data
+
+
+def _parse_tokens(name: str, label: str, tokens: list, dtype: np.dtype) -> np.ndarray:
+    try:
+        return np.array(tokens, dtype=dtype)
+    except (ValueError, OverflowError):
+        for i, token in enumerate(tokens):
+            try:
+                np.array([token], dtype=dtype)
+            except (ValueError, OverflowError):
+                text = token.decode(errors="replace") if isinstance(token, bytes) else token
+                raise ValueError(
+                    f"{name}: {label}: value {i} is {text!r}, not a number of type {dtype}"
+                ) from None
+        raise  # pragma: no cover - some token failed above
+
+
+# -- legacy VTK (.vtk) -----------------------------------------------------------------------
+_LEGACY_TYPES = {
+    "unsigned_char": "u1",
+    "char": "i1",
+    "signed_char": "i1",
+    "unsigned_short": "u2",
+    "short": "i2",
+    "unsigned_int": "u4",
+    "int": "i4",
+    "unsigned_long": "u8",
+    "long": "i8",
+    "vtktypeuint64": "u8",
+    "vtktypeint64": "i8",
+    "vtkidtype": "i4",  # VTK writes vtkIdType arrays as 32-bit int
+    "float": "f4",
+    "double": "f8",
+}
+
+
+class _Array(NamedTuple):
+    kind: str  # VECTORS, NORMALS, SCALARS, FIELD, ...
+    name: str
+    components: int
+    tuples: int
+    values: Callable[[], np.ndarray]  # flat native-order values, parsed on demand
+
+
+class _Legacy:
+    """A cursor over a legacy VTK file: keyword lines and the data blocks after them."""
+
+    def __init__(self, raw: bytes, name: str) -> None:
+        self.raw = raw
+        self.name = name
+        self.pos = 0
+        self.binary = False
+        self.line_no = 0
+
+    def raw_line(self) -> str | None:
+        if self.pos >= len(self.raw):
+            return None
+        end = self.raw.find(b"\n", self.pos)
+        end = len(self.raw) if end < 0 else end
+        line = self.raw[self.pos : end].decode("latin-1").rstrip("\r")
+        self.pos = end + 1
+        self.line_no += 1
+        return line
+
+    def line(self) -> list[str] | None:
+        """The next non-blank line split into words, or None at the end of the file."""
+        while (line := self.raw_line()) is not None:
+            if line.strip():
+                return line.split()
+        return None
+
+    def error(self, message: str) -> ValueError:
+        return ValueError(f"{self.name}: line {self.line_no}: {message}")
+
+    def values(self, label: str, count: int, type_name: str) -> Callable[[], np.ndarray]:
+        """Consume ``count`` values of a legacy type; return a function that parses them."""
+        code = _LEGACY_TYPES.get(type_name.lower())
+        if code is None:
+            raise self.error(
+                f"{label} has data type {type_name!r}; load reads {', '.join(_LEGACY_TYPES)}"
+            )
+        return self.values_of(label, count, np.dtype(code))
+
+    def values_of(self, label: str, count: int, dtype: np.dtype) -> Callable[[], np.ndarray]:
+        name = self.name
+        if self.binary:
+            nbytes = count * dtype.itemsize
+            chunk = self.raw[self.pos : self.pos + nbytes]
+            if len(chunk) < nbytes:
+                raise self.error(
+                    f"{label}: expected {count} values, got {len(chunk) // dtype.itemsize} "
+                    "(the file is truncated)"
+                )
+            self.pos += nbytes
+            self.line_no = self.raw.count(b"\n", 0, self.pos)
+            return lambda: _native(np.frombuffer(chunk, dtype.newbyteorder(">")))
+        start = self.pos
+        pieces = self.raw[start:].split(maxsplit=count)
+        if len(pieces) > count:
+            self.pos = len(self.raw) - len(pieces[-1])
+            tokens = pieces[:count]
+        else:
+            self.pos = len(self.raw)
+            tokens = pieces
+        # a keyword (a word that is not nan/inf) inside the values means they are cut short
+        word = _WORD.search(self.raw, start, self.pos)
+        got = len(self.raw[start : word.start()].split()) if word else len(tokens)
+        if got < count:
+            raise self.error(f"{label}: expected {count} values, got {got}")
+        self.line_no = self.raw.count(b"\n", 0, self.pos)
+        return lambda: _parse_tokens(name, label, tokens, dtype)
+
+
+_WORD = re.compile(rb"(?<!\S)(?!(?i:nan|inf|infinity)(?:\s|$))[A-Za-z_]")
+
+
+def _legacy_int(legacy: _Legacy, words: list[str], index: int, what: str) -> int:
+    try:
+        value = int(words[index])
+    except (IndexError, ValueError):
+        raise legacy.error(f"{what} must be an integer; line reads {' '.join(words)!r}") from None
+    if value < 0:
+        raise legacy.error(f"{what} must be >= 0; got {value}")
+    return value
+
+
+def _words(legacy: _Legacy, words: list[str], count: int) -> list[str]:
+    if len(words) < count:
+        raise legacy.error(
+            f"{words[0]} needs {count - 1} arguments; line reads {' '.join(words)!r}"
+        )
+    return words
+
+
+def _read_vtk(file: Path, name: str, array: str | None):
+    legacy = _Legacy(file.read_bytes(), name)
+    first = legacy.raw_line() or ""
+    if not first.lower().startswith("# vtk datafile"):
+        raise ValueError(
+            f"{name}: not a legacy VTK file (the first line must be '# vtk DataFile Version "
+            f"x.x'; got {first[:60]!r})"
+        )
+    legacy.raw_line()  # title
+    mode = (legacy.raw_line() or "").strip().upper()
+    if mode not in ("ASCII", "BINARY"):
+        raise legacy.error(f"the third line must be ASCII or BINARY; got {mode!r}")
+    legacy.binary = mode == "BINARY"
+    words = legacy.line()
+    if not words or words[0].upper() != "DATASET":
+        raise legacy.error("expected 'DATASET STRUCTURED_POINTS'")
+    dataset = words[1] if len(words) > 1 else ""
+    if dataset.upper() != "STRUCTURED_POINTS":
+        raise ValueError(
+            f"{name}: DATASET {dataset} is not supported; load reads DATASET "
+            "STRUCTURED_POINTS (uniform grids) only"
+        )
+
+    dims = None
+    spacing = np.ones(3)
+    origin = np.zeros(3)
+    section = None  # "point" or "cell"
+    counts = {"point": 0, "cell": 0}
+    arrays: dict[str, list[_Array]] = {"point": [], "cell": []}
+
+    def add(kind: str, aname: str, components: int, tuples: int, values) -> None:
+        if section is not None:
+            arrays[section].append(_Array(kind, aname, components, tuples, values))
+
+    while (words := legacy.line()) is not None:
+        key = words[0].upper()
+        n = counts[section] if section else 0
+        if key == "DIMENSIONS":
+            dims = _numbers(name, "DIMENSIONS", " ".join(_words(legacy, words, 4)[1:4]), 3, int)
+            if np.any(dims < 1):
+                raise legacy.error(f"DIMENSIONS must be >= 1; got {dims.tolist()}")
+        elif key in ("SPACING", "ASPECT_RATIO"):
+            spacing = _numbers(name, key, " ".join(_words(legacy, words, 4)[1:4]), 3)
+        elif key == "ORIGIN":
+            origin = _numbers(name, key, " ".join(_words(legacy, words, 4)[1:4]), 3)
+        elif key in ("POINT_DATA", "CELL_DATA"):
+            section = "point" if key == "POINT_DATA" else "cell"
+            counts[section] = _legacy_int(legacy, _words(legacy, words, 2), 1, key)
+            if dims is None:
+                raise legacy.error(f"{key} comes before DIMENSIONS")
+            if section == "point" and counts[section] != int(np.prod(dims)):
+                raise legacy.error(
+                    f"POINT_DATA {counts[section]} does not match DIMENSIONS {dims.tolist()} "
+                    f"({int(np.prod(dims))} points)"
+                )
+        elif key in ("VECTORS", "NORMALS"):
+            _words(legacy, words, 3)
+            add(key, words[1], 3, n, legacy.values(f"{key} {words[1]}", 3 * n, words[2]))
+        elif key == "SCALARS":
+            _words(legacy, words, 3)
+            comps = _legacy_int(legacy, words, 3, "SCALARS components") if len(words) > 3 else 1
+            table = legacy.line()
+            if not table or table[0].upper() != "LOOKUP_TABLE":
+                raise legacy.error(f"SCALARS {words[1]} must be followed by LOOKUP_TABLE")
+            add(key, words[1], comps, n, legacy.values(f"SCALARS {words[1]}", comps * n, words[2]))
+        elif key == "COLOR_SCALARS":
+            comps = _legacy_int(legacy, _words(legacy, words, 3), 2, "COLOR_SCALARS components")
+            dtype = np.dtype("u1" if legacy.binary else "f4")
+            add(key, words[1], comps, n, legacy.values_of(f"{key} {words[1]}", comps * n, dtype))
+        elif key == "LOOKUP_TABLE":
+            size = _legacy_int(legacy, _words(legacy, words, 3), 2, "LOOKUP_TABLE size")
+            dtype = np.dtype("u1" if legacy.binary else "f4")
+            legacy.values_of(f"LOOKUP_TABLE {words[1]}", 4 * size, dtype)
+        elif key == "TEXTURE_COORDINATES":
+            dim = _legacy_int(legacy, _words(legacy, words, 4), 2, "TEXTURE_COORDINATES dim")
+            add(key, words[1], dim, n, legacy.values(f"{key} {words[1]}", dim * n, words[3]))
+        elif key in ("TENSORS", "TENSORS6"):
+            comps = 9 if key == "TENSORS" else 6
+            _words(legacy, words, 3)
+            add(key, words[1], comps, n, legacy.values(f"{key} {words[1]}", comps * n, words[2]))
+        elif key == "FIELD":
+            for _ in range(_legacy_int(legacy, _words(legacy, words, 3), 2, "FIELD arrays")):
+                entry = legacy.line()
+                if entry is None:
+                    raise legacy.error(f"FIELD {words[1]} is truncated")
+                if entry[0].upper() == "NULL_ARRAY":
+                    continue
+                _words(legacy, entry, 4)
+                comps = _legacy_int(legacy, entry, 1, "FIELD array components")
+                tuples = _legacy_int(legacy, entry, 2, "FIELD array tuples")
+                values = legacy.values(f"FIELD array {entry[0]}", comps * tuples, entry[3])
+                add("FIELD", entry[0], comps, tuples, values)
+        elif key == "METADATA":
+            while (line := legacy.raw_line()) is not None and line.strip():
+                pass
+        else:
+            raise legacy.error(f"unexpected {' '.join(words)[:60]!r}")
+
+    if dims is None:
+        raise ValueError(f"{name}: no DIMENSIONS line")
+    chosen = _choose_legacy_array(name, arrays, counts["point"], array)
+    nx, ny, nz = (int(d) for d in dims)
+    data = chosen.values().reshape(nz, ny, nx, 3)
+    return _positive_spacing(data, spacing, origin)
+
+
+def _choose_legacy_array(name: str, arrays: dict[str, list[_Array]], n: int, array: str | None):
+    points = [a for a in arrays["point"] if a.tuples == n and a.kind != "COLOR_SCALARS"]
+    cells = arrays["cell"]
+    need_points = (
+        "load needs the vectors as POINT_DATA (values at the grid nodes); VTK's "
+        "CellDataToPointData filter converts cell data"
+    )
+
+    def describe(items: list[_Array]) -> str:
+        if not items:
+            return "none"
+        return ", ".join(f"{a.kind} {a.name} ({_plural(a.components, 'component')})" for a in items)
+
+    if array is not None:
+        chosen = next((a for a in points if a.name == array), None)
+        if chosen is None:
+            if any(a.name == array for a in cells):
+                raise ValueError(f"{name}: {array!r} is CELL_DATA; {need_points}")
+            raise ValueError(
+                f"{name}: no POINT_DATA array named {array!r}; point arrays: {describe(points)}"
+            )
+        if chosen.components != 3:
+            raise ValueError(
+                f"{name}: {chosen.kind} {chosen.name} has "
+                f"{_plural(chosen.components, 'component')}; a vector field needs 3"
+            )
+        return chosen
+    vectors = [a for a in points if a.kind == "VECTORS"]
+    candidates = vectors or [a for a in points if a.components == 3]
+    if len(candidates) == 1:
+        return candidates[0]
+    if candidates:
+        raise ValueError(
+            f"{name}: {len(candidates)} candidate vector arrays ({describe(candidates)}); "
+            "choose one with array="
+        )
+    if any(a.kind == "VECTORS" or a.components == 3 for a in cells):
+        raise ValueError(f"{name}: the only vectors are CELL_DATA; {need_points}")
+    raise ValueError(
+        f"{name}: no VECTORS (or other 3-component array) in POINT_DATA; point arrays: "
+        f"{describe(points)}"
+    )
+
+
+_READERS: dict[str, Callable[[Path, str, Any], tuple]] = {
+    ".npy": _read_npy,
+    ".npz": _read_npz,
+    ".vti": _read_vti,
+    ".vtk": _read_vtk,
+}

@@ -1,0 +1,780 @@
+"""lic3d.io.load: .npy, .npz, VTK XML ImageData (.vti) and legacy VTK (.vtk), and the CLI.
+
+The VTK files are written here with numpy, base64 and zlib, following VTK's layout: an
+uncompressed binary array is one base64 encoding of (byte-count header + data); a compressed
+one is base64(header) followed by base64(compressed blocks), the header being
+[number of blocks, block size, last block size, compressed size of each block].
+"""
+
+from __future__ import annotations
+
+import base64
+import lzma
+import zlib
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import lic3d
+from lic3d import cli
+from lic3d.io import load
+
+SHAPE = (3, 4, 5)  # (nz, ny, nx)
+SPACING = (0.25, 0.5, 1.5)
+ORIGIN = (-1.0, 2.5, 0.125)
+
+
+def _field(shape=SHAPE, dtype=np.float32, seed=0) -> np.ndarray:
+    return np.random.default_rng(seed).normal(size=(*shape, 3)).astype(dtype)
+
+
+def _check(field, data, spacing=SPACING, origin=ORIGIN):
+    assert isinstance(field, lic3d.VectorField)
+    assert field.shape == data.shape[:3]
+    np.testing.assert_array_equal(field.data, data)
+    np.testing.assert_array_equal(field.spacing, spacing)
+    np.testing.assert_array_equal(field.origin, origin)
+
+
+# -- writers -----------------------------------------------------------------------------------
+_XML_TYPE = {"f4": "Float32", "f8": "Float64", "i4": "Int32", "u1": "UInt8", "i2": "Int16"}
+
+
+def _blocks(payload: bytes, *, order, header, compressor, block_size=64):
+    """(header bytes, data bytes) of one VTK XML binary array."""
+    hdt = np.dtype(header).newbyteorder(order)
+    if compressor is None:
+        return np.array([len(payload)], hdt).tobytes(), payload
+    pieces = [payload[i : i + block_size] for i in range(0, len(payload), block_size)]
+    packed = [compressor(p) for p in pieces]
+    sizes = [len(pieces), block_size, len(payload) % block_size, *map(len, packed)]
+    return np.array(sizes, hdt).tobytes(), b"".join(packed)
+
+
+def _b64(head: bytes, body: bytes, joint: bool) -> str:
+    if joint:
+        return base64.b64encode(head + body).decode()
+    return base64.b64encode(head).decode() + base64.b64encode(body).decode()
+
+
+def write_vti(
+    path,
+    arrays,
+    *,
+    shape=SHAPE,
+    spacing=SPACING,
+    origin=ORIGIN,
+    fmt="ascii",
+    compress=False,
+    order="<",
+    header="u8",
+    joint=None,
+    vectors="v",
+    extent_start=(0, 0, 0),
+    image_attrs="",
+    file_type="ImageData",
+    pieces=1,
+    compressor_name=None,
+    appended_encoding="raw",
+    truncate=0,
+):
+    """Write a .vti; ``arrays`` is a list of (section, name, values (npoints, ncomp))."""
+    nz, ny, nx = shape
+    x0, y0, z0 = extent_start
+    extent = f"{x0} {x0 + nx - 1} {y0} {y0 + ny - 1} {z0} {z0 + nz - 1}"
+    compressor = None
+    if compress:
+        compressor = lzma.compress if compressor_name == "vtkLZMADataCompressor" else zlib.compress
+        compressor_name = compressor_name or "vtkZLibDataCompressor"
+    if joint is None:
+        joint = not compress  # what VTK writes
+    byte_order = "LittleEndian" if order == "<" else "BigEndian"
+    attrs = f'type="{file_type}" version="1.0" byte_order="{byte_order}"'
+    if header is not None:
+        attrs += f' header_type="{"UInt32" if header == "u4" else "UInt64"}"'
+    if compressor_name:
+        attrs += f' compressor="{compressor_name}"'
+    appended = b"" if appended_encoding == "raw" else ""
+    sections = {"PointData": [], "CellData": []}
+    for section, name, values in arrays:
+        values = np.asarray(values)
+        ncomp = 1 if values.ndim == 1 else values.shape[1]
+        tag = (
+            f'<DataArray type="{_XML_TYPE[values.dtype.str[1:]]}" Name="{name}" '
+            f'NumberOfComponents="{ncomp}"'
+        )
+        payload = values.astype(values.dtype.newbyteorder(order)).tobytes()
+        if fmt == "ascii":
+            text = " ".join(repr(v.item()) for v in values.ravel())
+            if truncate:
+                text = text.rsplit(" ", truncate)[0]
+            sections[section].append(f'{tag} format="ascii">\n{text}\n</DataArray>')
+            continue
+        head, body = _blocks(payload, order=order, header=header or "u4", compressor=compressor)
+        if truncate:
+            body = body[:-truncate]
+        if fmt == "binary":
+            text = _b64(head, body, joint)
+            sections[section].append(f'{tag} format="binary">\n{text}\n</DataArray>')
+        else:
+            offset = len(appended)
+            sections[section].append(f'{tag} format="appended" offset="{offset}"/>')
+            if appended_encoding == "raw":
+                appended += head + body
+            else:
+                appended += _b64(head, body, joint)
+    point_attr = f' Vectors="{vectors}"' if vectors else ""
+    piece = (
+        f'<Piece Extent="{extent}">\n<PointData{point_attr}>\n'
+        + "\n".join(sections["PointData"])
+        + "\n</PointData>\n<CellData>\n"
+        + "\n".join(sections["CellData"])
+        + "\n</CellData>\n</Piece>\n"
+    )
+    xml = (
+        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n'
+        f'<ImageData WholeExtent="{extent}" Origin="{" ".join(map(repr, origin))}" '
+        f'Spacing="{" ".join(map(repr, spacing))}"{image_attrs}>\n'
+        + piece * pieces
+        + "</ImageData>\n"
+    )
+    out = xml.encode()
+    if fmt == "appended":
+        data = appended if isinstance(appended, bytes) else appended.encode()
+        out += f'<AppendedData encoding="{appended_encoding}">\n   _'.encode() + data
+        out += b"\n</AppendedData>\n"
+    out += b"</VTKFile>\n"
+    path.write_bytes(out)
+    return path
+
+
+def write_vtk(path, body, *, binary=False, dataset="STRUCTURED_POINTS", first="# vtk DataFile"):
+    """Write a legacy .vtk; ``body`` items are keyword lines (str) or data arrays."""
+    out = [f"{first} Version 3.0\ntitle\n{'BINARY' if binary else 'ASCII'}\n".encode()]
+    out.append(f"DATASET {dataset}\n".encode())
+    for item in body:
+        if isinstance(item, str):
+            out.append(item.encode() + b"\n")
+        elif binary:
+            item = np.asarray(item)
+            out.append(item.astype(item.dtype.newbyteorder(">")).tobytes() + b"\n")
+        else:
+            rows = np.asarray(item).reshape(-1, 3 if np.size(item) % 3 == 0 else 1)
+            out.append(
+                ("\n".join(" ".join(repr(v.item()) for v in r) for r in rows) + "\n").encode()
+            )
+    path.write_bytes(b"".join(out))
+    return path
+
+
+def _geometry(shape=SHAPE, spacing=SPACING, origin=ORIGIN, n=None):
+    nz, ny, nx = shape
+    return [
+        f"DIMENSIONS {nx} {ny} {nz}",
+        f"ORIGIN {' '.join(map(repr, origin))}",
+        f"SPACING {' '.join(map(repr, spacing))}",
+        f"POINT_DATA {n if n is not None else nx * ny * nz}",
+    ]
+
+
+# -- numpy -------------------------------------------------------------------------------------
+def test_npy_defaults_and_overrides(tmp_path):
+    data = _field()
+    path = tmp_path / "f.npy"
+    np.save(path, data)
+    _check(load(path), data, (1, 1, 1), (0, 0, 0))
+    _check(load(str(path), spacing=SPACING, origin=ORIGIN), data)
+    _check(load(path, spacing=2), data, (2, 2, 2), (0, 0, 0))
+
+
+def test_npy_float64_is_kept_and_ints_become_float32(tmp_path):
+    np.save(tmp_path / "d.npy", _field(dtype=np.float64))
+    assert load(tmp_path / "d.npy").data.dtype == np.float64
+    np.save(tmp_path / "i.npy", np.ones((*SHAPE, 3), dtype=np.int16))
+    assert load(tmp_path / "i.npy").data.dtype == np.float32
+
+
+def test_npy_errors(tmp_path):
+    path = tmp_path / "bad.npy"
+    np.save(path, np.zeros((4, 5, 3)))
+    with pytest.raises(ValueError, match=r"bad\.npy: the array must have shape \(nz, ny, nx, 3\)"):
+        load(path)
+    np.save(path, np.zeros((1, 4, 5, 3)))
+    with pytest.raises(ValueError, match=r"bad\.npy: data needs at least 2 nodes"):
+        load(path)
+    np.save(path, _field())
+    with pytest.raises(ValueError, match=r"bad\.npy: a \.npy file holds one array; array="):
+        load(path, array="v")
+    with pytest.raises(ValueError, match=r"^spacing must be > 0 on every axis; got \[1\.0, 0\.0"):
+        load(path, spacing=(1, 0, 1))
+    (tmp_path / "junk.npy").write_bytes(b"not numpy")
+    with pytest.raises(ValueError, match=r"junk\.npy: cannot read it as a \.npy file"):
+        load(tmp_path / "junk.npy")
+    with pytest.raises(ValueError, match=r"array must be an array name"):
+        load(path, array=3)
+
+
+def test_npz_keys(tmp_path):
+    data = _field()
+    np.savez(tmp_path / "a.npz", velocity=data, spacing=SPACING, origin=ORIGIN)
+    _check(load(tmp_path / "a.npz"), data)
+    _check(load(tmp_path / "a.npz", spacing=(1, 2, 3)), data, (1, 2, 3), ORIGIN)
+    np.savez(tmp_path / "b.npz", data=data)
+    _check(load(tmp_path / "b.npz"), data, (1, 1, 1), (0, 0, 0))
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2], spacing=0.5)
+    _check(load(tmp_path / "c.npz"), data, (0.5, 0.5, 0.5), (0, 0, 0))
+    np.savez(tmp_path / "d.npz", u=data * 2, w=data)
+    _check(load(tmp_path / "d.npz", array="w"), data, (1, 1, 1), (0, 0, 0))
+
+
+def test_npz_errors(tmp_path):
+    data = _field()
+    np.savez(tmp_path / "e.npz", u=data, p=data[..., 0])
+    with pytest.raises(ValueError, match=r"e\.npz: no vector data.*keys \['u', 'p'\]"):
+        load(tmp_path / "e.npz")
+    with pytest.raises(ValueError, match=r"e\.npz: no key 'q'; the file has keys \['u', 'p'\]"):
+        load(tmp_path / "e.npz", array="q")
+    with pytest.raises(ValueError, match=r"e\.npz: key 'p' must have shape \(nz, ny, nx, 3\)"):
+        load(tmp_path / "e.npz", array="p")
+    np.savez(tmp_path / "f.npz", vx=data[..., 0], vy=data[..., 1], vz=data[:2, ..., 2])
+    with pytest.raises(ValueError, match=r"f\.npz: vx, vy, vz must be arrays of one shape"):
+        load(tmp_path / "f.npz")
+    np.savez(tmp_path / "g.npz", velocity=data, spacing=(1, 2))
+    with pytest.raises(ValueError, match=r"g\.npz: spacing must be 3 real numbers"):
+        load(tmp_path / "g.npz")
+    np.savez(tmp_path / "h.npz", velocity=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(ValueError, match=r"h\.npz: cannot read key 'velocity'"):
+        load(tmp_path / "h.npz")
+    np.save(tmp_path / "single.npy", data)
+    (tmp_path / "single.npy").rename(tmp_path / "single.npz")
+    with pytest.raises(ValueError, match=r"single\.npz: not a \.npz archive"):
+        load(tmp_path / "single.npz")
+
+
+# -- .vti ----------------------------------------------------------------------------------------
+ENCODINGS = [
+    {"fmt": "ascii"},
+    {"fmt": "binary"},
+    {"fmt": "binary", "joint": False},  # header and data encoded separately
+    {"fmt": "binary", "compress": True},
+    {"fmt": "binary", "compress": True, "joint": True},
+    {"fmt": "appended"},
+    {"fmt": "appended", "compress": True},
+    {"fmt": "appended", "appended_encoding": "base64"},
+    {"fmt": "appended", "appended_encoding": "base64", "compress": True},
+    {"fmt": "binary", "compress": True, "compressor_name": "vtkLZMADataCompressor"},
+]
+
+
+def _ids(value):
+    return "-".join(f"{v}" if v is not True else k for k, v in value.items())
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS, ids=_ids)
+@pytest.mark.parametrize(("order", "header"), [("<", "u8"), (">", "u4"), ("<", None)])
+def test_vti_round_trip(tmp_path, encoding, order, header):
+    data = _field()
+    other = np.arange(np.prod(SHAPE), dtype=np.float32)
+    arrays = [("PointData", "p", other), ("PointData", "v", data.reshape(-1, 3))]
+    arrays.append(("CellData", "c", np.ones((24, 3), np.float32)))
+    path = write_vti(tmp_path / "f.vti", arrays, order=order, header=header, **encoding)
+    field = load(path)
+    _check(field, data)
+    assert field.data.dtype == np.float32
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary", "appended"])
+def test_vti_types(tmp_path, fmt):
+    data = _field(dtype=np.float64)
+    path = write_vti(tmp_path / "d.vti", [("PointData", "v", data.reshape(-1, 3))], fmt=fmt)
+    field = load(path)
+    assert field.data.dtype == np.float64
+    _check(field, data)
+    ints = np.arange(np.prod(SHAPE) * 3, dtype=np.int16).reshape(-1, 3) - 20
+    path = write_vti(tmp_path / "i.vti", [("PointData", "v", ints)], fmt=fmt, order=">")
+    _check(load(path), ints.reshape(*SHAPE, 3).astype(np.float32))
+
+
+def test_vti_many_blocks_and_big_endian_float64(tmp_path):
+    data = _field(shape=(6, 7, 8), dtype=np.float64, seed=3)
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    path = write_vti(
+        tmp_path / "m.vti", arrays, shape=(6, 7, 8), fmt="appended", compress=True, order=">"
+    )
+    _check(load(path), data)
+
+
+def test_vti_extent_offset_and_negative_spacing(tmp_path):
+    data = _field()
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "e.vti", arrays, extent_start=(2, -1, 4))
+    origin = np.array(ORIGIN) + np.array([2, -1, 4]) * np.array(SPACING)
+    _check(load(path), data, SPACING, origin)
+    path = write_vti(tmp_path / "n.vti", arrays, spacing=(0.25, -0.5, 1.5))
+    flipped_origin = np.array(ORIGIN) - np.array([0, 3 * 0.5, 0])
+    _check(load(path), data[:, ::-1], SPACING, flipped_origin)
+
+
+def test_vti_identity_direction_is_accepted(tmp_path):
+    data = _field()
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "d.vti", arrays, image_attrs=' Direction="1 0 0 0 1 0 0 0 1"')
+    _check(load(path), data)
+
+
+def test_vti_array_choice(tmp_path):
+    a, b = _field(seed=1), _field(seed=2)
+    arrays = [("PointData", "a", a.reshape(-1, 3)), ("PointData", "b", b.reshape(-1, 3))]
+    path = write_vti(tmp_path / "c.vti", arrays, vectors="b")
+    _check(load(path), b)
+    _check(load(path, array="a"), a)
+    path = write_vti(tmp_path / "two.vti", arrays, vectors=None)
+    with pytest.raises(
+        ValueError, match=r"two\.vti: 2 3-component point arrays \('a', 'b'\).*array="
+    ):
+        load(path)
+    _check(load(path, array="a"), a)
+    one = [("PointData", "p", np.zeros(60, np.float32)), arrays[1]]
+    _check(load(write_vti(tmp_path / "one.vti", one, vectors=None)), b)
+
+
+def test_vti_array_errors(tmp_path):
+    v = _field().reshape(-1, 3)
+    two = np.zeros((60, 2), np.float32)
+    arrays = [("PointData", "v", v), ("PointData", "uv", two), ("CellData", "c", np.ones((24, 3)))]
+    path = write_vti(tmp_path / "t.vti", arrays, vectors=None)
+    with pytest.raises(
+        ValueError, match=r"t\.vti: DataArray 'uv' has 2 components; a vector field needs 3"
+    ):
+        load(path, array="uv")
+    with pytest.raises(
+        ValueError, match=r"t\.vti: DataArray 'c' is cell data; load needs .* point data"
+    ):
+        load(path, array="c")
+    with pytest.raises(
+        ValueError,
+        match=r"t\.vti: no point-data DataArray named 'w'; point arrays: "
+        r"'v' \(3 components\), 'uv' \(2 components\)",
+    ):
+        load(path, array="w")
+    path = write_vti(tmp_path / "cell.vti", arrays[1:], vectors=None)
+    with pytest.raises(ValueError, match=r"cell\.vti: the only vectors are cell data \('c'\)"):
+        load(path)
+    path = write_vti(tmp_path / "none.vti", arrays[1:2], vectors=None)
+    with pytest.raises(
+        ValueError, match=r"none\.vti: no 3-component point-data array.*'uv' \(2 components\)"
+    ):
+        load(path)
+    path = write_vti(tmp_path / "attr.vti", arrays[:1], vectors="w")
+    with pytest.raises(
+        ValueError, match=r"attr\.vti: PointData names Vectors='w' but has no DataArray"
+    ):
+        load(path)
+    path = write_vti(tmp_path / "attr2.vti", arrays[1:2], vectors="uv")
+    with pytest.raises(ValueError, match=r"attr2\.vti: DataArray 'uv' has 2 components"):
+        load(path)
+
+
+@pytest.mark.parametrize(
+    ("encoding", "message"),
+    [
+        ({"fmt": "ascii"}, r"expected 180 values, got 178"),
+        (
+            {"fmt": "binary"},
+            r"truncated: expected 180 values \(720 bytes, says its header\), got 178",
+        ),
+        (
+            {"fmt": "appended"},
+            r"truncated: expected 180 values \(720 bytes, says its header\), got 178",
+        ),
+        ({"fmt": "binary", "compress": True}, r"truncated: its header gives \d+ compressed bytes"),
+        (
+            {"fmt": "appended", "compress": True},
+            r"truncated: its header gives \d+ compressed bytes",
+        ),
+    ],
+    ids=["ascii", "binary", "appended", "binary-zlib", "appended-zlib"],
+)
+def test_vti_truncated(tmp_path, encoding, message):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    if encoding["fmt"] == "appended":  # a file cut short 8 bytes before the end of its data
+        raw = write_vti(tmp_path / "cut.vti", arrays, **encoding).read_bytes()
+        path = tmp_path / "cut.vti"
+        path.write_bytes(raw[: raw.rindex(b"\n</AppendedData>") - 8])
+    else:
+        cut = 2 if encoding["fmt"] == "ascii" else 8  # values or bytes
+        path = write_vti(tmp_path / "cut.vti", arrays, truncate=cut, **encoding)
+    with pytest.raises(ValueError, match=r"cut\.vti: DataArray 'v'.*" + message):
+        load(path)
+
+
+def test_vti_wrong_size_for_grid(tmp_path):
+    arrays = [("PointData", "v", _field(shape=(2, 4, 5)).reshape(-1, 3))]
+    for fmt in ("ascii", "binary"):
+        path = write_vti(tmp_path / f"{fmt}.vti", arrays, fmt=fmt)  # Extent says (3, 4, 5)
+        with pytest.raises(
+            ValueError, match=rf"{fmt}\.vti: DataArray 'v': expected 180 values, got 120"
+        ):
+            load(path)
+
+
+def test_vti_file_errors(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    cases = [
+        ({"file_type": "StructuredGrid"}, r"VTK XML type 'StructuredGrid' is not supported"),
+        ({"pieces": 2}, r"has 2 Piece elements; load reads single-piece files only"),
+        (
+            {"image_attrs": ' Direction="0 1 0 1 0 0 0 0 1"'},
+            r"Direction '0 1 0 1 0 0 0 0 1' is not the identity",
+        ),
+        (
+            {"fmt": "binary", "compress": True, "compressor_name": "vtkLZ4DataCompressor"},
+            r"compressor 'vtkLZ4DataCompressor' is not supported",
+        ),
+        (
+            {"fmt": "appended", "appended_encoding": "hex"},
+            r"AppendedData encoding 'hex' is not supported",
+        ),
+        ({"spacing": (1, 0, 1)}, r"spacing must be > 0 on every axis; got \[1\.0, 0\.0, 1\.0\]"),
+    ]
+    for kwargs, message in cases:
+        path = write_vti(tmp_path / "x.vti", arrays, **kwargs)
+        with pytest.raises(ValueError, match=r"x\.vti: " + message):
+            load(path)
+    text = write_vti(tmp_path / "x.vti", arrays).read_text()
+    for old, new, message in [
+        (
+            'byte_order="LittleEndian"',
+            'byte_order="Middle"',
+            r"byte_order must be 'LittleEndian' or 'BigEndian'; got 'Middle'",
+        ),
+        (
+            'header_type="UInt64"',
+            'header_type="Int8"',
+            r"header_type must be 'UInt32' or 'UInt64'; got 'Int8'",
+        ),
+        ('type="Float32"', 'type="String"', r"DataArray 'v' has type 'String'"),
+        ('format="ascii"', 'format="hex"', r"DataArray 'v' has format 'hex'"),
+        (
+            'NumberOfComponents="3"',
+            'NumberOfComponents="three"',
+            r"DataArray 'v' has NumberOfComponents 'three'; it must be an integer",
+        ),
+        ('Spacing="', 'Spacing="1 ', r"Spacing must be 3 finite numbers; got '1 0.25 0.5 1.5'"),
+        ('<Piece Extent="0 4', '<Piece Extent="5 4', r"Extent '5 4 0 3 0 2' is empty"),
+        ("</VTKFile>", "</VTK>", r"not a valid VTK XML file"),
+        ("<VTKFile", "<VTKFile><Other/></VTKFile><X", r"not a valid VTK XML file"),
+    ]:
+        (tmp_path / "y.vti").write_text(text.replace(old, new))
+        with pytest.raises(ValueError, match=r"y\.vti: " + message):
+            load(tmp_path / "y.vti")
+    (tmp_path / "z.vti").write_text('<?xml version="1.0"?><Other/>')
+    with pytest.raises(ValueError, match=r"z\.vti: not a VTK XML file \(root element <Other>"):
+        load(tmp_path / "z.vti")
+    (tmp_path / "w.vti").write_text('<VTKFile type="ImageData"><PolyData/></VTKFile>')
+    with pytest.raises(ValueError, match=r"w\.vti: VTKFile of type 'ImageData' has no <ImageData>"):
+        load(tmp_path / "w.vti")
+
+
+def test_vti_bad_binary(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    text = write_vti(tmp_path / "b.vti", arrays, fmt="binary").read_text()
+    start = text.index('format="binary">') + len('format="binary">\n')
+    (tmp_path / "c.vti").write_text(text[:start] + "!!!!" + text[start + 4 :])
+    with pytest.raises(ValueError, match=r"c\.vti: DataArray 'v': invalid base64 data"):
+        load(tmp_path / "c.vti")
+    (tmp_path / "d.vti").write_text(text[:start] + "A" + text[start:])
+    with pytest.raises(ValueError, match=r"d\.vti: DataArray 'v': invalid base64 data"):
+        load(tmp_path / "d.vti")
+    (tmp_path / "e.vti").write_text(text[:start] + "AAA=" + text[text.index("\n</DataArray>") :])
+    with pytest.raises(
+        ValueError, match=r"e\.vti: DataArray 'v': the binary data header is truncated"
+    ):
+        load(tmp_path / "e.vti")
+    raw = write_vti(tmp_path / "z.vti", arrays, fmt="appended", compress=True).read_bytes()
+    # the first compressed block follows the header of (3 + 12 blocks of 64 bytes) UInt64 words
+    marker = raw.index(b"_", raw.index(b"<AppendedData")) + 1 + 15 * 8
+    (tmp_path / "f.vti").write_bytes(raw[:marker] + b"\x00\x00" + raw[marker + 2 :])
+    with pytest.raises(ValueError, match=r"f\.vti: DataArray 'v': corrupt compressed block 0"):
+        load(tmp_path / "f.vti")
+    text = write_vti(tmp_path / "g.vti", arrays, fmt="ascii").read_text()
+    start = text.index('format="ascii">\n') + len('format="ascii">\n')
+    (tmp_path / "h.vti").write_text(text[:start] + "foo" + text[text.index(" ", start) :])
+    with pytest.raises(ValueError, match=r"h\.vti: DataArray 'v': value 0 is 'foo', not a number"):
+        load(tmp_path / "h.vti")
+    appended_ascii = text.replace('format="ascii">', 'format="appended" offset="0">', 1)
+    (tmp_path / "i.vti").write_text(appended_ascii)
+    with pytest.raises(
+        ValueError, match=r"i\.vti: DataArray 'v' is appended but the file has no AppendedData"
+    ):
+        load(tmp_path / "i.vti")
+
+
+def test_vti_nonfinite_warning_names_the_file(tmp_path):
+    data = _field()
+    data[1, 2, 3, 0] = np.nan
+    path = write_vti(tmp_path / "nan.vti", [("PointData", "v", data.reshape(-1, 3))], fmt="binary")
+    with pytest.warns(lic3d.NonFiniteWarning, match=r"nan\.vti: 1 of 60 vectors"):
+        field = load(path)
+    assert field.n_nonfinite == 1 and np.all(field.data[1, 2, 3] == 0)
+
+
+# -- legacy .vtk ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_round_trip_skips_other_attributes(tmp_path, binary):
+    data = _field()
+    n = data.shape[0] * data.shape[1] * data.shape[2]
+    ncells = 2 * 3 * 4
+    body = [
+        f"DIMENSIONS {SHAPE[2]} {SHAPE[1]} {SHAPE[0]}",
+        f"SPACING {' '.join(map(repr, SPACING))}",  # SPACING before ORIGIN
+        "FIELD FieldData 1",
+        "TIME 1 1 double",
+        np.array([0.5]),
+        f"ORIGIN {' '.join(map(repr, ORIGIN))}",
+        f"CELL_DATA {ncells}",
+        "VECTORS cellv float",
+        np.ones((ncells, 3), np.float32),
+        f"POINT_DATA {n}",
+        "SCALARS p float 1",
+        "LOOKUP_TABLE default",
+        np.arange(n, dtype=np.float32),
+        "SCALARS q int",
+        "LOOKUP_TABLE my_table",
+        np.arange(n, dtype=np.int32),
+        "LOOKUP_TABLE my_table 2",
+        np.array([0, 0, 0, 255, 255, 255, 255, 255], np.uint8)
+        if binary
+        else np.array([0, 0, 0, 1, 1, 1, 1, 1.0]),
+        "COLOR_SCALARS rgb 3",
+        np.zeros(3 * n, np.uint8) if binary else np.zeros(3 * n),
+        "FIELD FieldData 2",
+        "temperature 1 60 double",
+        np.linspace(0, 1, n),
+        "NULL_ARRAY",
+        "VECTORS v float",
+        data,
+        "METADATA",
+        "INFORMATION 1",
+        "NAME L2_NORM_RANGE LOCATION vtkDataArray",
+        "DATA 2 0 1",
+        "",
+        "NORMALS nrm double",
+        np.ones((n, 3)),
+        "TENSORS t float",
+        np.zeros((n, 9), np.float32),
+        "TEXTURE_COORDINATES tc 2 float",
+        np.zeros((n, 2), np.float32),
+    ]
+    path = write_vtk(tmp_path / "f.vtk", body, binary=binary)
+    field = load(path)
+    _check(field, data)
+    _check(load(path, array="nrm"), np.ones((*SHAPE, 3)))
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+@pytest.mark.parametrize("dtype", ["double", "int", "unsigned_char"])
+def test_vtk_types(tmp_path, binary, dtype):
+    np_type = {"double": np.float64, "int": np.int32, "unsigned_char": np.uint8}[dtype]
+    data = np.clip(_field() * 10 + 20, 0, 255).astype(np_type)
+    body = [*_geometry(), f"VECTORS velocity {dtype}", data]
+    field = load(write_vtk(tmp_path / "t.vtk", body, binary=binary))
+    _check(field, data.astype(np.float64 if dtype == "double" else np.float32))
+    assert field.data.dtype == (np.float64 if dtype == "double" else np.float32)
+
+
+def test_vtk_defaults_aspect_ratio_and_nan(tmp_path):
+    data = _field()
+    data[0, 0, 0, 2] = np.inf
+    nz, ny, nx = SHAPE
+    body = [f"DIMENSIONS {nx} {ny} {nz}", "ASPECT_RATIO 2 3 4", f"POINT_DATA {nx * ny * nz}"]
+    body += ["VECTORS v float", data]
+    with pytest.warns(lic3d.NonFiniteWarning, match=r"a\.vtk: 1 of 60 vectors"):
+        field = load(write_vtk(tmp_path / "a.vtk", body))
+    expected = data.copy()
+    expected[0, 0, 0] = 0
+    _check(field, expected, (2, 3, 4), (0, 0, 0))
+    body = [f"DIMENSIONS {nx} {ny} {nz}", f"POINT_DATA {nx * ny * nz}", "VECTORS v float", _field()]
+    _check(load(write_vtk(tmp_path / "b.vtk", body, binary=True)), _field(), (1, 1, 1), (0, 0, 0))
+
+
+def test_vtk_negative_spacing_is_flipped(tmp_path):
+    data = _field()
+    body = [*_geometry(spacing=(-0.25, 0.5, 1.5)), "VECTORS v float", data]
+    origin = np.array(ORIGIN) - np.array([4 * 0.25, 0, 0])
+    _check(load(write_vtk(tmp_path / "n.vtk", body)), data[:, :, ::-1], SPACING, origin)
+
+
+def test_vtk_array_choice(tmp_path):
+    a, b = _field(seed=1), _field(seed=2)
+    body = [*_geometry(), "VECTORS a float", a, "VECTORS b float", b]
+    path = write_vtk(tmp_path / "two.vtk", body)
+    with pytest.raises(
+        ValueError,
+        match=r"two\.vtk: 2 candidate vector arrays \(VECTORS a \(3 components\), VECTORS b",
+    ):
+        load(path)
+    _check(load(path, array="b"), b)
+    body = [*_geometry(), "FIELD f 2", f"a 3 {a[..., 0].size} float", a, "s 1 60 float", a[..., 0]]
+    _check(load(write_vtk(tmp_path / "field.vtk", body, binary=True)), a)
+    body = [*_geometry(), "SCALARS s float 3", "LOOKUP_TABLE default", a, "NORMALS n float", b]
+    with pytest.raises(ValueError, match=r"2 candidate vector arrays \(SCALARS s .*NORMALS n"):
+        load(write_vtk(tmp_path / "amb.vtk", body))
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_truncated(tmp_path, binary):
+    data = _field().ravel()[:-2]
+    path = write_vtk(tmp_path / "cut.vtk", [*_geometry(), "VECTORS v float", data], binary=binary)
+    with pytest.raises(
+        ValueError, match=r"cut\.vtk: line \d+: VECTORS v: expected 180 values, got 178"
+    ):
+        load(path)
+    # too few values followed by another section: the keyword is not taken as a value
+    body = [*_geometry(), "VECTORS v float", data, "SCALARS p float", "LOOKUP_TABLE default"]
+    body.append(np.zeros(60, np.float32))
+    path = write_vtk(tmp_path / "cut2.vtk", body)
+    with pytest.raises(
+        ValueError, match=r"cut2\.vtk: line \d+: VECTORS v: expected 180 values, got 178"
+    ):
+        load(path)
+
+
+def test_vtk_errors(tmp_path):
+    v = _field()
+    good = [*_geometry(), "VECTORS v float", v]
+    with pytest.raises(
+        ValueError,
+        match=r"g\.vtk: DATASET RECTILINEAR_GRID is not supported; "
+        r"load reads DATASET STRUCTURED_POINTS",
+    ):
+        load(write_vtk(tmp_path / "g.vtk", good, dataset="RECTILINEAR_GRID"))
+    with pytest.raises(ValueError, match=r"h\.vtk: not a legacy VTK file"):
+        load(write_vtk(tmp_path / "h.vtk", good, first="# hello"))
+    body = [*_geometry(), "SCALARS p float", "LOOKUP_TABLE default", v[..., 0]]
+    with pytest.raises(
+        ValueError,
+        match=r"s\.vtk: no VECTORS \(or other 3-component array\) in POINT_DATA; "
+        r"point arrays: SCALARS p \(1 component\)",
+    ):
+        load(write_vtk(tmp_path / "s.vtk", body))
+    with pytest.raises(
+        ValueError, match=r"s\.vtk: SCALARS p has 1 component; a vector field needs 3"
+    ):
+        load(tmp_path / "s.vtk", array="p")
+    body = [*_geometry()[:3], "CELL_DATA 24", "VECTORS cv float", np.ones((24, 3))]
+    with pytest.raises(
+        ValueError,
+        match=r"c\.vtk: the only vectors are CELL_DATA; load needs the vectors as POINT_DATA",
+    ):
+        load(write_vtk(tmp_path / "c.vtk", body))
+    with pytest.raises(ValueError, match=r"c\.vtk: 'cv' is CELL_DATA"):
+        load(tmp_path / "c.vtk", array="cv")
+    with pytest.raises(
+        ValueError, match=r"c\.vtk: no POINT_DATA array named 'w'; point arrays: none"
+    ):
+        load(tmp_path / "c.vtk", array="w")
+    body = [*_geometry(n=59), "VECTORS v float", v]
+    with pytest.raises(
+        ValueError,
+        match=r"n\.vtk: line 8: POINT_DATA 59 does not match DIMENSIONS \[5, 4, 3\] \(60 points\)",
+    ):
+        load(write_vtk(tmp_path / "n.vtk", body))
+    cases = [
+        ([*_geometry(), "VECTORS v bit", v], r"VECTORS v has data type 'bit'"),
+        ([*_geometry(), "VECTORS v", v], r"VECTORS needs 2 arguments"),
+        (
+            [*_geometry(), "SCALARS p float", v[..., 0]],
+            r"SCALARS p must be followed by LOOKUP_TABLE",
+        ),
+        ([*_geometry(), "WHATEVER 1", v], r"unexpected 'WHATEVER 1'"),
+        (
+            ["DIMENSIONS 5 4 x", *_geometry()[1:], "VECTORS v float", v],
+            r"DIMENSIONS must be 3 finite numbers",
+        ),
+        (["DIMENSIONS 5 0 3", *_geometry()[1:], "VECTORS v float", v], r"DIMENSIONS must be >= 1"),
+        ([*_geometry()[1:], "VECTORS v float", v], r"POINT_DATA comes before DIMENSIONS"),
+        (["ORIGIN 0 0 nan", *good], r"ORIGIN must be 3 finite numbers"),
+        ([*_geometry(), "FIELD f 2", "a 3 60 float", v], r"FIELD f is truncated"),
+        ([*_geometry(), "FIELD f x"], r"FIELD arrays must be an integer"),
+        (
+            [*_geometry(), "SCALARS p float -1", "LOOKUP_TABLE default"],
+            r"SCALARS components must be >= 0; got -1",
+        ),
+    ]
+    for body, message in cases:
+        with pytest.raises(ValueError, match=r"e\.vtk: (line \d+: )?" + message):
+            load(write_vtk(tmp_path / "e.vtk", body))
+    with pytest.raises(ValueError, match=r"e\.vtk: no DIMENSIONS line"):
+        load(write_vtk(tmp_path / "e.vtk", ["ORIGIN 0 0 0"]))
+    (tmp_path / "m.vtk").write_bytes(b"# vtk DataFile Version 2.0\ntitle\nHEX\n")
+    with pytest.raises(
+        ValueError, match=r"m\.vtk: line 3: the third line must be ASCII or BINARY; got 'HEX'"
+    ):
+        load(tmp_path / "m.vtk")
+    (tmp_path / "d.vtk").write_bytes(
+        b"# vtk DataFile Version 2.0\ntitle\nASCII\nDIMENSIONS 2 2 2\n"
+    )
+    with pytest.raises(ValueError, match=r"d\.vtk: line 4: expected 'DATASET STRUCTURED_POINTS'"):
+        load(tmp_path / "d.vtk")
+    body = [*_geometry(), "VECTORS v float", np.full(180, 1.0)]
+    text = write_vtk(tmp_path / "x.vtk", body).read_text()
+    text = text.replace("VECTORS v float\n1.0", "VECTORS v float\n1.0.0")
+    (tmp_path / "x.vtk").write_text(text)
+    with pytest.raises(ValueError, match=r"x\.vtk: VECTORS v: value 0 is '1\.0\.0', not a number"):
+        load(tmp_path / "x.vtk")
+
+
+# -- common ----------------------------------------------------------------------------------------
+def test_path_errors(tmp_path):
+    with pytest.raises(
+        ValueError,
+        match=r"f\.vtu: unknown file type '\.vtu'; load reads \.npy, \.npz, \.vti and \.vtk files",
+    ):
+        load(tmp_path / "f.vtu")
+    with pytest.raises(FileNotFoundError, match=r"missing\.vti: no such file"):
+        load(tmp_path / "missing.vti")
+    (tmp_path / "dir.npy").mkdir()
+    with pytest.raises(ValueError, match=r"dir\.npy: not a file"):
+        load(tmp_path / "dir.npy")
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    _check(load(write_vti(tmp_path / "UPPER.VTI", arrays)), _field())
+    assert lic3d.io.SUFFIXES == (".npy", ".npz", ".vti", ".vtk")
+
+
+# -- CLI -------------------------------------------------------------------------------------------
+def _args(*argv):
+    return cli._parser().parse_args(["render", *argv, "--out", "x.png"])
+
+
+def test_cli_load_keeps_file_geometry_unless_overridden(tmp_path):
+    data = _field()
+    arrays = [("PointData", "a", data.reshape(-1, 3)), ("PointData", "b", 2 * data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "f.vti", arrays, vectors="a", fmt="binary", compress=True)
+    _check(cli._load_field(_args(str(path))), data)
+    field = cli._load_field(_args(str(path), "--spacing", "2", "--origin", "1,2,3", "--array", "b"))
+    _check(field, 2 * data, (2, 2, 2), (1, 2, 3))
+    np.save(tmp_path / "f.npy", data)
+    _check(cli._load_field(_args(str(tmp_path / "f.npy"))), data, (1, 1, 1), (0, 0, 0))
+
+
+def test_cli_render_vti(tmp_path, capsys):
+    field = lic3d.datasets.rotation((8, 8, 8))
+    arrays = [("PointData", "v", field.data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "rot.vti", arrays, shape=(8, 8, 8), fmt="appended")
+    out = tmp_path / "rot.png"
+    rc = cli.main(
+        ["render", str(path), "--out", str(out), "--size", "16", "--lic-steps", "4", "-q"]
+    )
+    assert rc == 0, capsys.readouterr().err
+    with Image.open(out) as image:
+        assert image.size == (16, 16)
+    two = [*arrays, ("PointData", "w", field.data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "two.vti", two, shape=(8, 8, 8), vectors=None)
+    assert cli.main(["render", str(path), "--out", str(out), "--size", "16", "-q"]) == 2
+    assert "two.vti: 2 3-component point arrays ('v', 'w')" in capsys.readouterr().err
+    assert cli.main(["render", "f.vtu", "--out", str(out)]) == 2
+    assert "or a .npy, .npz, .vti, .vtk file; got 'f.vtu'" in capsys.readouterr().err
+    assert cli.main(["render", str(tmp_path / "missing.vtk"), "--out", str(out)]) == 2
+    assert "does not exist" in capsys.readouterr().err

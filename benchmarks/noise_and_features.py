@@ -12,7 +12,8 @@ scene measured in the same run, alternating the variants so that machine load hi
    peak traced memory (the chunked computation keeps it to a few hundred MB at 256^3).
 3. Render time of the tornado at the default settings against: 8- and 16-bit noise,
    ``lighting="gradient"`` (a 4-channel noise texture integrated in the same loop),
-   an importance volume (one more trilinear fetch per ray sample) and ``importance="lambda2"``.
+   an importance volume holding the speed (the same image, with one more trilinear fetch per ray
+   sample from a texture of its own).
 """
 
 from __future__ import annotations
@@ -95,8 +96,7 @@ def render_costs(out: Report, shape: int, size: int, repeats: int) -> None:
         "noise_format='unorm8'": {"noise_format": "unorm8"},
         "lighting='gradient'": {"lighting": "gradient"},
         "lighting='gradient', unorm8 noise": {"lighting": "gradient", "noise_format": "unorm8"},
-        "importance = speed array": {"importance": speed, "transfer": same_range},
-        "importance='lambda2'": {"importance": "lambda2"},
+        "importance = speed array (same image)": {"importance": speed, "transfer": same_range},
     }
     out(f"3. render time, tornado {shape}^3 at {size}^2, default camera and transfer function")
     out(f"{'variant':<44}{'time / default':>15}{'LIC evaluations':>17}")

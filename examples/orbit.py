@@ -9,9 +9,6 @@ time of each view and what it uploaded.
 
 import sys
 
-import numpy as np
-from PIL import Image
-
 import lic3d
 
 
@@ -24,9 +21,8 @@ def main(path: str = "orbit.png") -> None:
             frame = renderer.render(field, camera=camera, background="black")
             uploads = ", ".join(frame.stats["uploads"]) or "nothing"
             print(f"azimuth {azimuth:3d}: {frame.stats['render_ms']:6.0f} ms, uploaded {uploads}")
-            tiles.append(frame.rgba)
-    rows = [np.concatenate(tiles[i : i + 4], axis=1) for i in range(0, 12, 4)]
-    Image.fromarray(np.concatenate(rows, axis=0)).save(path)
+            tiles.append(frame)
+    lic3d.frame.montage(tiles, columns=4, gap=0).save(path)
     print(f"wrote {path}")
 
 

@@ -161,7 +161,7 @@ def test_sparse_is_periodic_and_density_controlled():
         seam = np.take(data, 0, axis) - np.take(data, -1, axis)
         inner = np.diff(data, axis=axis)
         assert 0.8 < np.sqrt(np.mean(seam**2)) / np.sqrt(np.mean(inner**2)) < 1.2
-    assert noise.sparse(64).params["points"] == noise.default_points(64) == 512
+    assert noise.sparse(64).params["points"] == noise.default_points(64) == 64
 
 
 def test_sparse_deterministic_and_seeded():

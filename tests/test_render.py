@@ -207,6 +207,25 @@ def test_frame_outputs(renderer, tornado_small, tmp_path):
             np.testing.assert_array_equal(np.asarray(image), frame.rgba)
 
 
+def test_montage_lays_out_frames():
+    red = np.zeros((6, 4, 4), np.float32)
+    red[..., 0] = red[..., 3] = 1.0
+    clear = np.zeros((6, 4, 4), np.float32)
+    frames = [lic3d.Frame(red), lic3d.Frame(clear), lic3d.Frame(red)]
+    sheet = np.asarray(lic3d.frame.montage(frames, columns=2, gap=2, background="white"))
+    assert sheet.shape == (6 * 2 + 2, 4 * 2 + 2, 4)
+    assert (sheet[:6, :4] == [255, 0, 0, 255]).all()  # first tile
+    assert (sheet[:6, 6:] == [255, 255, 255, 255]).all()  # clear over white
+    assert (sheet[8:, :4] == [255, 0, 0, 255]).all()  # third tile, second row
+    assert (sheet[8:, 6:] == [255, 255, 255, 255]).all()  # empty cell: the gap
+    labelled = np.asarray(lic3d.frame.montage([lic3d.Frame(np.zeros((20, 60, 4)))], labels=["x"]))
+    assert labelled[..., 0].max() > 128  # the caption is drawn (anti-aliased)
+    with pytest.raises(ValueError, match="frames must all have one size"):
+        lic3d.frame.montage([lic3d.Frame(red), lic3d.Frame(np.zeros((2, 2, 4)))])
+    with pytest.raises(ValueError, match="labels must have one entry per frame"):
+        lic3d.frame.montage(frames, labels=["a"])
+
+
 @pytest.mark.parametrize(
     ("options", "match"),
     [

@@ -82,3 +82,60 @@ class Frame:
         ms = self.stats.get("render_ms")
         timing = f", render_ms={ms:.1f}" if isinstance(ms, (int, float)) else ""
         return f"Frame({w}x{h}{timing})"
+
+
+def montage(
+    frames, columns: int | None = None, labels=None, *, gap: int = 4, background="black"
+) -> Image.Image:
+    """Lay frames of equal size out in a grid, optionally captioned: a contact sheet.
+
+    Parameters
+    ----------
+    frames : sequence of Frame
+        All of the same size.
+    columns : int, optional
+        Frames per row; default all in one row.
+    labels : sequence of str, optional
+        One caption per frame, drawn in its top-left corner.
+    gap : int, default 4
+        Pixels between tiles.
+    background : colour name or RGB(A) floats, default "black"
+        Colour of the gaps and of transparent pixels.
+
+    Returns
+    -------
+    PIL.Image.Image
+        RGBA image.
+    """
+    from PIL import ImageDraw
+
+    from . import _validate
+    from .options import resolve_background
+
+    frames = list(frames)
+    if not frames or not all(isinstance(f, Frame) for f in frames):
+        raise ValueError("frames must be a non-empty sequence of lic3d.Frame")
+    sizes = {f.size for f in frames}
+    if len(sizes) != 1:
+        raise ValueError(f"frames must all have one size; got {sorted(sizes)}")
+    columns = len(frames) if columns is None else _validate.integer("columns", columns, low=1)
+    gap = _validate.integer("gap", gap, low=0)
+    if labels is not None and len(labels) != len(frames):
+        raise ValueError(f"labels must have one entry per frame ({len(frames)}); got {len(labels)}")
+    (w, h), rows = sizes.pop(), -(-len(frames) // columns)
+    bg = resolve_background(background)
+    sheet = Image.new(
+        "RGBA",
+        (columns * w + (columns - 1) * gap, rows * h + (rows - 1) * gap),
+        tuple(round(255 * c) for c in bg),
+    )
+    draw = ImageDraw.Draw(sheet)
+    for k, frame in enumerate(frames):
+        x, y = (k % columns) * (w + gap), (k // columns) * (h + gap)
+        premultiplied = frame.pixels.copy()
+        premultiplied[..., :3] *= premultiplied[..., 3:]
+        tile = Image.fromarray(to_uint8(composite(premultiplied, bg)))
+        sheet.paste(tile, (x, y))
+        if labels is not None:
+            draw.text((x + 6, y + 4), str(labels[k]), fill=(255, 255, 255, 255))
+    return sheet

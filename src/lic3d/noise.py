@@ -289,14 +289,14 @@ def dense(
         raise ValueError(
             f"band must satisfy 0 < lo < hi < 0.5 (cycles per voxel); got ({lo:g}, {hi:g})"
         )
-    mask = _band_mask(size, lo, hi)
-    if not mask.any():
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) holds no frequency of a {size}^3 grid (its frequencies are "
-            f"multiples of 1/{size}); widen the band or increase size"
-        )
 
     def make(gen: np.random.Generator):
+        mask = _band_mask(size, lo, hi)
+        if not mask.any():
+            raise ValueError(
+                f"band ({lo:g}, {hi:g}) holds no frequency of a {size}^3 grid (its frequencies "
+                f"are multiples of 1/{size}); widen the band or increase size"
+            )
         white = gen.standard_normal((size, size, size))
         data = np.fft.irfftn(np.fft.rfftn(white) * mask, s=white.shape, axes=(0, 1, 2))
         return _normalise(data), (lo, hi)
@@ -305,8 +305,13 @@ def dense(
 
 
 def default_points(size: int) -> int:
-    """Default number of sparse-noise points: one per 8^3 voxels (512 in a 64^3 template)."""
-    return max(1, size**3 // 512)
+    """Default number of sparse-noise points: one per 16^3 voxels (64 in a 64^3 template).
+
+    A default streak is 61 noise voxels long and about 3 wide, so this fills roughly an eighth
+    of the volume: separate lines with room between them (paper fig. 3c). One point per 8^3
+    voxels already looks almost dense.
+    """
+    return max(1, size**3 // 4096)
 
 
 def sparse(
@@ -334,7 +339,7 @@ def sparse(
     size : int, default 64
         Edge length in voxels, 4..512.
     points : int, optional
-        Number of blobs, 1..size^3; default :func:`default_points` (one per 8^3 voxels).
+        Number of blobs, 1..size^3; default :func:`default_points` (one per 16^3 voxels).
     sigma : float, default 1.0
         Blob standard deviation in voxels, 0.5..size/4. Its spectrum falls to exp(-2) at
         ``1/(pi sigma)`` cycles per voxel, so a ray step of one voxel resolves sigma >= 1.

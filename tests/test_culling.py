@@ -172,7 +172,7 @@ def test_occupancy_is_conservative():
     from lic3d.reference import _Scene
 
     scene = _Scene(field, resolve_lic(field, texture_format="rgba16f"))
-    a, b = resolve_importance(field, None).value_map(field, tf.value_range)
+    a, b = resolve_importance(field, None).value_map(tf.value_range)
     t = np.clip(a * scene.field_at(pts)[:, 3] + b, 0, 1)
     visible = lic3d.transfer.sample_lut(tf.tables()["opacity"], t) > 0
     brick = np.minimum((pts / (8 * field.spacing)).astype(int), np.array(occ.shape[::-1]) - 1)

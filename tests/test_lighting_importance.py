@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import lic3d
-from lic3d import TransferFunction, datasets
+from lic3d import TransferFunction, VectorField, datasets
 from lic3d.lighting import Light, shade
 
 SINE_FREQ = np.array([1, 2, 1])  # cycles per 16-voxel tile along (x, y, z)
@@ -187,9 +187,15 @@ def test_importance_uploads_only_when_values_change(tornado_small):
 
 def test_importance_defaults_and_huge_units(renderer, tornado_small):
     imp = lic3d.importance.resolve_importance(tornado_small, "lambda2")
-    lam = lic3d.features.lambda2(tornado_small)
-    np.testing.assert_allclose(imp.values, -lam)
-    assert imp.default_range == (0.0, pytest.approx(float(-lam.min())))
+    lam = lic3d.features.lambda2(tornado_small).astype(np.float64)
+    np.testing.assert_allclose(imp.values * imp.scale, -lam, atol=1e-5 * np.abs(lam).max())
+    assert np.abs(imp.values).max() == 1.0
+    assert imp.default_range == (0.0, pytest.approx(float(-lam.min()), rel=1e-5))
+    # huge speeds and tiny cells: lambda2 ~ (v / h)^2 = 1e80 overflows float32, not the volume
+    big = VectorField(tornado_small.data * 1e20, spacing=tornado_small.spacing * 1e-20)
+    imp_big = lic3d.importance.resolve_importance(big, "lambda2")
+    np.testing.assert_allclose(imp_big.values, imp.values, atol=1e-5)
+    assert imp_big.scale == pytest.approx(imp.scale * 1e80, rel=1e-5)
     huge = np.linspace(0, 3e38, tornado_small.data[..., 0].size, dtype=np.float32).reshape(
         tornado_small.shape
     )

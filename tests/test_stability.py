@@ -379,6 +379,9 @@ def tiny():
     projection=st.sampled_from(["perspective", "orthographic"]),
     noise_scale=st.floats(1e-3, 0.5),
     early=st.floats(0.01, 1.0),
+    noise_format=st.sampled_from(["float32", "float16", "unorm8"]),
+    lighting=st.sampled_from(["none", "gradient"]),
+    importance=st.sampled_from(["magnitude", "lambda2", "q"]),
 )
 def test_random_valid_parameters(
     tiny,
@@ -395,6 +398,9 @@ def test_random_valid_parameters(
     projection,
     noise_scale,
     early,
+    noise_format,
+    lighting,
+    importance,
 ):
     cam = Camera.orbit(
         tornado_small,
@@ -414,6 +420,50 @@ def test_random_valid_parameters(
         texture_format=fmt,
         noise_scale=noise_scale,
         early_termination=early,
+        noise_format=noise_format,
+        lighting=lighting,
+        importance=importance,
     )
     sane(frame)
     tiny.check_error()
+
+
+# -- lighting, importance volumes and sparse noise on degenerate input ----------------------------
+def _nan_corner() -> VectorField:
+    data = lic3d.datasets.tornado((12, 12, 12)).data.copy()
+    data[:4, :4, :4] = np.nan
+    with pytest.warns(lic3d.NonFiniteWarning):
+        return VectorField(data)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: VectorField(np.zeros((8, 8, 8, 3))),
+        lambda: lic3d.datasets.tornado((2, 2, 2)),
+        lambda: lic3d.datasets.tornado((24, 4, 4)),
+        lambda: VectorField(lic3d.datasets.abc((10, 10, 10)).data * 1e30),
+        _nan_corner,
+    ],
+    ids=["zero", "2-node", "needle", "1e30", "nan-corner"],
+)
+@pytest.mark.parametrize("importance", ["magnitude", "lambda2", "q"])
+def test_lighting_and_feature_importance_stay_finite(renderer, make, importance):
+    field = make()
+    opaque = TransferFunction(opacity=[1.0, 1.0], density_opacity=[1.0, 1.0])
+    for transfer in (None, opaque):
+        frame = renderer.render(
+            field, importance=importance, lighting="gradient", transfer=transfer, lic_steps=4
+        )
+        sane(frame)
+    values = lic3d.importance.resolve_importance(field, importance).values
+    assert values is None or np.all(np.isfinite(values))
+
+
+def test_constant_importance_array_and_sparse_noise(renderer, tornado_small):
+    flat = np.full(tornado_small.shape, 5.0)
+    sane(renderer.render(tornado_small, importance=flat), "empty")  # t = 0 everywhere
+    tf = TransferFunction(value_range=(0.0, 5.0))
+    sane(renderer.render(tornado_small, importance=flat, transfer=tf), "covered")
+    one_blob = lic3d.noise.sparse(16, points=1, sigma=4.0)
+    sane(renderer.render(tornado_small, noise=one_blob, lighting="gradient"))

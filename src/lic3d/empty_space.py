@@ -83,7 +83,7 @@ def brick_occupancy(
 ) -> np.ndarray:
     """1 where a brick may hold a visible sample, 0 where it cannot; uint8, :func:`brick_shape`."""
     lo, hi = value_ranges(importance.stored(field, texture_format), cells)
-    a, b = importance.value_map(field, transfer.value_range)
+    a, b = importance.value_map(transfer.value_range)
     t_lo = np.clip(a * lo + b, 0.0, 1.0)
     t_hi = np.clip(a * hi + b, 0.0, 1.0)
     opacity = transfer.tables()["opacity"]

@@ -6,6 +6,9 @@ channel at no cost. A feature volume (``"lambda2"``, ``"q"`` or any array of the
 is a separate single-channel texture, interpolated trilinearly at each sample like the field;
 the transfer function then shows, for example, vortices in one colour and the rest of the flow
 faintly in another (focus and context, paper fig. 9d).
+
+Volumes are stored divided by their largest ``|value|`` (``Importance.scale``), so any units,
+however huge or tiny, fit a float texture; ``value_range`` stays in the true units.
 """
 
 from __future__ import annotations
@@ -31,72 +34,76 @@ class Importance:
     name : str
         ``"magnitude"``, ``"lambda2"``, ``"q"`` or ``"array"``.
     values : ndarray (nz, ny, nx) float32, or None
-        The importance at each node; None for the speed (the field texture's alpha).
+        The importance at each node divided by :attr:`scale` (so in [-1, 1]); None for the
+        speed (the field texture's alpha holds ``|v| / vmax``).
+    scale : float
+        True importance = ``values * scale``; for the speed it is the field's vmax.
     key : tuple
         Identity of the values, for the renderer's upload caches (content hash for arrays).
     default_range : (float, float)
-        The values mapped to t = 0 and t = 1 when the transfer function gives no
+        The true values mapped to t = 0 and t = 1 when the transfer function gives no
         ``value_range``.
     """
 
     name: str
     values: np.ndarray | None
+    scale: float
     key: tuple
     default_range: tuple[float, float]
-    scale: float = 1.0
 
     @property
     def is_volume(self) -> bool:
         return self.values is not None
 
-    def unit(self, field: VectorField) -> float:
-        """The scale the stored values are divided by: vmax for the speed, the largest
-        ``|value|`` of a volume (so huge or tiny units neither overflow nor underflow)."""
-        return field.velocity_scale if self.values is None else self.scale
-
-    def texture_data(self, field: VectorField) -> np.ndarray:
-        """The volume as uploaded: ``values / unit``, (nz, ny, nx) float32."""
-        return (self.values.astype(np.float64) / self.unit(field)).astype(np.float32)
-
     def stored(self, field: VectorField, texture_format: str) -> np.ndarray:
         """What the shader reads per node, (nz, ny, nx): ``|v| / vmax`` as stored in the field
-        texture, or :meth:`texture_data`."""
+        texture, or :attr:`values`."""
         if self.values is None:
             return field.decoded(texture_format)[..., 3]
-        return self.texture_data(field).astype(np.float64)
+        return self.values.astype(np.float64)
 
-    def value_map(self, field: VectorField, value_range) -> tuple[float, float]:
+    def value_map(self, value_range) -> tuple[float, float]:
         """Coefficients ``(a, b)`` with ``t = clamp(a s + b, 0, 1)`` for the stored value s.
 
         ``value_range`` (lo, hi) is in the importance's own units (speeds in world units for
         the magnitude); None uses :attr:`default_range`.
         """
         lo, hi = value_range if value_range is not None else self.default_range
-        return self.unit(field) / (hi - lo), -lo / (hi - lo)
+        return self.scale / (hi - lo), -lo / (hi - lo)
 
 
-def _volume(name: str, values: np.ndarray, key: tuple, default_range) -> Importance:
+def _normalised(name: str, values: np.ndarray, unit: float, key: tuple, positive: bool):
+    """An Importance for ``values * unit`` (values float64), stored divided by its max |.|."""
     top = float(np.max(np.abs(values), initial=0.0))
-    return Importance(name, values, key, default_range, top if top > 0.0 else 1.0)
+    top = top if top > 0.0 else 1.0
+    stored = (values / top).astype(np.float32)
+    stored.flags.writeable = False
+    scale = top * unit
+    if positive:  # features: 0 up to the largest positive value
+        hi = float(values.max(initial=0.0)) * unit
+        default = (0.0, hi if hi > 0.0 else scale)
+    else:
+        lo, hi = float(values.min()) * unit, float(values.max()) * unit
+        default = (lo, hi if hi > lo else lo + max(1.0, abs(lo)))
+    return Importance(name, stored, scale, key, default)
 
 
-def _positive_range(values: np.ndarray) -> tuple[float, float]:
-    top = float(values.max(initial=0.0))
-    return (0.0, top if top > 0.0 else 1.0)
-
-
-def _feature(field: VectorField, name: str) -> np.ndarray:
+def _feature(field: VectorField, name: str) -> Importance:
+    """-lambda2 or Q, computed once per field on a copy scaled to unit speed and unit spacing:
+    both scale as (v / h)^2, which would overflow float32 for fields of huge speeds or tiny
+    cells."""
     from . import features
 
     cache = _FEATURES.setdefault(field, {})
     if name not in cache:
+        h = float(np.min(field.spacing))
+        vmax = field.velocity_scale
+        unit_field = VectorField(field.data / np.float32(vmax), spacing=field.spacing / h)
         if name == "lambda2":
-            values = -features.lambda2(field)  # positive inside vortices
+            values = -features.lambda2(unit_field).astype(np.float64)  # positive in vortices
         else:
-            values = features.q_criterion(field)
-        values = np.asarray(values, dtype=np.float32)
-        values.flags.writeable = False
-        cache[name] = values
+            values = features.q_criterion(unit_field).astype(np.float64)
+        cache[name] = _normalised(name, values, (vmax / h) ** 2, (name, field.uid), True)
     return cache[name]
 
 
@@ -107,10 +114,12 @@ def resolve_importance(field: VectorField, importance) -> Importance:
     (:func:`lic3d.features.lambda2`; positive inside vortices), range (0, its maximum).
     ``"q"``: the Q criterion, range (0, its maximum). An array of shape (nz, ny, nx): those
     values, range (min, max). Feature volumes are computed once per field and kept while it
-    lives.
+    lives; arrays are identified by a hash of their content, so an unchanged array is not
+    uploaded again.
     """
     if importance is None or (isinstance(importance, str) and importance == "magnitude"):
-        return Importance("magnitude", None, ("magnitude", field.uid), (0.0, field.velocity_scale))
+        vmax = field.velocity_scale
+        return Importance("magnitude", None, vmax, ("magnitude", field.uid), (0.0, vmax))
     if isinstance(importance, str):
         if importance not in IMPORTANCES:
             allowed = ", ".join(repr(c) for c in IMPORTANCES)
@@ -118,10 +127,9 @@ def resolve_importance(field: VectorField, importance) -> Importance:
                 f"importance must be one of {allowed} or an array of the field's shape "
                 f"{field.shape}; got {importance!r}"
             )
-        values = _feature(field, importance)
-        return _volume(importance, values, (importance, field.uid), _positive_range(values))
+        return _feature(field, importance)
     try:
-        arr = np.asarray(importance, dtype=np.float32)
+        arr = np.asarray(importance, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(
             f"importance must be a name or an array of the field's shape {field.shape}; got "
@@ -135,10 +143,5 @@ def resolve_importance(field: VectorField, importance) -> Importance:
     bad = ~np.isfinite(arr)
     if bad.any():
         raise ValueError(f"importance array must be finite; got {int(bad.sum())} NaN or Inf values")
-    arr = np.array(arr, dtype=np.float32, copy=True, order="C")
-    arr.flags.writeable = False
-    digest = hashlib.blake2b(arr.tobytes(), digest_size=16).hexdigest()
-    lo, hi = float(arr.min()), float(arr.max())
-    return _volume(
-        "array", arr, ("array", arr.shape, digest), (lo, hi if hi > lo else lo + max(1.0, abs(lo)))
-    )
+    digest = hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
+    return _normalised("array", arr, 1.0, ("array", arr.shape, digest), False)

@@ -216,8 +216,8 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     count = np.clip(count, 0, opts.max_samples(field)).astype(np.int64)
     tables = opts.transfer.tables()
     importance = opts.importance
-    mag_a, mag_b = importance.value_map(field, opts.transfer.value_range)
-    stored = importance.texture_data(field).astype(np.float64) if importance.is_volume else None
+    mag_a, mag_b = importance.value_map(opts.transfer.value_range)
+    stored = importance.values.astype(np.float64) if importance.is_volume else None
     if opts.lighting == "gradient":
         s_g = float(np.abs(opts.lic.noise.gradient()).max()) or 1.0
         eps = GRADIENT_EPS * s_g / opts.lic.noise_scale

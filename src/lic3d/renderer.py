@@ -341,7 +341,7 @@ class Renderer:
 
     def _importance_texture(self, field: VectorField, importance: Importance) -> moderngl.Texture:
         def make() -> moderngl.Texture:
-            data = importance.texture_data(field)
+            data = importance.values
             tex = self.ctx.texture3d(tuple(field.nodes), 1, data.tobytes(), dtype="f4")
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = tex.repeat_z = False
@@ -638,7 +638,7 @@ class Renderer:
         _set(program, "u_ray_step", opts.ray_step)
         _set(program, "u_max_samples", opts.max_samples(field))
         importance = opts.importance
-        _set(program, "u_mag_map", importance.value_map(field, opts.transfer.value_range))
+        _set(program, "u_mag_map", importance.value_map(opts.transfer.value_range))
         if importance.is_volume:
             self._importance_texture(field, importance).use(_UNITS["u_importance"])
         light = opts.light

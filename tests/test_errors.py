@@ -307,6 +307,70 @@ CASES = {
         lambda: lic3d.Frame(np.zeros((4, 4, 3))),
         r"pixels must have shape \(H, W, 4\); got \(4, 4, 3\)",
     ),
+    # sparse noise, gradients, noise storage
+    "sparse points": (
+        lambda: noise.sparse(8, points=0),
+        r"points must be an integer in \[1, 512\]; got 0",
+    ),
+    "sparse sigma": (
+        lambda: noise.sparse(8, sigma=3.0),
+        r"sigma must be <= 2; got 3",
+    ),
+    "gradient noise_scale": (
+        lambda: noise.dense(8).gradient(noise_scale=0),
+        r"noise_scale must be > 0; got 0",
+    ),
+    "noise_format": (
+        lambda: resolve_lic(FIELD, noise_format="u8"),
+        r"noise_format must be one of 'unorm8', 'float16', 'float32'; got 'u8'",
+    ),
+    # importance, lighting
+    "importance name": (
+        lambda: resolve_render(FIELD, importance="vorticity"),
+        r"importance must be one of 'magnitude', 'lambda2', 'q' or an array of the field's "
+        r"shape \(3, 3, 3\); got 'vorticity'",
+    ),
+    "importance type": (
+        lambda: resolve_render(FIELD, importance={"a": 1}),
+        r"importance must be a name or an array of the field's shape \(3, 3, 3\); got dict",
+    ),
+    "importance shape": (
+        lambda: resolve_render(FIELD, importance=np.zeros((3, 3))),
+        r"importance array must have the field's shape \(3, 3, 3\) \(nz, ny, nx\); got \(3, 3\)",
+    ),
+    "importance finite": (
+        lambda: resolve_render(FIELD, importance=np.full((3, 3, 3), np.inf)),
+        r"importance array must be finite; got 27 NaN or Inf values",
+    ),
+    "lighting": (
+        lambda: resolve_render(FIELD, lighting="phong"),
+        r"lighting must be one of 'none', 'gradient'; got 'phong'",
+    ),
+    "light type": (
+        lambda: resolve_render(FIELD, light="headlight"),
+        r"light must be a lic3d.Light or None; got str",
+    ),
+    "light coefficient": (
+        lambda: lic3d.Light(specular=-0.5),
+        r"specular must be >= 0; got -0.5",
+    ),
+    "light shininess": (
+        lambda: lic3d.Light(shininess=0.5),
+        r"shininess must be >= 1; got 0.5",
+    ),
+    "light direction": (
+        lambda: lic3d.Light(direction=(0, 0, 0)),
+        r"direction must be a non-zero vector or None; got \[0, 0, 0\]",
+    ),
+    # contact sheets
+    "montage frames": (
+        lambda: lic3d.frame.montage([]),
+        r"frames must be a non-empty sequence of lic3d.Frame",
+    ),
+    "montage columns": (
+        lambda: lic3d.frame.montage([lic3d.Frame(np.zeros((2, 2, 4)))], columns=0),
+        r"columns must be an integer >= 1; got 0",
+    ),
 }
 
 

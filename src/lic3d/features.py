@@ -258,25 +258,20 @@ def lambda2(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
         ``W``: ``-W^2``; simple shear: 0; pure strain ``diag(1, -2, 1)``: 1. A zero field gives
         zeros.
     """
-    field = _check_field(field)
-    layers = _layers(field, chunk_size)
-    scaled = _Scaled(field, layers)
-    out = _empty_output(field)
-    if scaled.amax == 0.0:
-        return out
-    for k0, k1 in _slabs(field.shape[0], layers):
-        jac = scaled.gradient(k0, k1)
-        jac_t = jac.swapaxes(-1, -2)
-        strain = jac + jac_t
-        strain *= 0.5
-        rotation = jac - jac_t
-        rotation *= 0.5
-        del jac, jac_t
-        m = np.matmul(strain, strain)
-        m += np.matmul(rotation, rotation)
-        del strain, rotation
-        _store(out, k0, k1, np.linalg.eigvalsh(m)[..., 1], 2 * scaled.j_exp)
-    return out
+    return _quadratic_per_slab(field, chunk_size, _lambda2_of_gradient)
+
+
+def _lambda2_of_gradient(jac: np.ndarray) -> np.ndarray:
+    jac_t = jac.swapaxes(-1, -2)
+    strain = jac + jac_t
+    strain *= 0.5
+    rotation = jac - jac_t
+    rotation *= 0.5
+    del jac_t
+    m = np.matmul(strain, strain)
+    m += np.matmul(rotation, rotation)
+    del strain, rotation
+    return np.linalg.eigvalsh(m)[..., 1]
 
 
 def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
@@ -303,6 +298,25 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
         rotation at rate ``W``: ``W^2``; simple shear: 0; pure strain ``diag(1, -2, 1)``: -3. A
         zero field gives zeros.
     """
+    return _quadratic_per_slab(field, chunk_size, _q_of_gradient)
+
+
+def _q_of_gradient(jac: np.ndarray) -> np.ndarray:
+    diagonal = jac[..., 0, 0] ** 2 + jac[..., 1, 1] ** 2 + jac[..., 2, 2] ** 2
+    off_s = np.zeros(diagonal.shape)  # sum over i < j of S_ij^2
+    off_o = np.zeros(diagonal.shape)  # sum over i < j of O_ij^2
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        off_s += (0.5 * (jac[..., i, j] + jac[..., j, i])) ** 2
+        off_o += (0.5 * (jac[..., i, j] - jac[..., j, i])) ** 2
+    # (|O|^2 - |S|^2) / 2 = off_o - off_s - diagonal / 2
+    q = off_o - off_s
+    q -= 0.5 * diagonal
+    return q
+
+
+def _quadratic_per_slab(field, chunk_size, of_gradient) -> np.ndarray:
+    """A criterion quadratic in the velocity gradient, slab by slab: ``of_gradient(J)`` on the
+    power-of-two scaled gradient of each slab, scaled back by the square of that factor."""
     field = _check_field(field)
     layers = _layers(field, chunk_size)
     scaled = _Scaled(field, layers)
@@ -310,15 +324,5 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
     if scaled.amax == 0.0:
         return out
     for k0, k1 in _slabs(field.shape[0], layers):
-        jac = scaled.gradient(k0, k1)
-        diagonal = jac[..., 0, 0] ** 2 + jac[..., 1, 1] ** 2 + jac[..., 2, 2] ** 2
-        off_s = np.zeros(diagonal.shape)  # sum over i < j of S_ij^2
-        off_o = np.zeros(diagonal.shape)  # sum over i < j of O_ij^2
-        for i, j in ((0, 1), (0, 2), (1, 2)):
-            off_s += (0.5 * (jac[..., i, j] + jac[..., j, i])) ** 2
-            off_o += (0.5 * (jac[..., i, j] - jac[..., j, i])) ** 2
-        # (|O|^2 - |S|^2) / 2 = off_o - off_s - diagonal / 2
-        q = off_o - off_s
-        q -= 0.5 * diagonal
-        _store(out, k0, k1, q, 2 * scaled.j_exp)
+        _store(out, k0, k1, of_gradient(scaled.gradient(k0, k1)), 2 * scaled.j_exp)
     return out

@@ -79,9 +79,20 @@ def test_lic_of_noise_gradient_is_the_gradient_of_rho(renderer):
     assert np.abs(grad).max() > 0.5 * np.abs(k).max()  # not a trivially small comparison
 
 
-def test_gradient_probe_matches_reference_on_curved_flow(renderer, tornado_small):
+@pytest.mark.parametrize(
+    ("interpolation", "noise_format"), [("hardware", "float32"), ("exact", "unorm8")]
+)
+def test_gradient_probe_matches_reference_on_curved_flow(
+    renderer, tornado_small, interpolation, noise_format
+):
     points = np.random.default_rng(3).random((200, 3))
-    opts = dict(lic_steps=10, lic_step=0.02, texture_format="rgba32f")
+    opts = dict(
+        lic_steps=10,
+        lic_step=0.02,
+        texture_format="rgba32f",
+        interpolation=interpolation,
+        noise_format=noise_format,
+    )
     gpu = renderer.probe(tornado_small, points, gradient=True, **opts)
     ref = lic3d.reference.probe(tornado_small, points, gradient=True, **opts)
     scale = np.abs(ref).max(axis=0)

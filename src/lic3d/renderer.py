@@ -503,10 +503,10 @@ class Renderer:
             total (rows times passes); the image is then drawn band by band.
         **options
             ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
-            ``early_termination``, ``counters``, ``culling``, ``empty_space``
-            (:func:`lic3d.options.resolve_render`) and the
+            ``early_termination``, ``counters``, ``culling``, ``empty_space``, ``importance``,
+            ``lighting``, ``light`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
-            ``integrator``, ``texture_format``, ``interpolation``
+            ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns

@@ -10,7 +10,7 @@ from pathlib import Path
 from . import datasets, io, noise
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
-from .importance import IMPORTANCES
+from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
 from .options import INTEGRATORS
@@ -159,6 +159,10 @@ def _render(args) -> int:
         print(f"\rrendering {done * 100 // total:3d}%", end="", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
+    if args.importance != "magnitude":  # computed once per field; the render reuses it
+        if not args.quiet:
+            print(f"computing {args.importance} on {field.shape} nodes ...", file=sys.stderr)
+        resolve_importance(field, args.importance)
     with Renderer(size=args.size) as renderer:
         frame = renderer.render(
             field,

@@ -186,6 +186,8 @@ def test_importance_uploads_only_when_values_change(tornado_small):
         r.render(tornado_small, importance=values, lic_steps=2)
         r.render(tornado_small, importance=values.copy(), lic_steps=2)
         assert r.uploads["importance"] == 1 and r.uploads["bricks"] == 1
+        resolve = lic3d.importance.resolve_importance
+        assert resolve(tornado_small, values) is resolve(tornado_small, values.copy())
         values[0, 0, 0] += 1.0
         r.render(tornado_small, importance=values, lic_steps=2)
         assert r.uploads["importance"] == 2 and r.uploads["bricks"] == 2

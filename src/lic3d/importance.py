@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import weakref
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,8 @@ from .field import VectorField
 
 IMPORTANCES: tuple[str, ...] = ("magnitude", "lambda2", "q")
 _FEATURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: the last importance arrays resolved, by content: a re-render skips their scaling
+_ARRAYS: OrderedDict[tuple, Importance] = OrderedDict()
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,9 +116,10 @@ def resolve_importance(field: VectorField, importance) -> Importance:
     ``"magnitude"`` (default): the speed ``|v|``, range (0, vmax). ``"lambda2"``: ``-lambda2``
     (:func:`lic3d.features.lambda2`; positive inside vortices), range (0, its maximum).
     ``"q"``: the Q criterion, range (0, its maximum). An array of shape (nz, ny, nx): those
-    values, range (min, max). Feature volumes are computed once per field and kept while it
-    lives; arrays are identified by a hash of their content, so an unchanged array is not
-    uploaded again.
+    values, range (min, max) (a constant array maps to t = 0 unless the transfer function's
+    ``value_range`` says otherwise; booleans are 0 and 1). Feature volumes are computed once per
+    field and kept while it lives; arrays are identified by a hash of their content, so an
+    unchanged array is neither rescaled nor uploaded again.
     """
     if importance is None or (isinstance(importance, str) and importance == "magnitude"):
         vmax = field.velocity_scale
@@ -128,20 +132,32 @@ def resolve_importance(field: VectorField, importance) -> Importance:
                 f"{field.shape}; got {importance!r}"
             )
         return _feature(field, importance)
-    try:
-        arr = np.asarray(importance, dtype=np.float64)
-    except (TypeError, ValueError):
+    arr = np.asarray(importance)
+    if arr.dtype.kind not in "biuf":
         raise ValueError(
             f"importance must be a name or an array of the field's shape {field.shape}; got "
             f"{type(importance).__name__}"
-        ) from None
+        )
     if arr.shape != field.shape:
         raise ValueError(
             f"importance array must have the field's shape {field.shape} (nz, ny, nx); got "
             f"{arr.shape}"
         )
-    bad = ~np.isfinite(arr)
+    arr = np.ascontiguousarray(arr)
+    key = ("array", arr.shape, arr.dtype.str, _digest(arr))
+    if key in _ARRAYS:  # the same content again (a re-render): no re-check, no re-scaling
+        _ARRAYS.move_to_end(key)
+        return _ARRAYS[key]
+    values = arr.astype(np.float64)
+    bad = ~np.isfinite(values)
     if bad.any():
         raise ValueError(f"importance array must be finite; got {int(bad.sum())} NaN or Inf values")
-    digest = hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
-    return _normalised("array", arr, 1.0, ("array", arr.shape, digest), False)
+    _ARRAYS[key] = _normalised("array", values, 1.0, key, False)
+    while len(_ARRAYS) > 2:
+        _ARRAYS.popitem(last=False)
+    return _ARRAYS[key]
+
+
+def _digest(arr: np.ndarray) -> str:
+    """Content hash of a C-contiguous array (about 1 GB/s)."""
+    return hashlib.blake2b(memoryview(arr).cast("B"), digest_size=16).hexdigest()

@@ -197,13 +197,14 @@ def _band_mask(n: int, lo: float, hi: float) -> np.ndarray:
 
 _MEMORY: OrderedDict[tuple, NoiseTemplate] = OrderedDict()
 _MEMORY_SIZE = 8
+_MEMORY_BYTES = 512 * 2**20  # at most 8 templates and 512 MiB (one 512^3 template is 512 MiB)
 
 
 def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
     """Generate a template with ``make(generator)`` -> (data, band), or fetch it from the caches.
 
     Integer seeds make a template deterministic, so it is kept in memory (the last
-    ``_MEMORY_SIZE``) and, given ``cache_dir``, as a ``.npy`` file keyed by a hash of the kind,
+    ``_MEMORY_SIZE``, within ``_MEMORY_BYTES``) and, given ``cache_dir``, as a ``.npy`` file keyed by a hash of the kind,
     the parameters and the seed: a notebook re-render or a new process skips the FFT. Generators
     (and None) give fresh noise every call and are never cached.
     """
@@ -238,7 +239,9 @@ def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
             os.replace(tmp, path)  # atomic: readers never see a partial file
     template = NoiseTemplate(data, kind=kind, band=band, seed=seed, params=params)
     _MEMORY[key] = template
-    while len(_MEMORY) > _MEMORY_SIZE:
+    while len(_MEMORY) > 1 and (
+        len(_MEMORY) > _MEMORY_SIZE or sum(t.data.nbytes for t in _MEMORY.values()) > _MEMORY_BYTES
+    ):
         _MEMORY.popitem(last=False)
     return template
 

@@ -288,3 +288,14 @@ def test_disk_cache_distinguishes_parameters_and_recovers_from_bad_files(tmp_pat
 def test_generator_seeded_noise_is_not_cached(tmp_path):
     noise.dense(16, rng=np.random.default_rng(1), cache_dir=tmp_path)
     assert not list(tmp_path.iterdir())
+
+
+def test_memory_cache_is_bounded_in_bytes(monkeypatch):
+    monkeypatch.setattr(noise, "_MEMORY_BYTES", 3 * 16**3 * 4)  # room for three 16^3 templates
+    noise._MEMORY.clear()
+    first = noise.dense(16, rng=100)
+    for seed in range(101, 104):
+        noise.dense(16, rng=seed)
+    assert len(noise._MEMORY) == 3
+    assert noise.dense(16, rng=100) is not first  # evicted, generated again (same values)
+    np.testing.assert_array_equal(noise.dense(16, rng=100).data, first.data)

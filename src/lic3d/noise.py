@@ -204,9 +204,10 @@ def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
     """Generate a template with ``make(generator)`` -> (data, band), or fetch it from the caches.
 
     Integer seeds make a template deterministic, so it is kept in memory (the last
-    ``_MEMORY_SIZE``, within ``_MEMORY_BYTES``) and, given ``cache_dir``, as a ``.npy`` file keyed by a hash of the kind,
-    the parameters and the seed: a notebook re-render or a new process skips the FFT. Generators
-    (and None) give fresh noise every call and are never cached.
+    ``_MEMORY_SIZE``, within ``_MEMORY_BYTES``) and, given ``cache_dir``, as a ``.npy`` file
+    keyed by a hash of the kind, the parameters and the seed: a notebook re-render or a new
+    process skips the FFT. Generators (and None) give fresh noise every call and are never
+    cached.
     """
     seed = rng if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) else None
     if seed is None or seed < 0:

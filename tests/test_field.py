@@ -143,3 +143,17 @@ def test_zero_field_scale():
     f = VectorField(np.zeros((3, 3, 3, 3)))
     assert f.max_magnitude == 0.0 and f.velocity_scale == 1.0
     np.testing.assert_array_equal(f.decoded("rgba16f"), 0.0)
+
+
+def test_copies_and_unpickled_objects_get_new_uids():
+    """The renderer caches textures by uid; an object pickled in another process carries a uid
+    that may belong to a different object here."""
+    import copy
+    import pickle
+
+    field = lic3d.datasets.uniform((4, 4, 4))
+    tf = lic3d.TransferFunction()
+    for obj in (field, tf):
+        for other in (copy.copy(obj), pickle.loads(pickle.dumps(obj))):
+            assert other.uid != obj.uid
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(field)).data, field.data)

@@ -299,3 +299,69 @@ def test_memory_cache_is_bounded_in_bytes(monkeypatch):
     assert len(noise._MEMORY) == 3
     assert noise.dense(16, rng=100) is not first  # evicted, generated again (same values)
     np.testing.assert_array_equal(noise.dense(16, rng=100).data, first.data)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"\x93NUMPY garbage", "nan", "complex"],
+    ids=["empty", "garbage", "nan", "complex"],
+)
+def test_unusable_cache_files_are_regenerated(tmp_path, content):
+    noise._MEMORY.clear()
+    good = noise.dense(16, rng=21, cache_dir=tmp_path)
+    (path,) = tmp_path.glob("*.npy")
+    if content == "nan":
+        np.save(path, np.full((16, 16, 16), np.nan, np.float32))
+    elif content == "complex":
+        np.save(path, np.zeros((16, 16, 16), np.complex64))
+    else:
+        path.write_bytes(content)
+    noise._MEMORY.clear()
+    again = noise.dense(16, rng=21, cache_dir=tmp_path)
+    np.testing.assert_array_equal(again.data, good.data)
+    np.testing.assert_array_equal(np.load(path), good.data)  # and the file is mended
+
+
+def test_concurrent_cache_writers_do_not_collide(tmp_path):
+    """Threads generating the same template each write through their own temporary file."""
+    import threading
+
+    barrier = threading.Barrier(4)
+    errors, results = [], []
+
+    def work():
+        barrier.wait()
+        try:
+            results.append(noise.sparse(32, points=20, rng=np.int64(77), cache_dir=tmp_path))
+        except Exception as exc:
+            errors.append(exc)
+
+    for _ in range(3):
+        noise._MEMORY.clear()
+        for p in tmp_path.iterdir():
+            p.unlink()
+        threads = [threading.Thread(target=work) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    assert not errors
+    assert [p.suffix for p in tmp_path.iterdir()] == [".npy"]  # no temporary file left behind
+    assert all(np.array_equal(r.data, results[0].data) for r in results)
+
+
+def test_memory_bound_counts_derived_arrays():
+    tpl = noise.NoiseTemplate(np.zeros((8, 8, 8)))
+    before = tpl.nbytes
+    tpl.gradient()
+    assert tpl.nbytes == before + 3 * before
+
+
+def test_copies_and_unpickled_templates_get_a_new_uid():
+    import copy
+    import pickle
+
+    tpl = noise.dense(8, rng=1)
+    for other in (copy.copy(tpl), pickle.loads(pickle.dumps(tpl))):
+        assert other.uid != tpl.uid
+        np.testing.assert_array_equal(other.data, tpl.data)

@@ -33,13 +33,13 @@ ARCHITECTURE.md section 6.
 
 from __future__ import annotations
 
-import itertools
 import warnings
 from typing import Literal
 
 import numpy as np
 
 from . import _validate
+from ._identity import Identified
 
 TextureFormat = Literal["rgba8", "rgba16f", "rgba32f"]
 TEXTURE_FORMATS: tuple[str, ...] = ("rgba8", "rgba16f", "rgba32f")
@@ -47,14 +47,12 @@ TEXTURE_FORMATS: tuple[str, ...] = ("rgba8", "rgba16f", "rgba32f")
 # that float samplers read as zero).
 GL_DTYPES = {"rgba8": "nu1", "rgba16f": "f2", "rgba32f": "f4"}
 
-_uid = itertools.count(1)
-
 
 class NonFiniteWarning(RuntimeWarning):
     """Vectors with NaN or Inf components were replaced by zero ("no flow")."""
 
 
-class VectorField:
+class VectorField(Identified):
     """A 3D vector field sampled on a uniform grid.
 
     Parameters
@@ -113,7 +111,7 @@ class VectorField:
         if not finite_extent:
             raise ValueError(f"spacing {self._spacing.tolist()} gives an infinite extent")
         self.n_nonfinite = n_bad
-        self.uid = next(_uid)
+        self._new_uid()
         self._max_magnitude: float | None = None
 
     @classmethod

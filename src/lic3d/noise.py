@@ -9,8 +9,8 @@ reconstructed trilinearly between voxel centres, the OpenGL convention for a ``R
 from __future__ import annotations
 
 import hashlib
-import itertools
 import os
+import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 
 from . import _validate
+from ._identity import Identified
 
 #: Storage formats of the noise texture (one global scale per quantity, see
 #: :meth:`NoiseTemplate.texture_data`).
@@ -27,11 +28,9 @@ NOISE_FORMATS: tuple[str, ...] = ("unorm8", "float16", "float32")
 #: moderngl dtype per noise format ("nu1": normalised bytes, not the integer "u1").
 NOISE_GL_DTYPES = {"unorm8": "nu1", "float16": "f2", "float32": "f4"}
 
-_uid = itertools.count(1)
-
 
 @dataclass(frozen=True, eq=False)
-class NoiseTemplate:
+class NoiseTemplate(Identified):
     """A periodic noise volume.
 
     Attributes
@@ -70,12 +69,17 @@ class NoiseTemplate:
         arr = np.array(arr, dtype=np.float32, copy=True)
         arr.flags.writeable = False
         object.__setattr__(self, "data", arr)
-        object.__setattr__(self, "uid", next(_uid))
+        self._new_uid()
 
     @property
     def size(self) -> int:
         """Edge length ``n`` of the template in voxels."""
         return self.data.shape[0]
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held: the data and what was derived from it (gradient, autocorrelation)."""
+        return self.data.nbytes + sum(a.nbytes for a in self._cache.values())
 
     def gradient(self, noise_scale: float = 1.0) -> np.ndarray:
         """Exact spectral gradient of the periodic template, shape (n, n, n, 3), float32.
@@ -222,29 +226,46 @@ def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
     if cache_dir is not None:
         name = hashlib.sha1(repr(key).encode()).hexdigest()[:20]
         path = Path(cache_dir) / f"lic3d-noise-{kind}-{params['size']}-{name}.npy"
-    data = band = None
-    if path is not None and path.is_file():
-        try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError):
-            data = None  # unreadable (e.g. a truncated write): regenerate below
-        if data is not None and data.shape != (params["size"],) * 3:
-            data = None
-        band = params.get("band")
-    if data is None:
+    template = _read_cached(path, kind, params, seed) if path is not None else None
+    if template is None:
         data, band = make(np.random.default_rng(seed))
+        template = NoiseTemplate(data, kind=kind, band=band, seed=seed, params=params)
         if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp.npy")
-            np.save(tmp, data.astype(np.float32))
-            os.replace(tmp, path)  # atomic: readers never see a partial file
-    template = NoiseTemplate(data, kind=kind, band=band, seed=seed, params=params)
+            _write_cached(path, template.data)
     _MEMORY[key] = template
     while len(_MEMORY) > 1 and (
-        len(_MEMORY) > _MEMORY_SIZE or sum(t.data.nbytes for t in _MEMORY.values()) > _MEMORY_BYTES
+        len(_MEMORY) > _MEMORY_SIZE or sum(t.nbytes for t in _MEMORY.values()) > _MEMORY_BYTES
     ):
         _MEMORY.popitem(last=False)
     return template
+
+
+def _read_cached(path: Path, kind: str, params: dict, seed: int) -> NoiseTemplate | None:
+    """The template stored at ``path``, or None if it is missing or unusable (truncated,
+    empty, another size, non-finite): then it is generated again and the file replaced."""
+    if not path.is_file():
+        return None
+    try:
+        data = np.load(path, allow_pickle=False)
+        if data.shape != (params["size"],) * 3:
+            return None
+        return NoiseTemplate(data, kind=kind, band=params.get("band"), seed=seed, params=params)
+    except (OSError, ValueError, EOFError):
+        return None
+
+
+def _write_cached(path: Path, data: np.ndarray) -> None:
+    """Write atomically through a unique temporary file: concurrent writers (threads or
+    processes) each replace the file whole, and readers never see a partial one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as file:
+            np.save(file, data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _normalise(data: np.ndarray) -> np.ndarray:
@@ -348,8 +369,8 @@ def sparse(
         Blob standard deviation in voxels, 0.5..size/4. Its spectrum falls to exp(-2) at
         ``1/(pi sigma)`` cycles per voxel, so a ray step of one voxel resolves sigma >= 1.
         The grid truncates the spectrum at 1/2 cycle per voxel, so blobs are Gaussian to
-        ``2 exp(-sigma^2 pi^2 / 2)`` (0.6% at sigma = 1); below one voxel they are band-limited
-        points rather than Gaussians.
+        within about ``exp(-sigma^2 pi^2 / 2)`` (0.7% at sigma = 1, 0.5% measured); below
+        one voxel they are band-limited points rather than Gaussians.
     rng : int, numpy.random.Generator or None, default 0
         Seed of the random shift; integer seeds are deterministic and cached.
     cache_dir : path, optional

@@ -28,18 +28,18 @@ read identical values.
 from __future__ import annotations
 
 import functools
-import itertools
 from dataclasses import dataclass, field
 from importlib import resources
 
 import numpy as np
+
+from ._identity import Identified
 
 #: Density lookup tables cover z = rho / rho_std in [-Z_RANGE, Z_RANGE].
 Z_RANGE = 4.0
 #: Entries in the tables the renderer uploads.
 LUT_SIZE = 256
 
-_uid = itertools.count(1)
 
 BUILTIN_COLORMAPS: tuple[str, ...] = ("magma", "inferno", "plasma", "viridis", "cividis", "gray")
 
@@ -169,7 +169,7 @@ def _default_density_luminance() -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class TransferFunction:
+class TransferFunction(Identified):
     """The three lookup tables that turn a ray sample into colour and opacity.
 
     Parameters
@@ -199,7 +199,7 @@ class TransferFunction:
     density_luminance: np.ndarray = field(default_factory=_default_density_luminance)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "uid", next(_uid))
+        self._new_uid()
         object.__setattr__(self, "colors", colormap(self.colormap))
         object.__setattr__(self, "opacity", _unit_table("opacity", self.opacity))
         object.__setattr__(
@@ -216,8 +216,10 @@ class TransferFunction:
                     f"value_range must be (lo, hi) importance values or None; got "
                     f"{self.value_range!r}"
                 ) from None
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-                raise ValueError(f"value_range must satisfy lo < hi (finite); got ({lo:g}, {hi:g})")
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)):
+                raise ValueError(
+                    f"value_range must satisfy lo < hi (finite, hi - lo too); got ({lo:g}, {hi:g})"
+                )
             object.__setattr__(self, "value_range", (lo, hi))
 
     def tables(self) -> dict[str, np.ndarray]:

@@ -207,3 +207,25 @@ def test_empty_space_option_errors(renderer, tornado_small):
         renderer.render(tornado_small, culling="all")
     with pytest.raises(ValueError, match="empty_space must be one of 'none', 'bricks', 'layers'"):
         renderer.render(tornado_small, empty_space="octree")
+
+
+def test_bricks_conservative_at_an_opacity_step(renderer):
+    """Importance values just below a step of the opacity table (0 -> 1 between two entries):
+    the shader's float32 t may round past the step, so the occupancy must allow for it."""
+    field = lic3d.datasets.tornado((17, 17, 17))
+    cam = Camera.orbit(field, azimuth=40, elevation=25)
+    opacity = np.zeros(256)
+    opacity[103:] = 1.0
+    rng = np.random.default_rng(5)
+    for _ in range(6):
+        lo = -3 * rng.random()
+        hi = lo + 0.1 + 5 * rng.random()
+        edge = np.nextafter(lo + 102 / 255 * (hi - lo), -np.inf)
+        values = np.full(field.shape, lo - 1.0)
+        values[4:13, 4:13, 4:13] = edge
+        values[0, 0, 0] = lo - 2.0
+        tf = TransferFunction(value_range=(lo, hi), opacity=opacity, density_opacity=np.ones(16))
+        opts = dict(camera=cam, importance=values, transfer=tf, lic_steps=4, ray_step=0.02)
+        skipped = renderer.render(field, empty_space="bricks", **opts)
+        full = renderer.render(field, empty_space="none", **opts)
+        np.testing.assert_array_equal(skipped.pixels, full.pixels)

@@ -212,7 +212,7 @@ CASES = {
     ),
     "value_range order": (
         lambda: TransferFunction(value_range=(2, 1)),
-        r"value_range must satisfy lo < hi \(finite\); got \(2, 1\)",
+        r"value_range must satisfy lo < hi \(finite, hi - lo too\); got \(2, 1\)",
     ),
     "piecewise shape": (
         lambda: transfer.piecewise([1, 2, 3]),

@@ -19,17 +19,24 @@ def sine_noise(n):
 
 
 # -- noise storage --------------------------------------------------------------------------------
-@pytest.mark.parametrize(("fmt", "bound"), [("float32", 1e-4), ("float16", 2e-3), ("unorm8", 2e-2)])
-def test_noise_formats_through_the_shader(renderer, tornado_small, fmt, bound):
-    """GPU and reference read the same quantised noise texels; the decoding matches."""
+@pytest.mark.parametrize(
+    ("fmt", "hardware_bound"), [("float32", 1e-4), ("float16", 2e-3), ("unorm8", 6e-2)]
+)
+def test_noise_formats_through_the_shader(renderer, tornado_small, fmt, hardware_bound):
+    """GPU and reference read the same quantised noise texels, so with exact interpolation they
+    agree to float32 rounding for every format. With the texture unit's filter, 8-bit textures
+    get llvmpipe's reduced-precision weights (about 1.6% of a texel step): a looser bound."""
     points = np.random.default_rng(1).random((300, 3))
     opts = dict(lic_steps=8, lic_step=0.02, texture_format="rgba32f", noise_format=fmt)
-    gpu = renderer.probe(tornado_small, points, **opts)
     ref = lic3d.reference.probe(tornado_small, points, **opts)
-    assert np.abs(gpu - ref).max() < bound
-    exact = lic3d.reference.probe(tornado_small, points, **{**opts, "noise_format": "float32"})
+    exact = renderer.probe(tornado_small, points, interpolation="exact", **opts)
+    assert np.abs(exact - ref).max() < 1e-4
+    assert np.abs(renderer.probe(tornado_small, points, **opts) - ref).max() < hardware_bound
+    unquantised = lic3d.reference.probe(
+        tornado_small, points, **{**opts, "noise_format": "float32"}
+    )
     if fmt == "unorm8":  # 8 bits are visibly (but boundedly) different from float noise
-        assert 1e-3 < np.abs(ref - exact).max() < 0.5 / 127 * 4.2
+        assert 1e-3 < np.abs(ref - unquantised).max() < 0.5 / 127 * 4.2
 
 
 def test_noise_texture_has_one_channel_unless_lit(tornado_small):
@@ -238,6 +245,10 @@ def test_light_errors_and_lic_volume_needs_no_lighting(renderer, tornado_small):
         Light(ambient=2)
     with pytest.raises(ValueError, match=r"direction must be a non-zero vector"):
         Light(direction=(0, 0, 0))
+    for scale in (1e-300, 1e200):  # normalised without overflow or underflow
+        assert Light(direction=(3 * scale, 0, 4 * scale)).direction == pytest.approx((0.6, 0, 0.8))
+    with pytest.raises(ValueError, match=r"value_range must satisfy lo < hi \(finite, hi - lo"):
+        TransferFunction(value_range=(-1e308, 1e308))
     with pytest.raises(ValueError, match=r"lic_volume holds rho only"):
         renderer.render(
             tornado_small, lic_volume=np.zeros(tornado_small.shape), lighting="gradient"

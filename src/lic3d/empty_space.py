@@ -9,7 +9,8 @@ empty bricks changes no pixel:
 * each brick takes the range over its cells and one cell of apron around them (points on a
   brick face may be assigned to either neighbour by float rounding);
 * the importance opacity table is piecewise linear (a linearly filtered 1D texture), so its
-  maximum over a speed range ``[t_lo, t_hi]`` is the larger end value or an entry inside.
+  maximum over a range ``[t_lo, t_hi]`` is the larger end value or an entry inside; the range
+  is widened by the float32 rounding error of the shader's ``t = a s + b``.
 """
 
 from __future__ import annotations
@@ -84,7 +85,11 @@ def brick_occupancy(
     """1 where a brick may hold a visible sample, 0 where it cannot; uint8, :func:`brick_shape`."""
     lo, hi = value_ranges(importance.stored(field, texture_format), cells)
     a, b = importance.value_map(transfer.value_range)
-    t_lo = np.clip(a * lo + b, 0.0, 1.0)
-    t_hi = np.clip(a * hi + b, 0.0, 1.0)
+    # the shader computes t = a s + b in float32 (a, b rounded to float32 too): widen each end
+    # by that rounding error, so a value sitting exactly on a step of the opacity table is never
+    # classified on the wrong side (exact values such as s = 0 with b = 0 get no margin)
+    eps = 4 * float(np.finfo(np.float32).eps)
+    t_lo = np.clip(a * lo + b - eps * (np.abs(a * lo) + abs(b)), 0.0, 1.0)
+    t_hi = np.clip(a * hi + b + eps * (np.abs(a * hi) + abs(b)), 0.0, 1.0)
     opacity = transfer.tables()["opacity"]
     return (max_opacity(opacity, t_lo, t_hi) > 0.0).astype(np.uint8)

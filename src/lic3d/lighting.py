@@ -59,10 +59,11 @@ class Light:
         )
         if self.direction is not None:
             d = _validate.vector3("direction", self.direction)
-            norm = float(np.linalg.norm(d))
-            if norm == 0.0:
+            top = float(np.max(np.abs(d)))
+            if top == 0.0:
                 raise ValueError("direction must be a non-zero vector or None; got [0, 0, 0]")
-            object.__setattr__(self, "direction", tuple((d / norm).tolist()))
+            d = d / top  # no overflow or underflow in the norm, whatever the magnitude
+            object.__setattr__(self, "direction", tuple((d / np.linalg.norm(d)).tolist()))
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:

@@ -230,7 +230,8 @@ def test_montage_lays_out_frames():
     ("options", "match"),
     [
         ({"ray_step": 0}, "ray_step must be > 0"),
-        ({"ray_step": 1e-9}, "ray_step must be >= .* samples along its diagonal"),
+        ({"ray_step": 1e-9}, "ray_step must be >= .* samples along its diagonal.*; got 1e-09$"),
+        ({"noise_scale": 1e-9}, r"ray_step must be >= .*; got 1e-09 \(noise_scale, the default"),
         ({"early_termination": 0}, "early_termination must be > 0"),
         ({"early_termination": 1.5}, "early_termination must be <= 1"),
         ({"background": "no-such-colour"}, "background must be None, a colour name"),

@@ -331,9 +331,11 @@ def resolve_render(
     step = lic.noise_scale if ray_step is None else _validate.positive("ray_step", ray_step)
     diagonal = float(np.linalg.norm(field.extent))
     if diagonal / step > MAX_RAY_SAMPLES:
+        hint = "" if ray_step is not None else " (noise_scale, the default: pass a larger one)"
         raise ValueError(
             f"ray_step must be >= {diagonal / MAX_RAY_SAMPLES:.3g} for this field (at most "
-            f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got {step:.3g}"
+            f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got "
+            f"{step:.3g}{hint}"
         )
     if transfer is None:
         transfer = _default_transfer(colormap)

@@ -16,13 +16,11 @@ has one channel.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from . import _validate
 
-LightingModel = Literal["none", "gradient"]
 LIGHTINGS: tuple[str, ...] = ("none", "gradient")
 #: |G| at or below this fraction of the noise gradient scale counts as zero (unlit sample).
 GRADIENT_EPS = 1e-6

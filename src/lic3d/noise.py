@@ -132,18 +132,24 @@ class NoiseTemplate(Identified):
             ``(s_N, s_g)``; ``s_g`` is 1 without ``gradient``.
         """
         noise_format = _validate.choice("noise_format", noise_format, NOISE_FORMATS)
-        s_n = float(np.max(np.abs(self.data))) or 1.0
+        s_n, s_g = self.scales(gradient=gradient)
         values = self.data / np.float32(s_n)
-        s_g = 1.0
         if gradient:
-            grad = self.gradient()
-            s_g = float(np.max(np.abs(grad))) or 1.0
-            values = np.concatenate([grad / np.float32(s_g), values[..., None]], axis=-1)
+            grad = self.gradient() / np.float32(s_g)
+            values = np.concatenate([grad, values[..., None]], axis=-1)
         if noise_format == "unorm8":
             texels = (np.rint(np.clip(values, -1.0, 1.0) * 127.0) + 128.0).astype(np.uint8)
         else:
             texels = values.astype(np.float16 if noise_format == "float16" else np.float32)
         return np.ascontiguousarray(texels), (s_n, s_g)
+
+    def scales(self, *, gradient: bool = False) -> tuple[float, float]:
+        """``(s_N, s_g)``: max |N| and, with ``gradient``, max |grad N| per voxel (else 1), the
+        global scales of :meth:`texture_data` (1 where the quantity is all zero)."""
+        s_n = float(np.max(np.abs(self.data))) or 1.0
+        if not gradient:
+            return s_n, 1.0
+        return s_n, float(np.max(np.abs(self.gradient()))) or 1.0
 
     def decoded(self, noise_format: NoiseFormat = "float32", *, gradient: bool = False):
         """What the shader reads back from :meth:`texture_data`: ``N`` (n, n, n), or with

@@ -219,8 +219,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
     stored = importance.values.astype(np.float64) if importance.is_volume else None
     if opts.lighting == "gradient":
-        s_g = float(np.abs(opts.lic.noise.gradient()).max()) or 1.0
-        eps = GRADIENT_EPS * s_g / opts.lic.noise_scale
+        eps = GRADIENT_EPS * opts.lic.noise.scales(gradient=True)[1] / opts.lic.noise_scale
     inv_std = 1.0 / opts.lic.rho_std
     acc = np.zeros((width * height, 4))
     alive = count > 0

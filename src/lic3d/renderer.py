@@ -301,6 +301,18 @@ class Renderer:
             raise RuntimeError(f"OpenGL error: {err}")
 
     # -- resources ----------------------------------------------------------------------------
+    def _volume_texture(
+        self, texels: np.ndarray, dtype: str, *, repeat: bool = False
+    ) -> moderngl.Texture:
+        """A trilinearly filtered 3D texture of ``texels`` (nz, ny, nx) or (nz, ny, nx, c):
+        clamped at the edges (grid data) or repeating (periodic noise)."""
+        comps = 1 if texels.ndim == 3 else texels.shape[3]
+        size = texels.shape[2::-1]
+        tex = self.ctx.texture3d(size, comps, np.ascontiguousarray(texels).tobytes(), dtype=dtype)
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = tex.repeat_z = repeat
+        return tex
+
     def _field_texture(self, field: VectorField, fmt: str) -> moderngl.Texture:
         limit = int(self._gl_info.get("GL_MAX_3D_TEXTURE_SIZE") or 2048)
         if int(field.nodes.max()) > limit:
@@ -310,11 +322,7 @@ class Renderer:
             )
 
         def make() -> moderngl.Texture:
-            texels = field.texture_data(fmt)
-            tex = self.ctx.texture3d(tuple(field.nodes), 4, texels.tobytes(), dtype=GL_DTYPES[fmt])
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
-            return tex
+            return self._volume_texture(field.texture_data(fmt), GL_DTYPES[fmt])
 
         tex, made = self._fields.fetch((field.uid, fmt), make)
         self.uploads["field"] += made
@@ -326,14 +334,9 @@ class Renderer:
         noise = lic.noise
 
         def make() -> tuple[moderngl.Texture, tuple[float, float]]:
-            n = noise.size
             texels, scales = noise.texture_data(lic.noise_format, gradient=lic.gradient)
-            comps = 4 if lic.gradient else 1
             dtype = NOISE_GL_DTYPES[lic.noise_format]
-            tex = self.ctx.texture3d((n, n, n), comps, texels.tobytes(), dtype=dtype)
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            tex.repeat_x = tex.repeat_y = tex.repeat_z = True
-            return _Scaled(tex, scales)
+            return _Scaled(self._volume_texture(texels, dtype, repeat=True), scales)
 
         entry, made = self._noises.fetch((noise.uid, lic.noise_format, lic.gradient), make)
         self.uploads["noise"] += made
@@ -341,11 +344,7 @@ class Renderer:
 
     def _importance_texture(self, field: VectorField, importance: Importance) -> moderngl.Texture:
         def make() -> moderngl.Texture:
-            data = importance.values
-            tex = self.ctx.texture3d(tuple(field.nodes), 1, data.tobytes(), dtype="f4")
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
-            return tex
+            return self._volume_texture(importance.values, "f4")
 
         tex, made = self._importances.fetch(importance.key, make)
         self.uploads["importance"] += made
@@ -558,9 +557,7 @@ class Renderer:
                     f"lic_volume must be finite with the field's shape {field.shape}; got "
                     f"shape {rho.shape}"
                 )
-            volume_texture = ctx.texture3d(tuple(field.nodes), 1, rho.tobytes(), dtype="f4")
-            volume_texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            volume_texture.repeat_x = volume_texture.repeat_y = volume_texture.repeat_z = False
+            volume_texture = self._volume_texture(rho, "f4")
             volume_texture.use(_UNITS["u_lic_volume"])
             self.uploads["lic_volume"] += 1
         if opts.empty_space == "bricks":

@@ -261,13 +261,14 @@ def lambda2(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
     return _quadratic_per_slab(field, chunk_size, _lambda2_of_gradient)
 
 
-def _lambda2_of_gradient(jac: np.ndarray) -> np.ndarray:
+def _lambda2_of_gradient(holder: list) -> np.ndarray:
+    jac = holder.pop()  # the only reference: freed before the eigenvalues are computed
     jac_t = jac.swapaxes(-1, -2)
     strain = jac + jac_t
     strain *= 0.5
     rotation = jac - jac_t
     rotation *= 0.5
-    del jac_t
+    del jac, jac_t
     m = np.matmul(strain, strain)
     m += np.matmul(rotation, rotation)
     del strain, rotation
@@ -301,7 +302,8 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
     return _quadratic_per_slab(field, chunk_size, _q_of_gradient)
 
 
-def _q_of_gradient(jac: np.ndarray) -> np.ndarray:
+def _q_of_gradient(holder: list) -> np.ndarray:
+    jac = holder.pop()
     diagonal = jac[..., 0, 0] ** 2 + jac[..., 1, 1] ** 2 + jac[..., 2, 2] ** 2
     off_s = np.zeros(diagonal.shape)  # sum over i < j of S_ij^2
     off_o = np.zeros(diagonal.shape)  # sum over i < j of O_ij^2
@@ -315,8 +317,10 @@ def _q_of_gradient(jac: np.ndarray) -> np.ndarray:
 
 
 def _quadratic_per_slab(field, chunk_size, of_gradient) -> np.ndarray:
-    """A criterion quadratic in the velocity gradient, slab by slab: ``of_gradient(J)`` on the
-    power-of-two scaled gradient of each slab, scaled back by the square of that factor."""
+    """A criterion quadratic in the velocity gradient, slab by slab: ``of_gradient([J])`` on the
+    power-of-two scaled gradient of each slab, scaled back by the square of that factor. J is
+    handed over in a list that the criterion empties, so it can free J (9 float64 per node)
+    before its own temporaries peak."""
     field = _check_field(field)
     layers = _layers(field, chunk_size)
     scaled = _Scaled(field, layers)
@@ -324,5 +328,5 @@ def _quadratic_per_slab(field, chunk_size, of_gradient) -> np.ndarray:
     if scaled.amax == 0.0:
         return out
     for k0, k1 in _slabs(field.shape[0], layers):
-        _store(out, k0, k1, of_gradient(scaled.gradient(k0, k1)), 2 * scaled.j_exp)
+        _store(out, k0, k1, of_gradient([scaled.gradient(k0, k1)]), 2 * scaled.j_exp)
     return out

@@ -9,7 +9,9 @@ scene measured in the same run, alternating the variants so that machine load hi
    gradient and the RGBA8 encoding of (grad N, N), and what the in-memory and on-disk caches
    save (a notebook re-render, a new process).
 2. Feature volumes on the tornado: ``features.magnitude``, ``q_criterion``, ``lambda2``: time and
-   peak traced memory (the chunked computation keeps it to a few hundred MB at 256^3).
+   peak traced memory (the chunked computation keeps it to a few hundred MB at 256^3); and what
+   re-rendering with an unchanged importance array costs (its content hash) against the first
+   render's checks and scaling.
 3. Render time of the tornado at the default settings against: 8- and 16-bit noise,
    ``lighting="gradient"`` (a 4-channel noise texture integrated in the same loop),
    an importance volume holding the speed (the same image, with one more trilinear fetch per ray
@@ -83,6 +85,15 @@ def feature_volumes(out: Report, shape: int) -> None:
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         out(f"{name:<14}{seconds:>10.2f}{peak / 2**20:>10.0f}")
+    values = np.random.default_rng(0).random(field.shape, dtype=np.float32)
+    resolve = lic3d.importance.resolve_importance
+    lic3d.importance._ARRAYS.clear()
+    first, _ = timed(lambda: resolve(field, values))
+    again, _ = timed(lambda: resolve(field, values.copy()), 3)
+    out(
+        f"importance array {shape}^3: first resolve (check, scale, hash) {first:.2f} s, the "
+        f"same content again (hash only) {again:.2f} s: {first / again:.1f}x"
+    )
     out()
 
 

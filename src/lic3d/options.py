@@ -93,6 +93,11 @@ class LicOptions:
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
 
+    def with_gradient(self) -> LicOptions:
+        """The same options integrating ``(grad N, N)`` instead of N (gradient lighting, and
+        gradient probes)."""
+        return self if self.gradient else dataclasses.replace(self, gradient=True, _cache={})
+
     @property
     def weights(self) -> np.ndarray:
         """Kernel weights of samples j = -n..n, shape (2n + 1,)."""
@@ -364,7 +369,7 @@ def resolve_render(
     elif not isinstance(light, Light):
         raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
     if lighting == "gradient":
-        lic = dataclasses.replace(lic, gradient=True, _cache={})
+        lic = lic.with_gradient()
     return RenderOptions(
         lic,
         camera,

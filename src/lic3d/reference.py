@@ -22,8 +22,6 @@ reconstruction of the template, scaled by ``noise_scale``. Interpolation is alwa
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from scipy import ndimage
 
@@ -143,7 +141,7 @@ class _Scene:
 def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool = False):
     lic = resolve_lic(field, **lic_options)
     if gradient:
-        lic = dataclasses.replace(lic, gradient=True, _cache={})
+        lic = lic.with_gradient()
     scene = _Scene(field, lic)
     local = check_points(points) - field.origin
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))

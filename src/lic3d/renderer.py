@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import time
 from collections import Counter, OrderedDict
@@ -708,7 +707,7 @@ class Renderer:
     ):
         lic = resolve_lic(field, **lic_options)
         if gradient:
-            lic = dataclasses.replace(lic, gradient=True, _cache={})
+            lic = lic.with_gradient()
         pts = check_points(points)
         count = pts.shape[0]
         vector = trace or gradient

@@ -1,5 +1,7 @@
 """Cameras and the rays they generate (no GL)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,27 @@ def test_orbit_angles_round_trip(direction):
     cam = Camera.orbit(box, azimuth=az, elevation=el)
     unit = np.asarray(direction) / np.linalg.norm(direction)
     np.testing.assert_allclose(-cam.forward, unit, atol=1e-12)
+
+
+def test_camera_is_immutable():
+    """The basis is derived once: nothing may change the vectors it came from."""
+    position = np.array([0.0, -5.0, 1.0])
+    cam = Camera(position, (0, 0, 0))
+    position[0] = 3.0  # the caller's array is not the camera's
+    assert cam.position[0] == 0.0
+    for name in ("position", "focal_point", "view_up"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(cam, name)[0] = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cam.position = np.zeros(3)
+    moved = dataclasses.replace(cam, position=(0.0, -9.0, 0.0))
+    assert moved.distance == pytest.approx(9.0) and cam.distance == pytest.approx(np.hypot(5, 1))
+
+
+def test_field_keeps_its_own_spacing_and_origin():
+    spacing, origin = np.array([1.0, 2.0, 3.0]), np.zeros(3)
+    field = lic3d.VectorField(np.zeros((2, 2, 2, 3)), spacing=spacing, origin=origin)
+    spacing[:] = 9.0
+    origin[:] = 9.0
+    np.testing.assert_array_equal(field.spacing, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(field.origin, 0.0)

@@ -75,9 +75,12 @@ def positive(name: str, value: Any) -> float:
 
 
 def vector3(name: str, value: Any, *, positive_only: bool = False) -> np.ndarray:
-    """Return ``value`` (a scalar or 3 numbers) as a finite float64 array of shape (3,)."""
+    """Return ``value`` (a scalar or 3 numbers) as a finite float64 array of shape (3,).
+
+    Always a new array: an object that keeps it cannot be changed through the caller's array.
+    """
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be 3 real numbers; got {_show(value)}") from None
     if arr.ndim == 0:

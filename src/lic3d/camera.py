@@ -19,6 +19,9 @@ import numpy as np
 from . import _validate
 
 Projection = Literal["perspective", "orthographic"]
+#: position and focal point must be more than this fraction of their magnitude apart (float64
+#: resolves about 2e-16 of a coordinate; the margin keeps the view direction accurate to ~1e-4)
+RESOLUTION = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,9 +31,10 @@ class Camera:
     Parameters
     ----------
     position : (3,) floats
-        Eye position in world coordinates.
+        Eye position in world coordinates (any units: only ratios of lengths matter).
     focal_point : (3,) floats
-        Point looked at; must differ from ``position``.
+        Point looked at; must differ from ``position`` by more than 1e-12 of their coordinates'
+        magnitude (the float64 resolution, with a margin).
     view_up : (3,) floats, default (0, 0, 1)
         Up direction; only its part perpendicular to the view direction matters, so it must not
         be parallel to ``focal_point - position``.
@@ -40,6 +44,12 @@ class Camera:
     parallel_scale : float or None
         Half the view height in world units for the orthographic projection; default
         ``distance * tan(fov / 2)`` so that switching projection keeps the focal plane's framing.
+
+    Notes
+    -----
+    A camera is immutable: its arrays are read-only and its attributes frozen (use
+    ``dataclasses.replace(camera, position=...)`` for a changed copy), so the basis derived from
+    them can be cached.
     """
 
     position: np.ndarray
@@ -57,10 +67,17 @@ class Camera:
         _validate.choice("projection", self.projection, ("perspective", "orthographic"))
         view = foc - pos
         dist = float(np.linalg.norm(view))
-        if not dist > 0.0 or dist < 1e-12 * max(1.0, float(np.abs(pos).max())):
-            raise ValueError(
-                f"focal_point must differ from position; both are {pos.tolist()} (up to rounding)"
-            )
+        magnitude = float(max(np.abs(pos).max(), np.abs(foc).max()))
+        if not dist > RESOLUTION * magnitude:
+            if dist == 0.0:
+                reason = f"both are {pos.tolist()}"
+            else:
+                reason = (
+                    f"they are {dist:.3g} apart at coordinates of magnitude {magnitude:.3g}, "
+                    f"closer than {RESOLUTION:g} of it, where float64 cannot resolve the view "
+                    "direction (subtract an offset from the coordinates)"
+                )
+            raise ValueError(f"focal_point must differ from position; {reason}")
         forward = view / dist
         up_norm = float(np.linalg.norm(up))
         if up_norm == 0.0:
@@ -78,6 +95,8 @@ class Camera:
             scale = dist * math.tan(math.radians(fov) / 2.0)
         else:
             scale = _validate.positive("parallel_scale", scale)
+        for vector in (pos, foc, up, forward, right, true_up):
+            vector.flags.writeable = False  # the derived basis must stay true to them
         for name, value in (
             ("position", pos),
             ("focal_point", foc),

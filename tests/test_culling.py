@@ -173,7 +173,7 @@ def test_occupancy_is_conservative():
 
     scene = _Scene(field, resolve_lic(field, texture_format="rgba16f"))
     a, b = resolve_importance(field, None).value_map(tf.value_range)
-    t = np.clip(a * scene.field_at(pts)[:, 3] + b, 0, 1)
+    t = np.clip(a * scene.field_at(pts / field.length_unit)[:, 3] + b, 0, 1)
     visible = lic3d.transfer.sample_lut(tf.tables()["opacity"], t) > 0
     brick = np.minimum((pts / (8 * field.spacing)).astype(int), np.array(occ.shape[::-1]) - 1)
     assert visible.any()

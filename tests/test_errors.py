@@ -115,6 +115,11 @@ CASES = {
         lambda: Camera((1, 2, 3), (1, 2, 3)),
         r"focal_point must differ from position; both are \[1.0, 2.0, 3.0\]",
     ),
+    "camera unresolvable": (
+        lambda: Camera((1e15, -5, 0), (1e15, 0, 0)),
+        r"focal_point must differ from position; they are 5 apart at coordinates of magnitude "
+        r"1e\+15, closer than 1e-12 of it, where float64 cannot resolve the view direction",
+    ),
     "camera up zero": (
         lambda: Camera(**CAM, view_up=(0, 0, 0)),
         r"view_up must be a non-zero vector; got \[0, 0, 0\]",
@@ -255,6 +260,19 @@ CASES = {
         r"camera must be a lic3d.Camera; got str",
     ),
     "ray_step": (lambda: resolve_render(FIELD, ray_step=0), r"ray_step must be > 0; got 0"),
+    "noise_scale range": (
+        lambda: resolve_lic(FIELD, noise_scale=1e-38),
+        r"noise_scale must be between 2e-06 and 2e\+06 world units \(1e-06 to 1e\+06 times the "
+        r"field's largest extent 2\); got 1e-38",
+    ),
+    "lic_step range": (
+        lambda: resolve_lic(FIELD, lic_step=1e7),
+        r"lic_step must be between 2e-06 and 2e\+06 world units .*; got 1e\+07",
+    ),
+    "ray_step range": (
+        lambda: resolve_render(FIELD, ray_step=1e7),
+        r"ray_step must be between 2e-06 and 2e\+06 world units .*; got 1e\+07",
+    ),
     "ray_step small": (
         lambda: resolve_render(FIELD, ray_step=1e-7),
         r"ray_step must be >= 3.46e-05 .*; got 1e-07",
@@ -403,3 +421,50 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
 def test_cli_argument_messages(parse, text, pattern):
     with pytest.raises(argparse.ArgumentTypeError, match=pattern):
         parse(text)
+
+
+@pytest.mark.parametrize(
+    ("call", "pattern"),
+    [
+        (
+            lambda r: lic3d.render(FIELD, lic_stpes=3),
+            r"lic3d.render\(\) got an unexpected keyword argument 'lic_stpes'; did you mean "
+            r"'lic_steps' or 'lic_step'\? \(its options: background, camera, .*, transfer\)",
+        ),
+        (
+            lambda r: r.render(FIELD, colourmap="gray"),
+            r"Renderer.render\(\) got an unexpected keyword argument 'colourmap'; did you mean "
+            r"'colormap'\? \(its options: .*lic_volume.*progress",
+        ),
+        (
+            lambda r: r.probe(FIELD, [[0, 0, 0]], ray_step=1),
+            r"Renderer.probe\(\) got an unexpected keyword argument 'ray_step'; did you mean "
+            r"'lic_step'\? \(its options: gradient, integrator",
+        ),
+        (
+            lambda r: r.trace(FIELD, [[0, 0, 0]], gradient=True),
+            r"Renderer.trace\(\) got an unexpected keyword argument 'gradient'",
+        ),
+        (
+            lambda r: r.lic_volume(FIELD, nosie=None),
+            r"Renderer.lic_volume\(\) got an unexpected keyword argument 'nosie'; did you mean "
+            r"'noise'",
+        ),
+        (
+            lambda r: lic3d.reference.probe(FIELD, [[0, 0, 0]], steps=3),
+            r"lic3d.reference.probe\(\) got an unexpected keyword argument 'steps'",
+        ),
+        (
+            lambda r: lic3d.reference.trace(FIELD, [[0, 0, 0]], size=3),
+            r"lic3d.reference.trace\(\) got an unexpected keyword argument 'size'",
+        ),
+        (
+            lambda r: lic3d.reference.render(FIELD, culing="none"),
+            r"lic3d.reference.render\(\) got an unexpected keyword argument 'culing'; did you "
+            r"mean 'culling'",
+        ),
+    ],
+)
+def test_unknown_keywords_name_the_public_function(renderer, call, pattern):
+    with pytest.raises(TypeError, match=pattern):
+        call(renderer)

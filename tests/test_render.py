@@ -62,10 +62,11 @@ def test_long_rays_with_long_streaks_are_not_truncated(renderer):
     """llvmpipe silently ends every loop of a shader invocation after 65535 iterations in all;
     the renderer splits rays so that no sample is lost: here each of ~16000 samples takes a
     full 2 x 1000-step LIC, far beyond one invocation's budget."""
-    field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0.3, 0.2))
+    field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0.3, 0.0))
     faint = TransferFunction(opacity=[1e-3, 1e-3], density_opacity=[1.0, 1.0])
     cam = Camera((0.5, 0.5, 3.0), (0.5, 0.5, 0.0), view_up=(0, 1, 0), fov=12)
-    opts = dict(camera=cam, transfer=faint, ray_step=0.002, lic_step=1e-9, noise_scale=0.05)
+    # the shortest lic_step allowed: 1000 steps stay within the pixels' part of the domain
+    opts = dict(camera=cam, transfer=faint, ray_step=0.002, lic_step=1e-6, noise_scale=0.05)
     with lic3d.Renderer(size=(4, 4)) as r:
         frame = r.render(field, lic_steps=1000, counters=True, **opts)
     expected = lic3d.reference.render(field, size=(4, 4), lic_steps=0, **opts).stats
@@ -231,7 +232,7 @@ def test_montage_lays_out_frames():
     [
         ({"ray_step": 0}, "ray_step must be > 0"),
         ({"ray_step": 1e-9}, "ray_step must be >= .* samples along its diagonal.*; got 1e-09$"),
-        ({"noise_scale": 1e-9}, r"ray_step must be >= .*; got 1e-09 \(noise_scale, the default"),
+        ({"noise_scale": 2e-6}, r"ray_step must be >= .*; got 2e-06 \(noise_scale, the default"),
         ({"early_termination": 0}, "early_termination must be > 0"),
         ({"early_termination": 1.5}, "early_termination must be <= 1"),
         ({"background": "no-such-colour"}, "background must be None, a colour name"),

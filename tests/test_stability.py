@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 import lic3d
 from lic3d import Camera, TransferFunction, VectorField
+from lic3d.options import LENGTH_RANGE
 
 OPAQUE = TransferFunction(opacity=[1.0, 1.0], density_opacity=[1.0, 1.0])
 EMPTY = TransferFunction(opacity=[0.0, 0.0])
@@ -273,13 +274,17 @@ def test_lic_steps_extremes(renderer, tornado_small, steps):
     sane(renderer.render(tornado_small, lic_steps=steps, transfer=OPAQUE, **NOISE), "covered")
 
 
-def test_tiny_lic_step_gives_the_noise(renderer, tornado_small):
-    """A 1e-9 step does not move a float32 position: every sample is the centre's noise."""
+def test_shortest_lic_step_gives_the_noise(renderer, tornado_small):
+    """The shortest lic_step allowed (1e-6 of the extent; shorter is refused) stays within a
+    tiny fraction of a noise voxel in 10 steps: every sample is about the centre's noise."""
     points = np.random.default_rng(0).random((100, 3)) * 0.8 + 0.1
-    rho = renderer.probe(tornado_small, points, lic_step=1e-9, lic_steps=10, **NOISE)
+    h = LENGTH_RANGE[0] * tornado_small.length_unit
+    rho = renderer.probe(tornado_small, points, lic_step=h, lic_steps=10, **NOISE)
     still = renderer.probe(tornado_small, points, lic_steps=0, **NOISE)
-    np.testing.assert_allclose(rho, still, atol=1e-5)
-    sane(renderer.render(tornado_small, lic_step=1e-9, transfer=OPAQUE, **NOISE), "covered")
+    np.testing.assert_allclose(rho, still, atol=2e-2)
+    sane(renderer.render(tornado_small, lic_step=h, transfer=OPAQUE, **NOISE), "covered")
+    with pytest.raises(ValueError, match="lic_step must be between"):
+        renderer.probe(tornado_small, points, lic_step=h / 2)
 
 
 def test_lic_step_larger_than_domain(renderer, tornado_small):

@@ -159,6 +159,18 @@ class VectorField(Identified):
         return np.stack([self._origin, self._origin + self.extent])
 
     @property
+    def length_unit(self) -> float:
+        """The GPU's unit of length: the largest extent ``max(extent)``, world units.
+
+        The renderer, the probe and :mod:`lic3d.reference` work in box-local coordinates
+        ``(world - origin) / length_unit``, in which the domain is ``[0, extent / length_unit]``
+        with its largest side 1. float32 positions, steps and squared lengths then have the same
+        precision, and the same values, for data in any units: a field with spacing 1e-30 or 1e30
+        (and a camera scaled alike) renders the same image as with spacing 1.
+        """
+        return float(np.max(self.extent))
+
+    @property
     def center(self) -> np.ndarray:
         """Centre of the domain box in world coordinates."""
         return self._origin + 0.5 * self.extent

@@ -8,7 +8,9 @@ The LIC keywords (:class:`LicOptions`) have the same names and meaning in
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
+import inspect
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -39,6 +41,11 @@ MAX_RAY_SAMPLES = 100_000
 MAX_LIC_STEPS = 4096
 #: Speeds at or below this fraction of vmax count as zero: the LIC trace stops there.
 MIN_SPEED = 1e-6
+#: ``noise_scale``, ``lic_step`` and ``ray_step`` must lie within these multiples of the field's
+#: largest extent. The GPU works in float32 box-local coordinates (the largest side is 1, see
+#: :attr:`lic3d.VectorField.length_unit`), which resolve about 6e-8 of the box: a step of 1e-6
+#: moves a trace by ~17 float32 steps, and noise finer than that could only alias.
+LENGTH_RANGE = (1e-6, 1e6)
 Culling = Literal["none", "ert", "full"]
 CULLINGS: tuple[str, ...] = ("none", "ert", "full")
 EmptySpace = Literal["none", "bricks", "layers"]
@@ -169,9 +176,9 @@ def resolve_lic(
             f"got {type(noise).__name__}"
         )
     scale = default_noise_scale(field) if noise_scale is None else noise_scale
-    scale = _validate.positive("noise_scale", scale)
+    scale = field_length("noise_scale", scale, field)
     n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
-    h = scale if lic_step is None else _validate.positive("lic_step", lic_step)
+    h = scale if lic_step is None else field_length("lic_step", lic_step, field)
     _validate.choice("kernel", kernel, kernels.KERNELS)
     _validate.choice("integrator", integrator, INTEGRATORS)
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
@@ -180,6 +187,20 @@ def resolve_lic(
     return LicOptions(
         noise, scale, n, h, kernel, integrator, texture_format, interpolation, noise_format
     )
+
+
+def field_length(name: str, value, field: VectorField) -> float:
+    """Validate a length in world units: > 0 and within :data:`LENGTH_RANGE` times the field's
+    largest extent."""
+    value = _validate.positive(name, value)
+    unit = field.length_unit
+    lo, hi = LENGTH_RANGE[0] * unit, LENGTH_RANGE[1] * unit
+    if not lo <= value <= hi:
+        raise ValueError(
+            f"{name} must be between {lo:.3g} and {hi:.3g} world units ({LENGTH_RANGE[0]:g} to "
+            f"{LENGTH_RANGE[1]:g} times the field's largest extent {unit:.3g}); got {value:.3g}"
+        )
+    return value
 
 
 def check_points(points) -> np.ndarray:
@@ -342,6 +363,8 @@ def resolve_render(
             f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got "
             f"{step:.3g}{hint}"
         )
+    if ray_step is not None:
+        field_length("ray_step", step, field)  # the upper bound (the lower one is above)
     if transfer is None:
         transfer = _default_transfer(colormap)
     elif not isinstance(transfer, TransferFunction):
@@ -384,4 +407,33 @@ def resolve_render(
         resolve_importance(field, importance),
         lighting,
         light,
+    )
+
+
+def _keywords(function) -> frozenset[str]:
+    return frozenset(
+        name
+        for name, p in inspect.signature(function).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    )
+
+
+#: Keywords of the LIC (probe, trace, lic_volume, and the LIC part of a render).
+LIC_KEYWORDS: frozenset[str] = _keywords(resolve_lic)
+#: Keywords of a render, the LIC keywords included.
+RENDER_KEYWORDS: frozenset[str] = _keywords(resolve_render) | LIC_KEYWORDS
+
+
+def check_keywords(function: str, given, accepted) -> None:
+    """Raise ``TypeError`` naming the public ``function`` for a keyword it does not take, with
+    the close matches (a typo such as ``lic_stpes`` must not surface as an internal name)."""
+    unknown = sorted(set(given) - set(accepted))
+    if not unknown:
+        return
+    name = unknown[0]
+    close = difflib.get_close_matches(name, sorted(accepted), n=3)
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    raise TypeError(
+        f"{function}() got an unexpected keyword argument {name!r}{hint} (its options: "
+        f"{', '.join(sorted(accepted))})"
     )

@@ -29,8 +29,11 @@ from .field import VectorField
 from .frame import Frame, composite
 from .lighting import GRADIENT_EPS, shade
 from .options import (
+    LIC_KEYWORDS,
     MIN_SPEED,
+    RENDER_KEYWORDS,
     LicOptions,
+    check_keywords,
     check_points,
     jitter_offsets,
     resolve_lic,
@@ -42,16 +45,20 @@ __all__ = ["probe", "render", "trace"]
 
 
 class _Scene:
-    """The field and noise as the shader samples them, in local coordinates."""
+    """The field and noise as the shader samples them, in box-local coordinates
+    ``(world - origin) / field.length_unit`` (lengths below are in that unit)."""
 
     def __init__(self, field: VectorField, lic: LicOptions) -> None:
         self.texels = field.decoded(lic.texture_format)  # (nz, ny, nx, 4)
-        self.spacing = field.spacing
-        self.extent = field.extent
+        self.length_unit = unit = field.length_unit
+        self.spacing = field.spacing / unit
+        self.extent = field.extent / unit
         self.opts = lic
+        self.lic_step = lic.lic_step / unit
+        self.noise_scale = lic.noise_scale / unit
         noise = lic.noise.decoded(lic.noise_format, gradient=lic.gradient)
-        if lic.gradient:  # (grad N per voxel, N) -> per world length
-            noise = noise * np.array([1.0 / lic.noise_scale] * 3 + [1.0])
+        if lic.gradient:  # (grad N per voxel, N) -> per local length
+            noise = noise * np.array([1.0 / self.noise_scale] * 3 + [1.0])
         self.noise = noise
         tile = lic.noise_scale * lic.noise.size
         self.noise_phase = np.mod(field.origin / tile, 1.0) * lic.noise.size
@@ -65,7 +72,7 @@ class _Scene:
 
     def noise_at(self, p: np.ndarray) -> np.ndarray:
         """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4)."""
-        coords = (p / self.opts.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
+        coords = (p / self.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
         if self.noise.ndim == 3:
             return self._wrap(self.noise, coords)
         return np.stack([self._wrap(self.noise[..., c], coords) for c in range(4)], axis=-1)
@@ -113,7 +120,7 @@ class _Scene:
             idx = np.flatnonzero(alive)
             if idx.size == 0:
                 break
-            moved = self.integrate(p[idx], sign * self.opts.lic_step, k[idx])
+            moved = self.integrate(p[idx], sign * self.lic_step, k[idx])
             inside = self.in_domain(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], moved[inside]
@@ -143,7 +150,7 @@ def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool 
     if gradient:
         lic = lic.with_gradient()
     scene = _Scene(field, lic)
-    local = check_points(points) - field.origin
+    local = (check_points(points) - field.origin) / scene.length_unit
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 
@@ -154,18 +161,23 @@ def probe(field: VectorField, points, *, gradient: bool = False, **lic_options) 
     ``kernel``, ``integrator``, ``texture_format``, ``noise_format``); returns shape (N,), or
     with ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
     """
+    check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
     scene, local, v = _scene_points(field, points, lic_options, gradient)
     if not len(local):
         return np.zeros((0, 4) if gradient else 0)
-    return scene.lic(local, v)
+    rho = scene.lic(local, v)
+    if gradient:
+        rho[:, :3] /= scene.length_unit  # per local length -> per world length
+    return rho
 
 
 def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
     """Forward streamline end points and step counts, as :meth:`lic3d.Renderer.trace`."""
+    check_keywords("lic3d.reference.trace", lic_options, LIC_KEYWORDS)
     scene, local, v = _scene_points(field, points, lic_options)
     zeros = np.zeros(len(local))
     end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy())
-    return end + field.origin, steps
+    return end * scene.length_unit + field.origin, steps
 
 
 def _interpolate(volume: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -189,17 +201,18 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     """
     from . import _validate
 
+    check_keywords("lic3d.reference.render", options, RENDER_KEYWORDS | {"size"})
     width, height = _validate.size2("size", size)
     opts = resolve_render(field, camera=camera, **options)
     scene = _Scene(field, opts.lic)
     cam = opts.camera
     q, d, t_eye = cam.rays(width, height)
-    q = (q - field.origin).reshape(-1, 3)
+    q = ((q - field.origin) / scene.length_unit).reshape(-1, 3)
     d = d.reshape(-1, 3)
-    t_eye = t_eye.reshape(-1)
+    t_eye = t_eye.reshape(-1) / scene.length_unit
     safe = np.where(np.abs(d) < 1e-20, 1e-20, d)
     ta = (0.0 - q) / safe
-    tb = (field.extent - q) / safe
+    tb = (scene.extent - q) / safe
     t0 = np.maximum(np.minimum(ta, tb).max(axis=-1), t_eye)
     t1 = np.maximum(ta, tb).min(axis=-1)
     if opts.jitter:
@@ -208,7 +221,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         u = jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
     else:
         u = np.zeros(width * height)
-    step = opts.ray_step
+    step = opts.ray_step / scene.length_unit
     with np.errstate(invalid="ignore"):
         count = np.where(t0 <= t1, np.floor((t1 - t0) / step - u) + 1.0, 0.0)
     count = np.clip(count, 0, opts.max_samples(field)).astype(np.int64)
@@ -217,7 +230,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
     stored = importance.values.astype(np.float64) if importance.is_volume else None
     if opts.lighting == "gradient":
-        eps = GRADIENT_EPS * opts.lic.noise.scales(gradient=True)[1] / opts.lic.noise_scale
+        eps = GRADIENT_EPS * opts.lic.noise.scales(gradient=True)[1] / scene.noise_scale
     inv_std = 1.0 / opts.lic.rho_std
     acc = np.zeros((width * height, 4))
     alive = count > 0
@@ -229,7 +242,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         ray_samples += idx.size
         p = q[idx] + (t0[idx] + (i + u[idx]) * step)[:, None] * d[idx]
         f = scene.field_at(p)
-        s = f[:, 3] if stored is None else _interpolate(stored, p / field.spacing)
+        s = f[:, 3] if stored is None else _interpolate(stored, p / scene.spacing)
         t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
         a_imp = sample_lut(tables["opacity"], t)
         lit = a_imp > 0.0 if opts.culling == "full" else np.ones(a_imp.shape, dtype=bool)

@@ -22,9 +22,12 @@ from .noise import NOISE_GL_DTYPES
 from .options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
+    LIC_KEYWORDS,
     MIN_SPEED,
+    RENDER_KEYWORDS,
     LicOptions,
     RenderOptions,
+    check_keywords,
     check_points,
     jitter_offsets,
     resolve_lic,
@@ -53,6 +56,7 @@ _UNITS = {
 SOFTWARE_LOOP_BUDGET = 65000
 _PROBE_WIDTH = 1024
 _COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
+_RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
 
 
 @dataclass(frozen=True)
@@ -443,20 +447,23 @@ class Renderer:
         noise_tex, (s_n, s_g) = self._noise_texture(lic)
         noise_tex.use(_UNITS["u_noise"])
         self._kernel_texture(lic).use(_UNITS["u_kernel"])
-        g = s_g / lic.noise_scale
+        # every length the GPU sees is in box-local units (world - origin) / unit
+        unit = field.length_unit
+        g = s_g * unit / lic.noise_scale  # gradient per local length
         _set(program, "u_noise_decode", (g, g, g, s_n))
         _set(program, "u_gradient_eps", GRADIENT_EPS * g)
         nodes = field.nodes.astype(np.float64)
-        _set(program, "u_field_scale", tuple(1.0 / (field.spacing * nodes)))
+        spacing = field.spacing / unit
+        _set(program, "u_field_scale", tuple(1.0 / (spacing * nodes)))
         _set(program, "u_field_offset", tuple(0.5 / nodes))
-        _set(program, "u_extent", tuple(field.extent))
-        _set(program, "u_field_inv_spacing", tuple(1.0 / field.spacing))
+        _set(program, "u_extent", tuple(field.extent / unit))
+        _set(program, "u_field_inv_spacing", tuple(1.0 / spacing))
         _set(program, "u_noise_size", float(lic.noise.size))
-        inv_tile = 1.0 / (lic.noise_scale * lic.noise.size)
-        _set(program, "u_noise_inv_tile", inv_tile)
-        _set(program, "u_noise_offset", tuple(np.mod(field.origin * inv_tile, 1.0)))
+        tile = lic.noise_scale * lic.noise.size
+        _set(program, "u_noise_inv_tile", unit / tile)
+        _set(program, "u_noise_offset", tuple(np.mod(field.origin / tile, 1.0)))
         _set(program, "u_lic_steps", lic.lic_steps)
-        _set(program, "u_lic_step", lic.lic_step)
+        _set(program, "u_lic_step", lic.lic_step / unit)
 
     def samples_per_pass(self, lic_steps: int, max_samples: int) -> int:
         """Ray samples per pass: all of them, unless the driver caps loop iterations.
@@ -512,6 +519,7 @@ class Renderer:
         Frame
         """
         start = time.perf_counter()
+        check_keywords("Renderer.render", options, _RENDER_CALL)
         uploads_before = self.uploads.copy()
         opts = resolve_render(field, camera=camera, **options)
         if lic_volume is not None and opts.lighting != "none":
@@ -561,7 +569,7 @@ class Renderer:
             self.uploads["lic_volume"] += 1
         if opts.empty_space == "bricks":
             self._brick_texture(field, opts).use(_UNITS["u_bricks"])
-            _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing))
+            _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing / field.length_unit))
         width, height = self.size
         max_samples = opts.max_samples(field)
         # a precomputed LIC volume runs no LIC loop: only the ray loop counts against the budget
@@ -619,19 +627,19 @@ class Renderer:
         width, height = self.size
         cam = opts.camera
         half_w, half_h = cam.half_extent(width / height)
-        origin = field.origin
+        origin, unit = field.origin, field.length_unit
         textures = self._transfer_textures(opts.transfer)
         for name, tex in textures.items():
             tex.use(_UNITS[f"u_{name}"])
         self._jitter.use(_UNITS["u_jitter"])
         _set(program, "u_viewport", (float(width), float(height)))
-        _set(program, "u_focal", tuple(cam.focal_point - origin))
-        _set(program, "u_eye", tuple(cam.position - origin))
-        _set(program, "u_half_right", tuple(cam.right * half_w))
-        _set(program, "u_half_up", tuple(cam.up * half_h))
+        _set(program, "u_focal", tuple((cam.focal_point - origin) / unit))
+        _set(program, "u_eye", tuple((cam.position - origin) / unit))
+        _set(program, "u_half_right", tuple(cam.right * (half_w / unit)))
+        _set(program, "u_half_up", tuple(cam.up * (half_h / unit)))
         _set(program, "u_forward", tuple(cam.forward))
-        _set(program, "u_eye_distance", cam.distance)
-        _set(program, "u_ray_step", opts.ray_step)
+        _set(program, "u_eye_distance", cam.distance / unit)
+        _set(program, "u_ray_step", opts.ray_step / unit)
         _set(program, "u_max_samples", opts.max_samples(field))
         importance = opts.importance
         _set(program, "u_mag_map", importance.value_map(opts.transfer.value_range))
@@ -669,9 +677,13 @@ class Renderer:
             rho at each point (unnormalised: the noise has unit variance before the LIC); with
             ``gradient`` the columns are ``(G_x, G_y, G_z, rho)``.
         """
+        check_keywords("Renderer.probe", lic_options, LIC_KEYWORDS | {"gradient"})
         if not isinstance(gradient, bool):
             raise ValueError(f"gradient must be True or False; got {gradient!r}")
-        return self._points_pass(field, points, lic_options, trace=False, gradient=gradient)
+        out = self._points_pass(field, points, lic_options, trace=False, gradient=gradient)
+        if gradient:
+            out[:, :3] /= field.length_unit  # per local length -> per world length
+        return out
 
     def lic_volume(self, field: VectorField, **lic_options) -> np.ndarray:
         """rho at every node of the field, shape (nz, ny, nx), float64 (see :meth:`probe`).
@@ -680,6 +692,7 @@ class Renderer:
         ``render(field, lic_volume=...)``): its cost grows with the number of nodes, not with
         what the image shows.
         """
+        check_keywords("Renderer.lic_volume", lic_options, LIC_KEYWORDS)
         nz, ny, nx = field.shape
         z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
         nodes = np.column_stack([x.ravel(), y.ravel(), z.ravel()]) * field.spacing + field.origin
@@ -698,8 +711,9 @@ class Renderer:
         steps : ndarray, shape (N,), int
             Steps taken (``lic_steps`` unless the trace stopped early).
         """
+        check_keywords("Renderer.trace", lic_options, LIC_KEYWORDS)
         out = self._points_pass(field, points, lic_options, trace=True)
-        return out[:, :3] + field.origin, np.rint(out[:, 3]).astype(np.int64)
+        return out[:, :3] * field.length_unit + field.origin, np.rint(out[:, 3]).astype(np.int64)
 
     @_current
     def _points_pass(
@@ -735,7 +749,7 @@ class Renderer:
         program, vao = self._program(variant)
         self._bind_lic(program, field, lic)
         local = np.zeros((count, 4), dtype=np.float32)
-        local[:, :3] = pts - field.origin
+        local[:, :3] = (pts - field.origin) / field.length_unit
         buffer = ctx.buffer(local.tobytes())
         try:
             buffer.bind_to_storage_buffer(1)
@@ -748,7 +762,9 @@ class Renderer:
             buffer.release()
         self.check_error()
         values = np.frombuffer(raw, dtype=np.float32).reshape(-1, comps)[:count]
-        return values.astype(np.float64) if vector else values[:, 0].astype(np.float64)
+        if not vector:
+            return values[:, 0].astype(np.float64)
+        return values.astype(np.float64)
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:
@@ -767,5 +783,6 @@ def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Fr
     **options
         See :meth:`Renderer.render`.
     """
+    check_keywords("lic3d.render", options, _RENDER_CALL | {"size"})
     with Renderer(size=size) as renderer:
         return renderer.render(field, camera=camera, **options)

@@ -371,6 +371,21 @@ CASES = {
         lambda: lic3d.frame.montage([lic3d.Frame(np.zeros((2, 2, 4)))], columns=0),
         r"columns must be an integer >= 1; got 0",
     ),
+    # Frame.save (checked before anything is written)
+    "save suffix": (
+        lambda: lic3d.Frame(np.zeros((2, 2, 4))).save("x.gif"),
+        r"path must end in one of \.png, \.tif, \.tiff, \.webp, \.jpg, \.jpeg, \.bmp \(the image "
+        r"format\); got 'x.gif'",
+    ),
+    "save format": (
+        lambda: lic3d.Frame(np.zeros((2, 2, 4))).save("x.png", format="GIF"),
+        r"format must be None or one of BMP, JPEG, PNG, TIFF, WEBP; got 'GIF'",
+    ),
+    "save background": (
+        lambda: lic3d.Frame(np.zeros((2, 2, 4))).save("x.jpg", background=(1, 1, 1, 0.5)),
+        r"background must be an opaque colour to save as JPEG, which has no alpha channel; got "
+        r"\(1, 1, 1, 0.5\) \(save as .png to keep transparency\)",
+    ),
 }
 
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
+import secrets
+import stat
 from typing import Any
 
 import numpy as np
@@ -20,6 +23,77 @@ def composite(premultiplied: np.ndarray, background) -> np.ndarray:
     visible = alpha > 0
     rgb = np.where(visible, out[..., :3] / np.where(visible, alpha, 1.0), 0.0)
     return np.concatenate([np.clip(rgb, 0.0, 1.0), alpha], axis=-1).astype(np.float32)
+
+
+#: File suffixes :meth:`Frame.save` writes, and their Pillow formats (WebP where Pillow has it).
+SAVE_FORMATS = {
+    ".png": "PNG",
+    ".tif": "TIFF",
+    ".tiff": "TIFF",
+    ".webp": "WEBP",
+    ".jpg": "JPEG",
+    ".jpeg": "JPEG",
+    ".bmp": "BMP",
+}
+#: Formats that keep the alpha channel; the others get a background behind transparent pixels.
+ALPHA_FORMATS = ("PNG", "TIFF", "WEBP")
+
+
+def save_suffixes() -> tuple[str, ...]:
+    """The suffixes of :data:`SAVE_FORMATS` whose format this Pillow can write."""
+    Image.init()
+    return tuple(s for s, f in SAVE_FORMATS.items() if f in Image.SAVE)
+
+
+def image_format(path: str | os.PathLike, name: str = "path", format: str | None = None) -> str:
+    """The Pillow format :meth:`Frame.save` writes ``path`` in: ``format`` if given (a name of
+    :data:`SAVE_FORMATS`, any case), else from the suffix of ``path`` (any case).
+
+    Raises ``ValueError`` naming ``name`` and the supported suffixes for any other suffix.
+    """
+    if format is not None:
+        names = sorted({SAVE_FORMATS[s] for s in save_suffixes()})
+        if not isinstance(format, str) or format.upper() not in names:
+            raise ValueError(f"format must be None or one of {', '.join(names)}; got {format!r}")
+        return format.upper()
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix not in save_suffixes():
+        raise ValueError(
+            f"{name} must end in one of {', '.join(save_suffixes())} (the image format); "
+            f"got {os.fspath(path)!r}"
+        )
+    return SAVE_FORMATS[suffix]
+
+
+def _replace_atomically(path: str | os.PathLike, write) -> None:
+    """Call ``write(file)`` on a new file next to ``path``, then rename it onto ``path``.
+
+    A failed write removes the new file and leaves ``path`` as it was. The file gets the mode an
+    ordinary ``open(path, "wb")`` would give it: that of the file it replaces, else 0o666 less
+    the umask. A symbolic link at ``path`` stays and the file it points to is replaced.
+    """
+    target = os.path.realpath(os.fspath(path))
+    directory, base = os.path.split(target)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    while True:
+        temporary = os.path.join(directory, f".{base}.{secrets.token_hex(4)}.tmp")
+        try:
+            fd = os.open(temporary, flags, 0o666)
+            break
+        except FileExistsError:  # pragma: no cover - 1 in 4 billion
+            continue
+    try:
+        with os.fdopen(fd, "wb") as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        with contextlib.suppress(FileNotFoundError):
+            os.chmod(temporary, stat.S_IMODE(os.stat(target).st_mode))
+        os.replace(temporary, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        raise
 
 
 def to_uint8(pixels: np.ndarray) -> np.ndarray:
@@ -68,9 +142,56 @@ class Frame:
         """The frame as a Pillow RGBA image."""
         return Image.fromarray(self.rgba)
 
-    def save(self, path: str | os.PathLike, **kwargs) -> None:
-        """Write the image; the format follows the file name (PNG keeps the alpha channel)."""
-        self.to_image().save(path, **kwargs)
+    def save(
+        self, path: str | os.PathLike, *, background=None, format: str | None = None, **kwargs
+    ) -> None:
+        """Write the image to a file; the format follows the file name's suffix.
+
+        PNG (``.png``), TIFF (``.tif``, ``.tiff``) and WebP (``.webp``) keep the alpha channel;
+        JPEG (``.jpg``, ``.jpeg``) and BMP (``.bmp``) have none, so the frame is composited over
+        a background and written as RGB. The file is written next to ``path`` and renamed onto
+        it, so a failed save (a full disk, say) leaves no truncated image and any earlier file
+        at ``path`` stays as it was.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File name; its suffix (any case) picks the format, see :data:`SAVE_FORMATS`.
+        background : None, colour name, ``"#rrggbb"`` or 3-4 floats in [0, 1]
+            What transparent pixels are composited over. ``None`` (default): nothing in formats
+            with alpha, black in JPEG and BMP. A colour is used in every format (a PNG saved
+            over an opaque colour is opaque); JPEG and BMP need an opaque one.
+        format : {"PNG", "TIFF", "WEBP", "JPEG", "BMP"}, optional
+            The format whatever the suffix (any case).
+        **kwargs
+            Passed to Pillow's ``Image.save`` (e.g. ``quality=95`` for JPEG,
+            ``lossless=True`` for WebP).
+
+        Raises
+        ------
+        ValueError
+            For any other suffix or format, or a background that is not opaque for JPEG or BMP.
+        OSError
+            When the file cannot be written; ``path`` is then unchanged.
+        """
+        from .options import resolve_background
+
+        fmt = image_format(path, format=format)
+        keeps_alpha = fmt in ALPHA_FORMATS
+        image = self.to_image()
+        if background is not None or not keeps_alpha:
+            bg = resolve_background("black" if background is None else background)
+            if not keeps_alpha and bg[3] < 1.0:
+                raise ValueError(
+                    f"background must be an opaque colour to save as {fmt}, which has no alpha "
+                    f"channel; got {background!r} (save as .png to keep transparency)"
+                )
+            premultiplied = self.pixels.copy()
+            premultiplied[..., :3] *= premultiplied[..., 3:]
+            image = Image.fromarray(to_uint8(composite(premultiplied, bg)))
+        if not keeps_alpha:
+            image = image.convert("RGB")
+        _replace_atomically(path, lambda file: image.save(file, format=fmt, **kwargs))
 
     def _repr_png_(self) -> bytes:
         buf = io.BytesIO()

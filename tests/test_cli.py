@@ -1,15 +1,359 @@
-"""Frame.save: formats without alpha and atomic writes."""
+"""The command line's error handling: one line on stderr, exit status 2, output checked first.
+
+Also :meth:`lic3d.Frame.save`: formats without alpha and atomic writes.
+"""
 
 from __future__ import annotations
 
 import errno
 import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
+import moderngl
 import numpy as np
 import pytest
 from PIL import Image
 
 import lic3d
+from lic3d import cli
+from lic3d.gl import GLUnavailableError, ShaderCompileError
+from lic3d.gl.context import INSTALL_HINT
+
+TINY = ["render", "rotation", "--shape", "6", "--size", "12", "--lic-steps", "2"]
+
+
+def _one_error_line(capsys) -> str:
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("lic3d"), err
+    return lines[0]
+
+
+@pytest.fixture
+def no_loading(monkeypatch):
+    """Fail the test if the CLI gets as far as loading or rendering the field."""
+
+    def load(args):
+        raise AssertionError("the field was loaded before the options were checked")
+
+    monkeypatch.setattr(cli, "_load_field", load)
+
+
+# -- the output path is checked before anything is loaded or rendered ------------------------------
+@pytest.mark.parametrize(
+    ("out", "pattern"),
+    [
+        ("missing/x.png", "--out directory '{tmp}/missing' does not exist"),
+        ("file.txt/x.png", "--out directory '{tmp}/file.txt' is not a directory"),
+        (".", "--out must be a file name, not the directory '{tmp}/.'"),
+        ("x.foo", "--out must end in one of .png, .tif, .tiff, .webp, .jpg, .jpeg, .bmp"),
+        ("x", "--out must end in one of .png"),
+        ("x.gif", "got '{tmp}/x.gif'"),
+    ],
+)
+def test_bad_out_is_one_line_before_rendering(tmp_path, capsys, no_loading, out, pattern):
+    (tmp_path / "file.txt").write_text("not a directory")
+    assert cli.main(["render", "tornado", "--out", f"{tmp_path}/{out}"]) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith("lic3d: error: --out "), line
+    assert pattern.format(tmp=tmp_path) in line
+
+
+def test_unwritable_out_directory_is_found_by_creating_a_file(tmp_path, capsys, monkeypatch):
+    """As root, os.access says a read-only directory is writable: the check creates a file."""
+    real = tempfile.TemporaryFile
+
+    def refuse(*args, dir=None, **kwargs):
+        if dir is not None and Path(dir) == tmp_path:
+            raise PermissionError(errno.EACCES, "Permission denied", str(tmp_path))
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "TemporaryFile", refuse)
+    monkeypatch.setattr(os, "access", lambda *args, **kwargs: True)
+    monkeypatch.setattr(cli, "_load_field", lambda args: pytest.fail("loaded the field"))
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "x.png")]) == 2
+    line = _one_error_line(capsys)
+    assert (
+        line
+        == f"lic3d: error: --out directory {str(tmp_path)!r} is not writable (Permission denied)"
+    )
+
+
+def test_out_onto_something_not_a_file_is_refused(tmp_path, capsys, no_loading):
+    """A FIFO (or device) named like an image is not replaced by the rename of the save."""
+    os.mkfifo(tmp_path / "pipe.png")
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "pipe.png")]) == 2
+    line = _one_error_line(capsys)
+    assert (
+        line
+        == f"lic3d: error: --out {str(tmp_path / 'pipe.png')!r} exists and is not a regular file"
+    )
+
+
+def test_transparent_background_needs_an_alpha_format(tmp_path, capsys, no_loading):
+    for background in ("none", "#ff000080"):
+        argv = ["render", "tornado", "--out", str(tmp_path / "x.jpg"), "--background", background]
+        assert cli.main(argv) == 2
+        line = _one_error_line(capsys)
+        assert line == (
+            f"lic3d: error: --out {str(tmp_path / 'x.jpg')!r} is JPEG, which has no alpha "
+            f"channel, so --background must be an opaque colour; got {background!r} (give a "
+            f"colour such as 'black', or a .png, .tif, .tiff, .webp name)"
+        )
+
+
+def test_jpeg_and_bmp_output_are_composited_over_the_background(tmp_path, capsys):
+    for name, background, colour in [
+        ("x.jpg", "black", (0, 0, 0)),
+        ("y.jpeg", "white", (255, 255, 255)),
+        ("z.bmp", "#00ff00", (0, 255, 0)),
+    ]:
+        out = tmp_path / name
+        argv = [*TINY, "--out", str(out), "--background", background, "--azimuth", "0"]
+        # look past the field's edge: the corners show the background
+        assert cli.main([*argv, "--distance", "30", "-q"]) == 0, capsys.readouterr().err
+        with Image.open(out) as image:
+            assert image.mode == "RGB" and image.size == (12, 12)
+            assert image.format == ("BMP" if name.endswith("bmp") else "JPEG")
+            corner = np.asarray(image)[0, 0].astype(int)
+        np.testing.assert_allclose(corner, colour, atol=8)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.jpg", "y.jpeg", "z.bmp"]
+
+
+# -- every error is one line, exit status 2 --------------------------------------------------------
+SHADER_ERROR = (
+    "compiling fullscreen.vert + raycast.frag with defines {'LIGHTING': 1} failed:\n"
+    "0:12(3): error: `foo' undeclared\n--- raycast.frag ---\n   1 | #version 430\n   2 | void main"
+)
+
+
+@pytest.mark.parametrize(
+    ("exc", "status", "expected"),
+    [
+        (ValueError("first line\nsecond line"), 2, "lic3d: error: first line second line"),
+        (
+            FileNotFoundError(errno.ENOENT, "No such file or directory", "f.npy"),
+            2,
+            "lic3d: error: [Errno 2] No such file or directory: 'f.npy'",
+        ),
+        (
+            OSError(errno.ENOSPC, "No space left on device"),
+            2,
+            "lic3d: error: [Errno 28] No space left on device",
+        ),
+        (
+            MemoryError("Unable to allocate 8.00 GiB for an array with shape (1024, 1024, 1024)"),
+            2,
+            "lic3d: error: out of memory: Unable to allocate 8.00 GiB for an array with shape "
+            "(1024, 1024, 1024) (try a smaller --shape or --size)",
+        ),
+        (MemoryError(), 2, "lic3d: error: out of memory (try a smaller --shape or --size)"),
+        (
+            GLUnavailableError(f"{INSTALL_HINT}\n(underlying error: no EGL display)"),
+            2,
+            f"lic3d: error: {INSTALL_HINT} (underlying error: no EGL display)",
+        ),
+        (
+            ShaderCompileError(SHADER_ERROR),
+            2,
+            "lic3d: error: compiling fullscreen.vert + raycast.frag with defines {'LIGHTING': 1} "
+            "failed: 0:12(3): error: `foo' undeclared (rerun with --traceback for the shader "
+            "source)",
+        ),
+        (RuntimeError("GL error 1282"), 2, "lic3d: error: GL error 1282"),
+        (moderngl.Error("out of GPU memory"), 2, "lic3d: error: out of GPU memory"),
+        (
+            TypeError("unsupported operand"),
+            2,
+            "lic3d: error: unexpected TypeError: unsupported operand (rerun with --traceback or "
+            "LIC3D_TRACEBACK=1 for the details)",
+        ),
+        (KeyboardInterrupt(), 130, "lic3d: interrupted"),
+    ],
+    ids=lambda v: type(v).__name__ if isinstance(v, BaseException) else None,
+)
+def test_every_error_is_one_line(tmp_path, capsys, monkeypatch, exc, status, expected):
+    def fail(args):
+        raise exc
+
+    monkeypatch.delenv("LIC3D_TRACEBACK", raising=False)
+    monkeypatch.setattr(cli, "_render", fail)
+    monkeypatch.setattr(cli, "_info", lambda: fail(None))
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "x.png")]) == status
+    assert _one_error_line(capsys) == expected
+    assert cli.main(["info"]) == status
+    assert _one_error_line(capsys) == expected
+
+
+def test_empty_messages_name_the_exception(capsys, monkeypatch):
+    def fail():
+        raise RuntimeError()
+
+    monkeypatch.setattr(cli, "_info", fail)
+    assert cli.main(["info"]) == 2
+    assert _one_error_line(capsys) == "lic3d: error: RuntimeError"
+
+
+@pytest.mark.parametrize("how", ["option", "option after the command", "environment"])
+def test_traceback_on_request(tmp_path, capsys, monkeypatch, how):
+    def fail(args):
+        raise ValueError("deep down")
+
+    monkeypatch.setattr(cli, "_render", fail)
+    monkeypatch.delenv("LIC3D_TRACEBACK", raising=False)
+    argv = ["render", "tornado", "--out", str(tmp_path / "x.png")]
+    if how == "option":
+        argv.insert(0, "--traceback")
+    elif how == "option after the command":
+        argv.append("--traceback")
+    else:
+        monkeypatch.setenv("LIC3D_TRACEBACK", "1")
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):")
+    assert "ValueError: deep down" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (
+            [],
+            "lic3d: error: the following arguments are required: command (see lic3d --help)",
+        ),
+        (
+            ["draw"],
+            "lic3d: error: argument command: invalid choice: 'draw' (choose from 'render', 'info')",
+        ),
+        (
+            ["render"],
+            "lic3d render: error: the following arguments are required: source, --out/-o "
+            "(see lic3d render --help)",
+        ),
+        (
+            ["render", "tornado", "-o", "x.png", "--size", "0x"],
+            "lic3d render: error: argument --size: size must be N or WxH (512, 640x480); got '0x' "
+            "(see lic3d render --help)",
+        ),
+        (
+            ["render", "tornado", "-o", "x.png", "--integrator", "rk5"],
+            "lic3d render: error: argument --integrator: invalid choice: 'rk5'",
+        ),
+        (
+            ["render", "tornado", "-o", "x.png", "--lic-steps", "many"],
+            "lic3d render: error: argument --lic-steps: invalid int value: 'many'",
+        ),
+        (
+            ["render", "tornado", "-o", "x.png", "--colour", "red"],
+            "lic3d render: error: unrecognized arguments: --colour red (see lic3d render --help)",
+        ),
+        (["info", "--verbose"], "lic3d info: error: unrecognized arguments: --verbose"),
+    ],
+)
+def test_usage_errors_are_one_line(capsys, argv, expected):
+    assert cli.main(argv) == 2
+    assert _one_error_line(capsys).startswith(expected)
+
+
+def test_help_returns_zero(capsys):
+    assert cli.main(["render", "--help"]) == 0
+    assert "usage: lic3d render" in capsys.readouterr().out
+
+
+# -- numeric options are checked before loading, by their --option name ----------------------------
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--shape", "1"], "--shape must be an integer in [2, 4096]; got 1"),
+        (["--size", "20000x10"], "--size[0] (width) must be an integer in [1, 16384]; got 20000"),
+        (["--lic-steps", "-1"], "--lic-steps must be an integer in [0, 4096]; got -1"),
+        (["--lic-steps", "5000"], "--lic-steps must be an integer in [0, 4096]; got 5000"),
+        (["--lic-step", "0"], "--lic-step must be > 0; got 0"),
+        (["--noise-scale", "0"], "--noise-scale must be > 0; got 0"),
+        (["--noise-scale", "nan"], "--noise-scale must be finite; got nan"),
+        (["--ray-step=-inf"], "--ray-step must be finite; got -inf"),
+        (["--ray-step", "-1"], "--ray-step must be > 0; got -1"),
+        (["--time", "inf"], "--time must be finite; got inf"),
+        (["--azimuth", "nan"], "--azimuth must be finite; got nan"),
+        (["--elevation", "91"], "--elevation must be <= 90; got 91"),
+        (["--fov", "0"], "--fov must be > 0; got 0"),
+        (["--distance", "0"], "--distance must be > 0; got 0"),
+        (["--colormap", "nope"], "--colormap must be one of magma"),
+        (
+            ["--background", "nope"],
+            "--background must be 'none', a colour name such as 'black' or '#rrggbb'; got 'nope'",
+        ),
+    ],
+)
+def test_numeric_options_are_checked_before_loading(tmp_path, capsys, no_loading, args, expected):
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "x.png"), *args]) == 2
+    assert _one_error_line(capsys).startswith(f"lic3d: error: {expected}")
+
+
+@pytest.mark.parametrize(
+    ("option", "text", "expected"),
+    [
+        ("--spacing", "1,nan,1", "argument --spacing: must be finite numbers; got '1,nan,1'"),
+        ("--spacing", "0,1,1", "argument --spacing: must be > 0; got '0,1,1'"),
+        ("--origin", "inf", "argument --origin: must be finite numbers; got 'inf'"),
+    ],
+)
+def test_file_geometry_options(tmp_path, capsys, option, text, expected):
+    np.save(tmp_path / "f.npy", np.zeros((2, 2, 2, 3), np.float32))
+    argv = ["render", str(tmp_path / "f.npy"), "--out", str(tmp_path / "x.png"), option, text]
+    assert cli.main(argv) == 2
+    assert expected in _one_error_line(capsys)
+
+
+def test_field_dependent_limits_name_the_option(tmp_path, capsys):
+    argv = [*TINY, "--out", str(tmp_path / "x.png"), "-q"]
+    assert cli.main([*argv, "--noise-scale", "1e-6"]) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith("lic3d: error: --ray-step must be >= "), line
+    assert line.endswith("(--noise-scale, the default: pass a larger one)"), line
+    assert not list(tmp_path.iterdir())
+
+
+# -- progress --------------------------------------------------------------------------------------
+def test_progress_on_a_tty_and_errors_after_it(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    out = tmp_path / "x.png"
+    assert cli.main([*TINY, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "\rrendering 100%\n" in err and f"wrote {out} (12x12" in err
+
+    def render(self, field, *, progress, **options):
+        progress(1, 2)
+        raise MemoryError()
+
+    monkeypatch.setattr(lic3d.Renderer, "render", render)
+    assert cli.main([*TINY, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err == "\rrendering  50%\nlic3d: error: out of memory (try a smaller --shape or --size)\n"
+    )
+
+
+# -- the module entry point ------------------------------------------------------------------------
+def test_module_entry_point_prints_one_line_and_exits_2(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}
+    env.pop("LIC3D_TRACEBACK", None)
+    for argv in (
+        ["render", "tornado", "--out", str(tmp_path / "missing" / "x.png")],
+        ["render", "tornado", "--size", "0"],
+    ):
+        result = subprocess.run(
+            [sys.executable, "-m", "lic3d", *argv], capture_output=True, text=True, env=env
+        )
+        assert result.returncode == 2, result.stderr
+        assert result.stdout == "" and "Traceback" not in result.stderr
+        assert len(result.stderr.splitlines()) == 1, result.stderr
 
 
 # -- Frame.save ------------------------------------------------------------------------------------

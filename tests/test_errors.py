@@ -386,7 +386,51 @@ CASES = {
         r"background must be an opaque colour to save as JPEG, which has no alpha channel; got "
         r"\(1, 1, 1, 0.5\) \(save as .png to keep transparency\)",
     ),
+    # the command line: options (before loading) and --out (before rendering)
+    "cli shape": (
+        lambda: cli._check_options(_cli_args("--shape", "1")),
+        r"--shape must be an integer in \[2, 4096\]; got 1",
+    ),
+    "cli camera": (
+        lambda: cli._check_options(_cli_args("--fov", "180")),
+        r"--fov must be <= 179; got 180",
+    ),
+    "cli lic": (
+        lambda: cli._check_options(_cli_args("--lic-step", "-1")),
+        r"--lic-step must be > 0; got -1",
+    ),
+    "cli background": (
+        lambda: cli._check_options(_cli_args("--background", "transparent")),
+        r"--background must be 'none', a colour name such as 'black' or '#rrggbb'; got "
+        r"'transparent'",
+    ),
+    "cli out directory": (
+        lambda: cli._check_output(".", "black"),
+        r"--out must be a file name, not the directory '\.'",
+    ),
+    "cli out suffix": (
+        lambda: cli._check_output("x.svg", "black"),
+        r"--out must end in one of \.png, .* \(the image format\); got 'x.svg'",
+    ),
+    "cli out alpha": (
+        lambda: cli._check_output("x.jpg", "none"),
+        r"--out 'x.jpg' is JPEG, which has no alpha channel, so --background must be an opaque "
+        r"colour; got 'none' \(give a colour such as 'black', or a \.png, \.tif, \.tiff, \.webp "
+        r"name\)",
+    ),
+    "cli out parent": (
+        lambda: cli._check_output("no/such/directory/x.png", "black"),
+        r"--out directory 'no/such/directory' does not exist",
+    ),
+    "cli out parent file": (
+        lambda: cli._check_output(f"{lic3d.__file__}/x.png", "black"),
+        r"--out directory '.*__init__.py' is not a directory",
+    ),
 }
+
+
+def _cli_args(*options):
+    return cli._parser().parse_args(["render", "tornado", "-o", "x.png", *options])
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -413,6 +457,8 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
         (cli._size, "3x4x5", r"size must be N or WxH with positive N; got '3x4x5'"),
         (cli._floats3, "1,2", r"expected 1 or 3 comma-separated numbers; got '1,2'"),
         (cli._floats3, "a", r"expected 1 or 3 comma-separated numbers; got 'a'"),
+        (cli._floats3, "1,inf,1", r"must be finite numbers; got '1,inf,1'"),
+        (cli._spacing, "1,-1,1", r"must be > 0; got '1,-1,1'"),
     ],
 )
 def test_cli_argument_messages(parse, text, pattern):

@@ -140,9 +140,9 @@ def test_cli_render_npy_and_errors(tmp_path, capsys):
     assert cli.main(["render", str(tmp_path / "missing.npy"), "--out", str(out)]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert cli.main(["render", "tornado", "--out", str(out), "--lic-steps", "-1"]) == 2
-    assert "lic_steps must be" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        cli.main(["render", "tornado", "--out", str(out), "--size", "0x"])
+    assert "--lic-steps must be" in capsys.readouterr().err
+    assert cli.main(["render", "tornado", "--out", str(out), "--size", "0x"]) == 2
+    assert "argument --size: size must be N or WxH" in capsys.readouterr().err
 
 
 def test_cli_info_and_module_entry_point():

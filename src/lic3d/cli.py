@@ -1,19 +1,34 @@
-"""The ``lic3d`` command line: ``lic3d render ...`` and ``lic3d info``."""
+"""The ``lic3d`` command line: ``lic3d render ...`` and ``lic3d info``.
+
+Every error is one line on stderr, ``lic3d: error: ...``, and exit status 2 (130 for Ctrl-C);
+``--traceback`` or the environment variable ``LIC3D_TRACEBACK=1`` prints the traceback instead.
+The output path and the numeric options are checked before anything is loaded or rendered.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import re
 import sys
+import tempfile
 import time
+import traceback
 from pathlib import Path
 
-from . import datasets, io, noise
+import moderngl
+import numpy as np
+
+from . import _validate, datasets, io, noise, transfer
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
+from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
+from .gl import ShaderCompileError
 from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
-from .options import INTEGRATORS
+from .options import INTEGRATORS, resolve_background, resolve_lic
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
@@ -44,13 +59,39 @@ def _floats3(text: str) -> tuple[float, ...]:
         ) from None
     if len(values) not in (1, 3):
         raise argparse.ArgumentTypeError(f"expected 1 or 3 comma-separated numbers; got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"must be finite numbers; got {text!r}")
     return values if len(values) == 3 else values * 3
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="lic3d", description="Output-sensitive 3D line integral convolution on the GPU."
+def _spacing(text: str) -> tuple[float, ...]:
+    values = _floats3(text)
+    if min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0; got {text!r}")
+    return values
+
+
+class UsageError(Exception):
+    """A command line argparse rejects; the message is the one line to print."""
+
+
+class _Parser(argparse.ArgumentParser):
+    #: the parsers of the commands, by name (on the top-level parser)
+    commands: dict[str, _Parser]
+
+    def error(self, message: str):  # argparse prints the usage and the message, then exits
+        raise UsageError(f"{self.prog}: error: {message} (see {self.prog} --help)")
+
+
+def _parser() -> _Parser:
+    parser = _Parser(
+        prog="lic3d",
+        description="Output-sensitive 3D line integral convolution on the GPU.",
+        epilog="Errors are one line on stderr and exit status 2; --traceback or "
+        "LIC3D_TRACEBACK=1 prints the traceback.",
     )
+    tb_help = "print the traceback of an error (also: environment variable LIC3D_TRACEBACK=1)"
+    parser.add_argument("--traceback", action="store_true", help=tb_help)
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a dataset or a field file to an image")
     r.add_argument(
@@ -59,7 +100,14 @@ def _parser() -> argparse.ArgumentParser:
         "(nz, ny, nx, 3) data, .npz (key 'velocity', optional 'spacing', 'origin'), VTK XML "
         "ImageData .vti or legacy VTK .vtk (STRUCTURED_POINTS); see lic3d.io.load",
     )
-    r.add_argument("--out", "-o", required=True, help="output image (PNG keeps transparency)")
+    alpha = ", ".join(x for x, f in SAVE_FORMATS.items() if f in ALPHA_FORMATS)
+    r.add_argument(
+        "--out",
+        "-o",
+        required=True,
+        help=f"output image: {', '.join(SAVE_FORMATS)}; {alpha} keep transparency (checked "
+        "before rendering; written atomically)",
+    )
     r.add_argument("--size", type=_size, default=(512, 512), help="N or WxH pixels (512)")
     r.add_argument("--shape", type=int, default=128, help="nodes per axis of a dataset (128)")
     r.add_argument(
@@ -70,7 +118,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--spacing",
-        type=_floats3,
+        type=_spacing,
         default=None,
         help="dx,dy,dz of a file's grid, overriding the file's own (.npy: 1)",
     )
@@ -109,11 +157,110 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--lighting", choices=LIGHTINGS, default="none", help="gradient: shaded streaks")
     r.add_argument(
-        "--background", default="black", help="colour name, #rrggbb or 'none' for transparent"
+        "--background",
+        default="black",
+        help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
-    sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
+    i = sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
+    for p in (r, i):  # after the command too; SUPPRESS keeps a --traceback given before it
+        p.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=tb_help)
+    parser.commands = {"render": r, "info": i}
     return parser
+
+
+#: keyword names of the library -> the options that set them (in the library's messages)
+_OPTIONS = {
+    "lic_steps": "--lic-steps",
+    "lic_step": "--lic-step",
+    "noise_scale": "--noise-scale",
+    "ray_step": "--ray-step",
+}
+_KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")\b")
+
+
+def _as_options(message: str) -> str:
+    """The library's message with its keyword names replaced by the options that set them."""
+    return _KEYWORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+
+
+def _option_error(exc: ValueError) -> ValueError:
+    """A camera, colormap or LIC ValueError (its message starts with the keyword) -> --keyword."""
+    message = str(exc)
+    return ValueError(
+        _as_options(message) if message.startswith(tuple(_OPTIONS)) else "--" + message
+    )
+
+
+def _check_options(args) -> None:
+    """Check the options before anything is loaded, with the library's checks where they exist.
+
+    The camera and LIC checks run on a stand-in field; the limits that depend on the field
+    (the ray step) come with the render, named by option too (:func:`_as_options`).
+    """
+    if args.source in DATASETS:
+        _validate.integer("--shape", args.shape, low=2, high=4096)  # as lic3d.datasets
+        _validate.real("--time", args.time)
+    _validate.size2("--size", args.size)
+    try:
+        Camera.orbit(
+            [[0, 0, 0], [1, 1, 1]],
+            azimuth=args.azimuth,
+            elevation=args.elevation,
+            distance=args.distance,
+            fov=args.fov,
+        )
+        stand_in = VectorField(np.zeros((2, 2, 2, 3), np.float32))
+        options = {"lic_steps": args.lic_steps, "lic_step": args.lic_step}
+        options["noise_scale"] = args.noise_scale
+        resolve_lic(stand_in, **{k: v for k, v in options.items() if v is not None})
+        if args.ray_step is not None:
+            _validate.positive("ray_step", args.ray_step)
+        transfer.colormap(args.colormap)
+    except ValueError as exc:
+        raise _option_error(exc) from None
+    if args.background.lower() != "none":
+        try:
+            resolve_background(args.background)
+        except ValueError:
+            raise ValueError(
+                f"--background must be 'none', a colour name such as 'black' or '#rrggbb'; "
+                f"got {args.background!r}"
+            ) from None
+
+
+def _check_output(out: str, background: str) -> None:
+    """Check ``--out`` before rendering: a supported suffix (with alpha if ``background`` is
+    not opaque), not a directory, in a writable directory.
+
+    Writability is tested by creating (and at once deleting) a file there: ``os.access``
+    says yes to a read-only directory for root and knows nothing of read-only file systems.
+    """
+    if os.path.isdir(out):
+        raise ValueError(f"--out must be a file name, not the directory {out!r}")
+    fmt = image_format(out, "--out")
+    if fmt not in ALPHA_FORMATS:
+        opaque = background.lower() != "none" and resolve_background(background)[3] == 1.0
+        if not opaque:
+            alpha = ", ".join(s for s in save_suffixes() if SAVE_FORMATS[s] in ALPHA_FORMATS)
+            raise ValueError(
+                f"--out {out!r} is {fmt}, which has no alpha channel, so --background must be "
+                f"an opaque colour; got {background!r} (give a colour such as 'black', or a "
+                f"{alpha} name)"
+            )
+    if os.path.lexists(out) and not os.path.isfile(out):
+        raise ValueError(f"--out {out!r} exists and is not a regular file")
+    directory = os.path.dirname(out) or "."
+    if not os.path.exists(directory):
+        raise ValueError(f"--out directory {directory!r} does not exist")
+    if not os.path.isdir(directory):
+        raise ValueError(f"--out directory {directory!r} is not a directory")
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ValueError(f"--out directory {directory!r} is not writable ({reason})") from None
 
 
 def _load_field(args) -> VectorField:
@@ -136,6 +283,8 @@ def _load_field(args) -> VectorField:
 def _render(args) -> int:
     from .renderer import Renderer
 
+    _check_options(args)
+    _check_output(args.out, args.background)
     field = _load_field(args)
     camera = Camera.orbit(
         field,
@@ -154,8 +303,11 @@ def _render(args) -> int:
     options = {k: v for k, v in options.items() if v is not None}
     background = None if args.background.lower() == "none" else args.background
     show = not args.quiet and sys.stderr.isatty()
+    shown = False
 
     def progress(done: int, total: int) -> None:
+        nonlocal shown
+        shown = True
         print(f"\rrendering {done * 100 // total:3d}%", end="", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
@@ -163,23 +315,27 @@ def _render(args) -> int:
         if not args.quiet:
             print(f"computing {args.importance} on {field.shape} nodes ...", file=sys.stderr)
         resolve_importance(field, args.importance)
-    with Renderer(size=args.size) as renderer:
-        frame = renderer.render(
-            field,
-            camera=camera,
-            integrator=args.integrator,
-            kernel=args.kernel,
-            texture_format=args.texture_format,
-            colormap=args.colormap,
-            background=background,
-            noise=noise.dense() if args.noise == "dense" else noise.sparse(),
-            importance=args.importance,
-            lighting=args.lighting,
-            progress=progress if show else None,
-            **options,
-        )
-    if show:
-        print(file=sys.stderr)
+    try:
+        with Renderer(size=args.size) as renderer:
+            frame = renderer.render(
+                field,
+                camera=camera,
+                integrator=args.integrator,
+                kernel=args.kernel,
+                texture_format=args.texture_format,
+                colormap=args.colormap,
+                background=background,
+                noise=noise.dense() if args.noise == "dense" else noise.sparse(),
+                importance=args.importance,
+                lighting=args.lighting,
+                progress=progress if show else None,
+                **options,
+            )
+    except ValueError as exc:  # a limit that depends on the field, e.g. the ray step
+        raise ValueError(_as_options(str(exc))) from exc
+    finally:
+        if shown:  # end the progress line, also before an error message
+            print(file=sys.stderr)
     frame.save(args.out)
     if not args.quiet:
         w, h = frame.size
@@ -203,17 +359,58 @@ def _info() -> int:
     return 0
 
 
+def _one_line(text: str) -> str:
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def _message(exc: BaseException) -> str:
+    """The one line that reports ``exc``: ``lic3d: error: ...``."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "lic3d: interrupted"
+    text = str(exc)
+    if isinstance(exc, ShaderCompileError):  # the numbered source is for --traceback
+        text, source, _ = text.partition("\n--- ")
+        if source:
+            text += " (rerun with --traceback for the shader source)"
+    text = _one_line(text)
+    if isinstance(exc, MemoryError):
+        text = "out of memory" + (f": {text}" if text else "")
+        text += " (try a smaller --shape or --size)"
+    elif not isinstance(exc, (ValueError, OSError, RuntimeError, moderngl.Error)):
+        text = f"unexpected {type(exc).__name__}" + (f": {text}" if text else "")
+        text += " (rerun with --traceback or LIC3D_TRACEBACK=1 for the details)"
+    elif not text:
+        text = type(exc).__name__
+    return f"lic3d: error: {text}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``lic3d`` command; returns the exit status."""
-    args = _parser().parse_args(argv)
+    """Entry point of the ``lic3d`` command; returns the exit status.
+
+    0 on success, 2 after any error (one line on stderr), 130 after Ctrl-C. With
+    ``--traceback`` or ``LIC3D_TRACEBACK=1`` in the environment an error prints its traceback.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = os.environ.get("LIC3D_TRACEBACK", "") not in ("", "0")
+    try:
+        parser = _parser()
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # the command's parser names the command's --help
+            parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
+    except UsageError as exc:
+        print(_one_line(str(exc)), file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else 0
+    debug = debug or args.traceback
     try:
         return _render(args) if args.command == "render" else _info()
-    except ValueError as exc:
-        print(f"lic3d: error: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:  # no GL driver, shader or GL errors
-        print(f"lic3d: error: {exc}", file=sys.stderr)
-        return 1
+    except (Exception, KeyboardInterrupt) as exc:
+        if debug:
+            traceback.print_exc()
+        else:
+            print(_message(exc), file=sys.stderr)
+        return 130 if isinstance(exc, KeyboardInterrupt) else 2
 
 
 if __name__ == "__main__":  # pragma: no cover

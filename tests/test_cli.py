@@ -431,3 +431,16 @@ def test_frame_save_file_mode_and_symlinks(tmp_path):
     assert (tmp_path / "link.png").is_symlink()
     with Image.open(tmp_path / "old.png") as image:
         assert image.size == (6, 4)
+
+
+def test_length_limits_follow_the_field(tmp_path, capsys):
+    """The limits of --noise-scale are relative to the field's extent: 1e25 is fine for a field
+    of extent 1e30 and refused, with the limits, for a unit one."""
+    path = tmp_path / "big.npy"
+    np.save(path, lic3d.datasets.tornado((8, 8, 8)).data)
+    out = str(tmp_path / "x.png")
+    args = ["render", str(path), "--out", out, "--size", "8", "--quiet"]
+    assert cli.main([*args, "--spacing", "1e29", "--noise-scale", "1e27"]) == 0
+    assert cli.main([*args, "--noise-scale", "1e25"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("lic3d: error: --noise-scale must be between 7e-06 and 7e+06"), err

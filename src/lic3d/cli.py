@@ -196,7 +196,8 @@ def _check_options(args) -> None:
     """Check the options before anything is loaded, with the library's checks where they exist.
 
     The camera and LIC checks run on a stand-in field; the limits that depend on the field
-    (the ray step) come with the render, named by option too (:func:`_as_options`).
+    (the lengths relative to its extent) come with the render, named by option too
+    (:func:`_as_options`).
     """
     if args.source in DATASETS:
         _validate.integer("--shape", args.shape, low=2, high=4096)  # as lic3d.datasets
@@ -210,12 +211,12 @@ def _check_options(args) -> None:
             distance=args.distance,
             fov=args.fov,
         )
-        stand_in = VectorField(np.zeros((2, 2, 2, 3), np.float32))
-        options = {"lic_steps": args.lic_steps, "lic_step": args.lic_step}
-        options["noise_scale"] = args.noise_scale
-        resolve_lic(stand_in, **{k: v for k, v in options.items() if v is not None})
-        if args.ray_step is not None:
-            _validate.positive("ray_step", args.ray_step)
+        if args.lic_steps is not None:
+            resolve_lic(VectorField(np.zeros((2, 2, 2, 3), np.float32)), lic_steps=args.lic_steps)
+        # lengths: > 0 here; their limits relative to the field's extent come with the render
+        for name in ("noise_scale", "lic_step", "ray_step"):
+            if getattr(args, name) is not None:
+                _validate.positive(name, getattr(args, name))
         transfer.colormap(args.colormap)
     except ValueError as exc:
         raise _option_error(exc) from None

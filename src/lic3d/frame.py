@@ -25,6 +25,13 @@ def composite(premultiplied: np.ndarray, background) -> np.ndarray:
     return np.concatenate([np.clip(rgb, 0.0, 1.0), alpha], axis=-1).astype(np.float32)
 
 
+def over(pixels: np.ndarray, background) -> np.ndarray:
+    """Straight-alpha RGBA ``pixels`` (H, W, 4) put over a ``background`` RGBA (4,), float32."""
+    premultiplied = np.array(pixels, dtype=np.float64)
+    premultiplied[..., :3] *= premultiplied[..., 3:]
+    return composite(premultiplied, background)
+
+
 #: File suffixes :meth:`Frame.save` writes, and their Pillow formats (WebP where Pillow has it).
 SAVE_FORMATS = {
     ".png": "PNG",
@@ -186,9 +193,7 @@ class Frame:
                     f"background must be an opaque colour to save as {fmt}, which has no alpha "
                     f"channel; got {background!r} (save as .png to keep transparency)"
                 )
-            premultiplied = self.pixels.copy()
-            premultiplied[..., :3] *= premultiplied[..., 3:]
-            image = Image.fromarray(to_uint8(composite(premultiplied, bg)))
+            image = Image.fromarray(to_uint8(over(self.pixels, bg)))
         if not keeps_alpha:
             image = image.convert("RGB")
         _replace_atomically(path, lambda file: image.save(file, format=fmt, **kwargs))
@@ -253,9 +258,7 @@ def montage(
     draw = ImageDraw.Draw(sheet)
     for k, frame in enumerate(frames):
         x, y = (k % columns) * (w + gap), (k // columns) * (h + gap)
-        premultiplied = frame.pixels.copy()
-        premultiplied[..., :3] *= premultiplied[..., 3:]
-        tile = Image.fromarray(to_uint8(composite(premultiplied, bg)))
+        tile = Image.fromarray(to_uint8(over(frame.pixels, bg)))
         sheet.paste(tile, (x, y))
         if labels is not None:
             draw.text((x + 6, y + 4), str(labels[k]), fill=(255, 255, 255, 255))

@@ -409,6 +409,20 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
             r.render(FIELD)
 
 
+def test_image_larger_than_the_driver_allows(monkeypatch):
+    real = lic3d.renderer.describe
+
+    def small(ctx):
+        return {**real(ctx), "GL_MAX_TEXTURE_SIZE": 64}
+
+    monkeypatch.setattr(lic3d.renderer, "describe", small)
+    with pytest.raises(
+        ValueError,
+        match=r"size must be at most 64 pixels per side for this GL driver \(.*\); got \(65, 8\)",
+    ):
+        lic3d.Renderer(size=(65, 8))
+
+
 @pytest.mark.parametrize(
     ("parse", "text", "pattern"),
     [

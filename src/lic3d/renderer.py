@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 import time
 from collections import Counter, OrderedDict
 from collections.abc import Callable
@@ -15,7 +16,7 @@ from . import _validate
 from .empty_space import brick_occupancy
 from .field import GL_DTYPES, VectorField
 from .frame import Frame, composite
-from .gl import ProgramCache, create_context, describe
+from .gl import GLMemoryError, ProgramCache, create_context, current, describe
 from .importance import Importance
 from .lighting import GRADIENT_EPS
 from .noise import NOISE_GL_DTYPES
@@ -55,6 +56,9 @@ _UNITS = {
 #: with a margin.
 SOFTWARE_LOOP_BUDGET = 65000
 _PROBE_WIDTH = 1024
+#: Most points one probe draw evaluates (a 1024 x 4096 target, 64 MiB with 4 channels); a probe
+#: of more points is drawn in chunks of this many, so any number fits the driver's texture limit.
+_PROBE_CHUNK = _PROBE_WIDTH * 4096
 _COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
 _RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
 
@@ -154,22 +158,46 @@ def _release(resource) -> None:
         resource.release()
 
 
-def _current(method):
-    """Run a Renderer method with its context current (another Renderer may have been used or
-    closed since, which leaves a different context, or none, current on this thread)."""
+def _exclusive(method):
+    """Run a public Renderer method under the renderer's thread rule.
+
+    The one mechanism behind "a Renderer belongs to one thread at a time": the renderer's lock
+    serialises calls from different threads, and the outermost call on the thread holding it
+    makes the context current there (:func:`lic3d.gl.current`) and releases it afterwards, so the
+    next call may come from any thread. Calls nested inside it (``render`` calling
+    ``check_error``) run as they are; a call from inside a progress callback of the same
+    renderer raises ``RuntimeError``: it would redo the GL state of the draw that is running.
+    """
+    name = method.__name__
 
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
-        if self._entered:  # glcontext cannot nest: enter once per outermost call
-            return method(self, *args, **kwargs)
-        self._entered = True
-        try:
-            with self.ctx:
+        with self._lock:
+            self._check_not_in_callback(name)
+            if self._depth:  # nested in a call of this renderer on this thread
                 return method(self, *args, **kwargs)
-        finally:
-            self._entered = False
+            ctx = self.ctx
+            self._depth = 1
+            try:
+                with current(ctx):
+                    return method(self, *args, **kwargs)
+            except moderngl.Error as exc:
+                raise RuntimeError(
+                    f"Renderer.{name} failed in the OpenGL driver ({exc}; GL renderer "
+                    f"{self._gl_info.get('GL_RENDERER')!r}). This is not expected from valid "
+                    f"options: please report it with Renderer.info and the call's arguments"
+                ) from exc
+            finally:
+                self._depth = 0
 
     return wrapper
+
+
+def _format_bytes(nbytes: int) -> str:
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if nbytes >= size:
+            return f"{nbytes / size:.3g} {unit}"
+    return f"{nbytes} bytes"
 
 
 def _set(program: moderngl.Program, name: str, value) -> None:
@@ -186,13 +214,31 @@ class Renderer:
     size : int or (width, height), default (512, 512)
         Image size in pixels.
 
+    Raises
+    ------
+    GLMemoryError
+        The GL driver cannot allocate the image targets of this size (a ``MemoryError``; the
+        message gives the memory needed).
+
     Notes
     -----
     Use it as a context manager, or call :meth:`close`. It keeps the field, noise, kernel and
     transfer-function textures of recent calls on the GPU and re-uploads only what changed
     (:attr:`uploads` counts each kind), and compiles each shader variant once
     (:attr:`compiles`). Each call makes the renderer's own context current, so several
-    renderers can be used in turn.
+    renderers can be used in turn, one inside another's progress callback too.
+
+    **A Renderer belongs to one thread at a time.** Its methods may be called from any thread,
+    but calls are serialised: a call from a second thread waits until the running one returns
+    (an EGL context is current on one thread at a time; each call makes it current on its
+    thread and releases it when it returns). :meth:`close` from another thread waits likewise.
+    A progress callback runs on the rendering thread while the renderer is busy: calling a
+    method of the same renderer from it raises ``RuntimeError``, and so would a callback that
+    waits for another thread using that renderer (it would wait forever). Threads that should
+    render in parallel need a Renderer each. The data objects a render reads
+    (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
+    :class:`~lic3d.TransferFunction`, :class:`~lic3d.Light`) are immutable, so threads may share
+    them.
 
     Software rasterisers cap the loop iterations of one shader invocation (llvmpipe ends every
     loop after 65535 iterations in all, silently). There :attr:`loop_budget` is set and a ray is
@@ -212,18 +258,16 @@ class Renderer:
 
     def __init__(self, size=(512, 512)) -> None:
         self.size = _validate.size2("size", size)
-        self._entered = False
-        self._ctx: moderngl.Context | None = create_context()
-        ctx = self._ctx
-        self._gl_info = describe(ctx)
-        self._programs = ProgramCache(ctx)
+        self._lock = threading.RLock()  # the thread rule: see _exclusive
+        self._depth = 0  # calls of this renderer running on the thread holding the lock
+        self._in_callback = False  # a progress callback of this renderer is running
+        self.uploads: Counter[str] = Counter()
+        self._programs: ProgramCache | None = None
         self._vaos: dict[int, moderngl.VertexArray] = {}
-        # ping-pong accumulation targets (premultiplied RGBA) for multi-pass rays
-        self._accum = [ctx.texture(self.size, 4, dtype="f4") for _ in range(2)]
-        self._fbos = [ctx.framebuffer(color_attachments=[tex]) for tex in self._accum]
-        renderer_name = str(self._gl_info.get("GL_RENDERER", "")).lower()
-        software = any(name in renderer_name for name in ("llvmpipe", "softpipe"))
-        self.loop_budget: int | None = SOFTWARE_LOOP_BUDGET if software else None
+        self._accum: list[moderngl.Texture] = []
+        self._fbos: list[moderngl.Framebuffer] = []
+        self._jitter: moderngl.Texture | None = None
+        self._counter_buffer: moderngl.Buffer | None = None
         self._probe_targets = _LRU(2)
         self._fields = _LRU(2)
         self._noises = _LRU(2)
@@ -232,22 +276,114 @@ class Renderer:
         self._transfers = _LRU(4)
         self._bricks = _LRU(2)
         self._layers = _LRU(1)
+        self._ctx: moderngl.Context | None = None
+        ctx = create_context()
+        self._ctx = ctx
+        try:
+            with current(ctx):
+                self._setup(ctx)
+        except BaseException:
+            self._ctx = None  # nothing is left for close() or __del__
+            self._discard(ctx)
+            raise
+
+    def _setup(self, ctx: moderngl.Context) -> None:
+        self._gl_info = describe(ctx)
+        renderer_name = str(self._gl_info.get("GL_RENDERER", "")).lower()
+        software = any(name in renderer_name for name in ("llvmpipe", "softpipe"))
+        self.loop_budget: int | None = SOFTWARE_LOOP_BUDGET if software else None
+        limits = [int(self._gl_info.get("GL_MAX_TEXTURE_SIZE") or 16384)]
+        limits += [int(v) for v in np.ravel(self._gl_info.get("GL_MAX_VIEWPORT_DIMS") or [])]
+        if max(self.size) > min(limits):
+            raise ValueError(
+                f"size must be at most {min(limits)} pixels per side for this GL driver "
+                f"({self._gl_info.get('GL_RENDERER')}); got {self.size}"
+            )
+        self._programs = ProgramCache(ctx)
+        # ping-pong accumulation targets (premultiplied RGBA) for multi-pass rays
+        width, height = self.size
+        what = (
+            f"Renderer(size={self.size}) needs {{bytes}} of GPU memory for its two float32 RGBA "
+            f"image targets (2 x {width} x {height} x 16 bytes)"
+        )
+        for _ in range(2):
+            tex = self._allocate(
+                lambda: ctx.texture(self.size, 4, dtype="f4"),
+                what,
+                2 * width * height * 16,
+                "choose a smaller size",
+            )
+            self._accum.append(tex)
+            self._fbos.append(ctx.framebuffer(color_attachments=[tex]))
         jitter = jitter_offsets()
         self._jitter = ctx.texture(jitter.shape[::-1], 1, jitter.tobytes(), dtype="f4")
         self._jitter.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._counter_buffer = ctx.buffer(reserve=4 * len(_COUNTERS))
         self._query = ctx.query(time=True)  # one for all renders: moderngl cannot free queries
-        self.uploads: Counter[str] = Counter()
+
+    def _allocate(self, make: Callable[[], object], what: str, nbytes: int, hint: str):
+        """``make()`` a texture or buffer of about ``nbytes``, or raise :class:`GLMemoryError`.
+
+        Drivers report a failed allocation only through the GL error flag (the object is made,
+        without storage), so the flag is read right after. ``what`` may hold ``{bytes}``.
+        """
+        ctx = self.ctx
+        failure = None
+        try:
+            resource = make()
+        except moderngl.Error as exc:  # some drivers refuse instead
+            resource, failure = None, exc
+        error = ctx.error
+        if error == "GL_NO_ERROR" and failure is None:
+            return resource
+        if resource is not None:
+            resource.release()
+        if error == "GL_OUT_OF_MEMORY":
+            raise GLMemoryError(
+                f"{what.format(bytes=_format_bytes(nbytes))}, which the GL driver "
+                f"({self._gl_info.get('GL_RENDERER')}) could not allocate: {hint}"
+            ) from failure
+        if failure is not None:
+            raise failure
+        raise RuntimeError(f"OpenGL error {error} allocating {_format_bytes(nbytes)}: {hint}")
 
     # -- lifetime ---------------------------------------------------------------------------
     def close(self) -> None:
-        """Release every GPU resource and the context; calling it again does nothing."""
-        if self._ctx is None:
-            return
-        with self._ctx:
-            self._release_resources()
-        self._ctx.release()
-        self._ctx = None
+        """Release every GPU resource and the context; calling it again does nothing.
+
+        Called from another thread while a call runs, it waits for that call to return.
+        """
+        with self._lock:
+            self._check_not_in_callback("close")
+            if self._ctx is None:
+                return
+            ctx, self._ctx = self._ctx, None
+            self._discard(ctx)
+
+    def _discard(self, ctx: moderngl.Context) -> None:
+        """Release the resources made so far and the context itself (also after a failure)."""
+        try:
+            with current(ctx):
+                self._release_resources()
+        finally:
+            ctx.release()
+
+    def _callback(self, callback: Callable, *args) -> None:
+        """Run user code from inside a call: the renderer refuses to be used by it."""
+        self._in_callback = True
+        try:
+            callback(*args)
+        finally:
+            self._in_callback = False
+
+    def _check_not_in_callback(self, name: str) -> None:
+        if self._in_callback:
+            raise RuntimeError(
+                f"Renderer.{name} was called from inside a progress callback of the same "
+                f"Renderer: a callback may not use the renderer that is calling it (it would "
+                f"change the GL state of the draw in progress). Record what you need and call "
+                f"it after render() returns, or use a second Renderer"
+            )
 
     def _release_resources(self) -> None:
         for cache in (
@@ -264,9 +400,13 @@ class Renderer:
         for vao in self._vaos.values():
             vao.release()
         self._vaos.clear()
-        self._programs.release()
+        if self._programs is not None:
+            self._programs.release()
         for resource in (*self._fbos, *self._accum, self._jitter, self._counter_buffer):
-            resource.release()
+            if resource is not None:
+                resource.release()
+        self._fbos, self._accum = [], []
+        self._jitter = self._counter_buffer = None
 
     def __enter__(self) -> Renderer:
         return self
@@ -274,11 +414,19 @@ class Renderer:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
+    def __del__(self) -> None:
+        # Best effort, also at interpreter exit; never blocks: a lock still held there belongs
+        # to a (daemon) thread frozen in a call, and the process is ending anyway.
+        lock = getattr(self, "_lock", None)
+        if lock is None or not lock.acquire(blocking=False):
+            return
         try:
-            self.close()
+            if not self._in_callback:
+                self.close()
         except Exception:
             pass
+        finally:
+            lock.release()
 
     @property
     def ctx(self) -> moderngl.Context:
@@ -296,7 +444,7 @@ class Renderer:
         """Number of shader programs compiled so far."""
         return self._programs.compiles
 
-    @_current
+    @_exclusive
     def check_error(self) -> None:
         """Raise ``RuntimeError`` if the GL error flag is set."""
         err = self.ctx.error
@@ -305,13 +453,21 @@ class Renderer:
 
     # -- resources ----------------------------------------------------------------------------
     def _volume_texture(
-        self, texels: np.ndarray, dtype: str, *, repeat: bool = False
+        self, texels: np.ndarray, dtype: str, *, what: str, hint: str, repeat: bool = False
     ) -> moderngl.Texture:
         """A trilinearly filtered 3D texture of ``texels`` (nz, ny, nx) or (nz, ny, nx, c):
-        clamped at the edges (grid data) or repeating (periodic noise)."""
+        clamped at the edges (grid data) or repeating (periodic noise). ``what`` it holds and the
+        ``hint`` (what to make smaller) go into the :class:`GLMemoryError` if it does not fit."""
         comps = 1 if texels.ndim == 3 else texels.shape[3]
         size = texels.shape[2::-1]
-        tex = self.ctx.texture3d(size, comps, np.ascontiguousarray(texels).tobytes(), dtype=dtype)
+        data = np.ascontiguousarray(texels)
+        shape = " x ".join(str(n) for n in (*size, comps))
+        tex = self._allocate(
+            lambda: self.ctx.texture3d(size, comps, memoryview(data).cast("B"), dtype=dtype),
+            f"{what} ({shape} {data.dtype.name}) needs {{bytes}} of GPU memory",
+            data.nbytes,
+            hint,
+        )
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = tex.repeat_z = repeat
         return tex
@@ -325,7 +481,12 @@ class Renderer:
             )
 
         def make() -> moderngl.Texture:
-            return self._volume_texture(field.texture_data(fmt), GL_DTYPES[fmt])
+            return self._volume_texture(
+                field.texture_data(fmt),
+                GL_DTYPES[fmt],
+                what=f"the field texture (texture_format={fmt!r})",
+                hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
+            )
 
         tex, made = self._fields.fetch((field.uid, fmt), make)
         self.uploads["field"] += made
@@ -339,7 +500,14 @@ class Renderer:
         def make() -> tuple[moderngl.Texture, tuple[float, float]]:
             texels, scales = noise.texture_data(lic.noise_format, gradient=lic.gradient)
             dtype = NOISE_GL_DTYPES[lic.noise_format]
-            return _Scaled(self._volume_texture(texels, dtype, repeat=True), scales)
+            tex = self._volume_texture(
+                texels,
+                dtype,
+                repeat=True,
+                what=f"the noise texture (noise_format={lic.noise_format!r})",
+                hint="use a smaller noise template, or noise_format='unorm8'",
+            )
+            return _Scaled(tex, scales)
 
         entry, made = self._noises.fetch((noise.uid, lic.noise_format, lic.gradient), make)
         self.uploads["noise"] += made
@@ -347,7 +515,12 @@ class Renderer:
 
     def _importance_texture(self, field: VectorField, importance: Importance) -> moderngl.Texture:
         def make() -> moderngl.Texture:
-            return self._volume_texture(importance.values, "f4")
+            return self._volume_texture(
+                importance.values,
+                "f4",
+                what=f"the importance texture ({importance.name})",
+                hint="use a smaller field, or importance='magnitude' (no extra texture)",
+            )
 
         tex, made = self._importances.fetch(importance.key, make)
         self.uploads["importance"] += made
@@ -401,7 +574,13 @@ class Renderer:
         width, height = self.size
 
         def make() -> moderngl.TextureArray:
-            return self.ctx.texture_array((width, height, slabs), 1, dtype="u1")
+            return self._allocate(
+                lambda: self.ctx.texture_array((width, height, slabs), 1, dtype="u1"),
+                f"empty_space='layers' needs {{bytes}} of GPU memory for its {slabs} layers of "
+                f"{width} x {height} bytes",
+                width * height * slabs,
+                "use empty_space='bricks', a larger ray_step or a smaller Renderer size",
+            )
 
         layers, _ = self._layers.fetch((width, height, slabs), make)
         # the layer pass reads only the field: the integrator is not compiled in, so one
@@ -480,7 +659,7 @@ class Renderer:
         return {name: int(v) for name, v in zip(_COUNTERS, values, strict=True)}
 
     # -- public API ---------------------------------------------------------------------------
-    @_current
+    @_exclusive
     def render(
         self,
         field: VectorField,
@@ -527,6 +706,14 @@ class Renderer:
                 f"lighting={opts.lighting!r} needs the inline LIC of the noise gradients; a "
                 f"lic_volume holds rho only: use lighting='none' with it"
             )
+        rho = None
+        if lic_volume is not None:
+            rho = np.asarray(lic_volume, dtype=np.float32)
+            if rho.shape != field.shape or not np.all(np.isfinite(rho)):
+                raise ValueError(
+                    f"lic_volume must be finite with the field's shape {field.shape}; got "
+                    f"shape {rho.shape}"
+                )
         ctx = self.ctx
         variant = Variant(
             "raycast",
@@ -557,51 +744,51 @@ class Renderer:
         self._bind_lic(program, field, opts.lic)
         self._bind_render(program, field, opts)
         volume_texture = None
-        if lic_volume is not None:
-            rho = np.asarray(lic_volume, dtype=np.float32)
-            if rho.shape != field.shape or not np.all(np.isfinite(rho)):
-                raise ValueError(
-                    f"lic_volume must be finite with the field's shape {field.shape}; got "
-                    f"shape {rho.shape}"
-                )
-            volume_texture = self._volume_texture(rho, "f4")
-            volume_texture.use(_UNITS["u_lic_volume"])
+        if rho is not None:
+            volume_texture = self._volume_texture(
+                rho, "f4", what="the lic_volume texture", hint="use a smaller field"
+            )
             self.uploads["lic_volume"] += 1
-        if opts.empty_space == "bricks":
-            self._brick_texture(field, opts).use(_UNITS["u_bricks"])
-            _set(program, "u_brick_extent", tuple(BRICK_CELLS * field.spacing / field.length_unit))
-        width, height = self.size
-        max_samples = opts.max_samples(field)
-        # a precomputed LIC volume runs no LIC loop: only the ray loop counts against the budget
-        loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
-        per_pass = self.samples_per_pass(loop_steps, max_samples)
-        passes = -(-max_samples // per_pass)
-        _set(program, "u_pass_samples", per_pass)
-        band = 64 if progress is not None else height
-        query = self._query
-        ctx.finish()
-        draw_start = time.perf_counter()
-        with query:
-            for k in range(passes):
-                target = self._fbos[k % 2]
-                self._accum[(k + 1) % 2].use(_UNITS["u_previous"])
-                _set(program, "u_first_sample", k * per_pass)
-                target.use()
-                for y0 in range(0, height, band):
-                    rows = min(band, height - y0)
-                    ctx.scissor = (0, y0, width, rows)
-                    vao.render(moderngl.TRIANGLES, vertices=3)
-                    if progress is not None:
-                        ctx.finish()
-                        progress(k * height + y0 + rows, passes * height)
-        ctx.scissor = None
-        ctx.finish()
-        render_ms = (time.perf_counter() - draw_start) * 1e3
-        if opts.empty_space == "layers":
-            render_ms += layer_ms
-        raw = target.read(components=4, dtype="f4")
-        if volume_texture is not None:
-            volume_texture.release()
+        try:
+            if volume_texture is not None:
+                volume_texture.use(_UNITS["u_lic_volume"])
+            if opts.empty_space == "bricks":
+                self._brick_texture(field, opts).use(_UNITS["u_bricks"])
+                brick = BRICK_CELLS * field.spacing / field.length_unit
+                _set(program, "u_brick_extent", tuple(brick))
+            width, height = self.size
+            max_samples = opts.max_samples(field)
+            # a LIC volume runs no LIC loop: only the ray loop counts against the budget
+            loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
+            per_pass = self.samples_per_pass(loop_steps, max_samples)
+            passes = -(-max_samples // per_pass)
+            _set(program, "u_pass_samples", per_pass)
+            band = 64 if progress is not None else height
+            query = self._query
+            ctx.finish()
+            draw_start = time.perf_counter()
+            with query:
+                for k in range(passes):
+                    target = self._fbos[k % 2]
+                    self._accum[(k + 1) % 2].use(_UNITS["u_previous"])
+                    _set(program, "u_first_sample", k * per_pass)
+                    target.use()
+                    for y0 in range(0, height, band):
+                        rows = min(band, height - y0)
+                        ctx.scissor = (0, y0, width, rows)
+                        vao.render(moderngl.TRIANGLES, vertices=3)
+                        if progress is not None:
+                            ctx.finish()
+                            self._callback(progress, k * height + y0 + rows, passes * height)
+            ctx.finish()
+            render_ms = (time.perf_counter() - draw_start) * 1e3
+            if opts.empty_space == "layers":
+                render_ms += layer_ms
+            raw = target.read(components=4, dtype="f4")
+        finally:  # however the draw ends (a progress callback may raise)
+            ctx.scissor = None
+            if volume_texture is not None:
+                volume_texture.release()
         self.check_error()
         acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
         pixels = composite(acc, opts.background)
@@ -652,6 +839,7 @@ class Renderer:
         _set(program, "u_opacity_exponent", opts.opacity_exponent)
         _set(program, "u_ert", opts.early_termination)
 
+    @_exclusive
     def probe(
         self, field: VectorField, points, *, gradient: bool = False, **lic_options
     ) -> np.ndarray:
@@ -676,6 +864,12 @@ class Renderer:
         ndarray, shape (N,) or with ``gradient`` (N, 4), float64
             rho at each point (unnormalised: the noise has unit variance before the LIC); with
             ``gradient`` the columns are ``(G_x, G_y, G_z, rho)``.
+
+        Notes
+        -----
+        Any number of points works: they are drawn in chunks of at most 4M points (a 1024 x
+        4096 target), each within the driver's texture size; the result does not depend on
+        the chunking.
         """
         check_keywords("Renderer.probe", lic_options, LIC_KEYWORDS | {"gradient"})
         if not isinstance(gradient, bool):
@@ -685,6 +879,7 @@ class Renderer:
             out[:, :3] /= field.length_unit  # per local length -> per world length
         return out
 
+    @_exclusive
     def lic_volume(self, field: VectorField, **lic_options) -> np.ndarray:
         """rho at every node of the field, shape (nz, ny, nx), float64 (see :meth:`probe`).
 
@@ -693,11 +888,19 @@ class Renderer:
         what the image shows.
         """
         check_keywords("Renderer.lic_volume", lic_options, LIC_KEYWORDS)
+        lic = resolve_lic(field, **lic_options)
         nz, ny, nx = field.shape
-        z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
-        nodes = np.column_stack([x.ravel(), y.ravel(), z.ravel()]) * field.spacing + field.origin
-        return self.probe(field, nodes, **lic_options).reshape(field.shape)
+        spacing, origin, unit = field.spacing, field.origin, field.length_unit
 
+        def nodes(start: int, stop: int) -> np.ndarray:  # node i = (x, y, z) in C order
+            i = np.arange(start, stop)
+            xyz = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)])
+            return (xyz * spacing + origin - origin) / unit  # as probe() of the world nodes
+
+        rho = self._evaluate(field, lic, nz * ny * nx, nodes, trace=False)
+        return rho[:, 0].astype(np.float64).reshape(field.shape)
+
+    @_exclusive
     def trace(self, field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
         """Follow the streamline forward from each point as the LIC does.
 
@@ -715,28 +918,46 @@ class Renderer:
         out = self._points_pass(field, points, lic_options, trace=True)
         return out[:, :3] * field.length_unit + field.origin, np.rint(out[:, 3]).astype(np.int64)
 
-    @_current
     def _points_pass(
         self, field: VectorField, points, lic_options: dict, *, trace: bool, gradient=False
-    ):
+    ) -> np.ndarray:
+        """Probe (rho, or with ``gradient`` (G, rho)) or trace at world points, float64 (N,) or
+        (N, 4), in box-local units."""
         lic = resolve_lic(field, **lic_options)
         if gradient:
             lic = lic.with_gradient()
         pts = check_points(points)
-        count = pts.shape[0]
-        vector = trace or gradient
-        comps = 4 if vector else 1
+        origin, unit = field.origin, field.length_unit
+        values = self._evaluate(
+            field, lic, len(pts), lambda a, b: (pts[a:b] - origin) / unit, trace=trace
+        )
+        if not (trace or gradient):
+            return values[:, 0].astype(np.float64)
+        return values.astype(np.float64)
+
+    def _evaluate(
+        self,
+        field: VectorField,
+        lic: LicOptions,
+        count: int,
+        local_points: Callable[[int, int], np.ndarray],
+        *,
+        trace: bool,
+    ) -> np.ndarray:
+        """Run the probe shader on ``count`` points, ``local_points(start, stop)`` giving the
+        box-local positions (stop - start, 3) of a chunk; returns float32 (count, 1 or 4).
+
+        Fragment (x, y) of a chunk's target evaluates its point y * width + x, independently of
+        the others, so the chunks give the values one draw would.
+        """
+        comps = 4 if trace or lic.gradient else 1
+        out = np.empty((count, comps), dtype=np.float32)
         if count == 0:
-            return np.zeros((0, comps) if vector else 0)
+            return out
         ctx = self.ctx
-        width = min(count, _PROBE_WIDTH)
-        height = -(-count // width)
-
-        def make() -> dict[str, object]:
-            tex = ctx.texture((width, height), comps, dtype="f4")
-            return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
-
-        target, _ = self._probe_targets.fetch((width, height, comps), make)
+        max_side = int(self._gl_info.get("GL_MAX_TEXTURE_SIZE") or 16384)
+        width = min(count, _PROBE_WIDTH, _PROBE_CHUNK, max_side)
+        chunk = min(_PROBE_CHUNK, width * max_side)
         variant = Variant(
             "probe",
             lic.integrator,
@@ -748,23 +969,44 @@ class Renderer:
         )
         program, vao = self._program(variant)
         self._bind_lic(program, field, lic)
-        local = np.zeros((count, 4), dtype=np.float32)
-        local[:, :3] = (pts - field.origin) / field.length_unit
-        buffer = ctx.buffer(local.tobytes())
+        _set(program, "u_width", width)
+        first = min(count, chunk)
+        hint = "close other Renderers or free GPU memory"
+        buffer = self._allocate(
+            lambda: ctx.buffer(reserve=16 * first),
+            f"probing {first} points needs {{bytes}} of GPU memory for them",
+            16 * first,
+            hint,
+        )
         try:
             buffer.bind_to_storage_buffer(1)
-            _set(program, "u_count", count)
-            _set(program, "u_width", width)
-            target["fbo"].use()
-            vao.render(moderngl.TRIANGLES, vertices=3)
-            raw = target["fbo"].read(components=comps, dtype="f4")
+            local = np.zeros((first, 4), dtype=np.float32)
+            for start in range(0, count, chunk):
+                n = min(chunk, count - start)
+                height = -(-n // width)
+
+                def make(height=height) -> dict[str, object]:
+                    tex = self._allocate(
+                        lambda: ctx.texture((width, height), comps, dtype="f4"),
+                        f"the probe target ({width} x {height} x {comps} float32) needs "
+                        f"{{bytes}} of GPU memory",
+                        width * height * comps * 4,
+                        hint,
+                    )
+                    return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
+
+                target, _ = self._probe_targets.fetch((width, height, comps), make)
+                local[:n, :3] = local_points(start, start + n)
+                buffer.write(memoryview(local[:n]).cast("B"))
+                _set(program, "u_count", n)
+                target["fbo"].use()
+                vao.render(moderngl.TRIANGLES, vertices=3)
+                raw = target["fbo"].read(components=comps, dtype="f4")
+                out[start : start + n] = np.frombuffer(raw, np.float32).reshape(-1, comps)[:n]
         finally:
             buffer.release()
         self.check_error()
-        values = np.frombuffer(raw, dtype=np.float32).reshape(-1, comps)[:count]
-        if not vector:
-            return values[:, 0].astype(np.float64)
-        return values.astype(np.float64)
+        return out
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import moderngl
 
 #: Lowest OpenGL version the shaders need (shader storage buffers and atomics, GL 4.3).
@@ -19,12 +23,57 @@ class GLUnavailableError(RuntimeError):
     """No usable OpenGL 4.3 context could be created through EGL."""
 
 
-def create_context() -> moderngl.Context:
-    """Create a standalone EGL context; :class:`GLUnavailableError` says what to install."""
+class GLMemoryError(MemoryError):
+    """The GL driver could not allocate a texture or buffer; the message says how much memory it
+    needed and what to make smaller."""
+
+
+# The contexts made current by :func:`current` on this thread, innermost last.
+_CURRENT = threading.local()
+
+
+@contextmanager
+def current(ctx: moderngl.Context) -> Iterator[moderngl.Context]:
+    """Make ``ctx`` current on this thread for the block, then release it.
+
+    An EGL context is current on at most one thread, so it must be released before another
+    thread can make it current: each block makes it current on entry and releases it on exit.
+    Blocks nest: leaving an inner block for another context makes the outer block's context
+    current again (a renderer used inside another renderer's progress callback, or collected
+    during its call, does not leave the outer one without its context).
+    """
+    stack = _CURRENT.__dict__.setdefault("stack", [])
+    if stack and stack[-1] is ctx:  # already current here
+        yield ctx
+        return
+    ctx.__enter__()
+    stack.append(ctx)
     try:
-        return moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
+        yield ctx
+    finally:
+        stack.pop()
+        ctx.__exit__(None, None, None)
+        if stack:
+            stack[-1].__enter__()
+
+
+def create_context() -> moderngl.Context:
+    """Create a standalone EGL context; :class:`GLUnavailableError` says what to install.
+
+    The new context is current on no thread (use it inside :func:`current`); a context that
+    :func:`current` made current on this thread is current again afterwards.
+    """
+    stack = _CURRENT.__dict__.setdefault("stack", [])
+    try:
+        ctx = moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
     except Exception as exc:  # glcontext raises plain Exceptions with driver-specific text
         raise GLUnavailableError(f"{INSTALL_HINT}\n(underlying error: {exc})") from exc
+    else:
+        ctx.__exit__(None, None, None)  # creating it made it current on this thread
+    finally:
+        if stack:
+            stack[-1].__enter__()
+    return ctx
 
 
 _LIMITS = (

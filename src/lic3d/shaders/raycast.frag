@@ -74,7 +74,13 @@ void main() {
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
 #endif
 #ifdef LIC_VOLUME
-        float z = textureLod(u_lic_volume, p * u_field_scale + u_field_offset, 0.0).r * u_inv_rho_std;
+        // rho at the field's nodes, interpolated like the field (interpolation="exact" too)
+#ifdef INTERP_EXACT
+        float rho_p = trilinear_exact(u_lic_volume, p * u_field_inv_spacing, false).r;
+#else
+        float rho_p = textureLod(u_lic_volume, p * u_field_scale + u_field_offset, 0.0).r;
+#endif
+        float z = rho_p * u_inv_rho_std;
 #else
         NOISE_T rho = lic(p, f.xyz);
         float z = NOISE_VALUE(rho) * u_inv_rho_std;

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import lic3d
-from lic3d import Camera
+from lic3d import Camera, importance, noise
 
 SIZE = (24, 24)
 OPTS = {"lic_steps": 4}
@@ -233,3 +233,103 @@ def test_collected_renderer_does_not_disturb_a_running_one(scene):
     with lic3d.Renderer(size=SIZE) as r:
         frame = r.render(field, camera=cameras[9], progress=progress, **OPTS)
     np.testing.assert_array_equal(frame.rgba, frames[9])
+
+
+# -- module caches --------------------------------------------------------------------------
+def _hammer(work, threads=6):
+    barrier = threading.Barrier(threads)
+    results: list = [None] * threads
+    errors: list = []
+
+    def run(me):
+        try:
+            barrier.wait(timeout=60)
+            results[me] = work(me)
+        except Exception as exc:
+            errors.append(exc)
+
+    _run([threading.Thread(target=run, args=(me,)) for me in range(threads)])
+    assert not errors, errors
+    return results
+
+
+def test_noise_cache_from_threads_returns_one_template_per_seed(tmp_path, monkeypatch):
+    monkeypatch.setattr(noise, "_MEMORY", type(noise._MEMORY)())
+    calls = []
+    real = noise._band_mask
+    monkeypatch.setattr(noise, "_band_mask", lambda *a: calls.append(a) or real(*a))
+
+    def work(me):
+        return [noise.dense(16, rng=100 + (k + me) % 3, cache_dir=tmp_path) for k in range(12)]
+
+    results = _hammer(work)
+    by_seed: dict = {}
+    for templates in results:
+        for t in templates:
+            by_seed.setdefault(t.seed, set()).add(id(t))
+    assert sorted(by_seed) == [100, 101, 102]
+    assert all(len(ids) == 1 for ids in by_seed.values()), "one template object per seed"
+    assert len(calls) == 3, "each template is generated once"
+    assert len(list(tmp_path.glob("*.npy"))) == 3
+    assert not list(tmp_path.glob("*.tmp"))
+    for t in results[0]:
+        np.testing.assert_array_equal(t.data, noise.dense(16, rng=t.seed).data)
+
+
+def test_noise_cache_eviction_from_threads(monkeypatch):
+    monkeypatch.setattr(noise, "_MEMORY", type(noise._MEMORY)())
+    monkeypatch.setattr(noise, "_MEMORY_SIZE", 2)
+
+    def work(me):
+        out = []
+        for k in range(20):
+            t = noise.dense(8, rng=(k * 7 + me) % 5)
+            t.gradient()  # fills the template's own cache while others count its bytes
+            out.append((t.seed, float(t.data[1, 2, 3])))
+        return out
+
+    results = _hammer(work)
+    expected = {s: float(noise.dense(8, rng=s).data[1, 2, 3]) for s in range(5)}
+    assert all(value == expected[seed] for res in results for seed, value in res)
+    assert len(noise._MEMORY) <= 2
+
+
+def test_importance_array_cache_from_threads(monkeypatch):
+    monkeypatch.setattr(importance, "_ARRAYS", type(importance._ARRAYS)())
+    field = lic3d.datasets.uniform((6, 6, 6))
+    rng = np.random.default_rng(9)
+    arrays = [rng.random(field.shape) for _ in range(4)]
+
+    def work(me):
+        out = []
+        for k in range(40):
+            a = arrays[(k + me) % 4]
+            imp = importance.resolve_importance(field, a.copy())
+            out.append((imp.key, float(imp.values[1, 2, 3] * imp.scale), a[1, 2, 3]))
+        return out
+
+    for res in _hammer(work):
+        for key, value, expected in res:
+            assert key[0] == "array"
+            assert value == pytest.approx(expected, rel=1e-6)
+    assert len(importance._ARRAYS) <= 2
+
+
+def test_feature_volume_from_threads_is_computed_once(monkeypatch):
+    from lic3d import features
+
+    field = lic3d.datasets.tornado((10, 10, 10))
+    calls = []
+    real = features.lambda2
+
+    def counting(f):
+        calls.append(1)
+        time.sleep(0.05)  # widen the window in which a second thread could start it too
+        return real(f)
+
+    monkeypatch.setattr(features, "lambda2", counting)
+    results = _hammer(lambda me: importance.resolve_importance(field, "lambda2"))
+    assert len(calls) == 1
+    assert len({id(r) for r in results}) == 1
+    q = _hammer(lambda me: importance.resolve_importance(field, "q" if me % 2 else "lambda2"))
+    assert {r.name for r in q} == {"q", "lambda2"} and len(calls) == 1

@@ -14,6 +14,7 @@ however huge or tiny, fit a float texture; ``value_range`` stays in the true uni
 from __future__ import annotations
 
 import hashlib
+import threading
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -23,9 +24,11 @@ import numpy as np
 from .field import VectorField
 
 IMPORTANCES: tuple[str, ...] = ("magnitude", "lambda2", "q")
+#: per field: its feature volumes by name, and a lock so that threads compute each once
 _FEATURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: the last importance arrays resolved, by content: a re-render skips their scaling
 _ARRAYS: OrderedDict[tuple, Importance] = OrderedDict()
+_LOCK = threading.Lock()  # guards _FEATURES and _ARRAYS (not the computations)
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,22 +95,29 @@ def _normalised(name: str, values: np.ndarray, unit: float, key: tuple, positive
 
 
 def _feature(field: VectorField, name: str) -> Importance:
-    """-lambda2 or Q, computed once per field on a copy scaled to unit speed and unit spacing:
-    both scale as (v / h)^2, which would overflow float32 for fields of huge speeds or tiny
-    cells."""
+    """-lambda2 or Q of ``field``, computed once per field (threads asking at the same time
+    wait for the first) and kept while the field lives."""
+    with _LOCK:
+        lock, cache = _FEATURES.setdefault(field, (threading.Lock(), {}))
+    with lock:
+        if name not in cache:
+            cache[name] = _compute_feature(field, name)
+        return cache[name]
+
+
+def _compute_feature(field: VectorField, name: str) -> Importance:
+    """The feature on a copy scaled to unit speed and unit spacing: both scale as (v / h)^2,
+    which would overflow float32 for fields of huge speeds or tiny cells."""
     from . import features
 
-    cache = _FEATURES.setdefault(field, {})
-    if name not in cache:
-        h = float(np.min(field.spacing))
-        vmax = field.velocity_scale
-        unit_field = VectorField(field.data / np.float32(vmax), spacing=field.spacing / h)
-        if name == "lambda2":
-            values = -features.lambda2(unit_field).astype(np.float64)  # positive in vortices
-        else:
-            values = features.q_criterion(unit_field).astype(np.float64)
-        cache[name] = _normalised(name, values, (vmax / h) ** 2, (name, field.uid), True)
-    return cache[name]
+    h = float(np.min(field.spacing))
+    vmax = field.velocity_scale
+    unit_field = VectorField(field.data / np.float32(vmax), spacing=field.spacing / h)
+    if name == "lambda2":
+        values = -features.lambda2(unit_field).astype(np.float64)  # positive in vortices
+    else:
+        values = features.q_criterion(unit_field).astype(np.float64)
+    return _normalised(name, values, (vmax / h) ** 2, (name, field.uid), True)
 
 
 def resolve_importance(field: VectorField, importance) -> Importance:
@@ -145,17 +155,22 @@ def resolve_importance(field: VectorField, importance) -> Importance:
         )
     arr = np.ascontiguousarray(arr)
     key = ("array", arr.shape, arr.dtype.str, _digest(arr))
-    if key in _ARRAYS:  # the same content again (a re-render): no re-check, no re-scaling
-        _ARRAYS.move_to_end(key)
-        return _ARRAYS[key]
+    with _LOCK:
+        known = _ARRAYS.get(key)
+        if known is not None:  # the same content again (a re-render): no re-check, no re-scaling
+            _ARRAYS.move_to_end(key)
+            return known
     values = arr.astype(np.float64)
     bad = ~np.isfinite(values)
     if bad.any():
         raise ValueError(f"importance array must be finite; got {int(bad.sum())} NaN or Inf values")
-    _ARRAYS[key] = _normalised("array", values, 1.0, key, False)
-    while len(_ARRAYS) > 2:
-        _ARRAYS.popitem(last=False)
-    return _ARRAYS[key]
+    resolved = _normalised("array", values, 1.0, key, False)
+    with _LOCK:
+        resolved = _ARRAYS.setdefault(key, resolved)  # another thread's, if it was first
+        _ARRAYS.move_to_end(key)
+        while len(_ARRAYS) > 2:
+            _ARRAYS.popitem(last=False)
+    return resolved
 
 
 def _digest(arr: np.ndarray) -> str:

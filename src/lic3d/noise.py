@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,7 +80,7 @@ class NoiseTemplate(Identified):
     @property
     def nbytes(self) -> int:
         """Memory held: the data and what was derived from it (gradient, autocorrelation)."""
-        return self.data.nbytes + sum(a.nbytes for a in self._cache.values())
+        return self.data.nbytes + sum(a.nbytes for a in list(self._cache.values()))
 
     def gradient(self, noise_scale: float = 1.0) -> np.ndarray:
         """Exact spectral gradient of the periodic template, shape (n, n, n, 3), float32.
@@ -104,8 +105,9 @@ class NoiseTemplate(Identified):
                 [np.fft.irfftn(1j * kj * spec, s=self.data.shape, axes=(0, 1, 2)) for kj in ks],
                 axis=-1,
             ).astype(np.float32)
+            # a thread that computed it first wins: every caller gets the same array
             grad.flags.writeable = False
-            self._cache["grad"] = grad
+            self._cache.setdefault("grad", grad)
         grad = self._cache["grad"]
         return grad if scale == 1.0 else grad / np.float32(scale)
 
@@ -179,7 +181,7 @@ class NoiseTemplate(Identified):
             acf = np.fft.irfftn(spec, s=data.shape, axes=(0, 1, 2)) / data.size  # [z, y, x]
             b = (1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0)
             yz = sum(b[i + 1] * b[j + 1] * acf[i, j, :] for i in (-1, 0, 1) for j in (-1, 0, 1))
-            self._cache["acf"] = yz
+            self._cache.setdefault("acf", yz)
         yz = self._cache["acf"]
         d = np.asarray(lags, dtype=np.float64)
         base = np.floor(d).astype(np.int64)
@@ -208,6 +210,16 @@ def _band_mask(n: int, lo: float, hi: float) -> np.ndarray:
 _MEMORY: OrderedDict[tuple, NoiseTemplate] = OrderedDict()
 _MEMORY_SIZE = 8
 _MEMORY_BYTES = 512 * 2**20  # at most 8 templates and 512 MiB (one 512^3 template is 512 MiB)
+_MEMORY_LOCK = threading.Lock()  # guards _MEMORY and _PENDING
+_PENDING: dict[tuple, threading.Lock] = {}  # one lock per key being made: made once per key
+
+
+def _remembered(key: tuple) -> NoiseTemplate | None:
+    with _MEMORY_LOCK:
+        template = _MEMORY.get(key)
+        if template is not None:
+            _MEMORY.move_to_end(key)
+        return template
 
 
 def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
@@ -225,9 +237,25 @@ def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
         return NoiseTemplate(data, kind=kind, band=band, params=params)
     seed = int(seed)
     key = (kind, tuple(sorted(params.items())), seed)
-    if key in _MEMORY:
-        _MEMORY.move_to_end(key)
-        return _MEMORY[key]
+    template = _remembered(key)
+    if template is not None:
+        return template
+    with _MEMORY_LOCK:
+        gate = _PENDING.setdefault(key, threading.Lock())
+    with gate:  # threads asking for the same template wait for the first to make it
+        try:
+            template = _remembered(key)
+            if template is None:
+                template = _make_template(key, kind, params, seed, cache_dir, make)
+        finally:
+            with _MEMORY_LOCK:
+                if _PENDING.get(key) is gate:
+                    del _PENDING[key]
+    return template
+
+
+def _make_template(key, kind, params, seed, cache_dir, make) -> NoiseTemplate:
+    """Read the template from the disk cache or generate it, and remember it."""
     path = None
     if cache_dir is not None:
         name = hashlib.sha1(repr(key).encode()).hexdigest()[:20]
@@ -238,11 +266,12 @@ def _template(kind: str, params: dict, rng, cache_dir, make) -> NoiseTemplate:
         template = NoiseTemplate(data, kind=kind, band=band, seed=seed, params=params)
         if path is not None:
             _write_cached(path, template.data)
-    _MEMORY[key] = template
-    while len(_MEMORY) > 1 and (
-        len(_MEMORY) > _MEMORY_SIZE or sum(t.nbytes for t in _MEMORY.values()) > _MEMORY_BYTES
-    ):
-        _MEMORY.popitem(last=False)
+    with _MEMORY_LOCK:
+        _MEMORY[key] = template
+        while len(_MEMORY) > 1 and (
+            len(_MEMORY) > _MEMORY_SIZE or sum(t.nbytes for t in _MEMORY.values()) > _MEMORY_BYTES
+        ):
+            _MEMORY.popitem(last=False)
     return template
 
 

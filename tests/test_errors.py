@@ -75,6 +75,14 @@ CASES = {
         lambda: noise.dense(8, band=0.2),
         r"band must be \(lo, hi\) in cycles per voxel; got 0.2",
     ),
+    "template band": (
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 4)), band=(0.3, 0.1)),
+        r"band must be None or \(lo, hi\) in cycles per voxel with 0 <= lo < hi; got \(0.3, 0.1\)",
+    ),
+    "template params": (
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 4)), params=[("size", 4)]),
+        r"params must be a dict of generation parameters; got list",
+    ),
     "band empty": (
         lambda: noise.dense(8, band=(0.01, 0.02)),
         r"band \(0.01, 0.02\) holds no frequency of a 8\^3 grid",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._identity import frozen_array
 from .field import VectorField
 
 IMPORTANCES: tuple[str, ...] = ("magnitude", "lambda2", "q")
@@ -82,8 +83,7 @@ def _normalised(name: str, values: np.ndarray, unit: float, key: tuple, positive
     """An Importance for ``values * unit`` (values float64), stored divided by its max |.|."""
     top = float(np.max(np.abs(values), initial=0.0))
     top = top if top > 0.0 else 1.0
-    stored = (values / top).astype(np.float32)
-    stored.flags.writeable = False
+    stored = frozen_array(values / top, np.float32)
     scale = top * unit
     if positive:  # features: 0 up to the largest positive value
         hi = float(values.max(initial=0.0)) * unit

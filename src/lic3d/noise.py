@@ -13,6 +13,7 @@ import os
 import tempfile
 import threading
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -20,7 +21,7 @@ from typing import Literal
 import numpy as np
 
 from . import _validate
-from ._identity import Identified
+from ._identity import FrozenDict, Identified, frozen_array
 
 #: Storage formats of the noise texture (one global scale per quantity, see
 #: :meth:`NoiseTemplate.texture_data`).
@@ -46,7 +47,14 @@ class NoiseTemplate(Identified):
     seed : int or None
         The integer seed it was generated from, if any.
     params : dict
-        The other generation parameters (``points`` and ``sigma`` for sparse noise).
+        The other generation parameters (``points`` and ``sigma`` for sparse noise); a
+        read-only dict (changing it raises ``TypeError``).
+
+    Notes
+    -----
+    Immutable: the renderer caches its texture by :attr:`uid`, and integer-seeded templates
+    are shared from a cache, so the attributes cannot be set and ``data`` and ``params`` are
+    read-only copies of what was given.
     """
 
     data: np.ndarray
@@ -67,10 +75,29 @@ class NoiseTemplate(Identified):
             raise ValueError(
                 f"noise data must be finite; got {int(np.sum(~np.isfinite(arr)))} NaN or Inf values"
             )
-        arr = np.array(arr, dtype=np.float32, copy=True)
-        arr.flags.writeable = False
-        object.__setattr__(self, "data", arr)
+        object.__setattr__(self, "data", frozen_array(arr, np.float32))
+        if self.band is not None:
+            try:
+                lo, hi = (float(b) for b in self.band)
+            except (TypeError, ValueError):
+                lo = hi = float("nan")
+            if not (0.0 <= lo < hi):
+                raise ValueError(
+                    f"band must be None or (lo, hi) in cycles per voxel with 0 <= lo < hi; got "
+                    f"{self.band!r}"
+                )
+            object.__setattr__(self, "band", (lo, hi))
+        if not isinstance(self.params, Mapping):
+            raise ValueError(
+                f"params must be a dict of generation parameters; got {type(self.params).__name__}"
+            )
+        object.__setattr__(self, "params", FrozenDict(self.params))
         self._new_uid()
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_cache"] = {}  # what was derived from the data is derived again
+        return state
 
     @property
     def size(self) -> int:
@@ -106,8 +133,7 @@ class NoiseTemplate(Identified):
                 axis=-1,
             ).astype(np.float32)
             # a thread that computed it first wins: every caller gets the same array
-            grad.flags.writeable = False
-            self._cache.setdefault("grad", grad)
+            self._cache.setdefault("grad", frozen_array(grad, copy=False))
         grad = self._cache["grad"]
         return grad if scale == 1.0 else grad / np.float32(scale)
 
@@ -181,7 +207,7 @@ class NoiseTemplate(Identified):
             acf = np.fft.irfftn(spec, s=data.shape, axes=(0, 1, 2)) / data.size  # [z, y, x]
             b = (1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0)
             yz = sum(b[i + 1] * b[j + 1] * acf[i, j, :] for i in (-1, 0, 1) for j in (-1, 0, 1))
-            self._cache.setdefault("acf", yz)
+            self._cache.setdefault("acf", frozen_array(yz, copy=False))
         yz = self._cache["acf"]
         d = np.asarray(lags, dtype=np.float64)
         base = np.floor(d).astype(np.int64)

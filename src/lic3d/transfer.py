@@ -33,7 +33,7 @@ from importlib import resources
 
 import numpy as np
 
-from ._identity import Identified
+from ._identity import Identified, frozen_array
 
 #: Density lookup tables cover z = rho / rho_std in [-Z_RANGE, Z_RANGE].
 Z_RANGE = 4.0
@@ -50,7 +50,7 @@ def _builtin() -> dict[str, np.ndarray]:
     with resources.files("lic3d").joinpath("data/colormaps.npz").open("rb") as fh:
         maps = {k: v.astype(np.float32) / 255.0 for k, v in np.load(fh).items()}
     maps["gray"] = np.repeat(np.linspace(0, 1, 256, dtype=np.float32)[:, None], 3, axis=1)
-    return maps
+    return {name: frozen_array(table) for name, table in maps.items()}  # shared: never edited
 
 
 def colormap(value) -> np.ndarray:
@@ -61,11 +61,16 @@ def colormap(value) -> np.ndarray:
     value : str or array_like, shape (m, 3) or (m, 4)
         A built-in name (:data:`BUILTIN_COLORMAPS`), any matplotlib colormap name when
         matplotlib is installed, or a table of RGB(A) rows in [0, 1] (alpha is ignored).
+
+    Returns
+    -------
+    ndarray, shape (m, 3), float32
+        A new array, the caller's to change.
     """
     if isinstance(value, str):
         maps = _builtin()
         if value in maps:
-            return maps[value]
+            return maps[value].copy()
         try:
             import matplotlib
         except ImportError:
@@ -140,9 +145,7 @@ def _unit_table(name: str, value) -> np.ndarray:
     if arr.ndim != 1 or arr.size < 2:
         raise ValueError(f"{name} must be a 1D table of at least 2 values; got shape {arr.shape}")
     _check_unit_range(name, arr)
-    out = arr.astype(np.float32)
-    out.flags.writeable = False
-    return out
+    return frozen_array(arr, np.float32)
 
 
 def z_table(points, n: int = LUT_SIZE) -> np.ndarray:
@@ -190,6 +193,18 @@ class TransferFunction(Identified):
         first few visible samples of a ray decide its pixel: crisp streaks, not a fog.
     density_luminance : array_like (m,), default: ramp from 0.3 at z = -1 to 1 at z = 2
         Brightness factor as a function of z.
+
+    Attributes
+    ----------
+    colors : ndarray (m, 3) float32
+        The resolved colormap.
+
+    Notes
+    -----
+    Immutable, like every data object the renderer caches GPU resources for (by :attr:`uid`):
+    the attributes cannot be set and the tables are read-only copies of what was given (even
+    ``flags.writeable = True`` is refused). For other tables make a new TransferFunction, e.g.
+    ``dataclasses.replace(tf, opacity=...)``.
     """
 
     colormap: str | np.ndarray = "magma"
@@ -200,7 +215,9 @@ class TransferFunction(Identified):
 
     def __post_init__(self) -> None:
         self._new_uid()
-        object.__setattr__(self, "colors", colormap(self.colormap))
+        object.__setattr__(self, "colors", frozen_array(colormap(self.colormap)))
+        if not isinstance(self.colormap, str):  # the table as given, not the caller's array
+            object.__setattr__(self, "colormap", frozen_array(self.colormap, np.float64))
         object.__setattr__(self, "opacity", _unit_table("opacity", self.opacity))
         object.__setattr__(
             self, "density_opacity", _unit_table("density_opacity", self.density_opacity)

@@ -8,8 +8,13 @@ module caches (noise templates, importance volumes and features) are shared safe
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -36,6 +41,30 @@ def _run(threads):
     for t in threads:
         t.join(timeout=120)
         assert not t.is_alive()
+
+
+def _hammer(work, threads=6):
+    """``work(me)`` on ``threads`` threads at once, switching between them every microsecond
+    (not every 5 ms) so that races in a few lines of Python show; returns their results."""
+    barrier = threading.Barrier(threads)
+    results: list = [None] * threads
+    errors: list = []
+
+    def run(me):
+        try:
+            barrier.wait(timeout=60)
+            results[me] = work(me)
+        except Exception as exc:
+            errors.append(exc)
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        _run([threading.Thread(target=run, args=(me,)) for me in range(threads)])
+    finally:
+        sys.setswitchinterval(interval)
+    assert not errors, errors
+    return results
 
 
 def _render_in_threads(r, field, cameras, schedule):
@@ -116,20 +145,10 @@ def test_probes_from_two_threads(scene):
     points = [rng.random((300, 3)) * 11 for _ in range(8)]
     with lic3d.Renderer(size=4) as r:
         expected = [r.probe(field, p, **OPTS) for p in points]
-        got: list = [None] * 8
-        errors: list = []
-
-        def work(me):
-            try:
-                for k in range(me, 8, 2):
-                    got[k] = r.probe(field, points[k], **OPTS)
-            except Exception as exc:
-                errors.append(exc)
-
-        _run([threading.Thread(target=work, args=(me,)) for me in (0, 1)])
-    assert not errors, errors
-    for a, b in zip(got, expected, strict=True):
-        np.testing.assert_array_equal(a, b)
+        got = _hammer(lambda me: [r.probe(field, p, **OPTS) for p in points[me::2]], threads=2)
+    for me in (0, 1):
+        for a, b in zip(got[me], expected[me::2], strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 REENTRY = r"called from inside a progress callback of the same Renderer"
@@ -236,23 +255,6 @@ def test_collected_renderer_does_not_disturb_a_running_one(scene):
 
 
 # -- module caches --------------------------------------------------------------------------
-def _hammer(work, threads=6):
-    barrier = threading.Barrier(threads)
-    results: list = [None] * threads
-    errors: list = []
-
-    def run(me):
-        try:
-            barrier.wait(timeout=60)
-            results[me] = work(me)
-        except Exception as exc:
-            errors.append(exc)
-
-    _run([threading.Thread(target=run, args=(me,)) for me in range(threads)])
-    assert not errors, errors
-    return results
-
-
 def test_noise_cache_from_threads_returns_one_template_per_seed(tmp_path, monkeypatch):
     monkeypatch.setattr(noise, "_MEMORY", type(noise._MEMORY)())
     calls = []
@@ -296,13 +298,13 @@ def test_noise_cache_eviction_from_threads(monkeypatch):
 
 def test_importance_array_cache_from_threads(monkeypatch):
     monkeypatch.setattr(importance, "_ARRAYS", type(importance._ARRAYS)())
-    field = lic3d.datasets.uniform((6, 6, 6))
+    field = lic3d.datasets.uniform((4, 4, 4))
     rng = np.random.default_rng(9)
     arrays = [rng.random(field.shape) for _ in range(4)]
 
     def work(me):
         out = []
-        for k in range(40):
+        for k in range(300):
             a = arrays[(k + me) % 4]
             imp = importance.resolve_importance(field, a.copy())
             out.append((imp.key, float(imp.values[1, 2, 3] * imp.scale), a[1, 2, 3]))
@@ -333,3 +335,43 @@ def test_feature_volume_from_threads_is_computed_once(monkeypatch):
     assert len({id(r) for r in results}) == 1
     q = _hammer(lambda me: importance.resolve_importance(field, "q" if me % 2 else "lambda2"))
     assert {r.name for r in q} == {"q", "lambda2"} and len(calls) == 1
+
+
+def test_interpreter_exit_with_renderers_open_and_one_busy(tmp_path):
+    """``__del__`` at exit never blocks: not on a renderer whose daemon thread is frozen inside
+    a render (it holds the lock), nor on renderers never closed or held by a cycle."""
+    script = textwrap.dedent(
+        """
+        import threading, time
+        import lic3d
+        field = lic3d.datasets.tornado((8, 8, 8))
+        used = lic3d.Renderer(size=16)
+        used.render(field, lic_steps=2)
+        unused = lic3d.Renderer(size=16)
+        busy = lic3d.Renderer(size=16)
+        started = threading.Event()
+
+        def progress(done, total):
+            started.set()
+            time.sleep(1000)
+
+        threading.Thread(
+            target=lambda: busy.render(field, lic_steps=2, progress=progress), daemon=True
+        ).start()
+        assert started.wait(30)
+        cycle = [lic3d.Renderer(size=8)]
+        cycle.append(cycle)
+        print("exiting")
+        """
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}  # this lic3d
+    out = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "exiting" and out.stderr == ""

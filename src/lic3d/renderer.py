@@ -216,9 +216,11 @@ class Renderer:
 
     Raises
     ------
-    GLMemoryError
+    ValueError
+        ``size`` is above the driver's largest texture or viewport.
+    lic3d.gl.GLMemoryError
         The GL driver cannot allocate the image targets of this size (a ``MemoryError``; the
-        message gives the memory needed).
+        message gives the memory needed). Renders raise it too for textures that do not fit.
 
     Notes
     -----
@@ -232,9 +234,11 @@ class Renderer:
     but calls are serialised: a call from a second thread waits until the running one returns
     (an EGL context is current on one thread at a time; each call makes it current on its
     thread and releases it when it returns). :meth:`close` from another thread waits likewise.
-    A progress callback runs on the rendering thread while the renderer is busy: calling a
-    method of the same renderer from it raises ``RuntimeError``, and so would a callback that
-    waits for another thread using that renderer (it would wait forever). Threads that should
+    A progress callback runs on the rendering thread while the renderer is busy: calling
+    :meth:`render`, :meth:`probe`, :meth:`trace`, :meth:`lic_volume`, :meth:`check_error` or
+    :meth:`close` of the same renderer from it raises ``RuntimeError`` (another renderer may
+    be used there), and a callback must not wait for another thread that uses this renderer
+    (that thread waits for the render, which waits for the callback). Threads that should
     render in parallel need a Renderer each. The data objects a render reads
     (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
     :class:`~lic3d.TransferFunction`, :class:`~lic3d.Light`) are immutable, so threads may share
@@ -415,8 +419,8 @@ class Renderer:
         self.close()
 
     def __del__(self) -> None:
-        # Best effort, also at interpreter exit; never blocks: a lock still held there belongs
-        # to a (daemon) thread frozen in a call, and the process is ending anyway.
+        # Best effort, also at interpreter exit. A call in progress keeps the renderer alive,
+        # so the lock is free here; should it not be, give up rather than block.
         lock = getattr(self, "_lock", None)
         if lock is None or not lock.acquire(blocking=False):
             return

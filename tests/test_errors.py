@@ -75,6 +75,14 @@ CASES = {
         lambda: noise.dense(8, band=0.2),
         r"band must be \(lo, hi\) in cycles per voxel; got 0.2",
     ),
+    "template band": (
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 4)), band=(0.3, 0.1)),
+        r"band must be None or \(lo, hi\) in cycles per voxel with 0 <= lo < hi; got \(0.3, 0.1\)",
+    ),
+    "template params": (
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 4)), params=[("size", 4)]),
+        r"params must be a dict of generation parameters; got list",
+    ),
     "band empty": (
         lambda: noise.dense(8, band=(0.01, 0.02)),
         r"band \(0.01, 0.02\) holds no frequency of a 8\^3 grid",
@@ -466,6 +474,20 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
             match=r"field has \[3, 3, 3\] nodes \(x, y, z\); this GL driver allows at most 2",
         ):
             r.render(FIELD)
+
+
+def test_image_larger_than_the_driver_allows(monkeypatch):
+    real = lic3d.renderer.describe
+
+    def small(ctx):
+        return {**real(ctx), "GL_MAX_TEXTURE_SIZE": 64}
+
+    monkeypatch.setattr(lic3d.renderer, "describe", small)
+    with pytest.raises(
+        ValueError,
+        match=r"size must be at most 64 pixels per side for this GL driver \(.*\); got \(65, 8\)",
+    ):
+        lic3d.Renderer(size=(65, 8))
 
 
 @pytest.mark.parametrize(

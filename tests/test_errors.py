@@ -7,6 +7,10 @@ validated before anything is sent to the GPU.
 from __future__ import annotations
 
 import argparse
+import io
+import os
+import struct
+import zipfile
 
 import numpy as np
 import pytest
@@ -403,3 +407,112 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
 def test_cli_argument_messages(parse, text, pattern):
     with pytest.raises(argparse.ArgumentTypeError, match=pattern):
         parse(text)
+
+
+# -- lic3d.load: one case per message about a file (each writes its file under tmp_path) --------
+def _npy(shape, descr="<f4", data=b"") -> bytes:
+    out = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
+    )
+    return out.getvalue() + data
+
+
+def _npz(path, member: bytes, compression=zipfile.ZIP_STORED, patch=None):
+    """A .npz holding ``member`` as 'velocity'; ``patch(raw, central, local)`` edits the bytes,
+    given the offsets of the central and the local header of the member."""
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        archive.writestr("velocity.npy", member)
+    raw = bytearray(path.read_bytes())
+    if patch is not None:
+        patch(raw, raw.rindex(b"PK\x01\x02"), raw.index(b"PK\x03\x04"))
+    path.write_bytes(bytes(raw))
+    return path
+
+
+def _claim_more(raw, central, local):  # the member's declared size: 96 bytes more than it holds
+    size = struct.unpack_from("<I", raw, central + 24)[0]
+    struct.pack_into("<I", raw, central + 24, size + 96)
+    struct.pack_into("<I", raw, local + 22, size + 96)
+
+
+def _encrypted(raw, central, local):
+    struct.pack_into("<H", raw, central + 8, 1)
+
+
+def _negative_offset(raw, central, local):  # the central directory says it starts 100 bytes on
+    end = raw.rindex(b"PK\x05\x06")
+    struct.pack_into("<I", raw, end + 16, struct.unpack_from("<I", raw, end + 16)[0] + 100)
+
+
+FILE_CASES = {
+    "file not regular": (
+        lambda tmp: os.symlink(os.devnull, tmp / "null.vti") or tmp / "null.vti",
+        r"null\.vti: not a regular file; load reads files, not devices, pipes or sockets",
+    ),
+    "npy version": (
+        lambda tmp: _write(tmp / "v.npy", b"\x93NUMPY\x09\x00" + bytes(8)),
+        r"v\.npy: cannot read it as a \.npy file \(format version 9\.0 is not supported; load "
+        r"reads 1\.0 and 2\.0",
+    ),
+    "npy objects": (
+        lambda tmp: _write(tmp / "o.npy", _npy((2, 2, 2, 3), "|O")),
+        r"o\.npy: cannot read it as a \.npy file \(it holds Python objects, dtype object; load "
+        r"reads numeric arrays and never unpickles\)",
+    ),
+    "npy negative shape": (
+        lambda tmp: _write(tmp / "n.npy", _npy((2, -2, 2, 3))),
+        r"n\.npy: cannot read it as a \.npy file \(its header gives a negative size: shape "
+        r"\(2, -2, 2, 3\)\)",
+    ),
+    "npy empty dtype": (
+        lambda tmp: _write(tmp / "e.npy", _npy((2, 2, 2, 3), "|V0")),
+        r"e\.npy: cannot read it as a \.npy file \(its dtype \|V0 has elements of 0 bytes\)",
+    ),
+    "npy claims more": (
+        lambda tmp: _write(tmp / "c.npy", _npy((2, 2, 2, 3), data=bytes(95))),
+        r"c\.npy: the header claims an array of shape \(2, 2, 2, 3\) and dtype float32 \(96 "
+        r"bytes\), but the file holds 95 bytes of data",
+    ),
+    "npz member claims more": (
+        lambda tmp: _npz(tmp / "c.npz", _npy((2, 2, 2, 3), data=bytes(95))),
+        r"c\.npz: key 'velocity': the header claims an array of shape \(2, 2, 2, 3\) and dtype "
+        r"float32 \(96 bytes\), but the member holds 95 bytes of data",
+    ),
+    "npz member truncated": (
+        lambda tmp: _npz(
+            tmp / "t.npz", _npy((4, 2, 2, 3), data=bytes(96)), zipfile.ZIP_DEFLATED, _claim_more
+        ),
+        r"t\.npz: key 'velocity': the array data is truncated: 96 of 192 bytes",
+    ),
+    "npz encrypted": (
+        lambda tmp: _npz(tmp / "e.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_encrypted),
+        r"e\.npz: key 'velocity' is encrypted; load reads unencrypted members",
+    ),
+    "npz zip method": (
+        lambda tmp: _npz(tmp / "m.npz", _npy((2, 2, 2, 3), data=bytes(96)), zipfile.ZIP_LZMA),
+        r"m\.npz: key 'velocity' is compressed with zip method 14; load reads members stored or "
+        r"deflated \(what np\.savez and np\.savez_compressed write\)",
+    ),
+    "npz not a zip": (
+        lambda tmp: _write(tmp / "z.npz", b"not a zip archive"),
+        r"z\.npz: not a \.npz file \(a zip archive of \.npy arrays; File is not a zip file\)",
+    ),
+    "npz bad offset": (
+        lambda tmp: _npz(tmp / "o.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_negative_offset),
+        r"o\.npz: not a valid \.npz file \(\[Errno 22\] Invalid argument\)",
+    ),
+}
+
+
+def _write(path, data: bytes):
+    path.write_bytes(data)
+    return path
+
+
+@pytest.mark.parametrize("case", list(FILE_CASES))
+def test_file_error_message(tmp_path, case):
+    write, pattern = FILE_CASES[case]
+    path = write(tmp_path)
+    with pytest.raises(ValueError, match=pattern):
+        lic3d.load(path)

@@ -9,7 +9,13 @@ one is base64(header) followed by base64(compressed blocks), the header being
 from __future__ import annotations
 
 import base64
+import builtins
+import errno
+import io
 import lzma
+import os
+import tracemalloc
+import zipfile
 import zlib
 
 import numpy as np
@@ -733,14 +739,148 @@ def test_path_errors(tmp_path):
         match=r"f\.vtu: unknown file type '\.vtu'; load reads \.npy, \.npz, \.vti and \.vtk files",
     ):
         load(tmp_path / "f.vtu")
-    with pytest.raises(FileNotFoundError, match=r"missing\.vti: no such file"):
-        load(tmp_path / "missing.vti")
-    (tmp_path / "dir.npy").mkdir()
-    with pytest.raises(ValueError, match=r"dir\.npy: not a file"):
-        load(tmp_path / "dir.npy")
     arrays = [("PointData", "v", _field().reshape(-1, 3))]
     _check(load(write_vti(tmp_path / "UPPER.VTI", arrays)), _field())
     assert lic3d.io.SUFFIXES == (".npy", ".npz", ".vti", ".vtk")
+
+
+# -- files are untrusted: OS errors, lying sizes, bombs, linear-time parsing ----------------------
+@pytest.mark.parametrize("suffix", [".npy", ".npz", ".vti", ".vtk"])
+def test_os_errors_are_oserrors_naming_the_file(tmp_path, suffix, monkeypatch):
+    missing = str(tmp_path / f"missing{suffix}")
+    with pytest.raises(FileNotFoundError, match=r"missing\.") as caught:
+        load(missing)
+    assert (caught.value.errno, caught.value.filename) == (errno.ENOENT, missing)
+    folder = tmp_path / f"dir{suffix}"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError, match=r"dir\.") as caught:
+        load(folder)
+    assert (caught.value.errno, caught.value.filename) == (errno.EISDIR, str(folder))
+    # an unreadable file (simulated: the tests may run as root, whom chmod does not stop)
+    path = tmp_path / f"locked{suffix}"
+    np.save(tmp_path / "f.npy", _field())
+    path.write_bytes((tmp_path / "f.npy").read_bytes())
+    real = {"builtins": builtins.open, "io": io.open, "os": os.open}
+
+    def refuse(opener):
+        def fake(file, *args, **kwargs):
+            if os.fspath(file) == str(path):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), os.fspath(file))
+            return opener(file, *args, **kwargs)
+
+        return fake
+
+    with monkeypatch.context() as patch:
+        patch.setattr(builtins, "open", refuse(real["builtins"]))
+        patch.setattr(io, "open", refuse(real["io"]))
+        patch.setattr(os, "open", refuse(real["os"]))
+        with pytest.raises(PermissionError, match=r"locked\.") as caught:
+            load(path)
+    assert (caught.value.errno, caught.value.filename) == (errno.EACCES, str(path))
+
+
+def _peak_bytes(call) -> int:
+    """Peak memory traced while ``call()`` runs."""
+    tracemalloc.start()
+    try:
+        call()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+BOMB = 1 << 23  # 8 MiB of zeros: a 2x2x2 grid of Float32 vectors needs 96 bytes
+
+
+def _npy_bytes(shape, descr="<f4", data=b"") -> bytes:
+    out = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
+    )
+    return out.getvalue() + data
+
+
+LIE = (10**5, 10**5, 10**5, 3)  # 1.2e16 bytes of float32
+
+
+def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
+    path = tmp_path / "lie.npy"
+    path.write_bytes(_npy_bytes(LIE, data=bytes(96)))
+    assert path.stat().st_size < 300
+    with pytest.raises(
+        ValueError,
+        match=r"lie\.npy: the header claims an array of shape \(100000, 100000, 100000, 3\) and "
+        r"dtype float32 \(12000000000000000 bytes\), but the file holds 96 bytes of data",
+    ):
+        load(path)
+
+
+@pytest.mark.parametrize("compression", [zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED])
+def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
+    path = tmp_path / "lie.npz"
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        archive.writestr("velocity.npy", _npy_bytes(LIE, data=bytes(96)))
+    with pytest.raises(
+        ValueError,
+        match=r"lie\.npz: key 'velocity': the header claims an array of shape \(100000, 100000, "
+        r"100000, 3\) and dtype float32 \(12000000000000000 bytes\), but the member holds 96 "
+        r"bytes of data",
+    ):
+        load(path)
+
+
+def test_npz_deflated_member_is_read_no_further_than_its_array(tmp_path):
+    path = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
+    assert path.stat().st_size < BOMB // 500
+    peak = _peak_bytes(lambda: _check(load(path), np.zeros((2, 2, 2, 3)), (1, 1, 1), (0, 0, 0)))
+    assert peak < BOMB // 8
+
+
+def test_npz_other_zip_methods_and_non_zip_files(tmp_path):
+    path = tmp_path / "b.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_BZIP2) as archive:
+        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
+    with pytest.raises(
+        ValueError,
+        match=r"b\.npz: key 'velocity' is compressed with zip method 12; load reads members "
+        r"stored or deflated",
+    ):
+        load(path)
+    (tmp_path / "t.npz").write_bytes(b"just some text, not a zip archive")
+    with pytest.raises(
+        ValueError, match=r"t\.npz: not a \.npz file \(a zip archive of \.npy arrays; File is not"
+    ):
+        load(tmp_path / "t.npz")
+    with zipfile.ZipFile(tmp_path / "r.npz", "w") as archive:
+        archive.writestr("velocity.npy", b"raw bytes, not an array")
+    with pytest.raises(ValueError, match=r"r\.npz: cannot read key 'velocity' \("):
+        load(tmp_path / "r.npz")
+
+
+def test_npy_version_2_and_fortran_order(tmp_path):
+    data = _field()
+    out = io.BytesIO()
+    header = {"descr": "<f4", "fortran_order": False, "shape": data.shape}
+    np.lib.format.write_array_header_2_0(out, header)
+    (tmp_path / "v2.npy").write_bytes(out.getvalue() + data.tobytes())
+    _check(load(tmp_path / "v2.npy"), data, (1, 1, 1), (0, 0, 0))
+    np.save(tmp_path / "f.npy", np.asfortranarray(data))
+    np.savez_compressed(tmp_path / "f.npz", velocity=np.asfortranarray(data))
+    for name in ("f.npy", "f.npz"):
+        _check(load(tmp_path / name), data, (1, 1, 1), (0, 0, 0))
+
+
+def test_big_endian_float64_stays_float64(tmp_path):
+    data = _field(dtype=np.float64).astype(">f8")
+    np.save(tmp_path / "b.npy", data)
+    np.savez(tmp_path / "b.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    for name in ("b.npy", "b.npz", "c.npz"):
+        field = load(tmp_path / name)
+        assert field.data.dtype == np.float64, name
+        _check(field, data.astype(np.float64), (1, 1, 1), (0, 0, 0))
 
 
 # -- CLI -------------------------------------------------------------------------------------------

@@ -1,23 +1,30 @@
 """Reading vector fields from files: numpy ``.npy``/``.npz``, VTK image data ``.vti``/``.vtk``.
 
 :func:`load` is plain numpy plus the standard library (``zlib``, ``lzma``, ``base64``,
-``xml.etree``); it needs no VTK installation. See its docstring for the formats and encodings.
+``xml.etree``, ``zipfile``); it needs no VTK installation. See its docstring for the formats and
+encodings, and for how it treats files that lie about their sizes.
 """
 
 from __future__ import annotations
 
 import base64
 import binascii
+import contextlib
+import errno
 import lzma
+import math
 import os
 import re
+import stat
+import struct
+import tokenize
 import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 import zlib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import IO, Any, NamedTuple
 
 import numpy as np
 
@@ -75,12 +82,17 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
 
     Raises
     ------
-    FileNotFoundError
-        If ``path`` does not exist.
+    OSError
+        If the file cannot be opened or read: the subclass the system gives
+        (:class:`FileNotFoundError`, :class:`PermissionError`, :class:`IsADirectoryError`, ...),
+        the same for every format, with its ``errno`` and ``strerror`` and with ``filename``
+        set to ``path`` as given, so that its message names the file.
     ValueError
-        For an unknown ending, a file that is not of its format or is truncated, a grid that is
+        For an unknown ending, a file that is not a regular file (a device, pipe or socket), a
+        file that is not of its format or is truncated, sizes that disagree (a header, a
+        compressed block or a count of values against the grid or the file), a grid that is
         not uniform and axis-aligned, or no (or more than one candidate) vector array. The
-        message names the file and what is wrong.
+        message names the file and what is wrong, with the numbers.
 
     Notes
     -----
@@ -93,6 +105,15 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     ``CellDataToPointData`` filter converts it), other dataset types, ``vtkLZ4DataCompressor``.
     NaN or Inf vectors become zero with a :class:`~lic3d.NonFiniteWarning`, as in
     :class:`~lic3d.VectorField`.
+
+    Every file is treated as untrusted:
+
+    - A ``.npy`` header, or that of a ``.npz`` member, may not claim more bytes than the file,
+      or the member, holds after it; what follows the array is ignored, as numpy does. A
+      ``.npz`` member is read as a bounded stream and must be stored or deflate-compressed
+      (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). Object arrays are
+      refused: nothing is unpickled. The data keep their dtype (float64 of either byte order
+      stays float64).
     """
     file = Path(path)
     name = os.fspath(path)
@@ -108,10 +129,6 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
             f"{name}: unknown file type {file.suffix!r}; load reads "
             f"{', '.join(SUFFIXES[:-1])} and {SUFFIXES[-1]} files"
         )
-    if not file.exists():
-        raise FileNotFoundError(f"{name}: no such file")
-    if not file.is_file():
-        raise ValueError(f"{name}: not a file")
     data, file_spacing, file_origin = _READERS[suffix](file, name, array)
     return _make_field(
         name,
@@ -137,6 +154,52 @@ def _make_field(name: str, data, spacing, origin) -> VectorField:
     return field
 
 
+# -- opening files ------------------------------------------------------------------------------
+def _os_error(exc: OSError, name: str) -> OSError:
+    """``exc`` as the same OSError subclass with its errno and strerror, naming the file ``name``
+    (the path as the caller gave it), so that every format reports OS errors alike."""
+    if exc.errno is None:  # pragma: no cover - the system always gives an errno
+        return type(exc)(f"{name}: {exc}")
+    return type(exc)(exc.errno, exc.strerror, name)
+
+
+def _open(file: Path, name: str) -> IO[bytes]:
+    """``file`` opened for binary reading; it must be a regular file.
+
+    A directory gives IsADirectoryError, as ``open`` would; a device, pipe or socket is refused
+    before it is opened (reading one might never end) and checked again on the open descriptor.
+    """
+    not_regular = f"{name}: not a regular file; load reads files, not devices, pipes or sockets"
+    try:
+        mode = os.stat(file).st_mode
+    except OSError as exc:
+        raise _os_error(exc, name) from None
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
+    if not stat.S_ISREG(mode):
+        raise ValueError(not_regular)
+    try:  # O_NONBLOCK: should the file have become a pipe since, opening it does not wait
+        fd = os.open(file, os.O_RDONLY | getattr(os, "O_BINARY", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise _os_error(exc, name) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(not_regular)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _read_all(file: Path, name: str) -> bytes:
+    with _open(file, name) as f:
+        try:
+            return f.read()
+        except OSError as exc:
+            raise _os_error(exc, name) from None
+
+
+# -- helpers ------------------------------------------------------------------------------------
 def _native(values: np.ndarray) -> np.ndarray:
     """The array in native byte order (VectorField keeps only native float64 as float64)."""
     return values.astype(values.dtype.newbyteorder("="), copy=False)
@@ -172,70 +235,217 @@ def _plural(n: int, word: str) -> str:
 
 
 # -- numpy -----------------------------------------------------------------------------------
-def _np_load(file: Path, name: str):
+_NPY_MAGIC = b"\x93NUMPY"
+_ZIP_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+_READ_STEP = 1 << 20  # bytes read from a .npz member at a time
+# what zipfile raises for an archive it cannot read (beside OSError for a bad seek)
+_ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    EOFError,
+    struct.error,
+    NotImplementedError,
+    ValueError,
+)
+
+
+class _NpyHeader(NamedTuple):
+    shape: tuple[int, ...]
+    fortran_order: bool
+    dtype: np.dtype
+    nbytes: int  # what the shape and dtype claim the data takes
+
+
+def _npy_header(stream, cannot: str) -> _NpyHeader:
+    """Read and check a .npy header; ``cannot`` starts the messages ("x.npy: cannot read ...")."""
     try:
-        return np.load(file, allow_pickle=False)
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        version = np.lib.format.read_magic(stream)
+        if version == (1, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(stream)
+        elif version == (2, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(stream)
+        else:
+            raise ValueError(
+                f"format version {version[0]}.{version[1]} is not supported; load reads 1.0 "
+                "and 2.0 (what np.save writes for numeric arrays)"
+            )
+    # numpy's header parsing (ast and tokenize) raises more than ValueError for some texts
+    except (
+        ValueError,
+        TypeError,
+        EOFError,
+        SyntaxError,
+        tokenize.TokenError,
+        RecursionError,
+    ) as exc:
+        raise ValueError(f"{cannot} ({exc})") from None
+    if dtype.hasobject:
         raise ValueError(
-            f"{name}: cannot read it as a {file.suffix.lower()} file ({exc})"
-        ) from None
+            f"{cannot} (it holds Python objects, dtype {dtype}; load reads numeric arrays and "
+            "never unpickles)"
+        )
+    if any(n < 0 for n in shape):
+        raise ValueError(f"{cannot} (its header gives a negative size: shape {shape})")
+    if dtype.itemsize == 0:
+        raise ValueError(f"{cannot} (its dtype {dtype} has elements of 0 bytes)")
+    return _NpyHeader(shape, fortran_order, dtype, math.prod(shape) * dtype.itemsize)
 
 
-def _check_vectors(name: str, what: str, data: np.ndarray) -> np.ndarray:
-    if data.ndim != 4 or data.shape[-1] != 3:
+def _npy_data(stream, header: _NpyHeader, label: str, available: int, where: str) -> np.ndarray:
+    """The array a checked header describes, read from ``stream`` at the end of the header.
+
+    ``available`` is how many bytes ``where`` ("file" or "member") holds after the header; the
+    header may not claim more. A real file is read with ``np.fromfile``; a zip member as a
+    bounded stream into a buffer that grows with what is actually read.
+    """
+    shape, fortran_order, dtype, nbytes = header
+    if nbytes > available:
+        raise ValueError(
+            f"{label}: the header claims an array of shape {shape} and dtype {dtype} "
+            f"({nbytes} bytes), but the {where} holds {available} bytes of data"
+        )
+    count = math.prod(shape)
+    if where == "file":
+        values = np.fromfile(stream, dtype=dtype, count=count) if count else np.empty(0, dtype)
+        got = values.size * dtype.itemsize
+    else:
+        buffer = bytearray()
+        while len(buffer) < nbytes and (
+            piece := stream.read(min(nbytes - len(buffer), _READ_STEP))
+        ):
+            buffer += piece
+        got = len(buffer)
+        values = np.frombuffer(buffer, dtype=dtype, count=count) if got == nbytes else None
+    if got < nbytes:  # the file shrank, or the member's stream ended early
+        raise ValueError(f"{label}: the array data is truncated: {got} of {nbytes} bytes")
+    if fortran_order:
+        return values.reshape(shape[::-1]).transpose()
+    return values.reshape(shape)
+
+
+def _check_vectors(name: str, what: str, shape: tuple[int, ...]) -> None:
+    if len(shape) != 4 or shape[-1] != 3:
         raise ValueError(
             f"{name}: {what} must have shape (nz, ny, nx, 3) with components (vx, vy, vz); "
-            f"got shape {data.shape}"
+            f"got shape {shape}"
         )
-    return data
 
 
 def _read_npy(file: Path, name: str, array: str | None):
     if array is not None:
         raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
-    data = _np_load(file, name)
-    if not isinstance(data, np.ndarray):  # pragma: no cover - np.load of .npy gives an array
-        raise ValueError(f"{name}: not a .npy file")
-    return _check_vectors(name, "the array", data), 1.0, 0.0
+    with _open(file, name) as f:
+        try:
+            size = os.fstat(f.fileno()).st_size
+            header = _npy_header(f, f"{name}: cannot read it as a .npy file")
+            _check_vectors(name, "the array", header.shape)
+            data = _npy_data(f, header, name, size - f.tell(), "file")
+        except OSError as exc:
+            raise _os_error(exc, name) from None
+    return _native(data), 1.0, 0.0
+
+
+class _Npz:
+    """The .npy members of an open zip archive, read with bounds (not ``np.load``'s NpzFile,
+    which allocates what a member's header claims before reading it)."""
+
+    def __init__(self, archive: zipfile.ZipFile, name: str) -> None:
+        self.archive = archive
+        self.name = name
+        self.members = {info.filename.removesuffix(".npy"): info for info in archive.infolist()}
+
+    @contextlib.contextmanager
+    def _open(self, key: str):
+        """The member's stream and the number of bytes it holds (its declared size)."""
+        name, info = self.name, self.members[key]
+        if info.flag_bits & 0x1:
+            raise ValueError(f"{name}: key {key!r} is encrypted; load reads unencrypted members")
+        if info.compress_type not in _ZIP_METHODS:
+            raise ValueError(
+                f"{name}: key {key!r} is compressed with zip method {info.compress_type}; load "
+                "reads members stored or deflated (what np.savez and np.savez_compressed write)"
+            )
+        size = info.file_size
+        if info.compress_type == zipfile.ZIP_STORED:
+            size = min(size, info.compress_size)
+        try:
+            with self.archive.open(info) as stream:
+                yield stream, size
+        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
+            raise ValueError(f"{name}: cannot read key {key!r} ({exc})") from None
+        except OSError as exc:
+            raise _zip_os_error(exc, name) from None
+
+    def header(self, key: str) -> _NpyHeader:
+        with self._open(key) as (stream, _):
+            return _npy_header(stream, f"{self.name}: cannot read key {key!r}")
+
+    def read(self, key: str, check: Callable[[_NpyHeader], None] | None = None) -> np.ndarray:
+        """Member ``key`` as an array; ``check(header)`` may refuse it before its data is read."""
+        with self._open(key) as (stream, size):
+            header = _npy_header(stream, f"{self.name}: cannot read key {key!r}")
+            if check is not None:
+                check(header)
+            label = f"{self.name}: key {key!r}"
+            data = _npy_data(stream, header, label, size - stream.tell(), "member")
+        return _native(data)
+
+
+def _zip_os_error(exc: OSError, name: str) -> Exception:
+    """A bad seek (a negative offset read from the archive) is the file's fault, not the OS's."""
+    if exc.errno in (None, errno.EINVAL):
+        return ValueError(f"{name}: not a valid .npz file ({exc})")
+    return _os_error(exc, name)
 
 
 def _read_npz(file: Path, name: str, array: str | None):
-    archive = _np_load(file, name)
-    if isinstance(archive, np.ndarray):
-        raise ValueError(f"{name}: not a .npz archive (it is a single .npy array)")
-    with archive:
-        keys = list(archive.files)
-
-        def get(key: str) -> np.ndarray:
-            try:
-                return archive[key]
-            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-                raise ValueError(f"{name}: cannot read key {key!r} ({exc})") from None
-
-        found = f"the file has keys {keys}" if keys else "the file has no arrays"
-        if array is not None:
-            if array not in keys:
-                raise ValueError(f"{name}: no key {array!r}; {found}")
-            data = _check_vectors(name, f"key {array!r}", get(array))
-        elif any(k in keys for k in NPZ_DATA_KEYS):
-            key = next(k for k in NPZ_DATA_KEYS if k in keys)
-            data = _check_vectors(name, f"key {key!r}", get(key))
-        elif all(k in keys for k in NPZ_COMPONENT_KEYS):
-            parts = [get(k) for k in NPZ_COMPONENT_KEYS]
-            shapes = [p.shape for p in parts]
-            if any(p.ndim != 3 for p in parts) or len(set(shapes)) != 1:
-                raise ValueError(
-                    f"{name}: vx, vy, vz must be arrays of one shape (nz, ny, nx); got shapes "
-                    f"{shapes}"
-                )
-            data = np.stack(parts, axis=-1)
-        else:
+    with _open(file, name) as f:
+        try:
+            magic = f.read(len(_NPY_MAGIC))
+        except OSError as exc:
+            raise _os_error(exc, name) from None
+        if magic == _NPY_MAGIC:
+            raise ValueError(f"{name}: not a .npz archive (it is a single .npy array)")
+        try:
+            f.seek(0)
+            archive = zipfile.ZipFile(f)
+        except _ZIP_ERRORS as exc:
             raise ValueError(
-                f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "
-                f"nx, 3) array) or keys 'vx', 'vy', 'vz' (or pass array=); {found}"
+                f"{name}: not a .npz file (a zip archive of .npy arrays; {exc})"
+            ) from None
+        except OSError as exc:
+            raise _zip_os_error(exc, name) from None
+        with archive:
+            return _read_npz_members(_Npz(archive, name), name, array)
+
+
+def _read_npz_members(npz: _Npz, name: str, array: str | None):
+    keys = list(npz.members)
+
+    def vectors(key: str) -> np.ndarray:
+        return npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
+
+    found = f"the file has keys {keys}" if keys else "the file has no arrays"
+    if array is not None:
+        if array not in keys:
+            raise ValueError(f"{name}: no key {array!r}; {found}")
+        data = vectors(array)
+    elif any(k in keys for k in NPZ_DATA_KEYS):
+        data = vectors(next(k for k in NPZ_DATA_KEYS if k in keys))
+    elif all(k in keys for k in NPZ_COMPONENT_KEYS):
+        shapes = [npz.header(k).shape for k in NPZ_COMPONENT_KEYS]  # all checked first
+        if any(len(s) != 3 for s in shapes) or len(set(shapes)) != 1:
+            raise ValueError(
+                f"{name}: vx, vy, vz must be arrays of one shape (nz, ny, nx); got shapes {shapes}"
             )
-        spacing = get("spacing") if "spacing" in keys else 1.0
-        origin = get("origin") if "origin" in keys else 0.0
+        data = np.stack([npz.read(k) for k in NPZ_COMPONENT_KEYS], axis=-1)
+    else:
+        raise ValueError(
+            f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "
+            f"nx, 3) array) or keys 'vx', 'vy', 'vz' (or pass array=); {found}"
+        )
+    spacing = npz.read("spacing") if "spacing" in keys else 1.0
+    origin = npz.read("origin") if "origin" in keys else 0.0
     return data, spacing, origin
 
 
@@ -305,7 +515,7 @@ def _split_appended(raw: bytes, name: str) -> tuple[bytes, bytes]:
 
 
 def _read_vti(file: Path, name: str, array: str | None):
-    raw = file.read_bytes()
+    raw = _read_all(file, name)
     xml, payload = _split_appended(raw, name)
     try:
         root = ET.fromstring(xml)
@@ -705,7 +915,7 @@ def _words(legacy: _Legacy, words: list[str], count: int) -> list[str]:
 
 
 def _read_vtk(file: Path, name: str, array: str | None):
-    legacy = _Legacy(file.read_bytes(), name)
+    legacy = _Legacy(_read_all(file, name), name)
     first = legacy.raw_line() or ""
     if not first.lower().startswith("# vtk datafile"):
         raise ValueError(

@@ -11,9 +11,11 @@ from __future__ import annotations
 import base64
 import builtins
 import errno
+import gc
 import io
 import lzma
 import os
+import time
 import tracemalloc
 import zipfile
 import zlib
@@ -881,6 +883,63 @@ def test_big_endian_float64_stays_float64(tmp_path):
         field = load(tmp_path / name)
         assert field.data.dtype == np.float64, name
         _check(field, data.astype(np.float64), (1, 1, 1), (0, 0, 0))
+
+
+@pytest.mark.parametrize(
+    ("dims", "points", "message"),
+    [
+        (
+            "2305843009213693953 8 1",
+            8,
+            r"POINT_DATA 8 does not match DIMENSIONS \[2305843009213693953, 8, 1\] "
+            r"\(18446744073709551624 points\)",
+        ),
+        (
+            "99999999999999999999 1 1",
+            8,
+            r"POINT_DATA 8 does not match DIMENSIONS \[99999999999999999999, 1, 1\]",
+        ),
+    ],
+)
+def test_vtk_dimensions_are_exact(tmp_path, dims, points, message):
+    body = [f"DIMENSIONS {dims}", f"POINT_DATA {points}", "VECTORS v float", np.ones(3 * points)]
+    with pytest.raises(ValueError, match=r"d\.vtk: line \d+: " + message):
+        load(write_vtk(tmp_path / "d.vtk", body))
+
+
+def _many_arrays_vtk(path, n: int, binary: bool):
+    body = [*_geometry(shape=(2, 2, 2)), "VECTORS v float", np.ones(24, np.float32)]
+    body.append(f"FIELD f {n}")
+    for i in range(n):
+        body += [f"array_with_a_rather_long_name_{i:08d} 1 1 float", np.array([0.5], np.float32)]
+    return write_vtk(path, body, binary=binary)
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_parsing_is_linear_in_the_number_of_arrays(tmp_path, binary):
+    def seconds(n: int) -> float:
+        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
+        best = float("inf")
+        for _ in range(3):
+            gc.disable()  # a collection scans the whole heap of the test session: noise here
+            try:
+                start = time.perf_counter()
+                load(path)
+                best = min(best, time.perf_counter() - start)
+            finally:
+                gc.enable()
+        return best
+
+    small, large = seconds(2500), seconds(10_000)
+    assert large / small < 8, (small, large)  # quadratic parsing gives about 16
+
+
+def test_vtk_skipped_arrays_are_not_kept_as_tokens(tmp_path):
+    body = [*_geometry(shape=(2, 2, 2)), "VECTORS v float", np.ones(24)]
+    body += ["FIELD f 1", f"big 1 {300_000} float", np.full(300_000, 10.0)]
+    path = write_vtk(tmp_path / "s.vtk", body)
+    peak = _peak_bytes(lambda: load(path))
+    assert peak < 4 * path.stat().st_size
 
 
 # -- CLI -------------------------------------------------------------------------------------------

@@ -106,8 +106,10 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     NaN or Inf vectors become zero with a :class:`~lic3d.NonFiniteWarning`, as in
     :class:`~lic3d.VectorField`.
 
-    Every file is treated as untrusted:
+    Every file is treated as untrusted; ``load`` takes time linear in the file's size:
 
+    - Sizes (``DIMENSIONS``, counts) are exact Python integers. The data must match the grid
+      exactly: ``nx * ny * nz * 3`` values.
     - A ``.npy`` header, or that of a ``.npz`` member, may not claim more bytes than the file,
       or the member, holds after it; what follows the array is ignored, as numpy does. A
       ``.npz`` member is read as a bounded stream and must be stored or deflate-compressed
@@ -218,6 +220,13 @@ def _positive_spacing(data: np.ndarray, spacing: np.ndarray, origin: np.ndarray)
     return data, spacing, origin
 
 
+_show = _validate._show  # repr, cut to 80 characters: messages quote at most that of a file
+
+
+def _cut(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _numbers(name: str, what: str, text: str | None, count: int, kind=float) -> np.ndarray:
     """Parse ``count`` whitespace-separated numbers of an attribute or keyword line."""
     parts = (text or "").split()
@@ -228,6 +237,66 @@ def _numbers(name: str, what: str, text: str | None, count: int, kind=float) -> 
     if len(values) != count or not all(np.isfinite(values)):
         raise ValueError(f"{name}: {what} must be {count} finite numbers; got {text!r}")
     return np.array(values, dtype=np.int64 if kind is int else np.float64)
+
+
+def _integers(name: str, what: str, text: str | None, count: int) -> list[int]:
+    """Parse ``count`` whitespace-separated integers, exactly (Python ints, no overflow)."""
+    parts = (text or "").split(maxsplit=count)
+    try:
+        values = [int(p) for p in parts]
+    except ValueError:  # not an integer, or more digits than int() converts
+        values = []
+    if len(values) != count:
+        raise ValueError(
+            f"{name}: {what} must be {count} finite numbers, all integers; got {_show(text)}"
+        )
+    return values
+
+
+def _count_words(text: str | bytes, step: int = 1 << 14) -> int:
+    """The number of whitespace-separated words in ``text``, in linear time and without a list of
+    them all (a piece of ``step`` characters at a time)."""
+    count = 0
+    for start in range(0, len(text), step):
+        count += len(text[start : start + step].split())
+        if (
+            start
+            and not text[start - 1 : start].isspace()
+            and not text[start : start + 1].isspace()
+        ):
+            count -= 1  # a word across the cut was counted twice
+    return count
+
+
+_SPACE = re.compile(rb"\s")
+
+
+def _skip_words(data: bytes, pos: int, count: int, keep: list | None = None) -> tuple[int, int]:
+    """Skip ``count`` whitespace-separated words of ``data`` from ``pos``.
+
+    Returns the position after them (at the next word, as ``bytes.split`` leaves it) and how
+    many were found: fewer at the end of ``data``. The words are split a piece at a time, so the
+    time is linear in what is skipped and the memory bounded; they are appended to ``keep`` when
+    given.
+    """
+    got, size = 0, len(data)
+    step = min(256 + 16 * count, 1 << 16)
+    while got < count and pos < size:
+        stop = min(pos + step, size)
+        space = _SPACE.search(data, stop)  # do not cut a word
+        stop = space.start() if space else size
+        piece = data[pos:stop]
+        need = count - got
+        words = piece.split(maxsplit=min(need, len(piece)))
+        if len(words) > need:  # the last item is the rest of the piece, from the next word on
+            if keep is not None:
+                keep.extend(words[:-1])
+            return stop - len(words[-1]), count
+        if keep is not None:
+            keep.extend(words)
+        got += len(words)
+        pos = stop
+    return pos, got
 
 
 def _plural(n: int, word: str) -> str:
@@ -825,14 +894,18 @@ class _Array(NamedTuple):
 
 
 class _Legacy:
-    """A cursor over a legacy VTK file: keyword lines and the data blocks after them."""
+    """A cursor over a legacy VTK file: keyword lines and the data blocks after them.
+
+    Every step moves forward from the current position and looks only at what it consumes, so
+    reading the whole file takes time linear in its size.
+    """
 
     def __init__(self, raw: bytes, name: str) -> None:
         self.raw = raw
         self.name = name
         self.pos = 0
         self.binary = False
-        self.line_no = 0
+        self.line_no = 0  # lines read: the number of newlines before self.pos
 
     def raw_line(self) -> str | None:
         if self.pos >= len(self.raw):
@@ -845,62 +918,75 @@ class _Legacy:
         return line
 
     def line(self) -> list[str] | None:
-        """The next non-blank line split into words, or None at the end of the file."""
+        """The next non-blank line split into words (at most 6: the last holds the rest of the
+        line), or None at the end of the file."""
         while (line := self.raw_line()) is not None:
             if line.strip():
-                return line.split()
+                return line.split(maxsplit=5)
         return None
 
     def error(self, message: str) -> ValueError:
         return ValueError(f"{self.name}: line {self.line_no}: {message}")
 
-    def values(self, label: str, count: int, type_name: str) -> Callable[[], np.ndarray]:
+    def values(
+        self, label: str, count: int, type_name: str, keep: bool = False
+    ) -> Callable[[], np.ndarray]:
         """Consume ``count`` values of a legacy type; return a function that parses them."""
         code = _LEGACY_TYPES.get(type_name.lower())
         if code is None:
             raise self.error(
-                f"{label} has data type {type_name!r}; load reads {', '.join(_LEGACY_TYPES)}"
+                f"{label} has data type {_show(type_name)}; load reads {', '.join(_LEGACY_TYPES)}"
             )
-        return self.values_of(label, count, np.dtype(code))
+        return self.values_of(label, count, np.dtype(code), keep)
 
-    def values_of(self, label: str, count: int, dtype: np.dtype) -> Callable[[], np.ndarray]:
-        name = self.name
+    def values_of(
+        self, label: str, count: int, dtype: np.dtype, keep: bool = False
+    ) -> Callable[[], np.ndarray]:
+        """Consume ``count`` values; return a function that parses them.
+
+        ASCII values are split into words now only if ``keep`` (an array that may be the one
+        returned); the others are split again if ever parsed, so that the words of arrays that
+        are skipped are not held in memory.
+        """
+        name, raw, start = self.name, self.raw, self.pos
         if self.binary:
-            nbytes = count * dtype.itemsize
-            chunk = self.raw[self.pos : self.pos + nbytes]
-            if len(chunk) < nbytes:
+            end = start + count * dtype.itemsize
+            if end > len(raw):
                 raise self.error(
-                    f"{label}: expected {count} values, got {len(chunk) // dtype.itemsize} "
+                    f"{label}: expected {count} values, got {(len(raw) - start) // dtype.itemsize} "
                     "(the file is truncated)"
                 )
-            self.pos += nbytes
-            self.line_no = self.raw.count(b"\n", 0, self.pos)
+            self.pos = end
+            self.line_no += raw.count(b"\n", start, end)
+            chunk = memoryview(raw)[start:end]
             return lambda: _native(np.frombuffer(chunk, dtype.newbyteorder(">")))
-        start = self.pos
-        pieces = self.raw[start:].split(maxsplit=count)
-        if len(pieces) > count:
-            self.pos = len(self.raw) - len(pieces[-1])
-            tokens = pieces[:count]
-        else:
-            self.pos = len(self.raw)
-            tokens = pieces
+        tokens: list[bytes] | None = [] if keep else None
+        end, got = _skip_words(raw, start, count, tokens)
         # a keyword (a word that is not nan/inf) inside the values means they are cut short
-        word = _WORD.search(self.raw, start, self.pos)
-        got = len(self.raw[start : word.start()].split()) if word else len(tokens)
+        word = _WORD.search(raw, start, end)
+        if word:
+            got = _count_words(raw[start : word.start()])
         if got < count:
             raise self.error(f"{label}: expected {count} values, got {got}")
-        self.line_no = self.raw.count(b"\n", 0, self.pos)
-        return lambda: _parse_tokens(name, label, tokens, dtype)
+        self.pos = end
+        self.line_no += raw.count(b"\n", start, end)
+        if tokens is not None:
+            return lambda: _parse_tokens(name, label, tokens, dtype)
+        return lambda: _parse_tokens(name, label, raw[start:end].split(), dtype)
 
 
 _WORD = re.compile(rb"(?<!\S)(?!(?i:nan|inf|infinity)(?:\s|$))[A-Za-z_]")
+
+
+def _line_text(words: list[str]) -> str:
+    return _show(" ".join(words))
 
 
 def _legacy_int(legacy: _Legacy, words: list[str], index: int, what: str) -> int:
     try:
         value = int(words[index])
     except (IndexError, ValueError):
-        raise legacy.error(f"{what} must be an integer; line reads {' '.join(words)!r}") from None
+        raise legacy.error(f"{what} must be an integer; line reads {_line_text(words)}") from None
     if value < 0:
         raise legacy.error(f"{what} must be >= 0; got {value}")
     return value
@@ -909,7 +995,7 @@ def _legacy_int(legacy: _Legacy, words: list[str], index: int, what: str) -> int
 def _words(legacy: _Legacy, words: list[str], count: int) -> list[str]:
     if len(words) < count:
         raise legacy.error(
-            f"{words[0]} needs {count - 1} arguments; line reads {' '.join(words)!r}"
+            f"{words[0]} needs {count - 1} arguments; line reads {_line_text(words)}"
         )
     return words
 
@@ -920,12 +1006,12 @@ def _read_vtk(file: Path, name: str, array: str | None):
     if not first.lower().startswith("# vtk datafile"):
         raise ValueError(
             f"{name}: not a legacy VTK file (the first line must be '# vtk DataFile Version "
-            f"x.x'; got {first[:60]!r})"
+            f"x.x'; got {_show(first[:60])})"
         )
     legacy.raw_line()  # title
     mode = (legacy.raw_line() or "").strip().upper()
     if mode not in ("ASCII", "BINARY"):
-        raise legacy.error(f"the third line must be ASCII or BINARY; got {mode!r}")
+        raise legacy.error(f"the third line must be ASCII or BINARY; got {_show(mode)}")
     legacy.binary = mode == "BINARY"
     words = legacy.line()
     if not words or words[0].upper() != "DATASET":
@@ -933,7 +1019,7 @@ def _read_vtk(file: Path, name: str, array: str | None):
     dataset = words[1] if len(words) > 1 else ""
     if dataset.upper() != "STRUCTURED_POINTS":
         raise ValueError(
-            f"{name}: DATASET {dataset} is not supported; load reads DATASET "
+            f"{name}: DATASET {_cut(dataset)} is not supported; load reads DATASET "
             "STRUCTURED_POINTS (uniform grids) only"
         )
 
@@ -948,13 +1034,29 @@ def _read_vtk(file: Path, name: str, array: str | None):
         if section is not None:
             arrays[section].append(_Array(kind, aname, components, tuples, values))
 
+    kept: set[str] = set()
+
+    def keep(kind: str, aname: str, components: int, tuples: int) -> bool:
+        """Whether to keep the words of an ASCII array: only of the first array of each kind
+        that _choose_legacy_array may return (the others are split again if ever parsed)."""
+        if section != "point" or tuples != counts["point"] or kind == "COLOR_SCALARS":
+            return False
+        if array is not None:
+            slot = "named" if aname == array else None
+        else:
+            slot = "vectors" if kind == "VECTORS" else "other" if components == 3 else None
+        if slot is None or slot in kept:
+            return False
+        kept.add(slot)
+        return True
+
     while (words := legacy.line()) is not None:
         key = words[0].upper()
         n = counts[section] if section else 0
         if key == "DIMENSIONS":
-            dims = _numbers(name, "DIMENSIONS", " ".join(_words(legacy, words, 4)[1:4]), 3, int)
-            if np.any(dims < 1):
-                raise legacy.error(f"DIMENSIONS must be >= 1; got {dims.tolist()}")
+            dims = _integers(name, "DIMENSIONS", " ".join(_words(legacy, words, 4)[1:4]), 3)
+            if min(dims) < 1:
+                raise legacy.error(f"DIMENSIONS must be >= 1; got {dims}")
         elif key in ("SPACING", "ASPECT_RATIO"):
             spacing = _numbers(name, key, " ".join(_words(legacy, words, 4)[1:4]), 3)
         elif key == "ORIGIN":
@@ -964,21 +1066,24 @@ def _read_vtk(file: Path, name: str, array: str | None):
             counts[section] = _legacy_int(legacy, _words(legacy, words, 2), 1, key)
             if dims is None:
                 raise legacy.error(f"{key} comes before DIMENSIONS")
-            if section == "point" and counts[section] != int(np.prod(dims)):
+            if section == "point" and counts[section] != math.prod(dims):
                 raise legacy.error(
-                    f"POINT_DATA {counts[section]} does not match DIMENSIONS {dims.tolist()} "
-                    f"({int(np.prod(dims))} points)"
+                    f"POINT_DATA {counts[section]} does not match DIMENSIONS {dims} "
+                    f"({math.prod(dims)} points)"
                 )
         elif key in ("VECTORS", "NORMALS"):
             _words(legacy, words, 3)
-            add(key, words[1], 3, n, legacy.values(f"{key} {words[1]}", 3 * n, words[2]))
+            values = legacy.values(f"{key} {words[1]}", 3 * n, words[2], keep(key, words[1], 3, n))
+            add(key, words[1], 3, n, values)
         elif key == "SCALARS":
             _words(legacy, words, 3)
             comps = _legacy_int(legacy, words, 3, "SCALARS components") if len(words) > 3 else 1
             table = legacy.line()
             if not table or table[0].upper() != "LOOKUP_TABLE":
                 raise legacy.error(f"SCALARS {words[1]} must be followed by LOOKUP_TABLE")
-            add(key, words[1], comps, n, legacy.values(f"SCALARS {words[1]}", comps * n, words[2]))
+            label = f"SCALARS {words[1]}"
+            values = legacy.values(label, comps * n, words[2], keep(key, words[1], comps, n))
+            add(key, words[1], comps, n, values)
         elif key == "COLOR_SCALARS":
             comps = _legacy_int(legacy, _words(legacy, words, 3), 2, "COLOR_SCALARS components")
             dtype = np.dtype("u1" if legacy.binary else "f4")
@@ -989,11 +1094,15 @@ def _read_vtk(file: Path, name: str, array: str | None):
             legacy.values_of(f"LOOKUP_TABLE {words[1]}", 4 * size, dtype)
         elif key == "TEXTURE_COORDINATES":
             dim = _legacy_int(legacy, _words(legacy, words, 4), 2, "TEXTURE_COORDINATES dim")
-            add(key, words[1], dim, n, legacy.values(f"{key} {words[1]}", dim * n, words[3]))
+            label = f"{key} {words[1]}"
+            values = legacy.values(label, dim * n, words[3], keep(key, words[1], dim, n))
+            add(key, words[1], dim, n, values)
         elif key in ("TENSORS", "TENSORS6"):
             comps = 9 if key == "TENSORS" else 6
             _words(legacy, words, 3)
-            add(key, words[1], comps, n, legacy.values(f"{key} {words[1]}", comps * n, words[2]))
+            label = f"{key} {words[1]}"
+            values = legacy.values(label, comps * n, words[2], keep(key, words[1], comps, n))
+            add(key, words[1], comps, n, values)
         elif key == "FIELD":
             for _ in range(_legacy_int(legacy, _words(legacy, words, 3), 2, "FIELD arrays")):
                 entry = legacy.line()
@@ -1004,18 +1113,20 @@ def _read_vtk(file: Path, name: str, array: str | None):
                 _words(legacy, entry, 4)
                 comps = _legacy_int(legacy, entry, 1, "FIELD array components")
                 tuples = _legacy_int(legacy, entry, 2, "FIELD array tuples")
-                values = legacy.values(f"FIELD array {entry[0]}", comps * tuples, entry[3])
+                label = f"FIELD array {entry[0]}"
+                wanted = keep("FIELD", entry[0], comps, tuples)
+                values = legacy.values(label, comps * tuples, entry[3], wanted)
                 add("FIELD", entry[0], comps, tuples, values)
         elif key == "METADATA":
             while (line := legacy.raw_line()) is not None and line.strip():
                 pass
         else:
-            raise legacy.error(f"unexpected {' '.join(words)[:60]!r}")
+            raise legacy.error(f"unexpected {_show(' '.join(words)[:60])}")
 
     if dims is None:
         raise ValueError(f"{name}: no DIMENSIONS line")
     chosen = _choose_legacy_array(name, arrays, counts["point"], array)
-    nx, ny, nz = (int(d) for d in dims)
+    nx, ny, nz = dims
     data = chosen.values().reshape(nz, ny, nx, 3)
     return _positive_spacing(data, spacing, origin)
 

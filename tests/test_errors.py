@@ -7,10 +7,12 @@ validated before anything is sent to the GPU.
 from __future__ import annotations
 
 import argparse
+import base64
 import io
 import os
 import struct
 import zipfile
+import zlib
 
 import numpy as np
 import pytest
@@ -410,6 +412,33 @@ def test_cli_argument_messages(parse, text, pattern):
 
 
 # -- lic3d.load: one case per message about a file (each writes its file under tmp_path) --------
+def _vti(path, array_xml, *, appended=None, compressor=None, extent="0 1 0 1 0 1", prolog=""):
+    """A small .vti (a 2x2x2 grid unless ``extent`` says otherwise) holding ``array_xml``."""
+    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
+    if compressor:
+        attrs += f' compressor="{compressor}"'
+    text = (
+        f'<?xml version="1.0"?>{prolog}<VTKFile {attrs}><ImageData WholeExtent="{extent}">'
+        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>'
+        "</ImageData>"
+    ).encode()
+    if appended is not None:
+        text += b'<AppendedData encoding="raw">_' + appended + b"</AppendedData>"
+    path.write_bytes(text + b"</VTKFile>")
+    return path
+
+
+_TAG = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
+_ASCII = f'{_TAG} format="ascii">{" 1" * 24}</DataArray>'
+
+
+def _compressed(path, words, body):
+    head = np.array(words, "<u8").tobytes()
+    text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
+    array = f'{_TAG} format="binary">{text}</DataArray>'
+    return _vti(path, array, compressor="vtkZLibDataCompressor")
+
+
 def _npy(shape, descr="<f4", data=b"") -> bytes:
     out = io.BytesIO()
     np.lib.format.write_array_header_1_0(
@@ -444,6 +473,8 @@ def _negative_offset(raw, central, local):  # the central directory says it star
     end = raw.rindex(b"PK\x05\x06")
     struct.pack_into("<I", raw, end + 16, struct.unpack_from("<I", raw, end + 16)[0] + 100)
 
+
+_BOMB = zlib.compress(bytes(1 << 20))
 
 FILE_CASES = {
     "file not regular": (
@@ -501,6 +532,50 @@ FILE_CASES = {
     "npz bad offset": (
         lambda tmp: _npz(tmp / "o.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_negative_offset),
         r"o\.npz: not a valid \.npz file \(\[Errno 22\] Invalid argument\)",
+    ),
+    "vti doctype": (
+        lambda tmp: _vti(tmp / "d.vti", _ASCII, prolog='<!DOCTYPE VTKFile [<!ENTITY a "b">]>'),
+        r"d\.vti: the file has a DOCTYPE declaration; load refuses them \(VTK writes none, and "
+        r"one can declare entities that expand without bound\)",
+    ),
+    "vti elements": (
+        lambda tmp: _vti(tmp / "x.vti", _ASCII + '<DataArray Name="p"/>' * 100_000),
+        r"x\.vti: more than 100000 XML elements; load refuses such files \(a VTK ImageData file "
+        r"has a few per data array\)",
+    ),
+    "vti extent integers": (
+        lambda tmp: _vti(tmp / "i.vti", _ASCII, extent="0 1 0 1 0 1.5"),
+        r"i\.vti: Extent must be 6 finite numbers, all integers; got '0 1 0 1 0 1\.5'",
+    ),
+    "vti extent range": (
+        lambda tmp: _vti(tmp / "r.vti", _ASCII, extent="0 1 0 1 0 9223372036854775808"),
+        r"r\.vti: Extent values must be integers from -2\*\*63 to 2\*\*63-1; got "
+        r"'0 1 0 1 0 9223372036854775808'",
+    ),
+    "vti appended offset": (
+        lambda tmp: _vti(
+            tmp / "o.vti", f'{_TAG} format="appended" offset="200"/>', appended=bytes(104)
+        ),
+        r"o\.vti: DataArray 'v': offset 200 is beyond the end of the appended data \(\d+ bytes\)",
+    ),
+    "vti compression last block": (
+        lambda tmp: _compressed(tmp / "l.vti", [1, 64, 96, len(_BOMB)], _BOMB),
+        r"l\.vti: DataArray 'v': its compression header says the last block holds 96 bytes, "
+        r"more than the block size 64",
+    ),
+    "vti compression total": (
+        lambda tmp: _compressed(tmp / "t.vti", [2, 64, 0, len(_BOMB), 0], _BOMB),
+        r"t\.vti: DataArray 'v': expected 24 values \(96 bytes\); its compression header "
+        r"describes 128 bytes \(2 blocks of 64 bytes, the last of 64\)",
+    ),
+    "vti compressed block too big": (
+        lambda tmp: _compressed(tmp / "b.vti", [1, 96, 0, len(_BOMB)], _BOMB),
+        r"b\.vti: DataArray 'v': compressed block 0 holds more than 96 bytes, the size its "
+        r"header gives \(load inflates no further\)",
+    ),
+    "vti compressed block cut": (
+        lambda tmp: _compressed(tmp / "c.vti", [1, 96, 0, 8], zlib.compress(bytes(96))[:8]),
+        r"c\.vti: DataArray 'v': corrupt compressed block 0 \(the compressed stream is cut short\)",
     ),
 }
 

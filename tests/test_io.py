@@ -17,6 +17,7 @@ import lzma
 import os
 import time
 import tracemalloc
+import warnings
 import zipfile
 import zlib
 
@@ -791,7 +792,206 @@ def _peak_bytes(call) -> int:
         tracemalloc.stop()
 
 
+def _small_vti(path, array_xml, *, shape=(2, 2, 2), compressor=None, appended=None):
+    """A .vti of one Piece whose PointData holds ``array_xml`` (Vectors="v")."""
+    nz, ny, nx = shape
+    extent = f"0 {nx - 1} 0 {ny - 1} 0 {nz - 1}"
+    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
+    if compressor:
+        attrs += f' compressor="{compressor}"'
+    out = (
+        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n<ImageData WholeExtent="{extent}">\n'
+        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>\n'
+        "</ImageData>\n"
+    ).encode()
+    if appended is not None:
+        out += b'<AppendedData encoding="raw">_' + appended + b"\n</AppendedData>\n"
+    path.write_bytes(out + b"</VTKFile>\n")
+    return path
+
+
+def _compressed_array(words, body: bytes, fmt="binary"):
+    """The DataArray 'v' element and appended bytes of a compressed array with the given
+    header words ([number of blocks, block size, last block size, compressed sizes...])."""
+    head = np.array(words, "<u8").tobytes()
+    tag = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
+    if fmt == "binary":
+        text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
+        return f'{tag} format="binary">{text}</DataArray>', None
+    return f'{tag} format="appended" offset="0"/>', head + body
+
+
 BOMB = 1 << 23  # 8 MiB of zeros: a 2x2x2 grid of Float32 vectors needs 96 bytes
+
+
+@pytest.mark.parametrize("fmt", ["binary", "appended"])
+@pytest.mark.parametrize("compressor", ["vtkZLibDataCompressor", "vtkLZMADataCompressor"])
+def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
+    tmp_path, fmt, compressor
+):
+    if compressor == "vtkZLibDataCompressor":
+        bomb = zlib.compress(bytes(BOMB))
+    else:  # preset 0: a 256 KiB dictionary (the decoder allocates what the stream asks for)
+        bomb = lzma.compress(bytes(BOMB), preset=0)
+    assert len(bomb) < BOMB // 500
+    xml, appended = _compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
+    path = _small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
+
+    def call():
+        with pytest.raises(
+            ValueError, match=r"bomb\.vti: DataArray 'v': compressed block 0 holds more than 96 "
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < BOMB // 8
+
+
+@pytest.mark.parametrize(
+    ("words", "message"),
+    [
+        (
+            [1, 1 << 40, 0],
+            r"expected 24 values \(96 bytes\); its compression header describes 1099511627776 "
+            r"bytes \(1 block of 1099511627776 bytes, the last of 1099511627776\)",
+        ),
+        (
+            [2**32 - 1, 1, 0],
+            r"expected 24 values \(96 bytes\); its compression header describes 4294967295 bytes "
+            r"\(4294967295 blocks of 1 bytes, the last of 1\)",
+        ),
+        ([2**64 - 1, 2**63, 5], r"expected 24 values \(96 bytes\); .* describes \d{39} bytes"),
+        ([1, 64, 96], r"its compression header says the last block holds 96 bytes, more than "),
+    ],
+    ids=["block-size", "many-blocks", "overflow", "last-block"],
+)
+def test_vti_compression_header_is_checked_before_inflating(tmp_path, words, message):
+    bomb = zlib.compress(bytes(BOMB))
+    xml, _ = _compressed_array([*words, len(bomb)], bomb)
+    path = _small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
+
+    def call():
+        with pytest.raises(ValueError, match=r"h\.vti: DataArray 'v': " + message):
+            load(path)
+
+    assert _peak_bytes(call) < BOMB // 8
+
+
+def test_vti_appended_offset_beyond_the_data(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    raw = write_vti(tmp_path / "a.vti", arrays, fmt="appended").read_bytes()
+    (tmp_path / "o.vti").write_bytes(raw.replace(b'offset="0"', b'offset="99999999999"'))
+    with pytest.raises(
+        ValueError,
+        match=r"o\.vti: DataArray 'v': offset 99999999999 is beyond the end of the appended "
+        r"data \(\d+ bytes\)",
+    ):
+        load(tmp_path / "o.vti")
+
+
+@pytest.mark.parametrize(
+    ("extent", "message"),
+    [
+        ("0 99999999999999999999 0 1 0 1", r"Extent values must be integers from -2\*\*63 to "),
+        ("-99999999999999999999 0 0 1 0 1", r"Extent values must be integers from -2\*\*63 to "),
+        # 2**63 nodes on x: not empty, and exact
+        (
+            "0 9223372036854775807 0 1 0 1",
+            r"DataArray 'v': expected 110680464442257309696 values, got 24",
+        ),
+        (
+            "0 4294967295 0 4294967295 0 0",
+            r"DataArray 'v': expected 55340232221128654848 values, got 24",
+        ),
+    ],
+)
+def test_vti_extent_is_exact(tmp_path, extent, message):
+    values = " ".join(["1"] * 24)
+    text = _small_vti(
+        tmp_path / "e.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    ).read_text()
+    (tmp_path / "e.vti").write_text(text.replace('Extent="0 1 0 1 0 1"', f'Extent="{extent}"'))
+    with pytest.raises(ValueError, match=r"e\.vti: " + message):
+        load(tmp_path / "e.vti")
+
+
+def test_vti_comment_or_cdata_mentioning_appended_data(tmp_path):
+    data = _field()
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    for fmt in ("binary", "appended"):
+        raw = write_vti(tmp_path / "c.vti", arrays, fmt=fmt).read_bytes()
+        raw = raw.replace(
+            b"<ImageData",
+            b"<!-- written before the <AppendedData> block --><ImageData",
+            1,
+        ).replace(b"<CellData>", b"<CellData><![CDATA[<AppendedData>]]>", 1)
+        (tmp_path / "c.vti").write_bytes(raw)
+        _check(load(tmp_path / "c.vti"), data)
+
+
+def test_vti_doctype_is_refused(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    text = write_vti(tmp_path / "d.vti", arrays).read_text()
+    laughs = '<!DOCTYPE VTKFile [<!ENTITY a "v">]>\n<VTKFile'
+    text = text.replace("<VTKFile", laughs, 1).replace('Name="v"', 'Name="&a;"')
+    (tmp_path / "d.vti").write_text(text)
+    with pytest.raises(ValueError, match=r"d\.vti: the file has a DOCTYPE declaration"):
+        load(tmp_path / "d.vti")
+
+
+def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
+    extra = 400_000
+    values = " ".join(["1"] * 24) + " 10" * extra
+    path = _small_vti(
+        tmp_path / "t.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    )
+
+    def call():
+        with pytest.raises(
+            ValueError,
+            match=rf"t\.vti: DataArray 'v': expected 24 values, got "
+            rf"{24 + extra}$",
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < 6 * path.stat().st_size
+
+
+def test_messages_show_at_most_a_line_of_the_file(tmp_path):
+    values = " ".join(["1"] * 24)
+    text = _small_vti(
+        tmp_path / "m.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    ).read_text()
+    (tmp_path / "m.vti").write_text(text.replace('Extent="0 1', 'Extent="0 ' + "7" * 100_000))
+    with pytest.raises(ValueError, match=r"m\.vti: Extent must be 6 finite numbers") as caught:
+        load(tmp_path / "m.vti")
+    assert len(str(caught.value)) < 300
+    body = [*_geometry(), "VECTORS v float", _field(), "FIELD f " + "x" * 100_000]
+    with pytest.raises(ValueError, match=r"l\.vtk: line \d+: FIELD arrays must be an integer") as c:
+        load(write_vtk(tmp_path / "l.vtk", body))
+    assert len(str(c.value)) < 300
+
+
+def test_messages_list_a_few_arrays_of_a_file(tmp_path):
+    np.savez(tmp_path / "k.npz", **{f"p{i}": np.zeros(2) for i in range(20)})
+    with pytest.raises(
+        ValueError, match=r"k\.npz: no vector data: .*keys \['p0', .*'p7', \.\.\. \(12 more\)\]$"
+    ):
+        load(tmp_path / "k.npz")
+    arrays = [("PointData", f"p{i}", np.zeros(60, np.float32)) for i in range(20)]
+    with pytest.raises(
+        ValueError, match=r"a\.vti: no 3-component .* 'p7' \(1 component\), \.\.\. \(12 more\)$"
+    ):
+        load(write_vti(tmp_path / "a.vti", arrays, vectors=None))
+    body = [*_geometry()]
+    for i in range(20):
+        body += [f"SCALARS p{i} float", "LOOKUP_TABLE default", np.zeros(60)]
+    with pytest.raises(
+        ValueError, match=r"l\.vtk: no VECTORS .* SCALARS p7 \(1 component\), \.\.\. \(12 more\)$"
+    ):
+        load(write_vtk(tmp_path / "l.vtk", body))
 
 
 def _npy_bytes(shape, descr="<f4", data=b"") -> bytes:
@@ -940,6 +1140,60 @@ def test_vtk_skipped_arrays_are_not_kept_as_tokens(tmp_path):
     path = write_vtk(tmp_path / "s.vtk", body)
     peak = _peak_bytes(lambda: load(path))
     assert peak < 4 * path.stat().st_size
+
+
+def test_mutated_files_raise_value_errors_only(tmp_path):
+    """Seeded random edits of a file of each format and encoding: load returns a field or
+    raises ValueError, nothing else (no MemoryError, OverflowError, TypeError, zlib.error...)."""
+    shape = (2, 3, 4)
+    data = _field(shape=shape)
+    arrays = [("PointData", "v", data.reshape(-1, 3)), ("PointData", "p", np.ones(24, "f4"))]
+    seeds = [(".vti", write_vti(tmp_path / "s.vti", arrays, shape=shape, **enc).read_bytes())
+             for enc in ENCODINGS]  # fmt: skip
+    body = [*_geometry(shape=shape), "SCALARS p float", "LOOKUP_TABLE default", np.ones(24)]
+    for binary in (False, True):
+        vtk = write_vtk(tmp_path / "s.vtk", [*body, "VECTORS v float", data], binary=binary)
+        seeds.append((".vtk", vtk.read_bytes()))
+    np.save(tmp_path / "s.npy", data)
+    np.savez(tmp_path / "s.npz", velocity=data, spacing=(1, 2, 3))
+    np.savez_compressed(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    seeds += [
+        (p.suffix, p.read_bytes()) for p in map(tmp_path.joinpath, ["s.npy", "s.npz", "c.npz"])
+    ]
+    inserts = [
+        b"0",
+        b"9" * 25,
+        b"-1",
+        b"=",
+        b"<",
+        b"_",
+        b" ",
+        b"\n",
+        b"\xff",
+        b"4294967295",
+        b"nan",
+    ]
+    rng = np.random.default_rng(7)
+    for i in range(1500):
+        suffix, raw = seeds[i % len(seeds)]
+        raw = bytearray(raw)
+        for _ in range(int(rng.integers(1, 4))):
+            pos = int(rng.integers(len(raw)))
+            op = rng.integers(3)
+            if op == 0:
+                raw[pos] = int(rng.integers(256))
+            elif op == 1:
+                raw[pos:pos] = inserts[rng.integers(len(inserts))]
+            else:
+                del raw[pos : pos + int(rng.integers(1, 16))]
+        path = tmp_path / f"m{suffix}"
+        path.write_bytes(bytes(raw))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # NonFiniteWarning, numpy's Python 2 header warning
+            try:
+                load(path)
+            except ValueError:
+                pass
 
 
 # -- CLI -------------------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """Reading vector fields from files: numpy ``.npy``/``.npz``, VTK image data ``.vti``/``.vtk``.
 
 :func:`load` is plain numpy plus the standard library (``zlib``, ``lzma``, ``base64``,
-``xml.etree``, ``zipfile``); it needs no VTK installation. See its docstring for the formats and
+``pyexpat``, ``zipfile``); it needs no VTK installation. See its docstring for the formats and
 encodings, and for how it treats files that lie about their sizes.
 """
 
@@ -17,6 +17,7 @@ import os
 import re
 import stat
 import struct
+import sys
 import tokenize
 import warnings
 import xml.etree.ElementTree as ET
@@ -25,6 +26,7 @@ import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any, NamedTuple
+from xml.parsers import expat
 
 import numpy as np
 
@@ -106,16 +108,27 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     NaN or Inf vectors become zero with a :class:`~lic3d.NonFiniteWarning`, as in
     :class:`~lic3d.VectorField`.
 
-    Every file is treated as untrusted; ``load`` takes time linear in the file's size:
+    Every file is treated as untrusted: ``load`` takes time linear in the file's size, and
+    allocates only for data the file actually holds (for a compressed array: what its blocks
+    truly inflate to, at most the size its grid needs). There is no cap on the grid size;
+    instead every size is checked against what the file holds before anything is allocated:
 
-    - Sizes (``DIMENSIONS``, counts) are exact Python integers. The data must match the grid
-      exactly: ``nx * ny * nz * 3`` values.
+    - Sizes (``Extent``, ``DIMENSIONS``, counts, header words) are exact Python integers;
+      ``Extent`` values must lie in the 64-bit range. The data must match the grid exactly:
+      ``nx * ny * nz * 3`` values.
     - A ``.npy`` header, or that of a ``.npz`` member, may not claim more bytes than the file,
       or the member, holds after it; what follows the array is ignored, as numpy does. A
       ``.npz`` member is read as a bounded stream and must be stored or deflate-compressed
       (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). Object arrays are
       refused: nothing is unpickled. The data keep their dtype (float64 of either byte order
       stays float64).
+    - A compressed ``.vti`` array's header must describe exactly the bytes the grid needs
+      before anything is inflated, and each block is inflated with a bound, no further than
+      the size the header gives it (one byte more shows that it holds more, and is refused).
+    - A ``.vti`` may have no ``DOCTYPE`` (VTK writes none), so no XML entity is declared or
+      expanded, and at most 100000 XML elements. ``AppendedData`` is found by the XML parser,
+      so comments and ``CDATA`` may mention it.
+    - Messages quote at most a line of the file and list at most a few of its arrays.
     """
     file = Path(path)
     name = os.fspath(path)
@@ -227,16 +240,16 @@ def _cut(text: str, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _numbers(name: str, what: str, text: str | None, count: int, kind=float) -> np.ndarray:
-    """Parse ``count`` whitespace-separated numbers of an attribute or keyword line."""
-    parts = (text or "").split()
+def _numbers(name: str, what: str, text: str | None, count: int) -> np.ndarray:
+    """Parse ``count`` whitespace-separated finite floats of an attribute or keyword line."""
+    parts = (text or "").split(maxsplit=count)
     try:
-        values = [kind(p) for p in parts]
+        values = [float(p) for p in parts]
     except ValueError:
         values = []
-    if len(values) != count or not all(np.isfinite(values)):
-        raise ValueError(f"{name}: {what} must be {count} finite numbers; got {text!r}")
-    return np.array(values, dtype=np.int64 if kind is int else np.float64)
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name}: {what} must be {count} finite numbers; got {_show(text)}")
+    return np.array(values, dtype=np.float64)
 
 
 def _integers(name: str, what: str, text: str | None, count: int) -> list[int]:
@@ -301,6 +314,15 @@ def _skip_words(data: bytes, pos: int, count: int, keep: list | None = None) -> 
 
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+_LISTED = 8  # messages list at most this many arrays or keys of a file
+
+
+def _listing(items: list[str]) -> str:
+    """``items`` joined by commas, the first few only: a file may hold very many."""
+    text = ", ".join(items[:_LISTED])
+    return text if len(items) <= _LISTED else f"{text}, ... ({len(items) - _LISTED} more)"
 
 
 # -- numpy -----------------------------------------------------------------------------------
@@ -494,7 +516,11 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
     def vectors(key: str) -> np.ndarray:
         return npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
 
-    found = f"the file has keys {keys}" if keys else "the file has no arrays"
+    found = (
+        f"the file has keys [{_listing([_show(k) for k in keys])}]"
+        if keys
+        else "the file has no arrays"
+    )
     if array is not None:
         if array not in keys:
             raise ValueError(f"{name}: no key {array!r}; {found}")
@@ -533,18 +559,18 @@ _XML_TYPES = {
 }
 _BYTE_ORDERS = {"LittleEndian": "<", "BigEndian": ">"}
 _HEADER_TYPES = {"UInt32": "u4", "UInt64": "u8"}
-_DECOMPRESSORS: dict[str, Callable[[bytes], bytes]] = {
-    "vtkZLibDataCompressor": zlib.decompress,
-    "vtkLZMADataCompressor": lzma.decompress,
-}
+_COMPRESSORS = ("vtkZLibDataCompressor", "vtkLZMADataCompressor")
+_LZMA_MEMLIMIT = 1 << 28  # an LZMA stream may ask for a dictionary of at most 256 MiB
+_INT64 = 2**63
+_MAX_XML_ELEMENTS = 100_000  # VTK writes a few per array: this bounds the tree's memory
 
 
 class _XmlContext(NamedTuple):
     name: str
     order: str  # "<" or ">"
     header: np.dtype  # UInt32 or UInt64 in the file's byte order
-    decompress: Callable[[bytes], bytes] | None
-    appended: bytes | str | None  # raw bytes or base64 text after the "_" marker
+    compressor: str | None  # one of _COMPRESSORS
+    appended: memoryview | str | None  # raw bytes or base64 text after the "_" marker
     appended_ends: dict[int, int]  # appended offset -> end of that array's base64 text
 
 
@@ -563,62 +589,119 @@ def _b64decode(text: str) -> bytes:
     return b"".join(out)
 
 
-def _split_appended(raw: bytes, name: str) -> tuple[bytes, bytes]:
-    """The XML part of a .vti (with AppendedData closed empty) and the appended payload.
+class _AppendedData(Exception):
+    """Raised by the XML parser's start handler at <AppendedData>: what follows is not XML."""
 
-    Raw appended data is not valid XML, so the parser only sees the file up to its start tag.
+
+# The rest of a start tag after its name, up to and including ">" (quoted values may hold ">").
+_TAG_REST = re.compile(rb"""[^>"']*(?:(?:"[^"]*"|'[^']*')[^>"']*)*>""")
+_MARKER = re.compile(rb"\s*_")
+
+
+def _parse_xml(raw: bytes, name: str) -> tuple[ET.Element, int | None]:
+    """The element tree of a .vti, and where its appended data starts (None without any).
+
+    The parser (expat) stops at the ``<AppendedData>`` start tag, a child of the root: raw
+    appended data is not XML. It refuses a DOCTYPE, so that no entity can be declared (and
+    expanded), and more than ``_MAX_XML_ELEMENTS`` elements (each costs some hundred bytes).
+    The file is fed in pieces that double in size: what is fed past the appended data's start
+    is at most about the size of the XML before it, and the expat of Python 3.11, which rescans
+    a token that spans pieces, still takes linear time.
     """
-    tag = raw.find(b"<AppendedData")
-    if tag < 0:
-        return raw, b""
-    tag_end = raw.find(b">", tag)
-    if tag_end < 0:
-        raise ValueError(f"{name}: the AppendedData element is cut off")
-    xml = raw[: tag_end + 1]
-    if xml.endswith(b"/>"):
-        return xml[:-2] + b"></AppendedData></VTKFile>", b""
-    marker = raw.find(b"_", tag_end)
-    if marker < 0 or raw[tag_end + 1 : marker].strip():
-        raise ValueError(f"{name}: AppendedData must start with '_'")
-    return xml + b"</AppendedData></VTKFile>", raw[marker + 1 :]
+    parser = expat.ParserCreate()
+    parser.buffer_text = True
+    parser.buffer_size = 1 << 16
+    builder = ET.TreeBuilder()
+    open_tags: list[str] = []
+    appended: list[int] = []
+
+    elements = 0
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        nonlocal elements
+        elements += 1
+        if elements > _MAX_XML_ELEMENTS:
+            raise ValueError(
+                f"{name}: more than {_MAX_XML_ELEMENTS} XML elements; load refuses such files "
+                "(a VTK ImageData file has a few per data array)"
+            )
+        builder.start(tag, attrs)
+        open_tags.append(tag)
+        if tag == "AppendedData" and len(open_tags) == 2:
+            appended.append(parser.CurrentByteIndex)
+            raise _AppendedData
+
+    def end(tag: str) -> None:
+        builder.end(tag)
+        open_tags.pop()
+
+    def doctype(*_) -> None:
+        raise ValueError(
+            f"{name}: the file has a DOCTYPE declaration; load refuses them (VTK writes none, "
+            "and one can declare entities that expand without bound)"
+        )
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = builder.data
+    parser.StartDoctypeDeclHandler = doctype
+    view, pos, step = memoryview(raw), 0, 1 << 16
+    try:
+        while pos < len(raw):
+            parser.Parse(view[pos : pos + step], False)
+            pos += step
+            step *= 2
+        parser.Parse(b"", True)
+    except _AppendedData:
+        for tag in reversed(open_tags):
+            builder.end(tag)
+        tag_start = appended[0]
+        rest = _TAG_REST.match(raw, tag_start + len(b"<AppendedData"))
+        if rest is None:  # expat has parsed the tag: only a non-ASCII encoding (UTF-16) gets here
+            raise ValueError(f"{name}: the AppendedData element is cut off") from None
+        if raw[rest.end() - 2 : rest.end()] == b"/>":
+            return builder.close(), len(raw)
+        marker = _MARKER.match(raw, rest.end())
+        if marker is None:
+            raise ValueError(f"{name}: AppendedData must start with '_'") from None
+        return builder.close(), marker.end()
+    except expat.ExpatError as exc:
+        raise ValueError(f"{name}: not a valid VTK XML file ({exc})") from None
+    return builder.close(), None
 
 
 def _read_vti(file: Path, name: str, array: str | None):
     raw = _read_all(file, name)
-    xml, payload = _split_appended(raw, name)
-    try:
-        root = ET.fromstring(xml)
-    except ET.ParseError as exc:
-        raise ValueError(f"{name}: not a valid VTK XML file ({exc})") from None
+    root, payload_start = _parse_xml(raw, name)
     if root.tag != "VTKFile":
-        raise ValueError(f"{name}: not a VTK XML file (root element <{root.tag}>, not <VTKFile>)")
+        raise ValueError(
+            f"{name}: not a VTK XML file (root element <{_cut(root.tag)}>, not <VTKFile>)"
+        )
     kind = root.get("type")
     if kind != "ImageData":
         raise ValueError(
-            f"{name}: VTK XML type {kind!r} is not supported; load reads 'ImageData' "
+            f"{name}: VTK XML type {_show(kind)} is not supported; load reads 'ImageData' "
             "(uniform grids) only"
         )
     order = _attr_choice(name, root, "byte_order", _BYTE_ORDERS, "LittleEndian")
     header = np.dtype(_attr_choice(name, root, "header_type", _HEADER_TYPES, "UInt32"))
     compressor = root.get("compressor") or None
-    decompress = None
-    if compressor is not None:
-        if compressor not in _DECOMPRESSORS:
-            raise ValueError(
-                f"{name}: compressor {compressor!r} is not supported; load reads "
-                f"{' and '.join(map(repr, _DECOMPRESSORS))} (or uncompressed) files"
-            )
-        decompress = _DECOMPRESSORS[compressor]
+    if compressor is not None and compressor not in _COMPRESSORS:
+        raise ValueError(
+            f"{name}: compressor {_show(compressor)} is not supported; load reads "
+            f"{' and '.join(map(repr, _COMPRESSORS))} (or uncompressed) files"
+        )
 
-    appended: bytes | str | None = None
+    appended: memoryview | str | None = None
     ends: dict[int, int] = {}
     block = root.find("AppendedData")
     if block is not None:
+        payload = memoryview(raw)[payload_start if payload_start is not None else len(raw) :]
         encoding = block.get("encoding", "raw")
         if encoding == "raw":
             appended = payload
         elif encoding == "base64":
-            text = payload.decode("ascii", errors="replace")
+            text = str(payload, "ascii", "replace")
             stop = text.rfind("</AppendedData>")
             appended = re.sub(r"\s+", "", text[:stop] if stop >= 0 else text)
             offsets = sorted(
@@ -627,10 +710,10 @@ def _read_vti(file: Path, name: str, array: str | None):
             ends = dict(zip(offsets, [*offsets[1:], len(appended)], strict=True))
         else:
             raise ValueError(
-                f"{name}: AppendedData encoding {encoding!r} is not supported; "
+                f"{name}: AppendedData encoding {_show(encoding)} is not supported; "
                 "use 'raw' or 'base64'"
             )
-    ctx = _XmlContext(name, order, header.newbyteorder(order), decompress, appended, ends)
+    ctx = _XmlContext(name, order, header.newbyteorder(order), compressor, appended, ends)
 
     image = root.find("ImageData")
     if image is None:
@@ -642,24 +725,29 @@ def _read_vti(file: Path, name: str, array: str | None):
         )
     piece = pieces[0]
     extent_text = piece.get("Extent") or image.get("WholeExtent")
-    extent = _numbers(name, "Extent", extent_text, 6, int)
+    extent = _integers(name, "Extent", extent_text, 6)
+    if not all(-_INT64 <= v < _INT64 for v in extent):
+        raise ValueError(
+            f"{name}: Extent values must be integers from -2**63 to 2**63-1; got "
+            f"{_show(extent_text)}"
+        )
     lo, hi = extent[0::2], extent[1::2]
-    nodes = hi - lo + 1  # (nx, ny, nz)
-    if np.any(nodes < 1):
-        raise ValueError(f"{name}: Extent {extent_text!r} is empty (needs x0 <= x1 etc.)")
+    nx, ny, nz = (b - a + 1 for a, b in zip(lo, hi, strict=True))
+    if min(nx, ny, nz) < 1:
+        raise ValueError(f"{name}: Extent {_show(extent_text)} is empty (needs x0 <= x1 etc.)")
     spacing = _numbers(name, "Spacing", image.get("Spacing", "1 1 1"), 3)
-    origin = _numbers(name, "Origin", image.get("Origin", "0 0 0"), 3) + lo * spacing
+    origin = _numbers(name, "Origin", image.get("Origin", "0 0 0"), 3)
+    origin = origin + np.array(lo, dtype=np.float64) * spacing
     direction = image.get("Direction")
     if direction is not None:
         matrix = _numbers(name, "Direction", direction, 9)
         if not np.allclose(matrix, np.eye(3).ravel(), rtol=0.0, atol=1e-12):
             raise ValueError(
-                f"{name}: Direction {direction!r} is not the identity; load reads "
+                f"{name}: Direction {_show(direction)} is not the identity; load reads "
                 "axis-aligned grids only"
             )
 
     element = _choose_xml_array(name, piece, array)
-    nx, ny, nz = (int(n) for n in nodes)
     values = _read_data_array(ctx, element, nx * ny * nz * 3)
     data = values.reshape(nz, ny, nx, 3)
     return _positive_spacing(data, spacing, origin)
@@ -669,8 +757,12 @@ def _attr_choice(name: str, element, attr: str, choices: dict[str, str], default
     value = element.get(attr, default)
     if value not in choices:
         allowed = " or ".join(repr(c) for c in choices)
-        raise ValueError(f"{name}: {attr} must be {allowed}; got {value!r}")
+        raise ValueError(f"{name}: {attr} must be {allowed}; got {_show(value)}")
     return choices[value]
+
+
+def _array_label(element) -> str:
+    return f"DataArray {_show(element.get('Name'))}"
 
 
 def _offset(name: str, element) -> int:
@@ -681,7 +773,7 @@ def _offset(name: str, element) -> int:
         value = -1
     if value < 0:
         raise ValueError(
-            f"{name}: appended DataArray {element.get('Name')!r} needs an offset >= 0; got {text!r}"
+            f"{name}: appended {_array_label(element)} needs an offset >= 0; got {_show(text)}"
         )
     return value
 
@@ -692,7 +784,7 @@ def _components(name: str, element) -> int:
         return int(text)
     except ValueError:
         raise ValueError(
-            f"{name}: DataArray {element.get('Name')!r} has NumberOfComponents {text!r}; "
+            f"{name}: {_array_label(element)} has NumberOfComponents {_show(text)}; "
             "it must be an integer"
         ) from None
 
@@ -700,8 +792,8 @@ def _components(name: str, element) -> int:
 def _describe(name: str, elements) -> str:
     if not elements:
         return "none"
-    return ", ".join(
-        f"{e.get('Name')!r} ({_plural(_components(name, e), 'component')})" for e in elements
+    return _listing(
+        [f"{_show(e.get('Name'))} ({_plural(_components(name, e), 'component')})" for e in elements]
     )
 
 
@@ -736,7 +828,7 @@ def _choose_xml_array(name: str, piece, array: str | None):
         if len(candidates) > 1:
             raise ValueError(
                 f"{name}: {len(candidates)} 3-component point arrays "
-                f"({', '.join(repr(e.get('Name')) for e in candidates)}) and no PointData "
+                f"({_listing([_show(e.get('Name')) for e in candidates])}) and no PointData "
                 "Vectors attribute; choose one with array="
             )
         if not candidates:
@@ -744,7 +836,7 @@ def _choose_xml_array(name: str, piece, array: str | None):
             if cell_vectors:
                 raise ValueError(
                     f"{name}: the only vectors are cell data "
-                    f"({', '.join(repr(e.get('Name')) for e in cell_vectors)}); {need_points}"
+                    f"({_listing([_show(e.get('Name')) for e in cell_vectors])}); {need_points}"
                 )
             raise ValueError(
                 f"{name}: no 3-component point-data array to read as vectors; point arrays: "
@@ -762,28 +854,36 @@ def _choose_xml_array(name: str, piece, array: str | None):
 
 def _read_data_array(ctx: _XmlContext, element, expected: int) -> np.ndarray:
     """The values of a DataArray element as a flat native-order array of ``expected`` values."""
-    name, label = ctx.name, f"DataArray {element.get('Name')!r}"
+    name, label = ctx.name, _array_label(element)
     type_name = element.get("type")
     if type_name not in _XML_TYPES:
         raise ValueError(
-            f"{name}: {label} has type {type_name!r}; load reads {', '.join(_XML_TYPES)}"
+            f"{name}: {label} has type {_show(type_name)}; load reads {', '.join(_XML_TYPES)}"
         )
     dtype = np.dtype(_XML_TYPES[type_name]).newbyteorder(ctx.order)
     fmt = element.get("format", "ascii")
     if fmt == "ascii":
-        tokens = (element.text or "").split()
-        if len(tokens) != expected:
-            raise ValueError(f"{name}: {label}: expected {expected} values, got {len(tokens)}")
+        text = element.text or ""
+        tokens = text.split(maxsplit=min(expected, len(text)))
+        if len(tokens) != expected:  # more: count the rest, without a list of it
+            got = len(tokens) if len(tokens) < expected else expected + _count_words(tokens[-1])
+            raise ValueError(f"{name}: {label}: expected {expected} values, got {got}")
         return _parse_tokens(name, label, tokens, dtype.newbyteorder("="))
     if fmt == "binary":
         try:
-            buf = _b64decode(element.text or "")
+            buf: bytes | memoryview = _b64decode(element.text or "")
         except (ValueError, binascii.Error) as exc:
             raise ValueError(f"{name}: {label}: invalid base64 data ({exc})") from None
     elif fmt == "appended":
         if ctx.appended is None:
             raise ValueError(f"{name}: {label} is appended but the file has no AppendedData")
         start = _offset(name, element)
+        if start > len(ctx.appended):
+            unit = "characters" if isinstance(ctx.appended, str) else "bytes"
+            raise ValueError(
+                f"{name}: {label}: offset {start} is beyond the end of the appended data "
+                f"({len(ctx.appended)} {unit})"
+            )
         if isinstance(ctx.appended, str):
             text = ctx.appended[start : ctx.appended_ends.get(start, len(ctx.appended))]
             try:
@@ -791,64 +891,103 @@ def _read_data_array(ctx: _XmlContext, element, expected: int) -> np.ndarray:
             except (ValueError, binascii.Error) as exc:
                 raise ValueError(f"{name}: {label}: invalid base64 data ({exc})") from None
         else:
-            buf = memoryview(ctx.appended)[start:]
+            buf = ctx.appended[start:]
     else:
         raise ValueError(
-            f"{name}: {label} has format {fmt!r}; load reads 'ascii', 'binary' and 'appended'"
+            f"{name}: {label} has format {_show(fmt)}; load reads 'ascii', 'binary' and 'appended'"
         )
-    data = _unpack(ctx, label, buf, dtype.itemsize)
+    data = _unpack(ctx, label, memoryview(buf), expected, dtype.itemsize)
     got = len(data) // dtype.itemsize
     if got != expected or len(data) % dtype.itemsize:
         raise ValueError(f"{name}: {label}: expected {expected} values, got {got}")
     return _native(np.frombuffer(data, dtype))
 
 
-def _header_words(ctx: _XmlContext, label: str, buf, count: int, start: int = 0) -> list[int]:
+def _header_words(ctx: _XmlContext, label: str, buf: memoryview, count: int, start: int = 0):
+    """``count`` binary header words at ``start``, checked to be there before they are read."""
     size = ctx.header.itemsize
-    chunk = buf[start : start + count * size]
-    if len(chunk) < count * size:
+    if len(buf) - start < count * size:
         raise ValueError(f"{ctx.name}: {label}: the binary data header is truncated")
-    return [int(v) for v in np.frombuffer(chunk, ctx.header)]
+    return [int(v) for v in np.frombuffer(buf[start : start + count * size], ctx.header)]
 
 
-def _unpack(ctx: _XmlContext, label: str, buf, itemsize: int) -> bytes:
-    """Header plus (possibly compressed) data of one binary array -> the data bytes."""
+def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsize: int):
+    """Header plus (possibly compressed) data of one binary array -> the data bytes.
+
+    A compressed array's header must describe the ``expected * itemsize`` bytes the grid needs
+    before anything is inflated, and each block is inflated no further than its size.
+    """
     name, size = ctx.name, ctx.header.itemsize
-    if ctx.decompress is None:
+    if ctx.compressor is None:
         (nbytes,) = _header_words(ctx, label, buf, 1)
-        data = bytes(buf[size : size + nbytes])
-        if len(data) < nbytes:
+        if len(buf) - size < nbytes:
             raise ValueError(
                 f"{name}: {label} is truncated: expected {nbytes // itemsize} values "
-                f"({nbytes} bytes, says its header), got {len(data) // itemsize}"
+                f"({nbytes} bytes, says its header), got {(len(buf) - size) // itemsize}"
             )
-    else:
-        nblocks, block_size, last_size = _header_words(ctx, label, buf, 3)
-        sizes = _header_words(ctx, label, buf, nblocks, 3 * size)
-        start = (3 + nblocks) * size
-        total = sum(sizes)
-        compressed = bytes(buf[start : start + total])
-        if len(compressed) < total:
-            raise ValueError(
-                f"{name}: {label} is truncated: its header gives {total} compressed bytes, "
-                f"the file holds {len(compressed)}"
-            )
-        blocks, pos = [], 0
-        for i, n in enumerate(sizes):
-            want = last_size if (i == nblocks - 1 and last_size) else block_size
-            try:
-                block = ctx.decompress(compressed[pos : pos + n])
-            except (zlib.error, lzma.LZMAError) as exc:
-                raise ValueError(f"{name}: {label}: corrupt compressed block {i} ({exc})") from None
-            if len(block) != want:
-                raise ValueError(
-                    f"{name}: {label}: compressed block {i} holds {len(block)} bytes; its "
-                    f"header says {want}"
-                )
-            blocks.append(block)
-            pos += n
-        data = b"".join(blocks)
-    return data
+        return buf[size : size + nbytes]
+    nblocks, block_size, last_size = _header_words(ctx, label, buf, 3)
+    last = last_size or block_size
+    if nblocks and last > block_size:
+        raise ValueError(
+            f"{name}: {label}: its compression header says the last block holds {last} bytes, "
+            f"more than the block size {block_size}"
+        )
+    total = (nblocks - 1) * block_size + last if nblocks else 0
+    if total != expected * itemsize:
+        raise ValueError(
+            f"{name}: {label}: expected {expected} values ({expected * itemsize} bytes); its "
+            f"compression header describes {total} bytes ({_plural(nblocks, 'block')} of "
+            f"{block_size} bytes, the last of {last})"
+        )
+    sizes = _header_words(ctx, label, buf, nblocks, 3 * size)
+    start = (3 + nblocks) * size
+    compressed = sum(sizes)
+    if len(buf) - start < compressed:
+        raise ValueError(
+            f"{name}: {label} is truncated: its header gives {compressed} compressed bytes, "
+            f"the file holds {len(buf) - start}"
+        )
+    out = bytearray()
+    for i, n in enumerate(sizes):
+        want = last if i == nblocks - 1 else block_size
+        block = _inflate(ctx, label, i, buf[start : start + n], want)
+        if nblocks == 1:
+            return block
+        out += block
+        start += n
+    return out
+
+
+def _inflate(ctx: _XmlContext, label: str, index: int, data: memoryview, want: int) -> bytes:
+    """Compressed block ``index``, which must inflate to exactly ``want`` bytes: it is inflated
+    to at most one byte more, which shows that it holds more."""
+    name = ctx.name
+    limit = min(want + 1, sys.maxsize)
+    try:
+        if ctx.compressor == "vtkZLibDataCompressor":
+            stream: Any = zlib.decompressobj()
+        else:
+            stream = lzma.LZMADecompressor(memlimit=_LZMA_MEMLIMIT)
+        block = stream.decompress(data, limit)
+    except (zlib.error, lzma.LZMAError) as exc:
+        raise ValueError(f"{name}: {label}: corrupt compressed block {index} ({exc})") from None
+    if len(block) > want:
+        raise ValueError(
+            f"{name}: {label}: compressed block {index} holds more than {want} bytes, the size "
+            "its header gives (load inflates no further)"
+        )
+    if not stream.eof:  # all its bytes are used and the stream has not ended
+        raise ValueError(
+            f"{name}: {label}: corrupt compressed block {index} (the compressed stream is cut "
+            "short)"
+        )
+    if len(block) != want:
+        raise ValueError(
+            f"{name}: {label}: compressed block {index} holds {len(block)} bytes; its "
+            f"header says {want}"
+        )
+    return block
 
 
 def _parse_tokens(name: str, label: str, tokens: list, dtype: np.dtype) -> np.ndarray:
@@ -861,7 +1000,7 @@ def _parse_tokens(name: str, label: str, tokens: list, dtype: np.dtype) -> np.nd
             except (ValueError, OverflowError):
                 text = token.decode(errors="replace") if isinstance(token, bytes) else token
                 raise ValueError(
-                    f"{name}: {label}: value {i} is {text!r}, not a number of type {dtype}"
+                    f"{name}: {label}: value {i} is {_show(text)}, not a number of type {dtype}"
                 ) from None
         raise  # pragma: no cover - some token failed above
 
@@ -1142,7 +1281,9 @@ def _choose_legacy_array(name: str, arrays: dict[str, list[_Array]], n: int, arr
     def describe(items: list[_Array]) -> str:
         if not items:
             return "none"
-        return ", ".join(f"{a.kind} {a.name} ({_plural(a.components, 'component')})" for a in items)
+        return _listing(
+            [f"{a.kind} {_cut(a.name)} ({_plural(a.components, 'component')})" for a in items]
+        )
 
     if array is not None:
         chosen = next((a for a in points if a.name == array), None)

@@ -7,6 +7,12 @@ validated before anything is sent to the GPU.
 from __future__ import annotations
 
 import argparse
+import base64
+import io
+import os
+import struct
+import zipfile
+import zlib
 
 import numpy as np
 import pytest
@@ -551,3 +557,185 @@ def test_cli_argument_messages(parse, text, pattern):
 def test_unknown_keywords_name_the_public_function(renderer, call, pattern):
     with pytest.raises(TypeError, match=pattern):
         call(renderer)
+
+
+# -- lic3d.load: one case per message about a file (each writes its file under tmp_path) --------
+def _vti(path, array_xml, *, appended=None, compressor=None, extent="0 1 0 1 0 1", prolog=""):
+    """A small .vti (a 2x2x2 grid unless ``extent`` says otherwise) holding ``array_xml``."""
+    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
+    if compressor:
+        attrs += f' compressor="{compressor}"'
+    text = (
+        f'<?xml version="1.0"?>{prolog}<VTKFile {attrs}><ImageData WholeExtent="{extent}">'
+        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>'
+        "</ImageData>"
+    ).encode()
+    if appended is not None:
+        text += b'<AppendedData encoding="raw">_' + appended + b"</AppendedData>"
+    path.write_bytes(text + b"</VTKFile>")
+    return path
+
+
+_TAG = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
+_ASCII = f'{_TAG} format="ascii">{" 1" * 24}</DataArray>'
+
+
+def _compressed(path, words, body):
+    head = np.array(words, "<u8").tobytes()
+    text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
+    array = f'{_TAG} format="binary">{text}</DataArray>'
+    return _vti(path, array, compressor="vtkZLibDataCompressor")
+
+
+def _npy(shape, descr="<f4", data=b"") -> bytes:
+    out = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
+    )
+    return out.getvalue() + data
+
+
+def _npz(path, member: bytes, compression=zipfile.ZIP_STORED, patch=None):
+    """A .npz holding ``member`` as 'velocity'; ``patch(raw, central, local)`` edits the bytes,
+    given the offsets of the central and the local header of the member."""
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        archive.writestr("velocity.npy", member)
+    raw = bytearray(path.read_bytes())
+    if patch is not None:
+        patch(raw, raw.rindex(b"PK\x01\x02"), raw.index(b"PK\x03\x04"))
+    path.write_bytes(bytes(raw))
+    return path
+
+
+def _claim_more(raw, central, local):  # the member's declared size: 96 bytes more than it holds
+    size = struct.unpack_from("<I", raw, central + 24)[0]
+    struct.pack_into("<I", raw, central + 24, size + 96)
+    struct.pack_into("<I", raw, local + 22, size + 96)
+
+
+def _encrypted(raw, central, local):
+    struct.pack_into("<H", raw, central + 8, 1)
+
+
+def _negative_offset(raw, central, local):  # the central directory says it starts 100 bytes on
+    end = raw.rindex(b"PK\x05\x06")
+    struct.pack_into("<I", raw, end + 16, struct.unpack_from("<I", raw, end + 16)[0] + 100)
+
+
+_BOMB = zlib.compress(bytes(1 << 20))
+
+FILE_CASES = {
+    "file not regular": (
+        lambda tmp: os.symlink(os.devnull, tmp / "null.vti") or tmp / "null.vti",
+        r"null\.vti: not a regular file; load reads files, not devices, pipes or sockets",
+    ),
+    "npy version": (
+        lambda tmp: _write(tmp / "v.npy", b"\x93NUMPY\x09\x00" + bytes(8)),
+        r"v\.npy: cannot read it as a \.npy file \(format version 9\.0 is not supported; load "
+        r"reads 1\.0 and 2\.0",
+    ),
+    "npy objects": (
+        lambda tmp: _write(tmp / "o.npy", _npy((2, 2, 2, 3), "|O")),
+        r"o\.npy: cannot read it as a \.npy file \(it holds Python objects, dtype object; load "
+        r"reads numeric arrays and never unpickles\)",
+    ),
+    "npy negative shape": (
+        lambda tmp: _write(tmp / "n.npy", _npy((2, -2, 2, 3))),
+        r"n\.npy: cannot read it as a \.npy file \(its header gives a negative size: shape "
+        r"\(2, -2, 2, 3\)\)",
+    ),
+    "npy empty dtype": (
+        lambda tmp: _write(tmp / "e.npy", _npy((2, 2, 2, 3), "|V0")),
+        r"e\.npy: cannot read it as a \.npy file \(its dtype \|V0 has elements of 0 bytes\)",
+    ),
+    "npy claims more": (
+        lambda tmp: _write(tmp / "c.npy", _npy((2, 2, 2, 3), data=bytes(95))),
+        r"c\.npy: the header claims an array of shape \(2, 2, 2, 3\) and dtype float32 \(96 "
+        r"bytes\), but the file holds 95 bytes of data",
+    ),
+    "npz member claims more": (
+        lambda tmp: _npz(tmp / "c.npz", _npy((2, 2, 2, 3), data=bytes(95))),
+        r"c\.npz: key 'velocity': the header claims an array of shape \(2, 2, 2, 3\) and dtype "
+        r"float32 \(96 bytes\), but the member holds 95 bytes of data",
+    ),
+    "npz member truncated": (
+        lambda tmp: _npz(
+            tmp / "t.npz", _npy((4, 2, 2, 3), data=bytes(96)), zipfile.ZIP_DEFLATED, _claim_more
+        ),
+        r"t\.npz: key 'velocity': the array data is truncated: 96 of 192 bytes",
+    ),
+    "npz encrypted": (
+        lambda tmp: _npz(tmp / "e.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_encrypted),
+        r"e\.npz: key 'velocity' is encrypted; load reads unencrypted members",
+    ),
+    "npz zip method": (
+        lambda tmp: _npz(tmp / "m.npz", _npy((2, 2, 2, 3), data=bytes(96)), zipfile.ZIP_LZMA),
+        r"m\.npz: key 'velocity' is compressed with zip method 14; load reads members stored or "
+        r"deflated \(what np\.savez and np\.savez_compressed write\)",
+    ),
+    "npz not a zip": (
+        lambda tmp: _write(tmp / "z.npz", b"not a zip archive"),
+        r"z\.npz: not a \.npz file \(a zip archive of \.npy arrays; File is not a zip file\)",
+    ),
+    "npz bad offset": (
+        lambda tmp: _npz(tmp / "o.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_negative_offset),
+        r"o\.npz: not a valid \.npz file \(\[Errno 22\] Invalid argument\)",
+    ),
+    "vti doctype": (
+        lambda tmp: _vti(tmp / "d.vti", _ASCII, prolog='<!DOCTYPE VTKFile [<!ENTITY a "b">]>'),
+        r"d\.vti: the file has a DOCTYPE declaration; load refuses them \(VTK writes none, and "
+        r"one can declare entities that expand without bound\)",
+    ),
+    "vti elements": (
+        lambda tmp: _vti(tmp / "x.vti", _ASCII + '<DataArray Name="p"/>' * 100_000),
+        r"x\.vti: more than 100000 XML elements; load refuses such files \(a VTK ImageData file "
+        r"has a few per data array\)",
+    ),
+    "vti extent integers": (
+        lambda tmp: _vti(tmp / "i.vti", _ASCII, extent="0 1 0 1 0 1.5"),
+        r"i\.vti: Extent must be 6 finite numbers, all integers; got '0 1 0 1 0 1\.5'",
+    ),
+    "vti extent range": (
+        lambda tmp: _vti(tmp / "r.vti", _ASCII, extent="0 1 0 1 0 9223372036854775808"),
+        r"r\.vti: Extent values must be integers from -2\*\*63 to 2\*\*63-1; got "
+        r"'0 1 0 1 0 9223372036854775808'",
+    ),
+    "vti appended offset": (
+        lambda tmp: _vti(
+            tmp / "o.vti", f'{_TAG} format="appended" offset="200"/>', appended=bytes(104)
+        ),
+        r"o\.vti: DataArray 'v': offset 200 is beyond the end of the appended data \(\d+ bytes\)",
+    ),
+    "vti compression last block": (
+        lambda tmp: _compressed(tmp / "l.vti", [1, 64, 96, len(_BOMB)], _BOMB),
+        r"l\.vti: DataArray 'v': its compression header says the last block holds 96 bytes, "
+        r"more than the block size 64",
+    ),
+    "vti compression total": (
+        lambda tmp: _compressed(tmp / "t.vti", [2, 64, 0, len(_BOMB), 0], _BOMB),
+        r"t\.vti: DataArray 'v': expected 24 values \(96 bytes\); its compression header "
+        r"describes 128 bytes \(2 blocks of 64 bytes, the last of 64\)",
+    ),
+    "vti compressed block too big": (
+        lambda tmp: _compressed(tmp / "b.vti", [1, 96, 0, len(_BOMB)], _BOMB),
+        r"b\.vti: DataArray 'v': compressed block 0 holds more than 96 bytes, the size its "
+        r"header gives \(load inflates no further\)",
+    ),
+    "vti compressed block cut": (
+        lambda tmp: _compressed(tmp / "c.vti", [1, 96, 0, 8], zlib.compress(bytes(96))[:8]),
+        r"c\.vti: DataArray 'v': corrupt compressed block 0 \(the compressed stream is cut short\)",
+    ),
+}
+
+
+def _write(path, data: bytes):
+    path.write_bytes(data)
+    return path
+
+
+@pytest.mark.parametrize("case", list(FILE_CASES))
+def test_file_error_message(tmp_path, case):
+    write, pattern = FILE_CASES[case]
+    path = write(tmp_path)
+    with pytest.raises(ValueError, match=pattern):
+        lic3d.load(path)

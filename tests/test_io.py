@@ -9,7 +9,16 @@ one is base64(header) followed by base64(compressed blocks), the header being
 from __future__ import annotations
 
 import base64
+import builtins
+import errno
+import gc
+import io
 import lzma
+import os
+import time
+import tracemalloc
+import warnings
+import zipfile
 import zlib
 
 import numpy as np
@@ -733,14 +742,458 @@ def test_path_errors(tmp_path):
         match=r"f\.vtu: unknown file type '\.vtu'; load reads \.npy, \.npz, \.vti and \.vtk files",
     ):
         load(tmp_path / "f.vtu")
-    with pytest.raises(FileNotFoundError, match=r"missing\.vti: no such file"):
-        load(tmp_path / "missing.vti")
-    (tmp_path / "dir.npy").mkdir()
-    with pytest.raises(ValueError, match=r"dir\.npy: not a file"):
-        load(tmp_path / "dir.npy")
     arrays = [("PointData", "v", _field().reshape(-1, 3))]
     _check(load(write_vti(tmp_path / "UPPER.VTI", arrays)), _field())
     assert lic3d.io.SUFFIXES == (".npy", ".npz", ".vti", ".vtk")
+
+
+# -- files are untrusted: OS errors, lying sizes, bombs, linear-time parsing ----------------------
+@pytest.mark.parametrize("suffix", [".npy", ".npz", ".vti", ".vtk"])
+def test_os_errors_are_oserrors_naming_the_file(tmp_path, suffix, monkeypatch):
+    missing = str(tmp_path / f"missing{suffix}")
+    with pytest.raises(FileNotFoundError, match=r"missing\.") as caught:
+        load(missing)
+    assert (caught.value.errno, caught.value.filename) == (errno.ENOENT, missing)
+    folder = tmp_path / f"dir{suffix}"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError, match=r"dir\.") as caught:
+        load(folder)
+    assert (caught.value.errno, caught.value.filename) == (errno.EISDIR, str(folder))
+    # an unreadable file (simulated: the tests may run as root, whom chmod does not stop)
+    path = tmp_path / f"locked{suffix}"
+    np.save(tmp_path / "f.npy", _field())
+    path.write_bytes((tmp_path / "f.npy").read_bytes())
+    real = {"builtins": builtins.open, "io": io.open, "os": os.open}
+
+    def refuse(opener):
+        def fake(file, *args, **kwargs):
+            if os.fspath(file) == str(path):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), os.fspath(file))
+            return opener(file, *args, **kwargs)
+
+        return fake
+
+    with monkeypatch.context() as patch:
+        patch.setattr(builtins, "open", refuse(real["builtins"]))
+        patch.setattr(io, "open", refuse(real["io"]))
+        patch.setattr(os, "open", refuse(real["os"]))
+        with pytest.raises(PermissionError, match=r"locked\.") as caught:
+            load(path)
+    assert (caught.value.errno, caught.value.filename) == (errno.EACCES, str(path))
+
+
+def _peak_bytes(call) -> int:
+    """Peak memory traced while ``call()`` runs."""
+    tracemalloc.start()
+    try:
+        call()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _small_vti(path, array_xml, *, shape=(2, 2, 2), compressor=None, appended=None):
+    """A .vti of one Piece whose PointData holds ``array_xml`` (Vectors="v")."""
+    nz, ny, nx = shape
+    extent = f"0 {nx - 1} 0 {ny - 1} 0 {nz - 1}"
+    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
+    if compressor:
+        attrs += f' compressor="{compressor}"'
+    out = (
+        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n<ImageData WholeExtent="{extent}">\n'
+        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>\n'
+        "</ImageData>\n"
+    ).encode()
+    if appended is not None:
+        out += b'<AppendedData encoding="raw">_' + appended + b"\n</AppendedData>\n"
+    path.write_bytes(out + b"</VTKFile>\n")
+    return path
+
+
+def _compressed_array(words, body: bytes, fmt="binary"):
+    """The DataArray 'v' element and appended bytes of a compressed array with the given
+    header words ([number of blocks, block size, last block size, compressed sizes...])."""
+    head = np.array(words, "<u8").tobytes()
+    tag = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
+    if fmt == "binary":
+        text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
+        return f'{tag} format="binary">{text}</DataArray>', None
+    return f'{tag} format="appended" offset="0"/>', head + body
+
+
+BOMB = 1 << 23  # 8 MiB of zeros: a 2x2x2 grid of Float32 vectors needs 96 bytes
+
+
+@pytest.mark.parametrize("fmt", ["binary", "appended"])
+@pytest.mark.parametrize("compressor", ["vtkZLibDataCompressor", "vtkLZMADataCompressor"])
+def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
+    tmp_path, fmt, compressor
+):
+    if compressor == "vtkZLibDataCompressor":
+        bomb = zlib.compress(bytes(BOMB))
+    else:  # preset 0: a 256 KiB dictionary (the decoder allocates what the stream asks for)
+        bomb = lzma.compress(bytes(BOMB), preset=0)
+    assert len(bomb) < BOMB // 500
+    xml, appended = _compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
+    path = _small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
+
+    def call():
+        with pytest.raises(
+            ValueError, match=r"bomb\.vti: DataArray 'v': compressed block 0 holds more than 96 "
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < BOMB // 8
+
+
+@pytest.mark.parametrize(
+    ("words", "message"),
+    [
+        (
+            [1, 1 << 40, 0],
+            r"expected 24 values \(96 bytes\); its compression header describes 1099511627776 "
+            r"bytes \(1 block of 1099511627776 bytes, the last of 1099511627776\)",
+        ),
+        (
+            [2**32 - 1, 1, 0],
+            r"expected 24 values \(96 bytes\); its compression header describes 4294967295 bytes "
+            r"\(4294967295 blocks of 1 bytes, the last of 1\)",
+        ),
+        ([2**64 - 1, 2**63, 5], r"expected 24 values \(96 bytes\); .* describes \d{39} bytes"),
+        ([1, 64, 96], r"its compression header says the last block holds 96 bytes, more than "),
+    ],
+    ids=["block-size", "many-blocks", "overflow", "last-block"],
+)
+def test_vti_compression_header_is_checked_before_inflating(tmp_path, words, message):
+    bomb = zlib.compress(bytes(BOMB))
+    xml, _ = _compressed_array([*words, len(bomb)], bomb)
+    path = _small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
+
+    def call():
+        with pytest.raises(ValueError, match=r"h\.vti: DataArray 'v': " + message):
+            load(path)
+
+    assert _peak_bytes(call) < BOMB // 8
+
+
+def test_vti_appended_offset_beyond_the_data(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    raw = write_vti(tmp_path / "a.vti", arrays, fmt="appended").read_bytes()
+    (tmp_path / "o.vti").write_bytes(raw.replace(b'offset="0"', b'offset="99999999999"'))
+    with pytest.raises(
+        ValueError,
+        match=r"o\.vti: DataArray 'v': offset 99999999999 is beyond the end of the appended "
+        r"data \(\d+ bytes\)",
+    ):
+        load(tmp_path / "o.vti")
+
+
+@pytest.mark.parametrize(
+    ("extent", "message"),
+    [
+        ("0 99999999999999999999 0 1 0 1", r"Extent values must be integers from -2\*\*63 to "),
+        ("-99999999999999999999 0 0 1 0 1", r"Extent values must be integers from -2\*\*63 to "),
+        # 2**63 nodes on x: not empty, and exact
+        (
+            "0 9223372036854775807 0 1 0 1",
+            r"DataArray 'v': expected 110680464442257309696 values, got 24",
+        ),
+        (
+            "0 4294967295 0 4294967295 0 0",
+            r"DataArray 'v': expected 55340232221128654848 values, got 24",
+        ),
+    ],
+)
+def test_vti_extent_is_exact(tmp_path, extent, message):
+    values = " ".join(["1"] * 24)
+    text = _small_vti(
+        tmp_path / "e.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    ).read_text()
+    (tmp_path / "e.vti").write_text(text.replace('Extent="0 1 0 1 0 1"', f'Extent="{extent}"'))
+    with pytest.raises(ValueError, match=r"e\.vti: " + message):
+        load(tmp_path / "e.vti")
+
+
+def test_vti_comment_or_cdata_mentioning_appended_data(tmp_path):
+    data = _field()
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    for fmt in ("binary", "appended"):
+        raw = write_vti(tmp_path / "c.vti", arrays, fmt=fmt).read_bytes()
+        raw = raw.replace(
+            b"<ImageData",
+            b"<!-- written before the <AppendedData> block --><ImageData",
+            1,
+        ).replace(b"<CellData>", b"<CellData><![CDATA[<AppendedData>]]>", 1)
+        (tmp_path / "c.vti").write_bytes(raw)
+        _check(load(tmp_path / "c.vti"), data)
+
+
+def test_vti_doctype_is_refused(tmp_path):
+    arrays = [("PointData", "v", _field().reshape(-1, 3))]
+    text = write_vti(tmp_path / "d.vti", arrays).read_text()
+    laughs = '<!DOCTYPE VTKFile [<!ENTITY a "v">]>\n<VTKFile'
+    text = text.replace("<VTKFile", laughs, 1).replace('Name="v"', 'Name="&a;"')
+    (tmp_path / "d.vti").write_text(text)
+    with pytest.raises(ValueError, match=r"d\.vti: the file has a DOCTYPE declaration"):
+        load(tmp_path / "d.vti")
+
+
+def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
+    extra = 400_000
+    values = " ".join(["1"] * 24) + " 10" * extra
+    path = _small_vti(
+        tmp_path / "t.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    )
+
+    def call():
+        with pytest.raises(
+            ValueError,
+            match=rf"t\.vti: DataArray 'v': expected 24 values, got "
+            rf"{24 + extra}$",
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < 6 * path.stat().st_size
+
+
+def test_messages_show_at_most_a_line_of_the_file(tmp_path):
+    values = " ".join(["1"] * 24)
+    text = _small_vti(
+        tmp_path / "m.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
+    ).read_text()
+    (tmp_path / "m.vti").write_text(text.replace('Extent="0 1', 'Extent="0 ' + "7" * 100_000))
+    with pytest.raises(ValueError, match=r"m\.vti: Extent must be 6 finite numbers") as caught:
+        load(tmp_path / "m.vti")
+    assert len(str(caught.value)) < 300
+    body = [*_geometry(), "VECTORS v float", _field(), "FIELD f " + "x" * 100_000]
+    with pytest.raises(ValueError, match=r"l\.vtk: line \d+: FIELD arrays must be an integer") as c:
+        load(write_vtk(tmp_path / "l.vtk", body))
+    assert len(str(c.value)) < 300
+
+
+def test_messages_list_a_few_arrays_of_a_file(tmp_path):
+    np.savez(tmp_path / "k.npz", **{f"p{i}": np.zeros(2) for i in range(20)})
+    with pytest.raises(
+        ValueError, match=r"k\.npz: no vector data: .*keys \['p0', .*'p7', \.\.\. \(12 more\)\]$"
+    ):
+        load(tmp_path / "k.npz")
+    arrays = [("PointData", f"p{i}", np.zeros(60, np.float32)) for i in range(20)]
+    with pytest.raises(
+        ValueError, match=r"a\.vti: no 3-component .* 'p7' \(1 component\), \.\.\. \(12 more\)$"
+    ):
+        load(write_vti(tmp_path / "a.vti", arrays, vectors=None))
+    body = [*_geometry()]
+    for i in range(20):
+        body += [f"SCALARS p{i} float", "LOOKUP_TABLE default", np.zeros(60)]
+    with pytest.raises(
+        ValueError, match=r"l\.vtk: no VECTORS .* SCALARS p7 \(1 component\), \.\.\. \(12 more\)$"
+    ):
+        load(write_vtk(tmp_path / "l.vtk", body))
+
+
+def _npy_bytes(shape, descr="<f4", data=b"") -> bytes:
+    out = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
+    )
+    return out.getvalue() + data
+
+
+LIE = (10**5, 10**5, 10**5, 3)  # 1.2e16 bytes of float32
+
+
+def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
+    path = tmp_path / "lie.npy"
+    path.write_bytes(_npy_bytes(LIE, data=bytes(96)))
+    assert path.stat().st_size < 300
+    with pytest.raises(
+        ValueError,
+        match=r"lie\.npy: the header claims an array of shape \(100000, 100000, 100000, 3\) and "
+        r"dtype float32 \(12000000000000000 bytes\), but the file holds 96 bytes of data",
+    ):
+        load(path)
+
+
+@pytest.mark.parametrize("compression", [zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED])
+def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
+    path = tmp_path / "lie.npz"
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        archive.writestr("velocity.npy", _npy_bytes(LIE, data=bytes(96)))
+    with pytest.raises(
+        ValueError,
+        match=r"lie\.npz: key 'velocity': the header claims an array of shape \(100000, 100000, "
+        r"100000, 3\) and dtype float32 \(12000000000000000 bytes\), but the member holds 96 "
+        r"bytes of data",
+    ):
+        load(path)
+
+
+def test_npz_deflated_member_is_read_no_further_than_its_array(tmp_path):
+    path = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
+    assert path.stat().st_size < BOMB // 500
+    peak = _peak_bytes(lambda: _check(load(path), np.zeros((2, 2, 2, 3)), (1, 1, 1), (0, 0, 0)))
+    assert peak < BOMB // 8
+
+
+def test_npz_other_zip_methods_and_non_zip_files(tmp_path):
+    path = tmp_path / "b.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_BZIP2) as archive:
+        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
+    with pytest.raises(
+        ValueError,
+        match=r"b\.npz: key 'velocity' is compressed with zip method 12; load reads members "
+        r"stored or deflated",
+    ):
+        load(path)
+    (tmp_path / "t.npz").write_bytes(b"just some text, not a zip archive")
+    with pytest.raises(
+        ValueError, match=r"t\.npz: not a \.npz file \(a zip archive of \.npy arrays; File is not"
+    ):
+        load(tmp_path / "t.npz")
+    with zipfile.ZipFile(tmp_path / "r.npz", "w") as archive:
+        archive.writestr("velocity.npy", b"raw bytes, not an array")
+    with pytest.raises(ValueError, match=r"r\.npz: cannot read key 'velocity' \("):
+        load(tmp_path / "r.npz")
+
+
+def test_npy_version_2_and_fortran_order(tmp_path):
+    data = _field()
+    out = io.BytesIO()
+    header = {"descr": "<f4", "fortran_order": False, "shape": data.shape}
+    np.lib.format.write_array_header_2_0(out, header)
+    (tmp_path / "v2.npy").write_bytes(out.getvalue() + data.tobytes())
+    _check(load(tmp_path / "v2.npy"), data, (1, 1, 1), (0, 0, 0))
+    np.save(tmp_path / "f.npy", np.asfortranarray(data))
+    np.savez_compressed(tmp_path / "f.npz", velocity=np.asfortranarray(data))
+    for name in ("f.npy", "f.npz"):
+        _check(load(tmp_path / name), data, (1, 1, 1), (0, 0, 0))
+
+
+def test_big_endian_float64_stays_float64(tmp_path):
+    data = _field(dtype=np.float64).astype(">f8")
+    np.save(tmp_path / "b.npy", data)
+    np.savez(tmp_path / "b.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    for name in ("b.npy", "b.npz", "c.npz"):
+        field = load(tmp_path / name)
+        assert field.data.dtype == np.float64, name
+        _check(field, data.astype(np.float64), (1, 1, 1), (0, 0, 0))
+
+
+@pytest.mark.parametrize(
+    ("dims", "points", "message"),
+    [
+        (
+            "2305843009213693953 8 1",
+            8,
+            r"POINT_DATA 8 does not match DIMENSIONS \[2305843009213693953, 8, 1\] "
+            r"\(18446744073709551624 points\)",
+        ),
+        (
+            "99999999999999999999 1 1",
+            8,
+            r"POINT_DATA 8 does not match DIMENSIONS \[99999999999999999999, 1, 1\]",
+        ),
+    ],
+)
+def test_vtk_dimensions_are_exact(tmp_path, dims, points, message):
+    body = [f"DIMENSIONS {dims}", f"POINT_DATA {points}", "VECTORS v float", np.ones(3 * points)]
+    with pytest.raises(ValueError, match=r"d\.vtk: line \d+: " + message):
+        load(write_vtk(tmp_path / "d.vtk", body))
+
+
+def _many_arrays_vtk(path, n: int, binary: bool):
+    body = [*_geometry(shape=(2, 2, 2)), "VECTORS v float", np.ones(24, np.float32)]
+    body.append(f"FIELD f {n}")
+    for i in range(n):
+        body += [f"array_with_a_rather_long_name_{i:08d} 1 1 float", np.array([0.5], np.float32)]
+    return write_vtk(path, body, binary=binary)
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_parsing_is_linear_in_the_number_of_arrays(tmp_path, binary):
+    def seconds(n: int) -> float:
+        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
+        best = float("inf")
+        for _ in range(3):
+            gc.disable()  # a collection scans the whole heap of the test session: noise here
+            try:
+                start = time.perf_counter()
+                load(path)
+                best = min(best, time.perf_counter() - start)
+            finally:
+                gc.enable()
+        return best
+
+    small, large = seconds(2500), seconds(10_000)
+    assert large / small < 8, (small, large)  # quadratic parsing gives about 16
+
+
+def test_vtk_skipped_arrays_are_not_kept_as_tokens(tmp_path):
+    body = [*_geometry(shape=(2, 2, 2)), "VECTORS v float", np.ones(24)]
+    body += ["FIELD f 1", f"big 1 {300_000} float", np.full(300_000, 10.0)]
+    path = write_vtk(tmp_path / "s.vtk", body)
+    peak = _peak_bytes(lambda: load(path))
+    assert peak < 4 * path.stat().st_size
+
+
+def test_mutated_files_raise_value_errors_only(tmp_path):
+    """Seeded random edits of a file of each format and encoding: load returns a field or
+    raises ValueError, nothing else (no MemoryError, OverflowError, TypeError, zlib.error...)."""
+    shape = (2, 3, 4)
+    data = _field(shape=shape)
+    arrays = [("PointData", "v", data.reshape(-1, 3)), ("PointData", "p", np.ones(24, "f4"))]
+    seeds = [(".vti", write_vti(tmp_path / "s.vti", arrays, shape=shape, **enc).read_bytes())
+             for enc in ENCODINGS]  # fmt: skip
+    body = [*_geometry(shape=shape), "SCALARS p float", "LOOKUP_TABLE default", np.ones(24)]
+    for binary in (False, True):
+        vtk = write_vtk(tmp_path / "s.vtk", [*body, "VECTORS v float", data], binary=binary)
+        seeds.append((".vtk", vtk.read_bytes()))
+    np.save(tmp_path / "s.npy", data)
+    np.savez(tmp_path / "s.npz", velocity=data, spacing=(1, 2, 3))
+    np.savez_compressed(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    seeds += [
+        (p.suffix, p.read_bytes()) for p in map(tmp_path.joinpath, ["s.npy", "s.npz", "c.npz"])
+    ]
+    inserts = [
+        b"0",
+        b"9" * 25,
+        b"-1",
+        b"=",
+        b"<",
+        b"_",
+        b" ",
+        b"\n",
+        b"\xff",
+        b"4294967295",
+        b"nan",
+    ]
+    rng = np.random.default_rng(7)
+    for i in range(1500):
+        suffix, raw = seeds[i % len(seeds)]
+        raw = bytearray(raw)
+        for _ in range(int(rng.integers(1, 4))):
+            pos = int(rng.integers(len(raw)))
+            op = rng.integers(3)
+            if op == 0:
+                raw[pos] = int(rng.integers(256))
+            elif op == 1:
+                raw[pos:pos] = inserts[rng.integers(len(inserts))]
+            else:
+                del raw[pos : pos + int(rng.integers(1, 16))]
+        path = tmp_path / f"m{suffix}"
+        path.write_bytes(bytes(raw))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # NonFiniteWarning, numpy's Python 2 header warning
+            try:
+                load(path)
+            except ValueError:
+                pass
 
 
 # -- CLI -------------------------------------------------------------------------------------------

@@ -159,3 +159,11 @@ def test_importance_values_are_read_only(which):
     assert isinstance(imp.key, tuple) and isinstance(imp.default_range, tuple)
     again = importance.resolve_importance(field, arr.copy() if which == "array" else "lambda2")
     assert again is imp
+
+
+def test_kernel_weights_are_read_only():
+    """The renderer caches the kernel texture by (kernel, lic_steps): its weights must not
+    change behind that key."""
+    lic = lic3d.options.resolve_lic(lic3d.VectorField(np.zeros((2, 2, 2, 3))), lic_steps=4)
+    with pytest.raises(ValueError, match="read-only"):
+        lic.weights[0] = 1.0

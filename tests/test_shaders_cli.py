@@ -41,10 +41,11 @@ def test_compile_error_carries_defines_and_numbered_source(renderer, monkeypatch
         shaders, "load", lambda name: broken if name == "broken.frag" else original(name)
     )
     cache = shaders.ProgramCache(renderer.ctx)
-    with pytest.raises(lic3d.ShaderCompileError) as info:
+    with lic3d.gl.current(renderer.ctx), pytest.raises(lic3d.ShaderCompileError) as info:
         cache.get("fullscreen.vert", "broken.frag", {"INTEGRATOR_EULER": True, "MIN_SPEED": "1e-6"})
     message = str(info.value)
-    assert "INTEGRATOR_EULER" in message and "nope" in message
+    driver = message.split("--- broken.frag ---")[0]  # the driver's own error, before the source
+    assert "INTEGRATOR_EULER" in driver and "nope" in driver and "undeclared" in driver
     assert "   1  #version 430" in message
 
 

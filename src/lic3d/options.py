@@ -19,6 +19,7 @@ import numpy as np
 from PIL import ImageColor
 
 from . import _validate, kernels
+from ._identity import frozen_array
 from . import noise as noise_module
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
@@ -108,8 +109,8 @@ class LicOptions:
     @property
     def weights(self) -> np.ndarray:
         """Kernel weights of samples j = -n..n, shape (2n + 1,)."""
-        if "w" not in self._cache:
-            self._cache["w"] = kernels.weights(self.kernel, self.lic_steps)
+        if "w" not in self._cache:  # read-only: the renderer caches its texture by name
+            self._cache["w"] = frozen_array(kernels.weights(self.kernel, self.lic_steps))
         return self._cache["w"]
 
     @property

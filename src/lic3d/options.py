@@ -19,8 +19,8 @@ import numpy as np
 from PIL import ImageColor
 
 from . import _validate, kernels
-from ._identity import frozen_array
 from . import noise as noise_module
+from ._identity import frozen_array
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
 from .importance import Importance, resolve_importance

@@ -124,7 +124,7 @@ def main() -> int:
         out()
 
         # 3. raw fetch rate (measured before 2 so 2 can be expressed against it)
-        with lic3d.gl.current(r.ctx):  # this renderer's context, current for the raw GL calls
+        with lic3d.gpu.current(r.ctx):  # this renderer's context, current for the raw GL calls
             rate = raw_fetch_rate(r.ctx, big, pairs=32, repeats=repeats)
         out(
             f"3. raw dependent trilinear fetch rate ({big}x{big}, RGBA16F 128^3 + R32F 64^3): "

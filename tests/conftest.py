@@ -9,6 +9,9 @@ import pytest
 from PIL import Image
 
 import lic3d
+from lic3d.gpu import programs
+
+programs.STRICT = True  # setting a uniform that no variant of the program declares raises
 
 REFERENCES = Path(__file__).parent / "references"
 OUTPUT = Path(__file__).parent / "output"

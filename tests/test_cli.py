@@ -19,8 +19,8 @@ from PIL import Image
 
 import lic3d
 from lic3d import cli
-from lic3d.gl import GLUnavailableError, ShaderCompileError
-from lic3d.gl.context import INSTALL_HINT
+from lic3d.gpu import GLUnavailableError, ShaderCompileError
+from lic3d.gpu.session import INSTALL_HINT
 
 TINY = ["render", "rotation", "--shape", "6", "--size", "12", "--lic-steps", "2"]
 

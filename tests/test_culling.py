@@ -5,8 +5,8 @@ import pytest
 
 import lic3d
 from lic3d import Camera, TransferFunction, VectorField
-from lic3d.empty_space import brick_occupancy, brick_shape, max_opacity
 from lic3d.importance import resolve_importance
+from lic3d.passes.empty_space import brick_occupancy, brick_shape, max_opacity
 from lic3d.transfer import piecewise
 
 OPAQUE = TransferFunction(opacity=[1.0, 1.0], density_opacity=[1.0, 1.0])
@@ -169,7 +169,7 @@ def test_occupancy_is_conservative():
     assert 0 < occ.sum() < occ.size  # neither trivially full nor empty
     pts = rng.random((20000, 3)) * field.extent
     from lic3d.options import resolve_lic
-    from lic3d.reference import _Scene
+    from lic3d.reference.lic import Scene as _Scene
 
     scene = _Scene(field, resolve_lic(field, texture_format="rgba16f"))
     a, b = resolve_importance(field, None).value_map(tf.value_range)

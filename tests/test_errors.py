@@ -474,7 +474,7 @@ def test_error_message(case):
 
 def test_texture_larger_than_the_driver_allows(monkeypatch):
     with lic3d.Renderer(size=4) as r:
-        monkeypatch.setitem(r._gl_info, "GL_MAX_3D_TEXTURE_SIZE", 2)
+        monkeypatch.setitem(r.session.info, "GL_MAX_3D_TEXTURE_SIZE", 2)
         with pytest.raises(
             ValueError,
             match=r"field has \[3, 3, 3\] nodes \(x, y, z\); this GL driver allows at most 2",
@@ -483,12 +483,12 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
 
 
 def test_image_larger_than_the_driver_allows(monkeypatch):
-    real = lic3d.renderer.describe
+    real = lic3d.gpu.session.describe
 
     def small(ctx):
         return {**real(ctx), "GL_MAX_TEXTURE_SIZE": 64}
 
-    monkeypatch.setattr(lic3d.renderer, "describe", small)
+    monkeypatch.setattr(lic3d.gpu.session, "describe", small)
     with pytest.raises(
         ValueError,
         match=r"size must be at most 64 pixels per side for this GL driver \(.*\); got \(65, 8\)",

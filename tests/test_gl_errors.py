@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 import lic3d
-from lic3d import renderer as renderer_module
-from lic3d.gl import GLMemoryError, current
+from lic3d.gpu import GLMemoryError, current
+from lic3d.gpu import resources as resources_module
+from lic3d.gpu import session as session_module
+from lic3d.passes import points as points_module
 
 
 def _released(obj) -> bool:
@@ -36,7 +38,7 @@ def test_probe_in_chunks_equals_one_draw(renderer, small_field, monkeypatch, chu
     grad = renderer.probe(small_field, points, gradient=True, **opts)
     end, steps = renderer.trace(small_field, points, **opts)
     volume = renderer.lic_volume(small_field, **opts)
-    monkeypatch.setattr(renderer_module, "_PROBE_CHUNK", chunk)
+    monkeypatch.setattr(points_module, "PROBE_CHUNK", chunk)
     np.testing.assert_array_equal(renderer.probe(small_field, points, **opts), whole)
     np.testing.assert_array_equal(renderer.probe(small_field, points, gradient=True, **opts), grad)
     end_c, steps_c = renderer.trace(small_field, points, **opts)
@@ -73,7 +75,7 @@ def test_probe_above_the_old_limit_of_2_to_the_24_points():
 
 def test_failed_renderer_releases_its_context(monkeypatch):
     made = []
-    real = renderer_module.create_context
+    real = session_module.create_context
 
     def spy():
         made.append(real())
@@ -82,8 +84,8 @@ def test_failed_renderer_releases_its_context(monkeypatch):
     def fail():
         raise RuntimeError("injected failure after the context exists")
 
-    monkeypatch.setattr(renderer_module, "create_context", spy)
-    monkeypatch.setattr(renderer_module, "jitter_offsets", fail)
+    monkeypatch.setattr(session_module, "create_context", spy)
+    monkeypatch.setattr(resources_module, "jitter_offsets", fail)
     with pytest.raises(RuntimeError, match="injected failure"):
         lic3d.Renderer(size=8)
     assert len(made) == 1 and _released(made[0])
@@ -91,16 +93,16 @@ def test_failed_renderer_releases_its_context(monkeypatch):
 
 def test_renderer_refused_by_the_driver_limit_releases_its_context(monkeypatch):
     made = []
-    real = renderer_module.create_context
-    monkeypatch.setattr(renderer_module, "create_context", lambda: made.append(real()) or made[-1])
-    real_describe = renderer_module.describe
+    real = session_module.create_context
+    monkeypatch.setattr(session_module, "create_context", lambda: made.append(real()) or made[-1])
+    real_describe = session_module.describe
 
     def small(ctx):
         info = real_describe(ctx)
         info["GL_MAX_TEXTURE_SIZE"] = 64
         return info
 
-    monkeypatch.setattr(renderer_module, "describe", small)
+    monkeypatch.setattr(session_module, "describe", small)
     with pytest.raises(ValueError, match=r"size must be at most 64 pixels per side"):
         lic3d.Renderer(size=(65, 8))
     assert _released(made[0])
@@ -117,7 +119,7 @@ def test_renderer_too_large_for_memory_says_what_to_change(tmp_path):
         limit = 3 * 2**30
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
         import lic3d
-        from lic3d import renderer as module
+        from lic3d.gpu import session as module
         made = []
         real = module.create_context
         module.create_context = lambda: made.append(real()) or made[-1]
@@ -154,7 +156,7 @@ def test_allocation_failure_is_a_memory_error_and_the_renderer_goes_on(renderer,
         r"allocate: make it smaller"
     )
     with current(renderer.ctx), pytest.raises(GLMemoryError, match=expected):
-        renderer._allocate(
+        renderer.session.allocate(
             lambda: renderer.ctx.texture3d((2048, 2048, 2048), 4, dtype="f4"),
             "the test volume needs {bytes} of GPU memory",
             2048**3 * 16,
@@ -164,28 +166,39 @@ def test_allocation_failure_is_a_memory_error_and_the_renderer_goes_on(renderer,
     assert renderer.render(small_field, lic_steps=2).rgba.shape == (48, 48, 4)
 
 
-def test_lic_volume_texture_is_released_when_the_render_fails(renderer, small_field, monkeypatch):
+def test_lic_volume_texture_survives_a_failed_render_and_is_reused(small_field, monkeypatch):
+    """The LIC-volume texture belongs to the renderer's resources: a render that fails (here a
+    progress callback stops it) leaves it there, the next render of the same shape writes it
+    in place (no new texture), and close() releases it."""
     made = []
-    real = renderer_module.Renderer._volume_texture
+    real = resources_module.Resources.volume_texture
 
     def spy(self, texels, dtype, **kwargs):
         made.append(real(self, texels, dtype, **kwargs))
         return made[-1]
 
-    monkeypatch.setattr(renderer_module.Renderer, "_volume_texture", spy)
+    monkeypatch.setattr(resources_module.Resources, "volume_texture", spy)
     volume = np.zeros(small_field.shape)
 
     def progress(done, total):
         raise KeyboardInterrupt  # e.g. the user stops a long render
 
-    with pytest.raises(KeyboardInterrupt):
-        renderer.render(small_field, lic_volume=volume, lic_steps=2, progress=progress)
-    assert made and all(_released(t) for t in made)
-    frame = renderer.render(small_field, lic_volume=volume, lic_steps=2)  # not left in a band
-    expected = lic3d.Renderer(size=(48, 48))
-    with expected:
+    with lic3d.Renderer(size=(48, 48)) as r:
+        with pytest.raises(KeyboardInterrupt):
+            r.render(small_field, lic_volume=volume, lic_steps=2, progress=progress)
+
+        def volumes():
+            return [t for t in made if t.size == small_field.shape[::-1] and t.components == 1]
+
+        (texture,) = volumes()
+        assert not _released(texture)
+        frame = r.render(small_field, lic_volume=volume + 1.0, lic_steps=2)  # not left in a band
+        assert volumes() == [texture]  # rewritten in place
+        assert r.uploads["lic_volume"] == 2
+    assert _released(texture)
+    with lic3d.Renderer(size=(48, 48)) as expected:
         np.testing.assert_array_equal(
-            frame.rgba, expected.render(small_field, lic_volume=volume, lic_steps=2).rgba
+            frame.rgba, expected.render(small_field, lic_volume=volume + 1.0, lic_steps=2).rgba
         )
 
 
@@ -199,16 +212,12 @@ def test_lic_volume_honours_exact_interpolation(renderer, monkeypatch):
     linear = {
         i: renderer.render(field, interpolation=i, **opts).rgba for i in ("hardware", "exact")
     }
-    real = renderer_module.Renderer._volume_texture
-
-    def nearest(self, texels, dtype, **kwargs):
-        tex = real(self, texels, dtype, **kwargs)
-        if texels.ndim == 3 and not kwargs.get("repeat"):  # the LIC volume
-            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        return tex
-
-    monkeypatch.setattr(renderer_module.Renderer, "_volume_texture", nearest)
+    (texture,) = renderer.resources._lic_volumes.values()  # kept and rewritten at each render
+    with current(renderer.ctx):
+        texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
     near = {i: renderer.render(field, interpolation=i, **opts).rgba for i in ("hardware", "exact")}
+    with current(renderer.ctx):
+        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
     diff = np.abs(near["hardware"].astype(int) - linear["hardware"].astype(int)).max()
     assert diff > 40, "the nearest filter must show in the hardware path"
     np.testing.assert_array_equal(near["exact"], linear["exact"])

@@ -42,13 +42,13 @@ def test_noise_formats_through_the_shader(renderer, tornado_small, fmt, hardware
 def test_noise_texture_has_one_channel_unless_lit(tornado_small):
     with lic3d.Renderer(size=(16, 16)) as r:
         r.render(tornado_small, lic_steps=4)
-        (plain,) = r._noises.values()
-        assert plain.texture.components == 1
+        (plain,) = r.resources._noises.values()
+        assert plain.components == 1
         r.render(tornado_small, lic_steps=4)
         assert r.uploads["noise"] == 1  # unchanged scene: no re-upload
         r.render(tornado_small, lic_steps=4, lighting="gradient")
-        lit = list(r._noises.values())[-1]
-        assert lit.texture.components == 4 and r.uploads["noise"] == 2
+        lit = list(r.resources._noises.values())[-1]
+        assert lit.components == 4 and r.uploads["noise"] == 2
         r.render(tornado_small, lic_steps=4, lighting="gradient")
         assert r.uploads["noise"] == 2
 

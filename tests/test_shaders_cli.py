@@ -9,7 +9,7 @@ from PIL import Image
 
 import lic3d
 from lic3d import cli
-from lic3d.gl import shaders
+from lic3d.gpu import programs as shaders
 
 
 def test_preprocess_keeps_version_first_and_inserts_defines():
@@ -24,14 +24,25 @@ def test_preprocess_keeps_version_first_and_inserts_defines():
     assert src.count("NOISE_T lic(vec3 r, vec3 v_r)") == 1
 
 
-def test_variants_compile_out_unused_features():
-    from lic3d.renderer import Variant
+def test_variants_compile_out_unused_features(tornado_small):
+    from lic3d.gpu.programs import LayerVariant, ProbeVariant, RaycastVariant
+    from lic3d.options import resolve_lic, resolve_render
 
-    euler = shaders.preprocess("raycast.frag", Variant("raycast", "euler", "rgba16f").defines())
-    rk4 = Variant("raycast", "rk4", "rgba8", counters=True).defines()
-    assert "#define INTEGRATOR_EULER" in euler and "#define COUNTERS" not in euler
-    assert "#define FIELD_RGBA8" not in euler
-    assert {"INTEGRATOR_RK4", "FIELD_RGBA8", "COUNTERS"} <= set(rk4)
+    euler = RaycastVariant.of(resolve_render(tornado_small), lic_volume=False)
+    source = shaders.preprocess("raycast.frag", euler.defines())
+    rk4 = RaycastVariant.of(
+        resolve_render(tornado_small, integrator="rk4", texture_format="rgba8", counters=True),
+        lic_volume=False,
+    ).defines()
+    assert "#define INTEGRATOR_EULER" in source and "#define COUNTERS" not in source
+    assert "#define FIELD_RGBA8" not in source
+    assert {"INTEGRATOR_RK4", "FIELD_RGBA8", "COUNTERS"} <= {k for k, v in rk4.items() if v}
+    # each program compiles only what it has: the layer pass no LIC, the probe no ray
+    layer = LayerVariant.of(resolve_render(tornado_small, integrator="rk4")).defines()
+    assert not any(k.startswith(("INTEGRATOR_", "NOISE_")) for k in layer)
+    probe = ProbeVariant.of(resolve_lic(tornado_small), trace=False).defines()
+    assert "PERSPECTIVE" not in probe and "CULL_ERT" not in probe
+    assert RaycastVariant.units()["u_field"] == ProbeVariant.units()["u_field"] == 0
 
 
 def test_compile_error_carries_defines_and_numbered_source(renderer, monkeypatch):
@@ -41,8 +52,8 @@ def test_compile_error_carries_defines_and_numbered_source(renderer, monkeypatch
         shaders, "load", lambda name: broken if name == "broken.frag" else original(name)
     )
     cache = shaders.ProgramCache(renderer.ctx)
-    with lic3d.gl.current(renderer.ctx), pytest.raises(lic3d.ShaderCompileError) as info:
-        cache.get("fullscreen.vert", "broken.frag", {"INTEGRATOR_EULER": True, "MIN_SPEED": "1e-6"})
+    with lic3d.gpu.current(renderer.ctx), pytest.raises(lic3d.ShaderCompileError) as info:
+        cache.compile("broken.frag", {"INTEGRATOR_EULER": True, "MIN_SPEED": "1e-6"})
     message = str(info.value)
     driver = message.split("--- broken.frag ---")[0]  # the driver's own error, before the source
     assert "INTEGRATOR_EULER" in driver and "nope" in driver and "undeclared" in driver

@@ -13,7 +13,7 @@ from . import datasets, features, importance, kernels, lighting, metrics, noise,
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
-from .gl import GLMemoryError, GLUnavailableError, ShaderCompileError
+from .gpu import GLMemoryError, GLUnavailableError, ShaderCompileError
 from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate

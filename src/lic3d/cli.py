@@ -24,7 +24,7 @@ from . import _validate, datasets, io, noise, transfer
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
-from .gl import ShaderCompileError
+from .gpu import ShaderCompileError
 from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
@@ -349,7 +349,7 @@ def _render(args) -> int:
 
 
 def _info() -> int:
-    from .gl import create_context, describe
+    from .gpu import create_context, describe
 
     ctx = create_context()
     try:

@@ -107,7 +107,7 @@ class NoiseTemplate(Identified):
     @property
     def nbytes(self) -> int:
         """Memory held: the data and what was derived from it (gradient, autocorrelation)."""
-        return self.data.nbytes + sum(a.nbytes for a in list(self._cache.values()))
+        return self.data.nbytes + sum(getattr(a, "nbytes", 0) for a in list(self._cache.values()))
 
     def gradient(self, noise_scale: float = 1.0) -> np.ndarray:
         """Exact spectral gradient of the periodic template, shape (n, n, n, 3), float32.
@@ -174,10 +174,12 @@ class NoiseTemplate(Identified):
     def scales(self, *, gradient: bool = False) -> tuple[float, float]:
         """``(s_N, s_g)``: max |N| and, with ``gradient``, max |grad N| per voxel (else 1), the
         global scales of :meth:`texture_data` (1 where the quantity is all zero)."""
-        s_n = float(np.max(np.abs(self.data))) or 1.0
-        if not gradient:
-            return s_n, 1.0
-        return s_n, float(np.max(np.abs(self.gradient()))) or 1.0
+        key = ("scales", gradient)
+        if key not in self._cache:  # the renderer derives them at every call
+            s_n = float(np.max(np.abs(self.data))) or 1.0
+            s_g = float(np.max(np.abs(self.gradient()))) or 1.0 if gradient else 1.0
+            self._cache[key] = (s_n, s_g)
+        return self._cache[key]
 
     def decoded(self, noise_format: NoiseFormat = "float32", *, gradient: bool = False):
         """What the shader reads back from :meth:`texture_data`: ``N`` (n, n, n), or with

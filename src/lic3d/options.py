@@ -264,6 +264,16 @@ class RenderOptions:
     light: Light = field(default_factory=Light)
 
     @property
+    def cull_ert(self) -> bool:
+        """Rays stop once their accumulated opacity reaches ``early_termination``."""
+        return self.culling in ("ert", "full")
+
+    @property
+    def cull_importance(self) -> bool:
+        """Samples of importance opacity 0 are skipped before any LIC work."""
+        return self.culling == "full"
+
+    @property
     def opacity_exponent(self) -> float:
         """Opacity correction exponent ``ray_step / reference length`` (the noise voxel)."""
         return self.ray_step / self.lic.noise_scale

@@ -22,7 +22,7 @@ void main() {
         int i = start;
         for (; i < stop; ++i) {
             ++visited;
-            vec3 p = sample_point(r, i);
+            vec3 p = sample_point(r, ray_sample(r, i));
             if (importance(importance_t(p, field_texel(p))) > 0.0) break;
         }
         // a slab past the ray's end is all empty

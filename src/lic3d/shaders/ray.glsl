@@ -1,6 +1,13 @@
-// Ray setup and sample classification shared by the ray caster and the empty-space pass.
-// A pixel's ray is q + t d (q on the focal plane); its samples are t_i = t0 + (i + u) * step,
-// i = 0 .. n - 1, between the box entry t0 and exit t1 (lic3d/reference.py does the same).
+// Rays, their sample schedule and sample classification, shared by the ray caster and the
+// empty-space pass (lic3d/derived.py has the same in NumPy, for lic3d.reference).
+// A pixel's ray is q + t d (q on the focal plane), clipped to the box and to t >= t_eye.
+//
+// The sample schedule: sample i of a ray sits at distance t_i along it and stands for a length
+// dt_i of it; its opacity is corrected by dt_i over the reference length (the sample's
+// `exponent`). Everything that walks a ray (the ray loop, brick skipping, the layer slabs, the
+// passes of a split ray) goes through ray_sample, first_sample_at and the count in make_ray.
+// This schedule has a constant step: t_i = t0 + (i + u) * step, dt_i = step, with the pixel's
+// jitter u, for i = 0 .. n - 1 between the box entry t0 and exit t1.
 #include "field.glsl"
 
 uniform vec2 u_viewport;      // image size in pixels
@@ -10,7 +17,8 @@ uniform vec3 u_half_up;       // up * half height
 uniform vec3 u_eye;           // camera position (local)
 uniform vec3 u_forward;       // unit view direction
 uniform float u_eye_distance; // |focal - eye|
-uniform float u_ray_step;     // world units
+uniform float u_ray_step;     // local units
+uniform float u_opacity_exponent; // ray_step / reference length (the noise voxel)
 uniform int u_max_samples;    // guard against runaway loops
 uniform sampler2D u_jitter;   // per-pixel start offsets in [0, 1), tiled
 uniform sampler2D u_opacity;  // 256 x 1 importance opacity over t
@@ -20,9 +28,15 @@ struct Ray {
     vec3 q;      // point on the focal plane
     vec3 d;      // unit direction
     vec3 inv_d;  // 1 / d, with tiny components instead of zero (no 0 * inf = NaN)
-    float t0;    // first sample offset: entry (or the eye, if inside)
+    float t0;    // where the ray enters the box (or the eye, if inside)
     float u;     // jitter in [0, 1)
     int n;       // number of samples
+};
+
+struct Sample {
+    int i;           // index along the ray
+    float t;         // distance along the ray from q
+    float exponent;  // its length over the reference length: opacity correction exponent
 };
 
 Ray make_ray() {
@@ -37,7 +51,7 @@ Ray make_ray() {
     float t_eye = -u_eye_distance;
     r.d = u_forward;
 #endif
-    r.inv_d = 1.0 / mix(r.d, vec3(1e-20), lessThan(abs(r.d), vec3(1e-20)));
+    r.inv_d = 1.0 / mix(r.d, vec3(TINY_DIRECTION), lessThan(abs(r.d), vec3(TINY_DIRECTION)));
     vec3 ta = (vec3(0.0) - r.q) * r.inv_d;
     vec3 tb = (u_extent - r.q) * r.inv_d;
     vec3 tmin = min(ta, tb);
@@ -55,8 +69,22 @@ Ray make_ray() {
     return r;
 }
 
-vec3 sample_point(Ray r, int i) {
-    return r.q + (r.t0 + (float(i) + r.u) * u_ray_step) * r.d;
+Sample ray_sample(Ray r, int i) {
+    Sample s;
+    s.i = i;
+    s.t = r.t0 + (float(i) + r.u) * u_ray_step;
+    s.exponent = u_opacity_exponent;
+    return s;
+}
+
+// Index of the first sample at or past distance t, biased low by SKIP_BIAS of a step so that a
+// sample at t itself is never skipped.
+int first_sample_at(Ray r, float t) {
+    return int(ceil((t - r.t0) / u_ray_step - r.u - SKIP_BIAS));
+}
+
+vec3 sample_point(Ray r, Sample s) {
+    return r.q + s.t * r.d;
 }
 
 // Normalised importance t at local point p, whose field texel f is known: the speed (the
@@ -94,17 +122,17 @@ float importance(float t) {
 uniform usampler3D u_bricks;
 uniform vec3 u_brick_extent;  // world size of one brick
 
-// If p lies in an empty brick, the index of the first sample at or past that brick's exit
-// (biased low by 1e-3 of a step, so a sample in the next brick is never skipped); else -1.
-int skip_empty_brick(Ray r, vec3 p) {
+// True if p lies in an empty brick; t_exit is then where the ray leaves that brick.
+bool in_empty_brick(Ray r, vec3 p, out float t_exit) {
     ivec3 nb = textureSize(u_bricks, 0);
     ivec3 b = clamp(ivec3(floor(p / u_brick_extent)), ivec3(0), nb - 1);
-    if (texelFetch(u_bricks, b, 0).r != 0u) return -1;
+    t_exit = 0.0;
+    if (texelFetch(u_bricks, b, 0).r != 0u) return false;
     vec3 lo = vec3(b) * u_brick_extent;
     vec3 ta = (lo - r.q) * r.inv_d;
     vec3 tb = (lo + u_brick_extent - r.q) * r.inv_d;
     vec3 tmax = max(ta, tb);
-    float t_exit = min(min(tmax.x, tmax.y), tmax.z);
-    return int(ceil((t_exit - r.t0) / u_ray_step - r.u - 1e-3));
+    t_exit = min(min(tmax.x, tmax.y), tmax.z);
+    return true;
 }
 #endif

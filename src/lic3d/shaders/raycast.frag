@@ -19,7 +19,6 @@
 uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
 uniform float u_inv_rho_std;  // z = rho / rho_std
-uniform float u_opacity_exponent; // ray_step / reference length
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
 uniform int u_first_sample;   // this pass takes samples [u_first_sample, + u_pass_samples)
 uniform int u_pass_samples;
@@ -57,12 +56,13 @@ void main() {
             }
         }
 #endif
-        vec3 p = sample_point(r, i);
+        Sample s = ray_sample(r, i);
+        vec3 p = sample_point(r, s);
 #ifdef ESS_BRICKS
-        int next = skip_empty_brick(r, p);
-        if (next >= 0) {
+        float t_exit;
+        if (in_empty_brick(r, p, t_exit)) {
             ++skips;
-            i = max(next, i + 1) - 1;  // ++i below
+            i = max(first_sample_at(r, t_exit), i + 1) - 1;  // ++i below
             continue;
         }
 #endif
@@ -86,7 +86,7 @@ void main() {
         float z = NOISE_VALUE(rho) * u_inv_rho_std;
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
-        float a = 1.0 - pow(1.0 - a_imp * lum_op.y, u_opacity_exponent);
+        float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);
         vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;
 #ifdef LIGHTING_GRADIENT
         c = shade_gradient(c, rho.xyz, -r.d);

@@ -1,6 +1,7 @@
-"""Empty-space structures for ``culling="full"`` (numpy only).
+"""Empty-space skipping for ``culling="full"``: the brick occupancy grid and the layer pass.
 
-The brick occupancy grid marks, per brick of ``BRICK_CELLS^3`` grid cells, whether any point in
+**Bricks** (numpy, uploaded once per field, transfer function and importance). The brick
+occupancy grid marks, per brick of ``BRICK_CELLS^3`` grid cells, whether any point in
 it can have a non-zero importance opacity. It is conservative by construction, so skipping the
 empty bricks changes no pixel:
 
@@ -11,17 +12,31 @@ empty bricks changes no pixel:
 * the importance opacity table is piecewise linear (a linearly filtered 1D texture), so its
   maximum over a range ``[t_lo, t_hi]`` is the larger end value or an entry inside; the range
   is widened by the float32 rounding error of the shader's ``t = a s + b``.
+
+**Layers** (a GPU pass per render, the paper's layered structure): for each slab of
+``LAYER_SAMPLES`` ray samples, how many leading samples of the pixel's ray are transparent
+(``shaders/empty.frag``); the ray caster starts each slab past them.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy import ndimage
 
-from .field import VectorField
-from .importance import Importance
-from .options import BRICK_CELLS
-from .transfer import TransferFunction, sample_lut
+from ..field import VectorField
+from ..importance import Importance
+from ..options import BRICK_CELLS, LAYER_SAMPLES, RenderOptions
+from ..transfer import TransferFunction, sample_lut
+
+if TYPE_CHECKING:  # the GPU modules import this one for brick_occupancy
+    import moderngl
+
+    from ..derived import LocalLic, LocalView
+    from ..gpu.programs import ProgramCache
+    from ..gpu.resources import Resources
+    from ..gpu.session import Session
 
 
 def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int, int]:
@@ -93,3 +108,69 @@ def brick_occupancy(
     t_hi = np.clip(a * hi + b + eps * (np.abs(a * hi) + abs(b)), 0.0, 1.0)
     opacity = transfer.tables()["opacity"]
     return (max_opacity(opacity, t_lo, t_hi) > 0.0).astype(np.uint8)
+
+
+def brick_texture(
+    session: Session, resources: Resources, field: VectorField, opts: RenderOptions
+) -> moderngl.Texture:
+    """The brick occupancy as a uint8 3D texture; recomputed only when the field, its texture
+    format, the transfer function or the importance changes."""
+    import moderngl
+
+    fmt = opts.lic.texture_format
+
+    def make() -> moderngl.Texture:
+        occ = brick_occupancy(field, fmt, opts.transfer, opts.importance)
+        tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return tex
+
+    key = (field.uid, fmt, opts.transfer.uid, opts.importance.key)
+    tex, made = resources.cached("bricks", key, make)
+    resources.uploads["bricks"] += made
+    return tex
+
+
+def layer_pass(
+    session: Session,
+    resources: Resources,
+    programs: ProgramCache,
+    size: tuple[int, int],
+    field: VectorField,
+    opts: RenderOptions,
+    local: LocalLic,
+    view: LocalView,
+) -> moderngl.TextureArray:
+    """Fill the layered structure (one image layer per slab of samples) and return it."""
+    from ..gpu.programs import LayerVariant
+    from . import bind
+
+    width, height = size
+    slabs = -(-view.schedule.max_samples // LAYER_SAMPLES)
+    ctx = session.ctx
+    layers, _ = resources.cached(
+        "layers",
+        (width, height, slabs),
+        lambda: session.allocate(
+            lambda: ctx.texture_array((width, height, slabs), 1, dtype="u1"),
+            f"empty_space='layers' needs {{bytes}} of GPU memory for its {slabs} layers of "
+            f"{width} x {height} bytes",
+            width * height * slabs,
+            "use empty_space='bricks', a larger ray_step or a smaller Renderer size",
+        ),
+        capacity=1,
+    )
+    program = programs.get(LayerVariant.of(opts))
+    bind.field_uniforms(program, resources, field, opts.lic, local)
+    bind.ray_uniforms(program, resources, field, opts, view, size)
+    per_draw = slabs
+    if session.loop_budget is not None:
+        per_draw = max(1, session.loop_budget // (LAYER_SAMPLES + 1))
+    layers.bind_to_image(0, read=False, write=True)
+    program.set("u_slabs", per_draw)
+    resources.fbos[1].use()  # colour output unused; the layers are written as an image
+    for first in range(0, slabs, per_draw):
+        program.set("u_first_slab", first)
+        program.draw()
+    session.ctx.memory_barrier()
+    return layers

@@ -1,0 +1,198 @@
+"""Every derived parameter, computed once for the GPU passes and for :mod:`lic3d.reference`.
+
+The GPU and the reference work in *box-local* coordinates ``(world - origin) / unit`` with
+``unit = field.length_unit`` (the largest extent), so the domain is ``[0, extent / unit]``, its
+largest side 1, whatever the units of the data (``docs/math.md`` section 1). Everything they
+need in those coordinates is derived here, from the resolved options, exactly once:
+
+* :class:`LocalLic`: the field box, the LIC step, the noise scale and phase, the decode scales
+  of the noise and of its gradient, the gradient epsilon of the lighting;
+* :class:`LocalView`: the camera (focal plane, eye, view half extents), the ray-box interval
+  and the ray sample schedule (:class:`RaySchedule`).
+
+The shaders receive these values as uniforms (:mod:`lic3d.passes.bind`); the reference uses the
+same objects, and its NumPy code mirrors the GLSL functions named in each docstring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .field import VectorField
+from .lighting import GRADIENT_EPS
+from .options import LicOptions, RenderOptions
+
+#: Ray direction components below this are replaced by it before inverting (no 0 * inf = NaN
+#: in the slab test); shaders/ray.glsl uses the same value.
+TINY_DIRECTION = 1e-20
+#: Brick skipping lands on the first sample at or past a brick's exit, biased low by this
+#: fraction of a step so that a sample in the next brick is never skipped (shaders/ray.glsl).
+SKIP_BIAS = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class LocalLic:
+    """The field and the LIC in box-local units.
+
+    Attributes
+    ----------
+    unit : float
+        World length of one local unit (``field.length_unit``).
+    origin : ndarray (3,)
+        World position of the local origin (the field's first node).
+    extent, spacing : ndarray (3,)
+        The domain box ``[0, extent]`` and the node spacing, local units.
+    lic_step, noise_scale : float
+        LIC step h and noise voxel, local units.
+    noise_inv_tile : float
+        Local length -> noise tiles (``1 / (noise_scale * template size)``).
+    noise_phase : ndarray (3,)
+        ``origin / tile`` modulo 1: where the world-fixed noise tiling starts at the local
+        origin, in tiles.
+    noise_scales : (float, float)
+        ``(s_N, s_g)``: the noise texture holds ``N / s_N`` and ``grad N / s_g`` (per voxel).
+    gradient_decode : float
+        Gradient texel -> gradient per local length (``s_g / noise_scale``).
+    gradient_eps : float
+        ``|LIC(grad N)|`` (per local length) at or below this is zero: the sample stays unlit.
+    """
+
+    unit: float
+    origin: np.ndarray
+    extent: np.ndarray
+    spacing: np.ndarray
+    lic_step: float
+    noise_scale: float
+    noise_inv_tile: float
+    noise_phase: np.ndarray
+    noise_scales: tuple[float, float]
+    gradient_decode: float
+    gradient_eps: float
+
+    @classmethod
+    def of(cls, field: VectorField, lic: LicOptions) -> LocalLic:
+        unit = field.length_unit
+        tile = lic.noise_scale * lic.noise.size
+        s_n, s_g = lic.noise.scales(gradient=lic.gradient)
+        decode = s_g * unit / lic.noise_scale
+        return cls(
+            unit=unit,
+            origin=field.origin,
+            extent=field.extent / unit,
+            spacing=field.spacing / unit,
+            lic_step=lic.lic_step / unit,
+            noise_scale=lic.noise_scale / unit,
+            noise_inv_tile=unit / tile,
+            noise_phase=np.mod(field.origin / tile, 1.0),
+            noise_scales=(s_n, s_g),
+            gradient_decode=decode,
+            gradient_eps=GRADIENT_EPS * decode,
+        )
+
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        """World points (N, 3) -> local points."""
+        return (np.asarray(points, dtype=np.float64) - self.origin) / self.unit
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        """Local points (N, 3) -> world points."""
+        return np.asarray(points, dtype=np.float64) * self.unit + self.origin
+
+
+@dataclass(frozen=True, eq=False)
+class RaySchedule:
+    """Where the samples of a ray lie, by distance.
+
+    Sample ``i`` of a ray sits at distance ``t_i`` along it (from its point on the focal plane)
+    and stands for a length ``dt_i`` of the ray; its opacity is corrected by ``dt_i`` over the
+    reference length (the noise voxel), its ``exponent``. The ray loop, brick skipping, the
+    layer slabs and the passes of a split ray all go through the schedule (``ray_sample``,
+    ``sample_count`` and ``first_sample_at`` in shaders/ray.glsl). This schedule has one
+    constant step: ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the ray's jitter ``u``.
+    """
+
+    step: float
+    exponent: float
+    max_samples: int
+
+    def t(self, t0, u, i):
+        """Distance of sample ``i`` (elementwise)."""
+        return t0 + (i + u) * self.step
+
+    def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Samples of rays entering at ``t0`` and leaving at ``t1`` (0 where ``t0 > t1``)."""
+        with np.errstate(invalid="ignore"):
+            n = np.where(t0 <= t1, np.floor((t1 - t0) / self.step - u) + 1.0, 0.0)
+        return np.clip(n, 0, self.max_samples).astype(np.int64)
+
+    def first_at(self, t0, u, t):
+        """Index of the first sample at or past distance ``t`` (biased low by ``SKIP_BIAS``)."""
+        return np.ceil((t - t0) / self.step - u - SKIP_BIAS).astype(np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class LocalView:
+    """The camera and the rays of a render, in box-local units (shaders/ray.glsl ``make_ray``).
+
+    Pixel ``(x, y)`` (centres, y up) has the point ``q = focal + ndc_x half_right + ndc_y
+    half_up`` on the focal plane and the direction ``d = normalize(q - eye)`` (perspective) or
+    ``forward``; its ray is ``q + t d`` for ``t >= t_eye`` (the eye), clipped to the box.
+    """
+
+    focal: np.ndarray
+    eye: np.ndarray
+    half_right: np.ndarray
+    half_up: np.ndarray
+    forward: np.ndarray
+    eye_distance: float
+    perspective: bool
+    extent: np.ndarray
+    schedule: RaySchedule
+
+    @classmethod
+    def of(cls, field: VectorField, opts: RenderOptions, size: tuple[int, int]) -> LocalView:
+        width, height = size
+        cam = opts.camera
+        half_w, half_h = cam.half_extent(width / height)
+        origin, unit = field.origin, field.length_unit
+        schedule = RaySchedule(
+            step=opts.ray_step / unit,
+            exponent=opts.ray_step / opts.lic.noise_scale,
+            max_samples=opts.max_samples(field),
+        )
+        return cls(
+            focal=(cam.focal_point - origin) / unit,
+            eye=(cam.position - origin) / unit,
+            half_right=cam.right * (half_w / unit),
+            half_up=cam.up * (half_h / unit),
+            forward=cam.forward,
+            eye_distance=cam.distance / unit,
+            perspective=cam.projection == "perspective",
+            extent=field.extent / unit,
+            schedule=schedule,
+        )
+
+    def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:
+        """``(q, d, t_eye)`` of every pixel, flattened bottom row first (GL order): shapes
+        (H W, 3), (H W, 3), (H W,)."""
+        x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+        y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
+        ndc_x, ndc_y = (a.reshape(-1, 1) for a in np.meshgrid(x, y))
+        q = self.focal + ndc_x * self.half_right + ndc_y * self.half_up
+        if self.perspective:
+            to_q = q - self.eye
+            length = np.linalg.norm(to_q, axis=-1)
+            return q, to_q / length[:, None], -length
+        d = np.broadcast_to(self.forward, q.shape).copy()
+        return q, d, np.full(len(q), -self.eye_distance)
+
+    def interval(self, q: np.ndarray, d: np.ndarray, t_eye: np.ndarray):
+        """Where rays ``q + t d`` are inside the box and past the eye: ``(t0, t1)``, empty
+        where ``t0 > t1`` (the slab test of ``make_ray``)."""
+        safe = np.where(np.abs(d) < TINY_DIRECTION, TINY_DIRECTION, d)
+        ta = (0.0 - q) / safe
+        tb = (self.extent - q) / safe
+        t0 = np.maximum(np.minimum(ta, tb).max(axis=-1), t_eye)
+        t1 = np.maximum(ta, tb).min(axis=-1)
+        return t0, t1

@@ -1,0 +1,347 @@
+"""Shader programs: sources, a tiny preprocessor, one variant type per program, the cache.
+
+The preprocessor does three things only: keeps ``#version`` on line 1, inserts the generated
+``#define`` lines right after it, and replaces ``#include "name"`` by that package file (each file
+once; nested includes allowed).
+
+Each fragment shader has its own variant type, a frozen dataclass of the features a draw uses,
+built from the resolved options (``of``). It owns its ``#define``s (what a scene does not use is
+not compiled in) and its texture units. :class:`ProgramCache` compiles each distinct variant
+once; :class:`Program` sets uniforms and binds textures by name.
+
+Adding a feature to a program: add a field to its variant (and to ``of``), its ``#define`` in
+``defines``, the ``#ifdef`` code in the shader, and the uniforms it needs to the bind function
+of its concern (:mod:`lic3d.passes.bind`).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from dataclasses import dataclass
+from importlib import resources
+from typing import ClassVar
+
+import moderngl
+
+from ..derived import SKIP_BIAS, TINY_DIRECTION
+from ..options import LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
+from ..transfer import LUT_SIZE, Z_RANGE
+
+#: Set by the test suite: setting a uniform that no variant of the program declares raises
+#: (the compiler drops unused uniforms, so a misspelt name would otherwise be ignored silently).
+STRICT = False
+
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+
+
+class ShaderCompileError(RuntimeError):
+    """A shader failed to compile or link; the message carries the defines and numbered source."""
+
+
+@functools.cache
+def load(name: str) -> str:
+    """Text of the package shader file ``lic3d/shaders/<name>``."""
+    return resources.files("lic3d").joinpath("shaders", name).read_text(encoding="utf-8")
+
+
+def _expand(name: str, seen: set[str]) -> list[str]:
+    if name in seen:
+        return []
+    seen.add(name)
+    out: list[str] = []
+    for line in load(name).splitlines():
+        match = _INCLUDE.match(line)
+        if match:
+            out.extend(_expand(match.group(1), seen))
+        elif line.lstrip().startswith("#version"):
+            raise ShaderCompileError(f"{name}: #version is only allowed on line 1 of a main shader")
+        else:
+            out.append(line)
+    return out
+
+
+def preprocess(name: str, defines: dict[str, object] | None = None) -> str:
+    """Full source of shader ``name`` with its includes resolved and ``defines`` inserted.
+
+    ``defines`` maps names to values; ``True`` gives a bare ``#define NAME``, ``False`` or ``None``
+    leaves the name undefined.
+    """
+    lines = load(name).splitlines()
+    if not lines or not lines[0].startswith("#version"):
+        raise ShaderCompileError(f"{name}: the first line must be #version")
+    body: list[str] = []
+    seen = {name}
+    for line in lines[1:]:
+        match = _INCLUDE.match(line)
+        body.extend(_expand(match.group(1), seen) if match else [line])
+    head = [lines[0]]
+    for key, value in sorted((defines or {}).items()):
+        if value is True:
+            head.append(f"#define {key}")
+        elif value is not False and value is not None:
+            head.append(f"#define {key} {value}")
+    return "\n".join(head + body) + "\n"
+
+
+def numbered(source: str) -> str:
+    return "\n".join(f"{i:4d}  {line}" for i, line in enumerate(source.splitlines(), 1))
+
+
+@functools.cache
+def declared_uniforms(fragment: str, vertex: str = "fullscreen.vert") -> frozenset[str]:
+    """Uniform names that some variant of the program ``vertex`` + ``fragment`` declares (its
+    sources with every include and every ``#ifdef`` branch)."""
+    source = preprocess(vertex) + preprocess(fragment)
+    pattern = re.compile(r"^\s*(?:layout\([^)]*\)\s*)?uniform\s+([^;]+);", re.M)
+    # the name is the declaration's last word: "uniform writeonly uimage2DArray u_layers_out"
+    return frozenset(m.group(1).split()[-1] for m in pattern.finditer(source))
+
+
+# -- variants --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Variant:
+    """Base of the variant types: the fragment shader and the samplers it may bind."""
+
+    FRAGMENT: ClassVar[str]
+    SAMPLERS: ClassVar[tuple[str, ...]]
+
+    def defines(self) -> dict[str, object]:
+        raise NotImplementedError
+
+    @classmethod
+    def units(cls) -> dict[str, int]:
+        """Texture unit of each sampler of this program."""
+        return {name: unit for unit, name in enumerate(cls.SAMPLERS)}
+
+
+def _field_defines(texture_format: str, interpolation: str) -> dict[str, object]:
+    """field.glsl (and filter.glsl)."""
+    return {"FIELD_RGBA8": texture_format == "rgba8", "INTERP_EXACT": interpolation == "exact"}
+
+
+def _lic_defines(v) -> dict[str, object]:
+    """lic.glsl, noise.glsl and counters.glsl, for variants with the LIC fields."""
+    return {
+        **_field_defines(v.texture_format, v.interpolation),
+        f"INTEGRATOR_{v.integrator.upper()}": True,
+        "NOISE_UNORM8": v.noise_format == "unorm8",
+        "NOISE_GRADIENT": v.gradient,
+        "MIN_SPEED": f"{MIN_SPEED:.1e}",
+        "COUNTERS": v.counters,
+    }
+
+
+def _ray_defines(v) -> dict[str, object]:
+    """ray.glsl, for variants with the ray fields."""
+    return {
+        **_field_defines(v.texture_format, v.interpolation),
+        "PERSPECTIVE": v.perspective,
+        "JITTER": v.jitter,
+        "LAYER_SAMPLES": LAYER_SAMPLES,
+        "LUT_SIZE": LUT_SIZE,
+        "SKIP_BIAS": f"{SKIP_BIAS:g}",
+        "TINY_DIRECTION": f"{TINY_DIRECTION:g}",
+        "IMPORTANCE_VOLUME": v.importance_volume,
+        "COUNTERS": v.counters,
+    }
+
+
+@dataclass(frozen=True)
+class ProbeVariant(Variant):
+    """probe.frag: rho (or (LIC(grad N), rho), or the forward trace) at a list of points."""
+
+    FRAGMENT: ClassVar[str] = "probe.frag"
+    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
+    integrator: str
+    texture_format: str
+    interpolation: str
+    noise_format: str
+    gradient: bool
+    trace: bool
+    counters: bool = False
+
+    @classmethod
+    def of(cls, lic: LicOptions, *, trace: bool) -> ProbeVariant:
+        return cls(
+            lic.integrator,
+            lic.texture_format,
+            lic.interpolation,
+            lic.noise_format,
+            lic.gradient,
+            trace,
+        )
+
+    def defines(self) -> dict[str, object]:
+        return {**_lic_defines(self), "TRACE": self.trace}
+
+
+@dataclass(frozen=True)
+class RaycastVariant(Variant):
+    """raycast.frag: the ray caster with inline LIC."""
+
+    FRAGMENT: ClassVar[str] = "raycast.frag"
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_noise",
+        "u_kernel",
+        "u_jitter",
+        "u_colors",
+        "u_opacity",
+        "u_density",
+        "u_previous",
+        "u_bricks",
+        "u_layers",
+        "u_lic_volume",
+        "u_importance",
+    )
+    integrator: str
+    texture_format: str
+    interpolation: str
+    noise_format: str
+    gradient: bool
+    counters: bool
+    perspective: bool
+    jitter: bool
+    cull_ert: bool
+    cull_importance: bool
+    empty_space: str
+    lic_volume: bool
+    lighting: str
+    importance_volume: bool
+
+    @classmethod
+    def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
+        lic = opts.lic
+        return cls(
+            lic.integrator,
+            lic.texture_format,
+            lic.interpolation,
+            lic.noise_format,
+            lic.gradient,
+            opts.counters,
+            opts.camera.projection == "perspective",
+            opts.jitter,
+            opts.cull_ert,
+            opts.cull_importance,
+            opts.empty_space,
+            lic_volume,
+            opts.lighting,
+            opts.importance.is_volume,
+        )
+
+    def defines(self) -> dict[str, object]:
+        return {
+            **_lic_defines(self),
+            **_ray_defines(self),
+            "Z_RANGE": f"{Z_RANGE:.1f}",
+            "CULL_ERT": self.cull_ert,
+            "CULL_IMPORTANCE": self.cull_importance,
+            "ESS_BRICKS": self.empty_space == "bricks",
+            "ESS_LAYERS": self.empty_space == "layers",
+            "LIC_VOLUME": self.lic_volume,
+            "LIGHTING_GRADIENT": self.lighting == "gradient",
+        }
+
+
+@dataclass(frozen=True)
+class LayerVariant(Variant):
+    """empty.frag: the layered empty-space pass. It reads only the field and the importance
+    (no LIC), so one variant serves every integrator and noise."""
+
+    FRAGMENT: ClassVar[str] = "empty.frag"
+    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_jitter", "u_opacity", "u_importance")
+    texture_format: str
+    interpolation: str
+    perspective: bool
+    jitter: bool
+    counters: bool
+    importance_volume: bool
+
+    @classmethod
+    def of(cls, opts: RenderOptions) -> LayerVariant:
+        return cls(
+            opts.lic.texture_format,
+            opts.lic.interpolation,
+            opts.camera.projection == "perspective",
+            opts.jitter,
+            opts.counters,
+            opts.importance.is_volume,
+        )
+
+    def defines(self) -> dict[str, object]:
+        return _ray_defines(self)
+
+
+# -- compiled programs -----------------------------------------------------------------------
+class Program:
+    """A compiled variant: its GL program, an empty vertex array (the shaders draw one
+    fullscreen triangle from ``gl_VertexID``) and its texture units."""
+
+    def __init__(self, ctx: moderngl.Context, gl: moderngl.Program, variant: Variant) -> None:
+        self.gl = gl
+        self.variant = variant
+        self.units = variant.units()
+        self.declared = declared_uniforms(variant.FRAGMENT)
+        for name, unit in self.units.items():
+            self.set(name, unit)
+        self.vao = ctx.vertex_array(gl, [])
+
+    def set(self, name: str, value) -> None:
+        """Set a uniform if this variant uses it (the compiler drops unused ones)."""
+        if STRICT and name not in self.declared:
+            raise KeyError(
+                f"{self.variant.FRAGMENT} declares no uniform {name!r} in any variant: a typo, or "
+                f"a uniform set by the bind function of another program's concern"
+            )
+        if name in self.gl:
+            self.gl[name].value = value
+
+    def texture(self, name: str, texture) -> None:
+        """Bind ``texture`` to the unit of sampler ``name``."""
+        texture.use(self.units[name])
+
+    def draw(self) -> None:
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def release(self) -> None:
+        self.vao.release()
+        self.gl.release()
+
+
+class ProgramCache:
+    """Compiled programs keyed by variant; each distinct variant compiles once."""
+
+    VERTEX = "fullscreen.vert"
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self._ctx = ctx
+        self._programs: dict[Variant, Program] = {}
+        self.compiles = 0
+
+    def get(self, variant: Variant) -> Program:
+        program = self._programs.get(variant)
+        if program is None:
+            program = Program(self._ctx, self.compile(variant.FRAGMENT, variant.defines()), variant)
+            self._programs[variant] = program
+        return program
+
+    def compile(self, fragment: str, defines: dict[str, object]) -> moderngl.Program:
+        """Compile ``VERTEX`` + ``fragment`` with ``defines``; a failure raises
+        :class:`ShaderCompileError` carrying the defines and the numbered source."""
+        vs = preprocess(self.VERTEX, defines)
+        fs = preprocess(fragment, defines)
+        try:
+            program = self._ctx.program(vertex_shader=vs, fragment_shader=fs)
+        except Exception as exc:
+            raise ShaderCompileError(
+                f"compiling {self.VERTEX} + {fragment} with defines {dict(defines)} failed:\n"
+                f"{exc}\n--- {fragment} ---\n{numbered(fs)}"
+            ) from exc
+        self.compiles += 1
+        return program
+
+    def release(self) -> None:
+        for program in self._programs.values():
+            program.release()
+        self._programs.clear()

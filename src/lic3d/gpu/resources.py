@@ -1,0 +1,297 @@
+"""GPU resources: the textures and buffers the passes read, cached and counted.
+
+Data objects (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
+:class:`~lic3d.TransferFunction`, importance volumes) are immutable and carry a ``uid``, so a
+texture is cached by the identity of what it holds and uploaded again only when that changes
+(:attr:`Resources.uploads` counts each upload by kind; tests and ``Frame.stats["uploads"]`` use
+it to prove skipping). A texture whose content changes but whose shape does not is rewritten in
+place (:meth:`Resources.write_volume`), with no reallocation.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from ..field import GL_DTYPES, VectorField
+from ..importance import Importance
+from ..noise import NOISE_GL_DTYPES
+from ..options import LicOptions, jitter_offsets
+from ..transfer import TransferFunction
+from .session import Session
+
+#: Counters the shaders can fill (shaders/counters.glsl), in buffer order.
+COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
+
+
+class LRU(OrderedDict):
+    """A few GPU resources by key; the least recently used is released beyond ``capacity``."""
+
+    def __init__(self, capacity: int) -> None:
+        super().__init__()
+        self.capacity = capacity
+
+    def fetch(self, key, make: Callable[[], object]):
+        """``(resource, made)``: the cached resource of ``key``, or ``make()`` a new one."""
+        if key in self:
+            self.move_to_end(key)
+            return self[key], False
+        value = make()
+        self[key] = value
+        while len(self) > self.capacity:
+            _, old = self.popitem(last=False)
+            release(old)
+        return value, True
+
+    def clear(self) -> None:
+        for value in self.values():
+            release(value)
+        super().clear()
+
+
+@dataclass
+class Scaled:
+    """A texture whose texels are values divided by ``scales``."""
+
+    texture: moderngl.Texture
+    scales: tuple[float, float]
+
+    def release(self) -> None:
+        self.texture.release()
+
+
+def release(resource) -> None:
+    if isinstance(resource, dict):
+        for item in resource.values():
+            item.release()
+    else:
+        resource.release()
+
+
+class Resources:
+    """The textures and buffers of one :class:`~lic3d.gpu.Session`, created on first use.
+
+    Parameters
+    ----------
+    session : Session
+    size : (width, height)
+        Image size: the accumulation targets of the ray caster are made here.
+    """
+
+    def __init__(self, session: Session, size: tuple[int, int]) -> None:
+        self.session = session
+        self.uploads: Counter[str] = Counter()
+        self._fields = LRU(2)
+        self._noises = LRU(2)
+        self._importances = LRU(2)
+        self._kernels = LRU(4)
+        self._transfers = LRU(4)
+        self._lic_volumes = LRU(1)
+        self._probe_targets = LRU(2)
+        self._passes: dict[str, LRU] = {}  # what passes derive and cache (bricks, layers)
+        self.accum: list[moderngl.Texture] = []
+        self.fbos: list[moderngl.Framebuffer] = []
+        ctx = session.ctx
+        # ping-pong accumulation targets (premultiplied RGBA) for rays drawn in several passes
+        width, height = size
+        what = (
+            f"Renderer(size={size}) needs {{bytes}} of GPU memory for its two float32 RGBA "
+            f"image targets (2 x {width} x {height} x 16 bytes)"
+        )
+        for _ in range(2):
+            tex = session.allocate(
+                lambda: ctx.texture(size, 4, dtype="f4"),
+                what,
+                2 * width * height * 16,
+                "choose a smaller size",
+            )
+            self.accum.append(tex)
+            self.fbos.append(ctx.framebuffer(color_attachments=[tex]))
+        jitter = jitter_offsets()
+        self.jitter = ctx.texture(jitter.shape[::-1], 1, jitter.tobytes(), dtype="f4")
+        self.jitter.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.counter_buffer = ctx.buffer(reserve=4 * len(COUNTERS))
+        self.query = ctx.query(time=True)  # one for all renders: moderngl cannot free queries
+
+    def release(self) -> None:
+        """Release everything (the session's context must be current)."""
+        for cache in (
+            *self._passes.values(),
+            self._lic_volumes,
+            self._fields,
+            self._noises,
+            self._importances,
+            self._kernels,
+            self._transfers,
+            self._probe_targets,
+        ):
+            cache.clear()
+        for resource in (*self.fbos, *self.accum, self.jitter, self.counter_buffer):
+            resource.release()
+        self.fbos, self.accum = [], []
+
+    def cached(self, kind: str, key, make: Callable[[], object], *, capacity: int = 2):
+        """A resource a pass derives, cached by ``key`` among the last ``capacity`` of its
+        ``kind``; returns ``(resource, made)``."""
+        cache = self._passes.setdefault(kind, LRU(capacity))
+        return cache.fetch(key, make)
+
+    # -- counters -----------------------------------------------------------------------------
+    def clear_counters(self) -> None:
+        self.counter_buffer.clear()
+        self.counter_buffer.bind_to_storage_buffer(0)
+
+    def read_counters(self) -> dict[str, int]:
+        values = np.frombuffer(self.counter_buffer.read(), dtype=np.uint32)
+        return {name: int(v) for name, v in zip(COUNTERS, values, strict=True)}
+
+    # -- 3D textures --------------------------------------------------------------------------
+    def volume_texture(
+        self, texels: np.ndarray, dtype: str, *, what: str, hint: str, repeat: bool = False
+    ) -> moderngl.Texture:
+        """A trilinearly filtered 3D texture of ``texels`` (nz, ny, nx) or (nz, ny, nx, c):
+        clamped at the edges (grid data) or repeating (periodic noise). ``what`` it holds and the
+        ``hint`` (what to make smaller) go into the :class:`GLMemoryError` if it does not fit."""
+        comps = 1 if texels.ndim == 3 else texels.shape[3]
+        size = texels.shape[2::-1]
+        data = np.ascontiguousarray(texels)
+        shape = " x ".join(str(n) for n in (*size, comps))
+        ctx = self.session.ctx
+        tex = self.session.allocate(
+            lambda: ctx.texture3d(size, comps, memoryview(data).cast("B"), dtype=dtype),
+            f"{what} ({shape} {data.dtype.name}) needs {{bytes}} of GPU memory",
+            data.nbytes,
+            hint,
+        )
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = tex.repeat_z = repeat
+        return tex
+
+    def write_volume(self, texture: moderngl.Texture, texels: np.ndarray) -> None:
+        """Replace the texels of a 3D texture of the same shape, in place (no reallocation)."""
+        comps = 1 if texels.ndim == 3 else texels.shape[3]
+        if tuple(texture.size) != texels.shape[2::-1] or texture.components != comps:
+            raise ValueError(
+                f"cannot write texels of shape {texels.shape} into a texture of size "
+                f"{texture.size} with {texture.components} components"
+            )
+        texture.write(memoryview(np.ascontiguousarray(texels)).cast("B"))
+
+    def field(self, field: VectorField, fmt: str) -> moderngl.Texture:
+        limit = self.session.limit("GL_MAX_3D_TEXTURE_SIZE", 2048)
+        if int(field.nodes.max()) > limit:
+            raise ValueError(
+                f"field has {field.nodes.tolist()} nodes (x, y, z); this GL driver allows at most "
+                f"{limit} per axis of a 3D texture"
+            )
+
+        def make() -> moderngl.Texture:
+            return self.volume_texture(
+                field.texture_data(fmt),
+                GL_DTYPES[fmt],
+                what=f"the field texture (texture_format={fmt!r})",
+                hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
+            )
+
+        tex, made = self._fields.fetch((field.uid, fmt), make)
+        self.uploads["field"] += made
+        return tex
+
+    def noise(self, lic: LicOptions) -> moderngl.Texture:
+        """The noise texture: one channel, or (grad N, N) when the scene needs gradients
+        (decoded with :attr:`lic3d.derived.LocalLic.noise_scales`)."""
+        noise = lic.noise
+
+        def make() -> moderngl.Texture:
+            texels, _ = noise.texture_data(lic.noise_format, gradient=lic.gradient)
+            return self.volume_texture(
+                texels,
+                NOISE_GL_DTYPES[lic.noise_format],
+                repeat=True,
+                what=f"the noise texture (noise_format={lic.noise_format!r})",
+                hint="use a smaller noise template, or noise_format='unorm8'",
+            )
+
+        tex, made = self._noises.fetch((noise.uid, lic.noise_format, lic.gradient), make)
+        self.uploads["noise"] += made
+        return tex
+
+    def importance(self, importance: Importance) -> moderngl.Texture:
+        def make() -> moderngl.Texture:
+            return self.volume_texture(
+                importance.values,
+                "f4",
+                what=f"the importance texture ({importance.name})",
+                hint="use a smaller field, or importance='magnitude' (no extra texture)",
+            )
+
+        tex, made = self._importances.fetch(importance.key, make)
+        self.uploads["importance"] += made
+        return tex
+
+    def lic_volume(self, rho: np.ndarray) -> moderngl.Texture:
+        """A texture holding ``rho`` (nz, ny, nx) float32. Arrays are mutable, so it is written
+        at every call, into the texture of the previous call when the shape is the same."""
+
+        def make() -> moderngl.Texture:
+            return self.volume_texture(
+                rho, "f4", what="the lic_volume texture", hint="use a smaller field"
+            )
+
+        tex, made = self._lic_volumes.fetch(rho.shape, make)
+        if not made:
+            self.write_volume(tex, rho)
+        self.uploads["lic_volume"] += 1
+        return tex
+
+    # -- small textures and targets -----------------------------------------------------------
+    def kernel(self, lic: LicOptions) -> moderngl.Texture:
+        def make() -> moderngl.Texture:
+            w = lic.weights.astype(np.float32)
+            tex = self.session.ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            return tex
+
+        tex, made = self._kernels.fetch((lic.kernel, lic.lic_steps), make)
+        self.uploads["kernel"] += made
+        return tex
+
+    def transfer(self, transfer: TransferFunction) -> dict[str, moderngl.Texture]:
+        """One linearly filtered 1-row texture per table: ``colors``, ``opacity``, ``density``."""
+
+        def make() -> dict[str, moderngl.Texture]:
+            out = {}
+            for name, table in transfer.tables().items():
+                comps = 1 if table.ndim == 1 else table.shape[1]
+                tex = self.session.ctx.texture(
+                    (table.shape[0], 1), comps, table.tobytes(), dtype="f4"
+                )
+                tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+                tex.repeat_x = tex.repeat_y = False
+                out[name] = tex
+            return out
+
+        textures, made = self._transfers.fetch(transfer.uid, make)
+        self.uploads["transfer"] += made
+        return textures
+
+    def probe_target(self, width: int, height: int, comps: int) -> moderngl.Framebuffer:
+        """A float32 framebuffer of ``comps`` channels for the probe pass."""
+        ctx = self.session.ctx
+
+        def make() -> dict[str, object]:
+            tex = self.session.allocate(
+                lambda: ctx.texture((width, height), comps, dtype="f4"),
+                f"the probe target ({width} x {height} x {comps} float32) needs {{bytes}} of GPU "
+                "memory",
+                width * height * comps * 4,
+                "close other Renderers or free GPU memory",
+            )
+            return {"tex": tex, "fbo": ctx.framebuffer(color_attachments=[tex])}
+
+        target, _ = self._probe_targets.fetch((width, height, comps), make)
+        return target["fbo"]

@@ -1,0 +1,96 @@
+"""Uniforms and textures by concern, one function per shader include that needs them.
+
+Each pass calls the functions of the includes its fragment shader has: ``field.glsl`` (every
+program), ``lic.glsl``/``noise.glsl`` (probe, ray caster), ``ray.glsl`` (ray caster, layer pass)
+and the shading of ``raycast.frag``/``lighting.glsl``. The values come from
+:mod:`lic3d.derived`, where the reference reads them too. With ``lic3d.gpu.programs.STRICT``
+(the test suite) a uniform set for a program whose sources do not declare it raises, so a
+typo or a uniform bound for the wrong concern cannot hide.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..derived import LocalLic, LocalView
+from ..field import VectorField
+from ..gpu.programs import Program
+from ..gpu.resources import Resources
+from ..options import BRICK_CELLS, LicOptions, RenderOptions
+
+
+def field_uniforms(
+    program: Program, resources: Resources, field: VectorField, lic: LicOptions, local: LocalLic
+) -> None:
+    """``field.glsl``: the field texture and its box-local geometry."""
+    program.texture("u_field", resources.field(field, lic.texture_format))
+    nodes = field.nodes.astype(np.float64)
+    program.set("u_field_scale", tuple(1.0 / (local.spacing * nodes)))
+    program.set("u_field_offset", tuple(0.5 / nodes))
+    program.set("u_extent", tuple(local.extent))
+    program.set("u_field_inv_spacing", tuple(1.0 / local.spacing))
+
+
+def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local: LocalLic) -> None:
+    """``lic.glsl`` and ``noise.glsl``: noise, kernel, step and their decode."""
+    program.texture("u_noise", resources.noise(lic))
+    program.texture("u_kernel", resources.kernel(lic))
+    g = local.gradient_decode
+    program.set("u_noise_decode", (g, g, g, local.noise_scales[0]))
+    program.set("u_noise_size", float(lic.noise.size))
+    program.set("u_noise_inv_tile", local.noise_inv_tile)
+    program.set("u_noise_offset", tuple(local.noise_phase))
+    program.set("u_lic_steps", lic.lic_steps)
+    program.set("u_lic_step", local.lic_step)
+
+
+def ray_uniforms(
+    program: Program,
+    resources: Resources,
+    field: VectorField,
+    opts: RenderOptions,
+    view: LocalView,
+    size: tuple[int, int],
+) -> None:
+    """``ray.glsl``: the camera, the sample schedule, the importance and its opacity table, and
+    the brick grid when bricks are in use."""
+    width, height = size
+    program.texture("u_opacity", resources.transfer(opts.transfer)["opacity"])
+    program.texture("u_jitter", resources.jitter)
+    program.set("u_viewport", (float(width), float(height)))
+    program.set("u_focal", tuple(view.focal))
+    program.set("u_eye", tuple(view.eye))
+    program.set("u_half_right", tuple(view.half_right))
+    program.set("u_half_up", tuple(view.half_up))
+    program.set("u_forward", tuple(view.forward))
+    program.set("u_eye_distance", view.eye_distance)
+    schedule = view.schedule
+    program.set("u_ray_step", schedule.step)
+    program.set("u_opacity_exponent", schedule.exponent)
+    program.set("u_max_samples", schedule.max_samples)
+    importance = opts.importance
+    program.set("u_mag_map", importance.value_map(opts.transfer.value_range))
+    if importance.is_volume:
+        program.texture("u_importance", resources.importance(importance))
+
+
+def brick_uniforms(program: Program, bricks, field: VectorField) -> None:
+    """``ray.glsl`` with ``ESS_BRICKS``: the brick occupancy grid."""
+    program.texture("u_bricks", bricks)
+    program.set("u_brick_extent", tuple(BRICK_CELLS * field.spacing / field.length_unit))
+
+
+def shading_uniforms(
+    program: Program, resources: Resources, opts: RenderOptions, local: LocalLic
+) -> None:
+    """``raycast.frag`` and ``lighting.glsl``: colour and density tables, lighting, early
+    termination."""
+    tables = resources.transfer(opts.transfer)
+    program.texture("u_colors", tables["colors"])
+    program.texture("u_density", tables["density"])
+    light = opts.light
+    program.set("u_light", light.coefficients)
+    program.set("u_light_dir", light.direction or (0.0, 0.0, 0.0))
+    program.set("u_gradient_eps", local.gradient_eps)
+    program.set("u_inv_rho_std", 1.0 / opts.lic.rho_std)
+    program.set("u_ert", opts.early_termination)

@@ -1,0 +1,80 @@
+"""LIC at arbitrary points: the probe pass behind ``Renderer.probe``, ``trace`` and ``lic_volume``.
+
+``shaders/probe.frag`` runs the ray caster's LIC code (``lic.glsl``) once per point: fragment
+``(x, y)`` of a target ``width`` wide evaluates point ``y * width + x``, independently of the
+others, so any number of points is drawn in chunks of at most :data:`PROBE_CHUNK` and the
+result does not depend on the chunking.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..derived import LocalLic
+from ..field import VectorField
+from ..gpu.programs import ProbeVariant, ProgramCache
+from ..gpu.resources import Resources
+from ..gpu.session import Session
+from ..options import LicOptions
+from . import bind
+
+#: Width of a probe target in fragments.
+PROBE_WIDTH = 1024
+#: Most points one probe draw evaluates (a 1024 x 4096 target, 64 MiB with 4 channels).
+PROBE_CHUNK = PROBE_WIDTH * 4096
+
+
+def evaluate(
+    session: Session,
+    resources: Resources,
+    programs: ProgramCache,
+    field: VectorField,
+    lic: LicOptions,
+    count: int,
+    local_points: Callable[[int, int], np.ndarray],
+    *,
+    trace: bool,
+) -> np.ndarray:
+    """Run the probe shader on ``count`` points; ``local_points(start, stop)`` gives the
+    box-local positions (stop - start, 3) of a chunk. Returns float32 (count, 1 or 4): rho,
+    ``(LIC(grad N) per local length, rho)`` with ``lic.gradient``, or with ``trace`` the local
+    end point of the forward trace and its steps."""
+    comps = 4 if trace or lic.gradient else 1
+    out = np.empty((count, comps), dtype=np.float32)
+    if count == 0:
+        return out
+    ctx = session.ctx
+    max_side = session.limit("GL_MAX_TEXTURE_SIZE", 16384)
+    width = min(count, PROBE_WIDTH, PROBE_CHUNK, max_side)
+    chunk = min(PROBE_CHUNK, width * max_side)
+    program = programs.get(ProbeVariant.of(lic, trace=trace))
+    local = LocalLic.of(field, lic)
+    bind.field_uniforms(program, resources, field, lic, local)
+    bind.lic_uniforms(program, resources, lic, local)
+    program.set("u_width", width)
+    first = min(count, chunk)
+    buffer = session.allocate(
+        lambda: ctx.buffer(reserve=16 * first),
+        f"probing {first} points needs {{bytes}} of GPU memory for them",
+        16 * first,
+        "close other Renderers or free GPU memory",
+    )
+    try:
+        buffer.bind_to_storage_buffer(1)
+        staged = np.zeros((first, 4), dtype=np.float32)
+        for start in range(0, count, chunk):
+            n = min(chunk, count - start)
+            target = resources.probe_target(width, -(-n // width), comps)
+            staged[:n, :3] = local_points(start, start + n)
+            buffer.write(memoryview(staged[:n]).cast("B"))
+            program.set("u_count", n)
+            target.use()
+            program.draw()
+            raw = target.read(components=comps, dtype="f4")
+            out[start : start + n] = np.frombuffer(raw, np.float32).reshape(-1, comps)[:n]
+    finally:
+        buffer.release()
+    session.check_error()
+    return out

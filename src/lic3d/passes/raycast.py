@@ -1,0 +1,130 @@
+"""The ray-casting pass: rays through the pixel centres, inline LIC, front-to-back compositing.
+
+Culling is compiled in by variant (:class:`~lic3d.gpu.programs.RaycastVariant`): early ray
+termination, the importance check before each LIC and empty-space skipping with bricks or
+layers (:mod:`lic3d.passes.empty_space`). Drivers that cap the loop iterations of one shader
+invocation (llvmpipe) get each ray in segments of :func:`samples_per_pass` samples, one draw
+each, every draw continuing from the colour the previous one accumulated (ping-pong targets);
+the image is the same as in one draw.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..derived import LocalLic, LocalView
+from ..field import VectorField
+from ..frame import Frame, composite
+from ..gpu.programs import ProgramCache, RaycastVariant
+from ..gpu.resources import Resources
+from ..gpu.session import Session
+from ..options import RenderOptions
+from . import bind
+from .empty_space import brick_texture, layer_pass
+
+#: Rows per draw when a progress callback is given (the image is then drawn in bands).
+PROGRESS_ROWS = 64
+
+
+def samples_per_pass(loop_budget: int | None, lic_steps: int, max_samples: int) -> int:
+    """Ray samples per draw: all of them, unless the driver caps loop iterations.
+
+    A sample costs at most 1 + 2 ``lic_steps`` loop iterations (the ray loop and both LIC
+    directions), so a draw of ``loop_budget // (1 + 2 lic_steps)`` samples cannot hit the cap.
+    """
+    if loop_budget is None:
+        return max(1, max_samples)
+    return max(1, min(max_samples, loop_budget // (1 + 2 * lic_steps)))
+
+
+def raycast(
+    session: Session,
+    resources: Resources,
+    programs: ProgramCache,
+    size: tuple[int, int],
+    field: VectorField,
+    opts: RenderOptions,
+    *,
+    lic_volume: np.ndarray | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    start: float | None = None,
+) -> Frame:
+    """Draw ``field`` under ``opts`` into a :class:`Frame` (see :meth:`lic3d.Renderer.render`).
+
+    ``lic_volume`` (validated, float32, the field's shape) replaces the inline LIC by a lookup;
+    ``start`` is the ``time.perf_counter()`` of the call, for ``stats["wall_time_ms"]``.
+    """
+    start = time.perf_counter() if start is None else start
+    uploads_before = resources.uploads.copy()
+    ctx = session.ctx
+    width, height = size
+    local = LocalLic.of(field, opts.lic)
+    view = LocalView.of(field, opts, size)
+    if opts.counters:
+        resources.clear_counters()
+    layer_ms = 0.0
+    if opts.empty_space == "layers":
+        ctx.finish()
+        layer_start = time.perf_counter()
+        layers = layer_pass(session, resources, programs, size, field, opts, local, view)
+        ctx.finish()
+        layer_ms = (time.perf_counter() - layer_start) * 1e3
+    program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
+    bind.field_uniforms(program, resources, field, opts.lic, local)
+    bind.lic_uniforms(program, resources, opts.lic, local)
+    bind.ray_uniforms(program, resources, field, opts, view, size)
+    bind.shading_uniforms(program, resources, opts, local)
+    if opts.empty_space == "layers":
+        program.texture("u_layers", layers)
+    if opts.empty_space == "bricks":
+        bind.brick_uniforms(program, brick_texture(session, resources, field, opts), field)
+    if lic_volume is not None:
+        program.texture("u_lic_volume", resources.lic_volume(lic_volume))
+    max_samples = view.schedule.max_samples
+    # a LIC volume runs no LIC loop: only the ray loop counts against the budget
+    loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
+    per_pass = samples_per_pass(session.loop_budget, loop_steps, max_samples)
+    passes = -(-max_samples // per_pass)
+    program.set("u_pass_samples", per_pass)
+    band = PROGRESS_ROWS if progress is not None else height
+    query = resources.query
+    ctx.finish()
+    draw_start = time.perf_counter()
+    try:
+        with query:
+            for k in range(passes):
+                target = resources.fbos[k % 2]
+                program.texture("u_previous", resources.accum[(k + 1) % 2])
+                program.set("u_first_sample", k * per_pass)
+                target.use()
+                for y0 in range(0, height, band):
+                    rows = min(band, height - y0)
+                    ctx.scissor = (0, y0, width, rows)
+                    program.draw()
+                    if progress is not None:
+                        ctx.finish()
+                        session.callback(progress, k * height + y0 + rows, passes * height)
+        ctx.finish()
+        render_ms = (time.perf_counter() - draw_start) * 1e3 + layer_ms
+        raw = target.read(components=4, dtype="f4")
+    finally:  # however the draw ends (a progress callback may raise)
+        ctx.scissor = None
+    session.check_error()
+    acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
+    stats: dict[str, object] = {
+        "render_ms": render_ms,
+        "gpu_time_ms": query.elapsed / 1e6,
+        "wall_time_ms": (time.perf_counter() - start) * 1e3,
+        "gl_renderer": session.info["GL_RENDERER"],
+        "size": size,
+        "passes": passes,
+        "culling": opts.culling,
+        "empty_space": opts.empty_space,
+        "uploads": sorted((resources.uploads - uploads_before).elements()),
+    }
+    if opts.counters:
+        stats.update(resources.read_counters())
+    return Frame(composite(acc, opts.background), stats)

@@ -1,0 +1,160 @@
+"""The LIC in float64 NumPy: the field and noise as the GPU samples them, the integrators, the
+probe and the trace (the counterparts of ``shaders/lic.glsl`` and :meth:`lic3d.Renderer.probe`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from ..derived import LocalLic
+from ..field import VectorField
+from ..options import (
+    LIC_KEYWORDS,
+    MIN_SPEED,
+    LicOptions,
+    check_keywords,
+    check_points,
+    resolve_lic,
+)
+
+
+def interpolate(volume: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Trilinear value of a node volume (nz, ny, nx) at index coordinates (M, 3) in (x, y, z),
+    clamped at the edges (as the field)."""
+    return ndimage.map_coordinates(
+        volume, index[:, ::-1].T, order=1, mode="nearest", prefilter=False
+    )
+
+
+class Scene:
+    """The field and noise as the shader samples them, in box-local coordinates (every length
+    in :class:`~lic3d.derived.LocalLic` units), and the LIC over them."""
+
+    def __init__(self, field: VectorField, lic: LicOptions) -> None:
+        self.local = local = LocalLic.of(field, lic)
+        self.texels = field.decoded(lic.texture_format)  # (nz, ny, nx, 4)
+        self.spacing = local.spacing
+        self.extent = local.extent
+        self.opts = lic
+        noise = lic.noise.decoded(lic.noise_format, gradient=lic.gradient)
+        if lic.gradient:  # (grad N per voxel, N) -> per local length
+            noise = noise * np.array([1.0 / local.noise_scale] * 3 + [1.0])
+        self.noise = noise
+        self.noise_phase = local.noise_phase * lic.noise.size  # in voxels
+        self.lic_evaluations = 0
+        self.lic_steps = 0
+
+    def field_at(self, p: np.ndarray) -> np.ndarray:
+        """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
+        index = p / self.spacing
+        return np.stack([interpolate(self.texels[..., c], index) for c in range(4)], axis=-1)
+
+    def noise_at(self, p: np.ndarray) -> np.ndarray:
+        """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4)."""
+        coords = (p / self.local.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
+        if self.noise.ndim == 3:
+            return self._wrap(self.noise, coords)
+        return np.stack([self._wrap(self.noise[..., c], coords) for c in range(4)], axis=-1)
+
+    @staticmethod
+    def _wrap(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
+        return ndimage.map_coordinates(volume, coords, order=1, mode="grid-wrap", prefilter=False)
+
+    def in_domain(self, p: np.ndarray) -> np.ndarray:
+        return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
+
+    @staticmethod
+    def unit(v: np.ndarray) -> np.ndarray:
+        speed = np.linalg.norm(v, axis=-1, keepdims=True)
+        ok = speed > MIN_SPEED
+        return np.where(ok, v / np.where(ok, speed, 1.0), 0.0)
+
+    def direction(self, p: np.ndarray) -> np.ndarray:
+        return self.unit(self.field_at(p)[:, :3])
+
+    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray) -> np.ndarray:
+        method = self.opts.integrator
+        if method == "euler":
+            return p + h * k1
+        k2 = self.direction(p + 0.5 * h * k1)
+        if method == "midpoint":
+            return p + h * k2
+        k3 = self.direction(p + 0.5 * h * k2)
+        k4 = self.direction(p + h * k3)
+        return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+    def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+
+    def side(self, r, k0, sign, acc, wsum) -> tuple[np.ndarray, np.ndarray]:
+        """One side of the streamline through r: adds to acc, wsum; returns (end, steps)."""
+        n = self.opts.lic_steps
+        w = self.opts.weights
+        p = r.copy()
+        k = k0.copy()
+        steps = np.zeros(len(r), dtype=np.int64)
+        alive = np.ones(len(r), dtype=bool)
+        for j in range(1, n + 1):
+            alive &= np.any(k != 0.0, axis=-1)
+            idx = np.flatnonzero(alive)
+            if idx.size == 0:
+                break
+            moved = self.integrate(p[idx], sign * self.local.lic_step, k[idx])
+            inside = self.in_domain(moved)
+            alive[idx[~inside]] = False
+            idx, moved = idx[inside], moved[inside]
+            p[idx] = moved
+            acc[idx] += w[n + sign * j] * self.noise_at(moved)
+            wsum[idx] += w[n + sign * j]
+            steps[idx] += 1
+            if j < n:
+                k[idx] = self.direction(moved)
+        self.lic_steps += int(steps.sum())
+        return p, steps
+
+    def lic(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there."""
+        w0 = self.opts.weights[self.opts.lic_steps]
+        acc = w0 * self.noise_at(r)
+        wsum = np.full(len(r), w0)
+        k0 = self.start_direction(r, v_r)
+        self.lic_evaluations += len(r)
+        self.side(r, k0, 1, acc, wsum)
+        self.side(r, k0, -1, acc, wsum)
+        return acc / (wsum if acc.ndim == 1 else wsum[:, None])
+
+
+def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool = False):
+    lic = resolve_lic(field, **lic_options)
+    if gradient:
+        lic = lic.with_gradient()
+    scene = Scene(field, lic)
+    local = scene.local.to_local(check_points(points))
+    return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
+
+
+def probe(field: VectorField, points, *, gradient: bool = False, **lic_options) -> np.ndarray:
+    """rho at world ``points`` (N, 3), the float64 counterpart of :meth:`lic3d.Renderer.probe`.
+
+    Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
+    ``kernel``, ``integrator``, ``texture_format``, ``noise_format``); returns shape (N,), or
+    with ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
+    """
+    check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
+    scene, local, v = _scene_points(field, points, lic_options, gradient)
+    if not len(local):
+        return np.zeros((0, 4) if gradient else 0)
+    rho = scene.lic(local, v)
+    if gradient:
+        rho[:, :3] /= scene.local.unit  # per local length -> per world length
+    return rho
+
+
+def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
+    """Forward streamline end points and step counts, as :meth:`lic3d.Renderer.trace`."""
+    check_keywords("lic3d.reference.trace", lic_options, LIC_KEYWORDS)
+    scene, local, v = _scene_points(field, points, lic_options)
+    zeros = np.zeros(len(local))
+    end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy())
+    return scene.local.to_world(end), steps

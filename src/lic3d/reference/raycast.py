@@ -1,0 +1,85 @@
+"""The ray caster in float64 NumPy: the counterpart of ``shaders/raycast.frag``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _validate
+from ..derived import LocalView
+from ..field import VectorField
+from ..frame import Frame, composite
+from ..lighting import shade
+from ..options import RENDER_KEYWORDS, check_keywords, jitter_offsets, resolve_render
+from ..transfer import Z_RANGE, sample_lut
+from .lic import Scene, interpolate
+
+
+def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
+    """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
+
+    Same keywords and the same meaning (rays through pixel centres from the focal plane, the
+    per-pixel jitter texture, importance check before each LIC, front-to-back compositing with
+    opacity correction, early ray termination, background, ``culling``). Slow: keep images
+    small (the default is 64 x 64). ``Frame.stats`` holds the exact ``ray_samples``,
+    ``lic_evaluations`` and ``lic_steps`` counts. ``empty_space`` is accepted and changes no
+    pixel (it only skips samples that cannot contribute), so the reference visits every sample:
+    its ``ray_samples`` are those of ``empty_space="none"``.
+    """
+    check_keywords("lic3d.reference.render", options, RENDER_KEYWORDS | {"size"})
+    width, height = _validate.size2("size", size)
+    opts = resolve_render(field, camera=camera, **options)
+    scene = Scene(field, opts.lic)
+    view = LocalView.of(field, opts, (width, height))
+    schedule = view.schedule
+    q, d, t_eye = view.rays(width, height)
+    t0, t1 = view.interval(q, d, t_eye)
+    if opts.jitter:
+        jit = jitter_offsets().astype(np.float64)
+        ys, xs = np.mgrid[0:height, 0:width]
+        u = jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
+    else:
+        u = np.zeros(width * height)
+    count = schedule.count(t0, t1, u)
+    tables = opts.transfer.tables()
+    importance = opts.importance
+    mag_a, mag_b = importance.value_map(opts.transfer.value_range)
+    stored = importance.values.astype(np.float64) if importance.is_volume else None
+    inv_std = 1.0 / opts.lic.rho_std
+    acc = np.zeros((width * height, 4))
+    alive = count > 0
+    ray_samples = 0
+    for i in range(int(count.max(initial=0))):
+        idx = np.flatnonzero(alive & (i < count))
+        if idx.size == 0:
+            break
+        ray_samples += idx.size
+        p = q[idx] + schedule.t(t0[idx], u[idx], i)[:, None] * d[idx]
+        f = scene.field_at(p)
+        s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
+        t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
+        a_imp = sample_lut(tables["opacity"], t)
+        if opts.cull_importance:  # transparent samples cost no LIC (and add nothing)
+            lit = a_imp > 0.0
+            idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
+        if idx.size == 0:
+            continue
+        rho = scene.lic(p, f[:, :3])
+        z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
+        lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
+        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** schedule.exponent
+        c = sample_lut(tables["colors"], t) * lum_op[:, :1]
+        if opts.lighting == "gradient":
+            c = shade(c, rho[:, :3], -d[idx], opts.light, scene.local.gradient_eps)
+        front = 1.0 - acc[idx, 3:4]
+        acc[idx, :3] += front * a[:, None] * c
+        acc[idx, 3:4] += front * a[:, None]
+        if opts.cull_ert:
+            alive[idx[acc[idx, 3] >= opts.early_termination]] = False
+    pixels = composite(acc.reshape(height, width, 4)[::-1], opts.background)
+    stats = {
+        "ray_samples": ray_samples,
+        "lic_evaluations": scene.lic_evaluations,
+        "lic_steps": scene.lic_steps,
+        "size": (width, height),
+    }
+    return Frame(pixels, stats)

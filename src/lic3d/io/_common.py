@@ -1,0 +1,166 @@
+"""What the readers of several formats share.
+
+- Opening files: :func:`_open` accepts regular files only (a device, pipe or socket could be
+  read forever) and :func:`_os_error` gives every format the same OSError, naming the file as
+  the caller gave it.
+- Geometry: native byte order, and negative spacings turned positive by flipping axes.
+- Parsing text: a fixed number of finite floats or exact integers from an attribute or a
+  keyword line, counting words in linear time, and a list of value tokens as one dtype (naming
+  the first bad one).
+- Messages: quotes of the file cut short, plurals, and lists of at most a few arrays or keys.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import os
+import stat
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from .. import _validate
+
+
+# -- opening files ---------------------------------------------------------------------------------
+def _os_error(exc: OSError, name: str) -> OSError:
+    """``exc`` as the same OSError subclass with its errno and strerror, naming the file ``name``
+    (the path as the caller gave it), so that every format reports OS errors alike."""
+    if exc.errno is None:  # pragma: no cover - the system always gives an errno
+        return type(exc)(f"{name}: {exc}")
+    return type(exc)(exc.errno, exc.strerror, name)
+
+
+def _open(file: Path, name: str) -> IO[bytes]:
+    """``file`` opened for binary reading; it must be a regular file.
+
+    A directory gives IsADirectoryError, as ``open`` would; a device, pipe or socket is refused
+    before it is opened (reading one might never end) and checked again on the open descriptor.
+    """
+    not_regular = f"{name}: not a regular file; load reads files, not devices, pipes or sockets"
+    try:
+        mode = os.stat(file).st_mode
+    except OSError as exc:
+        raise _os_error(exc, name) from None
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
+    if not stat.S_ISREG(mode):
+        raise ValueError(not_regular)
+    try:  # O_NONBLOCK: should the file have become a pipe since, opening it does not wait
+        fd = os.open(file, os.O_RDONLY | getattr(os, "O_BINARY", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise _os_error(exc, name) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(not_regular)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _read_all(file: Path, name: str) -> bytes:
+    with _open(file, name) as f:
+        try:
+            return f.read()
+        except OSError as exc:
+            raise _os_error(exc, name) from None
+
+
+# -- arrays and geometry ---------------------------------------------------------------------------
+def _native(values: np.ndarray) -> np.ndarray:
+    """The array in native byte order (VectorField keeps only native float64 as float64)."""
+    return values.astype(values.dtype.newbyteorder("="), copy=False)
+
+
+def _positive_spacing(data: np.ndarray, spacing: np.ndarray, origin: np.ndarray):
+    """Reverse the data axes with negative spacing so that every spacing is positive."""
+    spacing = spacing.copy()
+    origin = origin.copy()
+    for axis in range(3):
+        if spacing[axis] < 0:
+            n = data.shape[2 - axis]
+            origin[axis] += (n - 1) * spacing[axis]
+            spacing[axis] = -spacing[axis]
+            data = np.flip(data, axis=2 - axis)
+    return data, spacing, origin
+
+
+# -- parsing text ----------------------------------------------------------------------------------
+def _numbers(name: str, what: str, text: str | None, count: int) -> np.ndarray:
+    """Parse ``count`` whitespace-separated finite floats of an attribute or keyword line."""
+    parts = (text or "").split(maxsplit=count)
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name}: {what} must be {count} finite numbers; got {_show(text)}")
+    return np.array(values, dtype=np.float64)
+
+
+def _integers(name: str, what: str, text: str | None, count: int) -> list[int]:
+    """Parse ``count`` whitespace-separated integers, exactly (Python ints, no overflow)."""
+    parts = (text or "").split(maxsplit=count)
+    try:
+        values = [int(p) for p in parts]
+    except ValueError:  # not an integer, or more digits than int() converts
+        values = []
+    if len(values) != count:
+        raise ValueError(
+            f"{name}: {what} must be {count} finite numbers, all integers; got {_show(text)}"
+        )
+    return values
+
+
+def _count_words(text: str | bytes, step: int = 1 << 14) -> int:
+    """The number of whitespace-separated words in ``text``, in linear time and without a list of
+    them all (a piece of ``step`` characters at a time)."""
+    count = 0
+    for start in range(0, len(text), step):
+        count += len(text[start : start + step].split())
+        if (
+            start
+            and not text[start - 1 : start].isspace()
+            and not text[start : start + 1].isspace()
+        ):
+            count -= 1  # a word across the cut was counted twice
+    return count
+
+
+def _parse_tokens(name: str, label: str, tokens: list, dtype: np.dtype) -> np.ndarray:
+    try:
+        return np.array(tokens, dtype=dtype)
+    except (ValueError, OverflowError):
+        for i, token in enumerate(tokens):
+            try:
+                np.array([token], dtype=dtype)
+            except (ValueError, OverflowError):
+                text = token.decode(errors="replace") if isinstance(token, bytes) else token
+                raise ValueError(
+                    f"{name}: {label}: value {i} is {_show(text)}, not a number of type {dtype}"
+                ) from None
+        raise  # pragma: no cover - some token failed above
+
+
+# -- messages --------------------------------------------------------------------------------------
+_show = _validate._show  # repr, cut to 80 characters: messages quote at most that of a file
+
+
+def _cut(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+_LISTED = 8  # messages list at most this many arrays or keys of a file
+
+
+def _listing(items: list[str]) -> str:
+    """``items`` joined by commas, the first few only: a file may hold very many."""
+    text = ", ".join(items[:_LISTED])
+    return text if len(items) <= _LISTED else f"{text}, ... ({len(items) - _LISTED} more)"

@@ -249,6 +249,21 @@ def _read_vtk(file: Path, name: str, array: str | None):
         kept.add(slot)
         return True
 
+    def read(
+        kind: str,
+        aname: str,
+        components: int,
+        tuples: int,
+        type_name: str,
+        label: str | None = None,
+    ) -> None:
+        """Consume the values of an attribute (or, with its ``label``, a field array) and add
+        it to the arrays of the current section."""
+        wanted = keep(kind, aname, components, tuples)
+        label = label or f"{kind} {aname}"
+        values = legacy.values(label, components * tuples, type_name, wanted)
+        add(kind, aname, components, tuples, values)
+
     while (words := legacy.line()) is not None:
         key = words[0].upper()
         n = counts[section] if section else 0
@@ -272,17 +287,14 @@ def _read_vtk(file: Path, name: str, array: str | None):
                 )
         elif key in ("VECTORS", "NORMALS"):
             _words(legacy, words, 3)
-            values = legacy.values(f"{key} {words[1]}", 3 * n, words[2], keep(key, words[1], 3, n))
-            add(key, words[1], 3, n, values)
+            read(key, words[1], 3, n, words[2])
         elif key == "SCALARS":
             _words(legacy, words, 3)
             comps = _legacy_int(legacy, words, 3, "SCALARS components") if len(words) > 3 else 1
             table = legacy.line()
             if not table or table[0].upper() != "LOOKUP_TABLE":
                 raise legacy.error(f"SCALARS {words[1]} must be followed by LOOKUP_TABLE")
-            label = f"SCALARS {words[1]}"
-            values = legacy.values(label, comps * n, words[2], keep(key, words[1], comps, n))
-            add(key, words[1], comps, n, values)
+            read(key, words[1], comps, n, words[2])
         elif key == "COLOR_SCALARS":
             comps = _legacy_int(legacy, _words(legacy, words, 3), 2, "COLOR_SCALARS components")
             dtype = np.dtype("u1" if legacy.binary else "f4")
@@ -293,15 +305,11 @@ def _read_vtk(file: Path, name: str, array: str | None):
             legacy.values_of(f"LOOKUP_TABLE {words[1]}", 4 * size, dtype)
         elif key == "TEXTURE_COORDINATES":
             dim = _legacy_int(legacy, _words(legacy, words, 4), 2, "TEXTURE_COORDINATES dim")
-            label = f"{key} {words[1]}"
-            values = legacy.values(label, dim * n, words[3], keep(key, words[1], dim, n))
-            add(key, words[1], dim, n, values)
+            read(key, words[1], dim, n, words[3])
         elif key in ("TENSORS", "TENSORS6"):
             comps = 9 if key == "TENSORS" else 6
             _words(legacy, words, 3)
-            label = f"{key} {words[1]}"
-            values = legacy.values(label, comps * n, words[2], keep(key, words[1], comps, n))
-            add(key, words[1], comps, n, values)
+            read(key, words[1], comps, n, words[2])
         elif key == "FIELD":
             for _ in range(_legacy_int(legacy, _words(legacy, words, 3), 2, "FIELD arrays")):
                 entry = legacy.line()
@@ -312,10 +320,7 @@ def _read_vtk(file: Path, name: str, array: str | None):
                 _words(legacy, entry, 4)
                 comps = _legacy_int(legacy, entry, 1, "FIELD array components")
                 tuples = _legacy_int(legacy, entry, 2, "FIELD array tuples")
-                label = f"FIELD array {entry[0]}"
-                wanted = keep("FIELD", entry[0], comps, tuples)
-                values = legacy.values(label, comps * tuples, entry[3], wanted)
-                add("FIELD", entry[0], comps, tuples, values)
+                read("FIELD", entry[0], comps, tuples, entry[3], f"FIELD array {entry[0]}")
         elif key == "METADATA":
             while (line := legacy.raw_line()) is not None and line.strip():
                 pass

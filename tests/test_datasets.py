@@ -1,4 +1,4 @@
-"""Procedural flows against their analytic oracles (MATH.md section 9)."""
+"""Procedural flows against their analytic oracles (``docs/math.md`` section 9)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Feature functions: |v|, velocity gradient, lambda2 and Q (MATH.md section 8; no GL)."""
+"""Feature functions: |v|, velocity gradient, lambda2 and Q (``docs/math.md`` section 7; no GL)."""
 
 import tracemalloc
 
@@ -136,7 +136,7 @@ def test_harmonic_potential_flow():
     np.testing.assert_allclose(features.q_criterion(field), -36 * r2, rtol=1e-5)
 
 
-# -- Taylor-Green vortex (MATH.md section 9) ------------------------------------------------------
+# -- Taylor-Green vortex (docs/math.md section 9) -------------------------------------------------
 def taylor_green(n, speed):
     t = np.linspace(0.0, 2 * np.pi, n)
     z, y, x = np.meshgrid(t, t, t, indexing="ij")

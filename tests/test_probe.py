@@ -114,9 +114,9 @@ def test_probe_matches_reference_quantised(renderer, tornado_small, fmt, bound):
 )
 @pytest.mark.parametrize("impl", ["gpu", "reference"])
 def test_radius_drift_on_solid_body_rotation(renderer, integrator, q, per_step, impl):
-    """One step of arc length q R on a circle of radius R changes the radius by the MATH.md 2
-    factor (leading order in q: within 5% at these q). Trilinear interpolation is exact for the
-    linear rotation field, so this isolates the integrator."""
+    """One step of arc length q R on a circle of radius R changes the radius by the factor of
+    ``docs/math.md`` section 2 (leading order in q: within 5% at these q). Trilinear interpolation
+    is exact for the linear rotation field, so this isolates the integrator."""
     field = lic3d.datasets.rotation((9, 9, 9))
     radius = 0.3
     angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)

@@ -1,4 +1,4 @@
-"""Procedural vector fields (formulas in ``MATH.md`` section 9).
+"""Procedural vector fields (formulas in ``docs/math.md`` section 9).
 
 Every dataset accepts any ``shape`` (an int or ``(nz, ny, nx)``, at least 2 nodes per axis) and
 is sampled with ``np.linspace`` nodes on an axis-aligned box ``[x0, x1] x [y0, y1] x [z0, z1]``,
@@ -93,7 +93,7 @@ def tornado(shape=(128, 128, 128), time: int = 0) -> VectorField:
 def uniform(shape=(32, 32, 32), direction=(1.0, 0.0, 0.0), speed: float = 1.0) -> VectorField:
     """Constant flow ``v = speed * direction / |direction|`` on [0, 1]^3.
 
-    Streamlines are straight lines, so the LIC has a closed form (``MATH.md`` section 1).
+    Streamlines are straight lines, so the LIC has a closed form (``docs/math.md`` section 1).
     """
     z, y, x, spacing, origin = _grid(shape)
     d = _validate.vector3("direction", direction)
@@ -113,7 +113,8 @@ def rotation(
 
     Streamlines are circles around the axis through ``center``; the speed is ``rate`` times the
     distance from the axis (zero on it). The field is linear, so trilinear interpolation
-    reproduces it exactly and a tracer's radius drift is pure integrator error (``MATH.md`` 2).
+    reproduces it exactly and a tracer's radius drift is pure integrator error
+    (``docs/math.md`` section 2).
     """
     z, y, x, spacing, origin = _grid(shape)
     a = _validate.vector3("axis", axis)

@@ -1,4 +1,4 @@
-"""Feature (importance) functions of a :class:`~lic3d.VectorField` (formulas in ``MATH.md`` sec. 8).
+"""Feature (importance) functions of a :class:`~lic3d.VectorField` (``docs/math.md`` section 7).
 
 Scalar fields on the grid of a vector field that mark where the flow is interesting, for use as
 the importance that drives the transfer functions:

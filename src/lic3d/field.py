@@ -28,7 +28,7 @@ normalised, so a linear field is reproduced exactly and only the storage precisi
     ``vmax``, poor in slow regions. The speed channel is ``round(255 * |v| / vmax)``.
 
 Precision of the *filtering* (the interpolation weights the texture unit uses) adds to this; see
-ARCHITECTURE.md section 6.
+``docs/math.md`` section 4.
 """
 
 from __future__ import annotations

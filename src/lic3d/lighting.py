@@ -1,4 +1,4 @@
-"""Gradient-based illumination of LIC streaks (paper sec. 5.2, ``MATH.md`` 4).
+"""Gradient-based illumination of LIC streaks (paper sec. 5.2, ``docs/math.md`` section 6).
 
 With ``lighting="gradient"`` the noise texture holds ``(grad N, N)`` and the LIC integrates all
 four channels along the same streamline, so each sample gets ``G = LIC(grad N)`` with no extra

@@ -146,7 +146,7 @@ class NoiseTemplate(Identified):
         ``(grad N / s_g, N / s_N)`` with the gradient per noise voxel. ``s_N = max |N|`` and
         ``s_g = max |grad N|`` are ONE global scale per quantity, never per voxel: per-voxel
         normalisation would break the linearity that makes ``LIC(grad N) = grad LIC(N)``
-        (``MATH.md`` 3). The shader multiplies by the scales again.
+        (``docs/math.md`` sections 3 and 6). The shader multiplies by the scales again.
 
         ``"unorm8"`` stores ``round(127 x) + 128`` in a normalised byte (zero exact, error at most
         0.5/127 = 3.9e-3 of the scale, the field's rgba8 encoding); ``"float16"`` rounds to half

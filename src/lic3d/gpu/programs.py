@@ -132,6 +132,11 @@ def _lic_defines(v) -> dict[str, object]:
     }
 
 
+def _lic_fields(lic: LicOptions) -> tuple:
+    """The first fields of the variants that run the LIC, as :func:`_lic_defines` reads them."""
+    return (lic.integrator, lic.texture_format, lic.interpolation, lic.noise_format, lic.gradient)
+
+
 def _ray_defines(v) -> dict[str, object]:
     """ray.glsl, for variants with the ray fields."""
     return {
@@ -163,14 +168,7 @@ class ProbeVariant(Variant):
 
     @classmethod
     def of(cls, lic: LicOptions, *, trace: bool) -> ProbeVariant:
-        return cls(
-            lic.integrator,
-            lic.texture_format,
-            lic.interpolation,
-            lic.noise_format,
-            lic.gradient,
-            trace,
-        )
+        return cls(*_lic_fields(lic), trace)
 
     def defines(self) -> dict[str, object]:
         return {**_lic_defines(self), "TRACE": self.trace}
@@ -212,13 +210,8 @@ class RaycastVariant(Variant):
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
-        lic = opts.lic
         return cls(
-            lic.integrator,
-            lic.texture_format,
-            lic.interpolation,
-            lic.noise_format,
-            lic.gradient,
+            *_lic_fields(opts.lic),
             opts.counters,
             opts.camera.projection == "perspective",
             opts.jitter,

@@ -22,7 +22,10 @@ Lookup tables hold equally spaced samples that include both ends: entry ``i`` of
 table is the value at ``u = i / (m - 1)``, and values in between are interpolated linearly
 (:func:`sample_lut`; the shader maps ``u`` to the texel centres of a linearly filtered texture),
 so a table that is 0 at ``u = 0`` gives exactly 0 there, and the GPU and :mod:`lic3d.reference`
-read identical values.
+read identical values. Both read the tables as :meth:`TransferFunction.tables` resamples them, to
+:data:`LUT_SIZE` (256) entries: a table of another length is first interpolated at ``i / 255``,
+so detail finer than 1/255 of the range (a single non-zero entry of a 1000-entry table, or the
+exact corners of a 7-entry one) is smoothed or lost.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 // Vector field texture: rgb = v / vmax, a = |v| / vmax (see lic3d/field.py).
-// Positions are *local*: world minus the field origin, so the domain is [0, u_extent].
+// Positions are box-local: (world - field origin) / length unit (lic3d/derived.py), so the
+// domain is [0, u_extent] with its largest side 1.
 uniform sampler3D u_field;
 uniform vec3 u_field_scale;   // 1 / (spacing * nodes): local position -> texture coordinate
 uniform vec3 u_field_offset;  // 0.5 / nodes: node i sits at texel centre (i + 0.5) / nodes

@@ -1,6 +1,6 @@
 // The LIC integral, shared by the ray caster and the probe (lic3d/reference.py is the same math):
 //   rho(r) = sum_{j=-n..n} w_j N(sigma(s_j)) / sum_{taken} w_j,   s_j = j * h,
-// sigma traced in local world units along normalize(trilinear(v)); a direction stops where it
+// sigma traced in box-local units along normalize(trilinear(v)); a direction stops where it
 // leaves the domain or the speed is below MIN_SPEED (relative to vmax).
 #include "field.glsl"
 #include "noise.glsl"
@@ -8,7 +8,7 @@
 
 uniform sampler2D u_kernel;  // (2n + 1) x 1, entry n + j = kernel weight of sample j
 uniform int u_lic_steps;     // n, steps per direction
-uniform float u_lic_step;    // h, world units
+uniform float u_lic_step;    // h, local units
 
 #ifndef MIN_SPEED
 #error "MIN_SPEED is injected by the renderer"

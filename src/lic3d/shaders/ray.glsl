@@ -120,7 +120,7 @@ float importance(float t) {
 // Brick occupancy: 1 where some sample in the brick may be visible (conservative, computed in
 // lic3d/renderer.py from the field and the importance transfer function), 0 where none can.
 uniform usampler3D u_bricks;
-uniform vec3 u_brick_extent;  // world size of one brick
+uniform vec3 u_brick_extent;  // size of one brick, local units
 
 // True if p lies in an empty brick; t_exit is then where the ray leaves that brick.
 bool in_empty_brick(Ray r, vec3 p, out float t_exit) {

@@ -123,3 +123,25 @@ def test_one_sided_kernel_gpu_matches_reference(monkeypatch, tornado_small):
     monkeypatch.setattr(lic3d.kernels, "weights", symmetric)
     np.testing.assert_allclose(gpu, ref, atol=1e-4)
     assert np.abs(mirrored - ref).mean() > 0.1  # the test can tell the two directions apart
+
+
+@pytest.mark.parametrize("integrator", ["midpoint", "rk4"])
+def test_a_step_whose_stage_has_no_flow_ends_the_trace(renderer, integrator):
+    """Bug: a midpoint (or RK4 stage) where the flow stops gave a zero step that was counted
+    and repeated to the end of the streak, weighting rho towards one point. Such a step is
+    not taken: the trace ends where Euler's would."""
+    data = np.zeros((9, 9, 9, 3), np.float32)
+    data[..., :5, 0] = 1.0  # +x flow up to node 4 (x = 0.5): none from x = 0.625 on
+    field = VectorField(data, spacing=1 / 8)
+    points = np.array([[0.55, 0.5, 0.5], [0.35, 0.3, 0.6]])
+    opts = dict(lic_steps=10, lic_step=0.2, integrator=integrator, texture_format="rgba32f")
+    for end, steps in (
+        renderer.trace(field, points, **opts),
+        lic3d.reference.trace(field, points, **opts),
+    ):
+        # from 0.55 the first step's midpoint (0.65) has no flow; from 0.35 the second's
+        np.testing.assert_array_equal(steps, [0, 1])
+        np.testing.assert_allclose(end[:, 0], [0.55, 0.55], atol=1e-6)
+    frame = renderer.render(field, counters=True, **opts)
+    ref = lic3d.reference.render(field, size=renderer.size, **opts)
+    assert frame.stats["lic_steps"] == ref.stats["lic_steps"]

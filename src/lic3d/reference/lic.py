@@ -73,16 +73,19 @@ class Scene:
     def direction(self, p: np.ndarray) -> np.ndarray:
         return self.unit(self.field_at(p)[:, :3])
 
-    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray) -> np.ndarray:
+    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray):
+        """One step from p (M, 3) with known non-zero directions k1: ``(next, ok)``, ok False
+        where a stage has no flow (the step is not taken: the trace ends)."""
         method = self.opts.integrator
         if method == "euler":
-            return p + h * k1
+            return p + h * k1, np.ones(len(p), dtype=bool)
         k2 = self.direction(p + 0.5 * h * k1)
         if method == "midpoint":
-            return p + h * k2
+            return p + h * k2, np.any(k2 != 0.0, axis=-1)
         k3 = self.direction(p + 0.5 * h * k2)
         k4 = self.direction(p + h * k3)
-        return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        ok = np.all([np.any(k != 0.0, axis=-1) for k in (k2, k3, k4)], axis=0)
+        return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), ok
 
     def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
         return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
@@ -100,8 +103,8 @@ class Scene:
             idx = np.flatnonzero(alive)
             if idx.size == 0:
                 break
-            moved = self.integrate(p[idx], sign * self.local.lic_step, k[idx])
-            inside = self.in_domain(moved)
+            moved, ok = self.integrate(p[idx], sign * self.local.lic_step, k[idx])
+            inside = ok & self.in_domain(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], moved[inside]
             p[idx] = moved

@@ -23,17 +23,23 @@ vec3 direction(vec3 p) {
     return unit_direction(field_texel(p).xyz);
 }
 
-// One step of signed length h from p, whose unit direction k1 is known and non-zero.
-vec3 integrate(vec3 p, float h, vec3 k1) {
+// One step of signed length h from p, whose unit direction k1 is known and non-zero, into
+// next. False where a stage of the step has no flow (the flow stops within the step): the step
+// is not taken and the trace ends, as Euler's would at the next point.
+bool integrate(vec3 p, float h, vec3 k1, out vec3 next) {
 #if defined(INTEGRATOR_RK4)
     vec3 k2 = direction(p + 0.5 * h * k1);
     vec3 k3 = direction(p + 0.5 * h * k2);
     vec3 k4 = direction(p + h * k3);
-    return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
+    next = p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
+    return k2 != vec3(0.0) && k3 != vec3(0.0) && k4 != vec3(0.0);
 #elif defined(INTEGRATOR_MIDPOINT)
-    return p + h * direction(p + 0.5 * h * k1);
+    vec3 k2 = direction(p + 0.5 * h * k1);
+    next = p + h * k2;
+    return k2 != vec3(0.0);
 #else
-    return p + h * k1;
+    next = p + h * k1;
+    return true;
 #endif
 }
 
@@ -51,8 +57,8 @@ vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, ino
     vec3 k = k0;
     for (int j = 1; j <= u_lic_steps; ++j) {
         if (k == vec3(0.0)) break;   // the flow stops here
-        vec3 next = integrate(p, h, k);
-        if (!in_domain(next)) break;
+        vec3 next;
+        if (!integrate(p, h, k, next) || !in_domain(next)) break;
         p = next;
         float w = kernel_weight(sgn * j);
         acc += w * noise_at(p);

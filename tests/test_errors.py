@@ -681,6 +681,16 @@ FILE_CASES = {
         lambda tmp: _npz(tmp / "o.npz", _npy((2, 2, 2, 3), data=bytes(96)), patch=_negative_offset),
         r"o\.npz: not a valid \.npz file \(\[Errno 22\] Invalid argument\)",
     ),
+    "vti appended offset not a number": (
+        lambda tmp: _vti(tmp / "o.vti", f'{_TAG} format="appended" offset="x"/>', appended=b""),
+        r"o\.vti: appended DataArray 'v' needs an offset >= 0; got 'x'",
+    ),
+    "vti block shorter than its header": (
+        lambda tmp: _compressed(
+            tmp / "s.vti", [1, 96, 96, len(zlib.compress(bytes(92)))], zlib.compress(bytes(92))
+        ),
+        r"s\.vti: DataArray 'v': compressed block 0 holds 92 bytes; its header says 96",
+    ),
     "vti doctype": (
         lambda tmp: _vti(tmp / "d.vti", _ASCII, prolog='<!DOCTYPE VTKFile [<!ENTITY a "b">]>'),
         r"d\.vti: the file has a DOCTYPE declaration; load refuses them \(VTK writes none, and "

@@ -56,9 +56,9 @@ CASES = {
         lambda: VectorField(Z, spacing=np.nan),
         r"spacing must be finite; got \[nan, nan, nan\]",
     ),
-    "spacing extent": (
+    "spacing huge": (
         lambda: VectorField(Z, spacing=1e308),
-        r"spacing \[1e\+308, .*\] gives an infinite extent",
+        r"spacing must be between 1e-300 and 1e\+300 on every axis .*; got \[1e\+308, ",
     ),
     "origin finite": (
         lambda: VectorField(Z, origin=(0, np.inf, 0)),
@@ -320,12 +320,41 @@ CASES = {
         r"background must be None, a colour name, or 3-4 floats in \[0, 1\]; got \(0, 0, 2\)",
     ),
     "points shape": (
-        lambda: check_points(np.zeros(3)),
+        lambda: check_points(np.zeros(3), FIELD),
         r"points must have shape \(N, 3\) in world \(x, y, z\); got \(3,\)",
     ),
     "points finite": (
-        lambda: check_points([[0, 0, 0], [np.nan, 0, 0]]),
+        lambda: check_points([[0, 0, 0], [np.nan, 0, 0]], FIELD),
         r"points must be finite; got 1 of 2 points with NaN or Inf \(first: row 1\)",
+    ),
+    "points far": (
+        lambda: check_points([[0, 0, 0], [3e6, 0, 0]], FIELD),
+        r"points must lie within 1e\+06 times the field's largest extent \(2\) of its centre; "
+        r"row 1 is 1.5e\+06 extents away",
+    ),
+    "points type": (
+        lambda: check_points("abc", FIELD),
+        r"points must be an \(N, 3\) array of real numbers; got 'abc'",
+    ),
+    "early termination tiny": (
+        lambda: resolve_render(FIELD, early_termination=1e-40),
+        r"early_termination must be >= 1e-06; got 1e-40",
+    ),
+    "spacing range": (
+        lambda: VectorField(Z, spacing=(1, 1e-301, 1)),
+        r"spacing must be between 1e-300 and 1e\+300 on every axis .*; got \[1.0, 1e-301, 1.0\]",
+    ),
+    "origin complex": (
+        lambda: VectorField(Z, origin=(1j, 0, 0)),
+        r"origin must be 3 real numbers; got complex values",
+    ),
+    "importance beyond float64": (
+        lambda: resolve_render(
+            VectorField(lic3d.datasets.tornado((6, 6, 6)).data.astype(float) * 1e300),
+            importance="lambda2",
+        ),
+        r"importance='lambda2' of this field is of order .* \* 2\*\*\d+ .*beyond the float64 "
+        r"range: rescale the velocities or the spacing, or pass the feature as an array",
     ),
     "renderer size": (
         lambda: lic3d.Renderer(size=(8, -1)),

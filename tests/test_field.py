@@ -86,7 +86,7 @@ def test_data_errors(data, match):
         ({"spacing": (1, -1, 1)}, r"spacing must be > 0 on every axis; got \[1.0, -1.0, 1.0\]"),
         ({"spacing": (1, 1)}, r"spacing must be 3 real numbers \(x, y, z\); got shape \(2,\)"),
         ({"spacing": np.nan}, "spacing must be finite"),
-        ({"spacing": 1e308}, "infinite extent"),
+        ({"spacing": 1e308}, "spacing must be between 1e-300 and 1e\\+300"),
         ({"origin": (0, np.inf, 0)}, "origin must be finite"),
         ({"origin": "here"}, "origin must be 3 real numbers"),
     ],

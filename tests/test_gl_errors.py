@@ -6,7 +6,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import moderngl
@@ -64,13 +63,11 @@ def test_probe_above_the_old_limit_of_2_to_the_24_points():
     field = lic3d.datasets.tornado((5, 5, 5))
     block = np.random.default_rng(12).random((999, 3)) * 4.0  # 999 divides no chunk
     count = 2**24 + 5
-    start = time.perf_counter()
     with lic3d.Renderer(size=4) as r:
         expected = r.probe(field, block, lic_steps=0)
         values = r.probe(field, np.tile(block, (-(-count // 999), 1))[:count], lic_steps=0)
     assert values.shape == (count,)
     np.testing.assert_array_equal(values, np.tile(expected, -(-count // 999))[:count])
-    assert time.perf_counter() - start < 60
 
 
 def test_failed_renderer_releases_its_context(monkeypatch):

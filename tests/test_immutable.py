@@ -167,3 +167,28 @@ def test_kernel_weights_are_read_only():
     lic = lic3d.options.resolve_lic(lic3d.VectorField(np.zeros((2, 2, 2, 3))), lic_steps=4)
     with pytest.raises(ValueError, match="read-only"):
         lic.weights[0] = 1.0
+
+
+def _refuses_writes(array) -> None:
+    with pytest.raises(ValueError, match="read-only"):
+        array[...] = 0
+    with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
+        array.flags.writeable = True
+
+
+@pytest.mark.parametrize("how", ["new", "copy", "deepcopy", "pickle"])
+def test_vector_field_and_camera_arrays_cannot_be_made_writable(how):
+    """The field texture is cached by uid and the camera's basis is derived once: neither
+    array may change, not even through flags.writeable = True, in copies either."""
+    field = lic3d.VectorField(np.ones((2, 2, 2, 3)))
+    cam = lic3d.Camera((0.0, -5.0, 1.0), (0.0, 0.0, 0.0))
+    clone = {
+        "new": lambda x: x,
+        "copy": copy.copy,
+        "deepcopy": copy.deepcopy,
+        "pickle": lambda x: pickle.loads(pickle.dumps(x)),
+    }[how]
+    field, cam = clone(field), clone(cam)
+    _refuses_writes(field.data)
+    for name in ("position", "focal_point", "view_up"):
+        _refuses_writes(getattr(cam, name))

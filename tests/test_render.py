@@ -233,7 +233,7 @@ def test_montage_lays_out_frames():
         ({"ray_step": 0}, "ray_step must be > 0"),
         ({"ray_step": 1e-9}, "ray_step must be >= .* samples along its diagonal.*; got 1e-09$"),
         ({"noise_scale": 2e-6}, r"ray_step must be >= .*; got 2e-06 \(noise_scale, the default"),
-        ({"early_termination": 0}, "early_termination must be > 0"),
+        ({"early_termination": 0}, "early_termination must be >= 1e-06"),
         ({"early_termination": 1.5}, "early_termination must be <= 1"),
         ({"background": "no-such-colour"}, "background must be None, a colour name"),
         ({"background": (1, 2, 3)}, r"background must be None, a colour name, or 3-4 floats"),

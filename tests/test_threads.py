@@ -322,14 +322,15 @@ def test_feature_volume_from_threads_is_computed_once(monkeypatch):
 
     field = lic3d.datasets.tornado((10, 10, 10))
     calls = []
-    real = features.lambda2
+    real = features.scaled_criterion
 
-    def counting(f):
-        calls.append(1)
+    def counting(f, name):
+        if name == "lambda2":
+            calls.append(1)
         time.sleep(0.05)  # widen the window in which a second thread could start it too
-        return real(f)
+        return real(f, name)
 
-    monkeypatch.setattr(features, "lambda2", counting)
+    monkeypatch.setattr(features, "scaled_criterion", counting)
     results = _hammer(lambda me: importance.resolve_importance(field, "lambda2"))
     assert len(calls) == 1
     assert len({id(r) for r in results}) == 1

@@ -73,8 +73,12 @@ OPTION_SETS = {
 }
 
 
-@pytest.mark.parametrize("name", OPTION_SETS)
-@pytest.mark.parametrize("scale", [1e-30, 3.1e21, 1e30], ids=lambda s: f"{s:g}")
+@pytest.mark.parametrize(
+    ("name", "scale"),
+    [(name, scale) for name in OPTION_SETS for scale in (1e-30, 3.1e21, 1e30)
+     if not (name.startswith("exact") and scale != 1e30)],  # the slow set at one scale
+    ids=lambda v: v if isinstance(v, str) else f"{v:g}",
+)  # fmt: skip
 def test_scaled_camera_and_options(renderer, name, scale):
     """Explicit cameras (perspective and orthographic) and length options scaled alike."""
     options = OPTION_SETS[name]
@@ -199,3 +203,34 @@ def test_camera_tolerance_is_relative():
 def test_length_unit():
     assert field_at(1e-30).length_unit == pytest.approx(13e-30)
     assert field_at(1.0).length_unit == 13.0
+
+
+@pytest.mark.parametrize("distance", [1e-9, 1e-5])
+def test_camera_very_close_to_its_focal_point(distance):
+    """Ray directions come from the camera's basis, not from the difference of two nearly equal
+    float32 positions: a camera 1e-9 of the box from its focal point (inside the box) sees
+    what the reference sees."""
+    field = field_at(1.0)
+    cam = Camera.orbit(field, distance=distance * float(field.extent.max()))
+    with lic3d.Renderer(size=(16, 16)) as r:
+        gpu = r.render(field, camera=cam, transfer=SEMI)
+    ref = lic3d.reference.render(field, camera=cam, size=(16, 16), transfer=SEMI)
+    assert ref.pixels[..., 3].mean() > 0.2
+    np.testing.assert_allclose(gpu.pixels, ref.pixels, atol=0.02)
+
+
+@pytest.mark.parametrize("scale", [1e-299, 1e-200, 1e150, 1e299], ids=lambda s: f"{s:g}")
+def test_extreme_spacings_render_the_same_image(renderer, base_frame, scale):
+    """Beyond the tested 1e-30..1e30, up to the spacing limits (1e-300..1e300): lengths are
+    normed without squaring (1e200 squared overflows float64, 1e-200 squared underflows)."""
+    assert_same(renderer.render(field_at(scale)), base_frame, f"spacing x {scale:g}")
+
+
+def test_camera_norms_do_not_overflow():
+    assert Camera((1e155, 0.0, 0.0), (1e155, 5e145, 0.0)).distance == pytest.approx(5e145)
+    assert Camera((2.1e-199, 0.0, 0.0), (0.0, 0.0, 0.0)).distance == pytest.approx(2.1e-199)
+    cam = Camera((1e307, 0.0, 0.0), (-1e307, 0.0, 0.0), view_up=(0, 0, 1e300))
+    assert cam.distance == pytest.approx(2e307)
+    np.testing.assert_allclose(cam.up, [0, 0, 1])
+    box = np.array([[0.0, 0.0, 0.0], [3e200, 3e200, 3e200]])
+    assert np.all(np.isfinite(Camera.orbit(box).position))

@@ -46,16 +46,13 @@ def _refrozen(value):
 
 class FrozenDict(dict):
     """A dict that refuses changes (``TypeError``), for the parameters of a data object; it
-    compares, hashes by content like a tuple of items, and pickles as a FrozenDict."""
+    compares by content and pickles as a FrozenDict."""
 
     def _refuse(self, *args, **kwargs):
         raise TypeError(f"{type(self).__name__} is read-only")
 
     __setitem__ = __delitem__ = __ior__ = _refuse
     clear = pop = popitem = setdefault = update = _refuse
-
-    def __hash__(self) -> int:  # type: ignore[override]
-        return hash(tuple(sorted(self.items())))
 
     def __reduce__(self):
         return (type(self), (dict(self),))

@@ -79,6 +79,8 @@ def vector3(name: str, value: Any, *, positive_only: bool = False) -> np.ndarray
 
     Always a new array: an object that keeps it cannot be changed through the caller's array.
     """
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be 3 real numbers; got complex values {_show(value)}")
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -92,6 +94,16 @@ def vector3(name: str, value: Any, *, positive_only: bool = False) -> np.ndarray
     if positive_only and np.any(arr <= 0):
         raise ValueError(f"{name} must be > 0 on every axis; got {arr.tolist()}")
     return arr
+
+
+def norm(value, axis: int | None = None):
+    """Euclidean norm (over ``axis``, or of the whole array) without overflow or underflow of
+    the squares: lengths of any magnitude, 1e-200 or 1e200, give their true norm."""
+    v = np.asarray(value, dtype=np.float64)
+    top = np.max(np.abs(v), axis=axis, keepdims=True)
+    scale = np.where(top > 0.0, top, 1.0)
+    out = np.sqrt(np.sum((v / scale) ** 2, axis=axis, keepdims=True)) * top
+    return float(out.reshape(())) if axis is None else np.squeeze(out, axis=axis)
 
 
 def size2(name: str, value: Any, *, high: int = 16384) -> tuple[int, int]:

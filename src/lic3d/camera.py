@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from . import _validate
+from ._identity import frozen_array
 
 Projection = Literal["perspective", "orthographic"]
 #: position and focal point must be more than this fraction of their magnitude apart (float64
@@ -66,7 +67,7 @@ class Camera:
         fov = _validate.real("fov", self.fov, low=0.0, high=179.0, low_open=True)
         _validate.choice("projection", self.projection, ("perspective", "orthographic"))
         view = foc - pos
-        dist = float(np.linalg.norm(view))
+        dist = _validate.norm(view)
         magnitude = float(max(np.abs(pos).max(), np.abs(foc).max()))
         if not dist > RESOLUTION * magnitude:
             if dist == 0.0:
@@ -79,7 +80,7 @@ class Camera:
                 )
             raise ValueError(f"focal_point must differ from position; {reason}")
         forward = view / dist
-        up_norm = float(np.linalg.norm(up))
+        up_norm = _validate.norm(up)
         if up_norm == 0.0:
             raise ValueError("view_up must be a non-zero vector; got [0, 0, 0]")
         right = np.cross(forward, up / up_norm)
@@ -95,8 +96,10 @@ class Camera:
             scale = dist * math.tan(math.radians(fov) / 2.0)
         else:
             scale = _validate.positive("parallel_scale", scale)
-        for vector in (pos, foc, up, forward, right, true_up):
-            vector.flags.writeable = False  # the derived basis must stay true to them
+        # the derived basis must stay true to them: frozen for good (flags cannot undo it)
+        pos, foc, up, forward, right, true_up = (
+            frozen_array(v, copy=False) for v in (pos, foc, up, forward, right, true_up)
+        )
         for name, value in (
             ("position", pos),
             ("focal_point", foc),
@@ -106,6 +109,11 @@ class Camera:
         ):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "_basis", (forward, right, true_up, dist))
+
+    def __reduce__(self):
+        # copies and unpickled cameras are rebuilt (validated, frozen) from the parameters
+        params = (self.position, self.focal_point, self.view_up, self.fov, self.projection)
+        return (type(self), (*params, self.parallel_scale))
 
     # -- derived ----------------------------------------------------------------------------
     @property
@@ -159,8 +167,13 @@ class Camera:
             + (ndc_y * half_h)[..., None] * up
         )
         if self.projection == "perspective":
-            to_q = q - self.position
-            length = np.linalg.norm(to_q, axis=-1)
+            # q - position, from the basis: no cancellation when the eye is close to the plane
+            to_q = (
+                dist * forward
+                + (ndc_x * half_w)[..., None] * right
+                + (ndc_y * half_h)[..., None] * up
+            )
+            length = _validate.norm(to_q, axis=-1)
             return q, to_q / length[..., None], -length
         d = np.broadcast_to(forward, q.shape).copy()
         return q, d, np.full((height, width), -dist)
@@ -206,7 +219,7 @@ class Camera:
         el = math.radians(_validate.real("elevation", elevation, low=-90.0, high=90.0))
         fov = _validate.real("fov", fov, low=0.0, high=179.0, low_open=True)
         center = b.mean(axis=0)
-        radius = 0.5 * float(np.linalg.norm(b[1] - b[0]))
+        radius = 0.5 * _validate.norm(b[1] - b[0])
         if radius == 0.0:
             radius = 1.0
         if distance is None:
@@ -241,7 +254,7 @@ class Camera:
         """``(azimuth, elevation)`` in degrees of :meth:`orbit` for a camera in ``direction``
         from the centre."""
         d = _validate.vector3("direction", direction)
-        norm = float(np.linalg.norm(d))
+        norm = _validate.norm(d)
         if norm == 0.0:
             raise ValueError("direction must be a non-zero vector; got [0, 0, 0]")
         d = d / norm

@@ -97,7 +97,7 @@ def uniform(shape=(32, 32, 32), direction=(1.0, 0.0, 0.0), speed: float = 1.0) -
     """
     z, y, x, spacing, origin = _grid(shape)
     d = _validate.vector3("direction", direction)
-    norm = np.linalg.norm(d)
+    norm = _validate.norm(d)
     if norm == 0:
         raise ValueError("direction must be a non-zero vector; got [0, 0, 0]")
     speed = _validate.real("speed", speed, low=0.0)
@@ -118,9 +118,9 @@ def rotation(
     """
     z, y, x, spacing, origin = _grid(shape)
     a = _validate.vector3("axis", axis)
-    if np.linalg.norm(a) == 0:
+    if not np.any(a):
         raise ValueError("axis must be a non-zero vector; got [0, 0, 0]")
-    a = a / np.linalg.norm(a)
+    a = a / _validate.norm(a)
     c = _validate.vector3("center", center)
     rate = _validate.real("rate", rate)
     px, py, pz = np.broadcast_arrays(x - c[0], y - c[1], z - c[2])

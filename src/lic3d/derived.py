@@ -136,12 +136,12 @@ class LocalView:
     """The camera and the rays of a render, in box-local units (shaders/ray.glsl ``make_ray``).
 
     Pixel ``(x, y)`` (centres, y up) has the point ``q = focal + ndc_x half_right + ndc_y
-    half_up`` on the focal plane and the direction ``d = normalize(q - eye)`` (perspective) or
-    ``forward``; its ray is ``q + t d`` for ``t >= t_eye`` (the eye), clipped to the box.
+    half_up`` on the focal plane and the direction ``d = normalize(q - eye)`` (perspective, with
+    ``q - eye = eye_distance forward + ndc_x half_right + ndc_y half_up``) or ``forward``; its
+    ray is ``q + t d`` for ``t >= t_eye`` (the eye), clipped to the box.
     """
 
     focal: np.ndarray
-    eye: np.ndarray
     half_right: np.ndarray
     half_up: np.ndarray
     forward: np.ndarray
@@ -163,7 +163,6 @@ class LocalView:
         )
         return cls(
             focal=(cam.focal_point - origin) / unit,
-            eye=(cam.position - origin) / unit,
             half_right=cam.right * (half_w / unit),
             half_up=cam.up * (half_h / unit),
             forward=cam.forward,
@@ -181,7 +180,8 @@ class LocalView:
         ndc_x, ndc_y = (a.reshape(-1, 1) for a in np.meshgrid(x, y))
         q = self.focal + ndc_x * self.half_right + ndc_y * self.half_up
         if self.perspective:
-            to_q = q - self.eye
+            # q - eye from the view's vectors (no cancellation when the eye is close to q)
+            to_q = self.eye_distance * self.forward + ndc_x * self.half_right + ndc_y * self.half_up
             length = np.linalg.norm(to_q, axis=-1)
             return q, to_q / length[:, None], -length
         d = np.broadcast_to(self.forward, q.shape).copy()

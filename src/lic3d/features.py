@@ -32,7 +32,10 @@ Range
 -----
 The computation is scaled by powers of two (exact) so the float64 intermediates neither overflow
 nor underflow for any finite field; the float32 results saturate to ``+-inf`` where their
-magnitude exceeds the float32 range (about 3.4e38).
+magnitude exceeds the float32 range (about 3.4e38) and flush to 0 below about 1e-45 (in the
+field's units: lambda2 of unit speeds on cells of 1e30 length units is 1e-60).
+:func:`scaled_criterion` gives lambda2 and Q as a float64 array and a power of two, for any
+units; the renderer's importance volumes use it.
 """
 
 from __future__ import annotations
@@ -321,12 +324,32 @@ def _quadratic_per_slab(field, chunk_size, of_gradient) -> np.ndarray:
     power-of-two scaled gradient of each slab, scaled back by the square of that factor. J is
     handed over in a list that the criterion empties, so it can free J (9 float64 per node)
     before its own temporaries peak."""
+    out = _empty_output(field)
+    for k0, k1, values, exp in _scaled_slabs(field, chunk_size, of_gradient):
+        _store(out, k0, k1, values, exp)
+    return out
+
+
+def _scaled_slabs(field, chunk_size, of_gradient):
+    """``(k0, k1, values, exp)`` per slab: the criterion is ``values * 2**exp`` there (nothing
+    for a zero field)."""
     field = _check_field(field)
     layers = _layers(field, chunk_size)
     scaled = _Scaled(field, layers)
-    out = _empty_output(field)
     if scaled.amax == 0.0:
-        return out
+        return
     for k0, k1 in _slabs(field.shape[0], layers):
-        _store(out, k0, k1, of_gradient([scaled.gradient(k0, k1)]), 2 * scaled.j_exp)
-    return out
+        yield k0, k1, of_gradient([scaled.gradient(k0, k1)]), 2 * scaled.j_exp
+
+
+def scaled_criterion(field: VectorField, name: str) -> tuple[np.ndarray, int]:
+    """``(values, exp)`` with the criterion ``name`` ("lambda2" or "q") equal to
+    ``values * 2**exp``: float64 values of moderate size whatever the field's units (the true
+    criterion may lie beyond float64, e.g. for cells of 1e-200 length units)."""
+    of_gradient = {"lambda2": _lambda2_of_gradient, "q": _q_of_gradient}[name]
+    out = np.zeros(field.shape)
+    exp = 0
+    for k0, k1, values, slab_exp in _scaled_slabs(field, None, of_gradient):
+        out[k0:k1] = values
+        exp = slab_exp  # the same for every slab
+    return out, exp

@@ -39,13 +39,18 @@ from typing import Literal
 import numpy as np
 
 from . import _validate
-from ._identity import Identified
+from ._identity import Identified, frozen_array
 
 TextureFormat = Literal["rgba8", "rgba16f", "rgba32f"]
 TEXTURE_FORMATS: tuple[str, ...] = ("rgba8", "rgba16f", "rgba32f")
 # moderngl dtype for each format ("nu1" is normalised RGBA8; "u1" would be an integer texture
 # that float samplers read as zero).
 GL_DTYPES = {"rgba8": "nu1", "rgba16f": "f2", "rgba32f": "f4"}
+
+
+#: Node spacings a field may have, world units: any unit system fits (1e-30 to 1e30 are tested
+#: to render the same image), and float64 keeps lengths, camera distances and their ratios.
+SPACING_RANGE = (1e-300, 1e300)
 
 
 class NonFiniteWarning(RuntimeWarning):
@@ -64,7 +69,8 @@ class VectorField(Identified):
         Inf component are set to zero (no flow: the LIC trace stops there) and one
         :class:`NonFiniteWarning` reports how many.
     spacing : float or (3,) floats, default 1
-        Distance between nodes along x, y, z in world units; must be > 0.
+        Distance between nodes along x, y, z in world units, in [1e-300, 1e300] (any units:
+        only ratios of lengths matter to the image).
     origin : (3,) floats, default 0
         World position of node ``data[0, 0, 0]``, in ``(x, y, z)`` order.
 
@@ -102,14 +108,16 @@ class VectorField(Identified):
                 NonFiniteWarning,
                 stacklevel=2,
             )
-        arr.flags.writeable = False
-        self._data = arr
+        self._data = frozen_array(arr, copy=False)  # ours alone: frozen for good
         self._spacing = _validate.vector3("spacing", spacing, positive_only=True)
         self._origin = _validate.vector3("origin", origin)
-        with np.errstate(over="ignore"):
-            finite_extent = np.all(np.isfinite(self.extent))
-        if not finite_extent:
-            raise ValueError(f"spacing {self._spacing.tolist()} gives an infinite extent")
+        lo, hi = SPACING_RANGE
+        if np.any(self._spacing < lo) or np.any(self._spacing > hi):
+            raise ValueError(
+                f"spacing must be between {lo:g} and {hi:g} on every axis (lengths, the camera "
+                f"distances derived from them and their ratios must stay representable in "
+                f"float64); got {self._spacing.tolist()}"
+            )
         self.n_nonfinite = n_bad
         self._new_uid()
         self._max_magnitude: float | None = None

@@ -14,6 +14,7 @@ however huge or tiny, fit a float texture; ``value_range`` stays in the true uni
 from __future__ import annotations
 
 import hashlib
+import math
 import threading
 import weakref
 from collections import OrderedDict
@@ -106,18 +107,26 @@ def _feature(field: VectorField, name: str) -> Importance:
 
 
 def _compute_feature(field: VectorField, name: str) -> Importance:
-    """The feature on a copy scaled to unit speed and unit spacing: both scale as (v / h)^2,
-    which would overflow float32 for fields of huge speeds or tiny cells."""
+    """-lambda2 or Q, from values scaled by a power of two (they go as (v / h)^2, which
+    overflows or underflows for huge speeds or tiny cells); the true values must be float64."""
     from . import features
 
-    h = float(np.min(field.spacing))
-    vmax = field.velocity_scale
-    unit_field = VectorField(field.data / np.float32(vmax), spacing=field.spacing / h)
+    values, exp = features.scaled_criterion(field, name)
     if name == "lambda2":
-        values = -features.lambda2(unit_field).astype(np.float64)  # positive in vortices
-    else:
-        values = features.q_criterion(unit_field).astype(np.float64)
-    return _normalised(name, values, (vmax / h) ** 2, (name, field.uid), True)
+        values = -values  # positive in vortices
+    top = float(np.max(np.abs(values), initial=0.0))
+    try:
+        unit = math.ldexp(1.0, exp)
+        finite = top == 0.0 or 0.0 < top * unit < math.inf
+    except OverflowError:
+        finite = False
+    if not finite:
+        raise ValueError(
+            f"importance={name!r} of this field is of order {top:.3g} * 2**{exp} (velocity over "
+            f"length, squared, in its units), beyond the float64 range: rescale the velocities or "
+            f"the spacing, or pass the feature as an array"
+        )
+    return _normalised(name, values, unit, (name, field.uid), True)
 
 
 def resolve_importance(field: VectorField, importance) -> Importance:

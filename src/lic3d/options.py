@@ -42,6 +42,9 @@ MAX_RAY_SAMPLES = 100_000
 MAX_LIC_STEPS = 4096
 #: Speeds at or below this fraction of vmax count as zero: the LIC trace stops there.
 MIN_SPEED = 1e-6
+#: Smallest ``early_termination`` (smaller thresholds are the same image and would be float32
+#: denormals on the GPU, which flush to zero).
+MIN_EARLY_TERMINATION = 1e-6
 #: ``noise_scale``, ``lic_step`` and ``ray_step`` must lie within these multiples of the field's
 #: largest extent. The GPU works in float32 box-local coordinates (the largest side is 1, see
 #: :attr:`lic3d.VectorField.length_unit`), which resolve about 6e-8 of the box: a step of 1e-6
@@ -204,9 +207,16 @@ def field_length(name: str, value, field: VectorField) -> float:
     return value
 
 
-def check_points(points) -> np.ndarray:
-    """Validate world points for a probe: finite, shape (N, 3); returns float64."""
-    pts = np.asarray(points, dtype=np.float64)
+def check_points(points, field: VectorField) -> np.ndarray:
+    """Validate world points for a probe: finite, shape (N, 3), within ``LENGTH_RANGE[1]``
+    (1e6) times the field's largest extent of its box (float32 box-local coordinates hold no
+    farther point); returns float64."""
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"points must be an (N, 3) array of real numbers; got {_validate._show(points)}"
+        ) from None
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points must have shape (N, 3) in world (x, y, z); got {pts.shape}")
     bad = ~np.all(np.isfinite(pts), axis=1)
@@ -215,6 +225,16 @@ def check_points(points) -> np.ndarray:
             f"points must be finite; got {int(bad.sum())} of {len(pts)} points with NaN or Inf "
             f"(first: row {int(np.argmax(bad))})"
         )
+    if len(pts):
+        away = np.max(np.abs(pts - field.center), axis=1) / field.length_unit
+        far = away > LENGTH_RANGE[1]
+        if far.any():
+            row = int(np.argmax(far))
+            raise ValueError(
+                f"points must lie within {LENGTH_RANGE[1]:g} times the field's largest extent "
+                f"({field.length_unit:.3g}) of its centre; row {row} is {away[row]:.3g} extents "
+                f"away"
+            )
     return pts
 
 
@@ -280,7 +300,7 @@ class RenderOptions:
 
     def max_samples(self, field: VectorField) -> int:
         """Upper bound on samples along one ray through the field's box."""
-        return math.ceil(float(np.linalg.norm(field.extent)) / self.ray_step) + 2
+        return math.ceil(_validate.norm(field.extent) / self.ray_step) + 2
 
 
 def _default_transfer(colormap) -> TransferFunction:
@@ -332,7 +352,7 @@ def resolve_render(
     jitter : bool, default True
         Offset each ray's first sample by a fixed per-pixel random fraction of the ray step
         (paper sec. 6.2), which turns wood-grain sampling artefacts into fine noise.
-    early_termination : float in (0, 1], default 0.99
+    early_termination : float in [1e-6, 1], default 0.99
         Stop a ray once its accumulated opacity reaches this value; 1 disables.
     counters : bool, default False
         Count ray samples, LIC evaluations, LIC steps and empty-space work into
@@ -360,13 +380,14 @@ def resolve_render(
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
+    check_keywords("lic3d.options.resolve_render", lic_options, RENDER_KEYWORDS)
     lic = resolve_lic(field, **lic_options)
     if camera is None:
         camera = Camera.orbit(field)
     elif not isinstance(camera, Camera):
         raise ValueError(f"camera must be a lic3d.Camera; got {type(camera).__name__}")
     step = lic.noise_scale if ray_step is None else _validate.positive("ray_step", ray_step)
-    diagonal = float(np.linalg.norm(field.extent))
+    diagonal = _validate.norm(field.extent)
     if diagonal / step > MAX_RAY_SAMPLES:
         hint = "" if ray_step is not None else " (noise_scale, the default: pass a larger one)"
         raise ValueError(
@@ -384,7 +405,9 @@ def resolve_render(
         )
     elif colormap is not None:
         raise ValueError("give either transfer or colormap, not both (colormap is a shortcut)")
-    ert = _validate.real("early_termination", early_termination, low=0.0, high=1.0, low_open=True)
+    ert = _validate.real(
+        "early_termination", early_termination, low=MIN_EARLY_TERMINATION, high=1.0
+    )
     if not isinstance(jitter, bool):
         raise ValueError(f"jitter must be True or False; got {jitter!r}")
     if not isinstance(counters, bool):

@@ -311,8 +311,8 @@ class Renderer:
 
         def nodes(start: int, stop: int) -> np.ndarray:  # node i = (x, y, z) in C order
             i = np.arange(start, stop)
-            xyz = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)])
-            return (xyz * spacing + origin - origin) / unit  # as probe() of the world nodes
+            world = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)]) * spacing + origin
+            return (world - origin) / unit  # the same rounding as probe() of the world nodes
 
         rho = self._evaluate(field, lic, nz * ny * nx, nodes, trace=False)
         return rho[:, 0].astype(np.float64).reshape(field.shape)
@@ -338,7 +338,7 @@ class Renderer:
 
     def _at_points(self, field: VectorField, lic, points, *, trace: bool) -> np.ndarray:
         """The probe pass at world ``points`` (N, 3): float32 (N, 1 or 4), box-local units."""
-        pts = check_points(points)
+        pts = check_points(points, field)
         origin, unit = field.origin, field.length_unit
         return self._evaluate(
             field, lic, len(pts), lambda a, b: (pts[a:b] - origin) / unit, trace=trace

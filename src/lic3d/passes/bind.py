@@ -59,7 +59,6 @@ def ray_uniforms(
     program.texture("u_jitter", resources.jitter)
     program.set("u_viewport", (float(width), float(height)))
     program.set("u_focal", tuple(view.focal))
-    program.set("u_eye", tuple(view.eye))
     program.set("u_half_right", tuple(view.half_right))
     program.set("u_half_up", tuple(view.half_up))
     program.set("u_forward", tuple(view.forward))

@@ -133,7 +133,7 @@ def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool 
     if gradient:
         lic = lic.with_gradient()
     scene = Scene(field, lic)
-    local = scene.local.to_local(check_points(points))
+    local = scene.local.to_local(check_points(points, field))
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 

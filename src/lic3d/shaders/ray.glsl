@@ -14,7 +14,6 @@ uniform vec2 u_viewport;      // image size in pixels
 uniform vec3 u_focal;         // focal point (local)
 uniform vec3 u_half_right;    // right * half width of the view in the focal plane
 uniform vec3 u_half_up;       // up * half height
-uniform vec3 u_eye;           // camera position (local)
 uniform vec3 u_forward;       // unit view direction
 uniform float u_eye_distance; // |focal - eye|
 uniform float u_ray_step;     // local units
@@ -44,7 +43,9 @@ Ray make_ray() {
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     r.q = u_focal + ndc.x * u_half_right + ndc.y * u_half_up;
 #ifdef PERSPECTIVE
-    vec3 to_q = r.q - u_eye;
+    // q - eye from the view's vectors, not from the two positions: no cancellation when the
+    // eye is close to the focal plane (a camera 1e-9 of the box from its focal point)
+    vec3 to_q = u_eye_distance * u_forward + ndc.x * u_half_right + ndc.y * u_half_up;
     float t_eye = -length(to_q);
     r.d = to_q / -t_eye;
 #else

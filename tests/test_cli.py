@@ -284,6 +284,10 @@ def test_help_returns_zero(capsys):
         (["--elevation", "91"], "--elevation must be <= 90; got 91"),
         (["--fov", "0"], "--fov must be > 0; got 0"),
         (["--distance", "0"], "--distance must be > 0; got 0"),
+        (["--distance=-1e-300"], "--distance must be > 0; got -1e-300"),
+        (["--distance", "inf"], "--distance must be finite; got inf"),
+        (["--fov", "inf"], "--fov must be finite; got inf"),
+        (["--elevation", "-91"], "--elevation must be >= -90; got -91"),
         (["--colormap", "nope"], "--colormap must be one of magma"),
         (
             ["--background", "nope"],
@@ -318,6 +322,109 @@ def test_field_dependent_limits_name_the_option(tmp_path, capsys):
     assert line.startswith("lic3d: error: --ray-step must be >= "), line
     assert line.endswith("(--noise-scale, the default: pass a larger one)"), line
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--spacing", "1e-20", "--distance", "5e-19"],
+        ["--distance", "5e-19", "--fov", "1e-300", "--orthographic"],
+        ["--distance", "1e300", "--orthographic"],
+    ],
+)
+def test_only_field_free_options_are_checked_before_loading(tmp_path, capsys, monkeypatch, args):
+    """A --distance or --fov that is fine for some field is not judged against a unit box."""
+
+    def load(args):
+        raise ValueError("reached the loading")
+
+    monkeypatch.setattr(cli, "_load_field", load)
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "x.png"), *args]) == 2
+    assert _one_error_line(capsys) == "lic3d: error: reached the loading"
+
+
+def test_camera_is_built_from_the_loaded_field(tmp_path, capsys):
+    """As in the API (Camera.orbit(field, distance=5e-19)): the distance is the field's."""
+    path = tmp_path / "small.npy"
+    np.save(path, lic3d.datasets.tornado((6, 6, 6)).data)
+    out = tmp_path / "x.png"
+    argv = ["render", str(path), "--out", str(out), "--size", "8", "--lic-steps", "2", "-q"]
+    assert cli.main([*argv, "--spacing", "1e-20", "--distance", "5e-19"]) == 0, capsys.readouterr()
+    with Image.open(out) as image:
+        assert image.size == (8, 8)
+
+
+TINY_CAMERA = "(--azimuth 30, --elevation 20, --distance 5, --fov 30)"
+
+
+@pytest.mark.parametrize(
+    ("args", "message", "expected"),
+    [
+        (
+            [],
+            "distance must be finite; got inf",
+            "--distance must be finite; got inf (the default: the distance that frames the field "
+            "in the --fov of 30 degrees)",
+        ),
+        (
+            ["--distance", "5"],
+            "view_up [0.0, 0.0, 1.0] is parallel to the view direction [0.0, 0.0, 0.0]; choose a "
+            "view_up perpendicular to focal_point - position",
+            f"cannot place the camera {TINY_CAMERA}: view_up [0.0, 0.0, 1.0] is parallel to the "
+            "view direction [0.0, 0.0, 0.0]; choose a view_up perpendicular to focal_point - "
+            "position",
+        ),
+        (
+            ["--distance", "5"],
+            "focal_point must differ from position; both are [0.5, 0.5, 0.5]",
+            f"cannot place the camera {TINY_CAMERA}: focal_point must differ from position; "
+            "both are [0.5, 0.5, 0.5]",
+        ),
+        (
+            ["--distance", "5", "--orthographic"],
+            "parallel_scale must be > 0; got 0",
+            "cannot place the camera (--azimuth 30, --elevation 20, --distance 5, --fov 30, "
+            "--orthographic): parallel_scale must be > 0; got 0",
+        ),
+    ],
+)
+def test_camera_errors_name_options_and_invent_none(
+    tmp_path, capsys, monkeypatch, args, message, expected
+):
+    """A message that starts with a keyword an option sets gets the option's name; any other
+    camera message is the library's, after the options it came from."""
+
+    def orbit(field, **kwargs):
+        raise ValueError(message)
+
+    monkeypatch.setattr(lic3d.Camera, "orbit", orbit)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), *args]) == 2
+    assert _one_error_line(capsys) == f"lic3d: error: {expected}"
+
+
+@pytest.mark.parametrize(
+    ("message", "expected"),
+    [
+        (
+            "lic_step must be between 1 and 2 world units; got 3 (noise_scale, the default)",
+            "--lic-step must be between 1 and 2 world units; got 3 (--noise-scale, the default)",
+        ),
+        ("interpolation must be one of 'hardware', 'exact'", None),
+        ("the distance between samples is too small", None),
+        ("a narrow fov is prose here, not a keyword", None),
+    ],
+)
+def test_render_errors_are_the_librarys_with_option_names(
+    tmp_path, capsys, monkeypatch, message, expected
+):
+    """Keywords that options set become the options; any other message passes unchanged."""
+
+    def render(self, field, **options):
+        raise ValueError(message)
+
+    monkeypatch.setattr(lic3d.Renderer, "render", render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png")]) == 2
+    assert _one_error_line(capsys) == f"lic3d: error: {expected or message}"
 
 
 # -- progress --------------------------------------------------------------------------------------

@@ -458,6 +458,17 @@ CASES = {
         lambda: cli._check_output(f"{lic3d.__file__}/x.png", "black"),
         r"--out directory '.*__init__.py' is not a directory",
     ),
+    # the command line: the camera, once the field is loaded
+    "cli camera refused": (
+        lambda: cli._camera(_cli_args(), [[0, 0, 0], [1, 1, -1]]),
+        r"cannot place the camera \(--azimuth 30, --elevation 20, default --distance, --fov 30\): "
+        r"field_or_bounds must be a VectorField or",
+    ),
+    "cli camera default distance": (
+        lambda: cli._camera(_cli_args("--fov", "1e-300"), [[0, 0, 0], [1e10, 1e10, 1e10]]),
+        r"^--distance must be .* \(the default: the distance that frames the field in the --fov "
+        r"of 1e-300 degrees\)$",
+    ),
 }
 
 

@@ -2,7 +2,9 @@
 
 Every error is one line on stderr, ``lic3d: error: ...``, and exit status 2 (130 for Ctrl-C);
 ``--traceback`` or the environment variable ``LIC3D_TRACEBACK=1`` prints the traceback instead.
-The output path and the numeric options are checked before anything is loaded or rendered.
+The output path and what does not depend on the field (types, signs, unit-free ranges) are
+checked before anything is loaded; the camera and the lengths, whose limits are relative to the
+field, once it is loaded, before anything is rendered.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ import traceback
 from pathlib import Path
 
 import moderngl
-import numpy as np
 
 from . import _validate, datasets, io, noise, transfer
 from .camera import Camera
@@ -28,7 +29,7 @@ from .gpu import ShaderCompileError
 from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
-from .options import INTEGRATORS, resolve_background, resolve_lic
+from .options import INTEGRATORS, MAX_LIC_STEPS, resolve_background, resolve_render
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
@@ -169,57 +170,57 @@ def _parser() -> _Parser:
     return parser
 
 
-#: keyword names of the library -> the options that set them (in the library's messages)
+#: keyword names of the library -> the options that set them. A name with an underscore is an
+#: identifier wherever it appears in a message; a plain word only as the message's first word
+#: (``distance must be > 0``), since elsewhere it may be prose.
 _OPTIONS = {
     "lic_steps": "--lic-steps",
     "lic_step": "--lic-step",
     "noise_scale": "--noise-scale",
     "ray_step": "--ray-step",
+    "distance": "--distance",
+    "fov": "--fov",
+    "azimuth": "--azimuth",
+    "elevation": "--elevation",
+    "colormap": "--colormap",
+    "size": "--size",
 }
-_KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")\b")
+_IDENTIFIER = re.compile(r"\b(" + "|".join(k for k in _OPTIONS if "_" in k) + r")\b")
+_FIRST_WORD = re.compile(r"^(" + "|".join(k for k in _OPTIONS if "_" not in k) + r")\b")
 
 
 def _as_options(message: str) -> str:
-    """The library's message with its keyword names replaced by the options that set them."""
-    return _KEYWORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+    """The library's message with the keywords that options set replaced by those options.
 
-
-def _option_error(exc: ValueError) -> ValueError:
-    """A camera, colormap or LIC ValueError (its message starts with the keyword) -> --keyword."""
-    message = str(exc)
-    return ValueError(
-        _as_options(message) if message.startswith(tuple(_OPTIONS)) else "--" + message
-    )
+    Nothing else changes: a message naming no such keyword passes as it is.
+    """
+    message = _FIRST_WORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+    return _IDENTIFIER.sub(lambda m: _OPTIONS[m.group(1)], message)
 
 
 def _check_options(args) -> None:
-    """Check the options before anything is loaded, with the library's checks where they exist.
-
-    The camera and LIC checks run on a stand-in field; the limits that depend on the field
-    (the lengths relative to its extent) come with the render, named by option too
-    (:func:`_as_options`).
+    """Check, before anything is loaded, what does not depend on the field: types, signs and the
+    unit-free ranges (--size, --shape, --elevation, --fov, --lic-steps), the colormap and the
+    background. Lengths (--distance, --lic-step, --noise-scale, --ray-step) are only checked to
+    be finite and > 0 here: their limits are relative to the field, and :func:`_camera` and
+    :func:`_check_lengths` judge them once it is loaded.
     """
     if args.source in DATASETS:
         _validate.integer("--shape", args.shape, low=2, high=4096)  # as lic3d.datasets
         _validate.real("--time", args.time)
     _validate.size2("--size", args.size)
+    _validate.real("--azimuth", args.azimuth)
+    _validate.real("--elevation", args.elevation, low=-90.0, high=90.0)  # as Camera.orbit
+    _validate.real("--fov", args.fov, low=0.0, high=179.0, low_open=True)  # as Camera
+    if args.lic_steps is not None:
+        _validate.integer("--lic-steps", args.lic_steps, low=0, high=MAX_LIC_STEPS)
+    for name in ("distance", "noise_scale", "lic_step", "ray_step"):
+        if getattr(args, name) is not None:
+            _validate.positive("--" + name.replace("_", "-"), getattr(args, name))
     try:
-        Camera.orbit(
-            [[0, 0, 0], [1, 1, 1]],
-            azimuth=args.azimuth,
-            elevation=args.elevation,
-            distance=args.distance,
-            fov=args.fov,
-        )
-        if args.lic_steps is not None:
-            resolve_lic(VectorField(np.zeros((2, 2, 2, 3), np.float32)), lic_steps=args.lic_steps)
-        # lengths: > 0 here; their limits relative to the field's extent come with the render
-        for name in ("noise_scale", "lic_step", "ray_step"):
-            if getattr(args, name) is not None:
-                _validate.positive(name, getattr(args, name))
         transfer.colormap(args.colormap)
     except ValueError as exc:
-        raise _option_error(exc) from None
+        raise ValueError(_as_options(str(exc))) from None
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -228,6 +229,39 @@ def _check_options(args) -> None:
                 f"--background must be 'none', a colour name such as 'black' or '#rrggbb'; "
                 f"got {args.background!r}"
             ) from None
+
+
+def _camera(args, field: VectorField) -> Camera:
+    """The camera of the options, around the loaded field.
+
+    A refusal that names a keyword an option sets is reported with the option's name (saying so
+    when the value was the default); any other is the library's message after the options the
+    camera was built from.
+    """
+    try:
+        return Camera.orbit(
+            field,
+            azimuth=args.azimuth,
+            elevation=args.elevation,
+            distance=args.distance,
+            fov=args.fov,
+            projection="orthographic" if args.orthographic else "perspective",
+        )
+    except ValueError as exc:
+        message = str(exc)
+        if _FIRST_WORD.match(message):
+            if message.startswith("distance") and args.distance is None:
+                message += (
+                    f" (the default: the distance that frames the field in the --fov of "
+                    f"{args.fov:g} degrees)"
+                )
+            raise ValueError(_as_options(message)) from None
+        distance = (
+            "default --distance" if args.distance is None else f"--distance {args.distance:g}"
+        )
+        given = f"--azimuth {args.azimuth:g}, --elevation {args.elevation:g}, {distance}, "
+        given += f"--fov {args.fov:g}" + (", --orthographic" if args.orthographic else "")
+        raise ValueError(f"cannot place the camera ({given}): {message}") from None
 
 
 def _check_output(out: str, background: str) -> None:
@@ -281,27 +315,37 @@ def _load_field(args) -> VectorField:
     return io.load(path, array=args.array, spacing=args.spacing, origin=args.origin)
 
 
+def _check_lengths(args, field: VectorField, camera: Camera, template) -> None:
+    """Check the LIC and ray lengths against the loaded field, before the feature volume, the
+    GL context and the render (the library's checks, with the options' names)."""
+    try:
+        resolve_render(field, camera=camera, ray_step=args.ray_step, noise=template, **_lic(args))
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from None
+
+
+def _lic(args) -> dict:
+    """The LIC keywords the options give (those not given keep the library's defaults)."""
+    options = {
+        "lic_steps": args.lic_steps,
+        "lic_step": args.lic_step,
+        "noise_scale": args.noise_scale,
+    }
+    return {k: v for k, v in options.items() if v is not None}
+
+
 def _render(args) -> int:
     from .renderer import Renderer
 
     _check_options(args)
     _check_output(args.out, args.background)
     field = _load_field(args)
-    camera = Camera.orbit(
-        field,
-        azimuth=args.azimuth,
-        elevation=args.elevation,
-        distance=args.distance,
-        fov=args.fov,
-        projection="orthographic" if args.orthographic else "perspective",
-    )
-    options = {
-        "lic_steps": args.lic_steps,
-        "lic_step": args.lic_step,
-        "noise_scale": args.noise_scale,
-        "ray_step": args.ray_step,
-    }
-    options = {k: v for k, v in options.items() if v is not None}
+    camera = _camera(args, field)
+    template = noise.dense() if args.noise == "dense" else noise.sparse()
+    _check_lengths(args, field, camera, template)
+    options = _lic(args)
+    if args.ray_step is not None:
+        options["ray_step"] = args.ray_step
     background = None if args.background.lower() == "none" else args.background
     show = not args.quiet and sys.stderr.isatty()
     shown = False
@@ -326,13 +370,13 @@ def _render(args) -> int:
                 texture_format=args.texture_format,
                 colormap=args.colormap,
                 background=background,
-                noise=noise.dense() if args.noise == "dense" else noise.sparse(),
+                noise=template,
                 importance=args.importance,
                 lighting=args.lighting,
                 progress=progress if show else None,
                 **options,
             )
-    except ValueError as exc:  # a limit that depends on the field, e.g. the ray step
+    except ValueError as exc:  # a limit of the GL driver, say (--size)
         raise ValueError(_as_options(str(exc))) from exc
     finally:
         if shown:  # end the progress line, also before an error message

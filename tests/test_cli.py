@@ -427,6 +427,17 @@ def test_render_errors_are_the_librarys_with_option_names(
     assert _one_error_line(capsys) == f"lic3d: error: {expected or message}"
 
 
+# -- the source -----------------------------------------------------------------------------------
+def test_missing_source_file_is_the_os_error(tmp_path, capsys):
+    """io.load's FileNotFoundError names the file: no second, earlier check with its own words."""
+    path = tmp_path / "missing.npy"
+    assert cli.main(["render", str(path), "--out", str(tmp_path / "x.png")]) == 2
+    assert (
+        _one_error_line(capsys)
+        == f"lic3d: error: [Errno 2] No such file or directory: {str(path)!r}"
+    )
+
+
 # -- progress --------------------------------------------------------------------------------------
 def test_progress_on_a_tty_and_errors_after_it(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)

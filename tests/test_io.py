@@ -1230,4 +1230,4 @@ def test_cli_render_vti(tmp_path, capsys):
     assert cli.main(["render", "f.vtu", "--out", str(out)]) == 2
     assert "or a .npy, .npz, .vti, .vtk file; got 'f.vtu'" in capsys.readouterr().err
     assert cli.main(["render", str(tmp_path / "missing.vtk"), "--out", str(out)]) == 2
-    assert "does not exist" in capsys.readouterr().err
+    assert "No such file or directory" in capsys.readouterr().err

@@ -150,7 +150,7 @@ def test_cli_render_npy_and_errors(tmp_path, capsys):
     assert cli.main(["render", "nothing", "--out", str(out)]) == 2
     assert "source must be one of tornado" in capsys.readouterr().err
     assert cli.main(["render", str(tmp_path / "missing.npy"), "--out", str(out)]) == 2
-    assert "does not exist" in capsys.readouterr().err
+    assert "No such file or directory" in capsys.readouterr().err
     assert cli.main(["render", "tornado", "--out", str(out), "--lic-steps", "-1"]) == 2
     assert "--lic-steps must be" in capsys.readouterr().err
     assert cli.main(["render", "tornado", "--out", str(out), "--size", "0x"]) == 2

@@ -310,8 +310,6 @@ def _load_field(args) -> VectorField:
             f"source must be one of {', '.join(DATASETS)} or a {', '.join(io.SUFFIXES)} file; "
             f"got {args.source!r}"
         )
-    if not path.exists():
-        raise ValueError(f"source file {str(path)!r} does not exist")
     return io.load(path, array=args.array, spacing=args.spacing, origin=args.origin)
 
 

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import moderngl
@@ -324,6 +326,16 @@ def test_field_dependent_limits_name_the_option(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def _render_options() -> set[str]:
+    """Every option string of ``lic3d render`` (and the top-level parser)."""
+    parser = cli._parser()
+    options = set()
+    for p in (parser, parser.commands["render"]):
+        for action in p._actions:
+            options.update(action.option_strings)
+    return options
+
+
 @pytest.mark.parametrize(
     "args",
     [
@@ -352,6 +364,27 @@ def test_camera_is_built_from_the_loaded_field(tmp_path, capsys):
     assert cli.main([*argv, "--spacing", "1e-20", "--distance", "5e-19"]) == 0, capsys.readouterr()
     with Image.open(out) as image:
         assert image.size == (8, 8)
+
+
+@pytest.mark.filterwarnings("default")
+@pytest.mark.parametrize(
+    "args",
+    [["--fov", "1e-300"], ["--orthographic", "--distance", "1e300"], ["--spacing", "1e200"]],
+)
+def test_extreme_cameras_give_lines_naming_real_options(tmp_path, capsys, args):
+    """Whatever the library makes of an extreme camera, stderr is lines of ``lic3d: ...`` and
+    every --option they name is one of the command's."""
+    path = tmp_path / "small.npy"
+    np.save(path, lic3d.datasets.tornado((6, 6, 6)).data)
+    argv = ["render", str(path), "--out", str(tmp_path / "x.png"), "--size", "8", "-q", *args]
+    status = cli.main([*argv, "--lic-steps", "2"])
+    out, err = capsys.readouterr()
+    assert out == "" and "Traceback" not in err
+    lines = err.splitlines()
+    assert all(line.startswith("lic3d: ") for line in lines), err
+    assert (status == 2) == any(line.startswith("lic3d: error: ") for line in lines), err
+    named = set(re.findall(r"--[a-z][a-z_-]*", err))
+    assert named <= _render_options(), err
 
 
 TINY_CAMERA = "(--azimuth 30, --elevation 20, --distance 5, --fov 30)"
@@ -425,6 +458,73 @@ def test_render_errors_are_the_librarys_with_option_names(
     monkeypatch.setattr(lic3d.Renderer, "render", render)
     assert cli.main([*TINY, "--out", str(tmp_path / "x.png")]) == 2
     assert _one_error_line(capsys) == f"lic3d: error: {expected or message}"
+
+
+# -- warnings are one line each --------------------------------------------------------------------
+@pytest.mark.filterwarnings("default")
+def test_nonfinite_warning_is_one_line(tmp_path, capsys):
+    path = tmp_path / "nan.npy"
+    data = np.zeros((2, 2, 2, 3), np.float32)
+    data[0, 0, 0, 0] = np.nan
+    np.save(path, data)
+    out = tmp_path / "x.png"
+    shown = warnings.showwarning
+    assert (
+        cli.main(["render", str(path), "--out", str(out), "--size", "8", "--lic-steps", "2"]) == 0
+    )
+    assert warnings.showwarning is shown  # main restores it: the library's warnings are unchanged
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.splitlines()
+    assert lines[0] == (
+        f"lic3d: warning: {path}: 1 of 8 vectors have NaN or Inf components; they are treated as "
+        "zero velocity (no flow)"
+    )
+    assert len(lines) == 2 and lines[1].startswith(f"wrote {out} "), captured.err
+
+
+def _warning_render(self, field, *, progress=None, **options):
+    if progress is not None:
+        progress(1, 2)
+    with np.errstate(over="warn"):
+        np.array([1e39]).astype(np.float32)  # numpy: overflow encountered in cast
+    warnings.warn("two\n  lines", UserWarning, stacklevel=1)
+    if progress is not None:
+        progress(2, 2)
+    return lic3d.Frame(np.zeros((12, 12, 4), np.float32), {"gl_renderer": "stub"})
+
+
+@pytest.mark.filterwarnings("default")
+def test_numpy_and_multiline_warnings_are_one_line_each(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # the progress line is ended first
+    out = tmp_path / "x.png"
+    assert cli.main([*TINY, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "\rrendering  50%\nlic3d: warning: overflow encountered in cast\n"
+        "lic3d: warning: two lines\n\rrendering 100%\n"
+    ), err
+    assert err.splitlines()[-1].startswith(f"wrote {out} (12x12"), err
+
+
+@pytest.mark.filterwarnings("default")
+def test_warnings_keep_their_source_with_traceback(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), "--traceback", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "RuntimeWarning: overflow encountered in cast" in err
+    assert "UserWarning: two" in err
+
+
+@pytest.mark.filterwarnings("error")
+def test_a_warning_made_an_error_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), "-q"]) == 2
+    assert _one_error_line(capsys) == (
+        "lic3d: error: overflow encountered in cast (a RuntimeWarning, which the warnings filter "
+        "turns into an error)"
+    )
 
 
 # -- the source -----------------------------------------------------------------------------------

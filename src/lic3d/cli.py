@@ -1,7 +1,8 @@
 """The ``lic3d`` command line: ``lic3d render ...`` and ``lic3d info``.
 
 Every error is one line on stderr, ``lic3d: error: ...``, and exit status 2 (130 for Ctrl-C);
-``--traceback`` or the environment variable ``LIC3D_TRACEBACK=1`` prints the traceback instead.
+every warning one line, ``lic3d: warning: ...``. ``--traceback`` or the environment variable
+``LIC3D_TRACEBACK=1`` prints the traceback of an error, and a warning's source line, instead.
 The output path and what does not depend on the field (types, signs, unit-free ranges) are
 checked before anything is loaded; the camera and the lengths, whose limits are relative to the
 field, once it is loaded, before anything is rendered.
@@ -17,6 +18,7 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 import moderngl
@@ -332,6 +334,30 @@ def _lic(args) -> dict:
     return {k: v for k, v in options.items() if v is not None}
 
 
+class _Stderr:
+    """Writes stderr: whole lines, and one progress line rewritten in place (``\\r``) that is
+    ended before any other line."""
+
+    def __init__(self) -> None:
+        self.open = False  # a progress line has been written and not ended
+
+    def progress(self, text: str) -> None:
+        print(f"\r{text}", end="", file=sys.stderr, flush=True)
+        self.open = True
+
+    def end(self) -> None:
+        if self.open:
+            print(file=sys.stderr, flush=True)
+            self.open = False
+
+    def line(self, text: str) -> None:
+        self.end()
+        print(text, file=sys.stderr, flush=True)
+
+
+_STDERR = _Stderr()
+
+
 def _render(args) -> int:
     from .renderer import Renderer
 
@@ -346,17 +372,14 @@ def _render(args) -> int:
         options["ray_step"] = args.ray_step
     background = None if args.background.lower() == "none" else args.background
     show = not args.quiet and sys.stderr.isatty()
-    shown = False
 
     def progress(done: int, total: int) -> None:
-        nonlocal shown
-        shown = True
-        print(f"\rrendering {done * 100 // total:3d}%", end="", file=sys.stderr, flush=True)
+        _STDERR.progress(f"rendering {done * 100 // total:3d}%")
 
     start = time.perf_counter()
     if args.importance != "magnitude":  # computed once per field; the render reuses it
         if not args.quiet:
-            print(f"computing {args.importance} on {field.shape} nodes ...", file=sys.stderr)
+            _STDERR.line(f"computing {args.importance} on {field.shape} nodes ...")
         resolve_importance(field, args.importance)
     try:
         with Renderer(size=args.size) as renderer:
@@ -377,15 +400,13 @@ def _render(args) -> int:
     except ValueError as exc:  # a limit of the GL driver, say (--size)
         raise ValueError(_as_options(str(exc))) from exc
     finally:
-        if shown:  # end the progress line, also before an error message
-            print(file=sys.stderr)
+        _STDERR.end()  # end the progress line, also before an error message
     frame.save(args.out)
     if not args.quiet:
         w, h = frame.size
-        print(
+        _STDERR.line(
             f"wrote {args.out} ({w}x{h}, {time.perf_counter() - start:.2f} s, "
-            f"{frame.stats['gl_renderer']})",
-            file=sys.stderr,
+            f"{frame.stats['gl_renderer']})"
         )
     return 0
 
@@ -419,6 +440,9 @@ def _message(exc: BaseException) -> str:
     if isinstance(exc, MemoryError):
         text = "out of memory" + (f": {text}" if text else "")
         text += " (try a smaller --shape or --size)"
+    elif isinstance(exc, Warning):  # python -W error, PYTHONWARNINGS=error
+        article = "an" if type(exc).__name__[0] in "AEIOU" else "a"
+        text += f" ({article} {type(exc).__name__}, which the warnings filter turns into an error)"
     elif not isinstance(exc, (ValueError, OSError, RuntimeError, moderngl.Error)):
         text = f"unexpected {type(exc).__name__}" + (f": {text}" if text else "")
         text += " (rerun with --traceback or LIC3D_TRACEBACK=1 for the details)"
@@ -427,11 +451,23 @@ def _message(exc: BaseException) -> str:
     return f"lic3d: error: {text}"
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the command: one line, ``lic3d: warning: ...``."""
+    _STDERR.line(f"lic3d: warning: {_one_line(str(message))}")
+
+
+def _show_warning_in_full(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` with ``--traceback``: Python's format, with the source line."""
+    _STDERR.line(warnings.formatwarning(message, category, filename, lineno, line).rstrip("\n"))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``lic3d`` command; returns the exit status.
 
-    0 on success, 2 after any error (one line on stderr), 130 after Ctrl-C. With
-    ``--traceback`` or ``LIC3D_TRACEBACK=1`` in the environment an error prints its traceback.
+    0 on success, 2 after any error (one line on stderr), 130 after Ctrl-C. Warnings are one
+    line each, ``lic3d: warning: ...`` (which warnings show is up to the warnings filters, as
+    for any Python program). With ``--traceback`` or ``LIC3D_TRACEBACK=1`` in the environment
+    an error prints its traceback and a warning its source line.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = os.environ.get("LIC3D_TRACEBACK", "") not in ("", "0")
@@ -446,14 +482,19 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else 0
     debug = debug or args.traceback
-    try:
-        return _render(args) if args.command == "render" else _info()
-    except (Exception, KeyboardInterrupt) as exc:
-        if debug:
-            traceback.print_exc()
-        else:
-            print(_message(exc), file=sys.stderr)
-        return 130 if isinstance(exc, KeyboardInterrupt) else 2
+    with warnings.catch_warnings():  # restores showwarning: the library's warnings stay as they are
+        warnings.showwarning = _show_warning_in_full if debug else _show_warning
+        try:
+            return _render(args) if args.command == "render" else _info()
+        except (Exception, KeyboardInterrupt) as exc:
+            _STDERR.end()
+            if debug:
+                traceback.print_exc()
+            else:
+                _STDERR.line(_message(exc))
+            return 130 if isinstance(exc, KeyboardInterrupt) else 2
+        finally:
+            _STDERR.end()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -538,6 +538,24 @@ def test_missing_source_file_is_the_os_error(tmp_path, capsys):
     )
 
 
+# -- the output file disappears during the render -------------------------------------------------
+def test_save_error_names_the_out_file(tmp_path, capsys, monkeypatch):
+    directory = tmp_path / "d"
+    directory.mkdir()
+    out = directory / "x.png"
+
+    def render(self, field, **options):
+        directory.rmdir()  # the directory goes while the image renders
+        return lic3d.Frame(np.zeros((12, 12, 4), np.float32))
+
+    monkeypatch.setattr(lic3d.Renderer, "render", render)
+    assert cli.main([*TINY, "--out", str(out), "-q"]) == 2
+    assert (
+        _one_error_line(capsys)
+        == f"lic3d: error: [Errno 2] No such file or directory: {str(out)!r}"
+    )
+
+
 # -- progress --------------------------------------------------------------------------------------
 def test_progress_on_a_tty_and_errors_after_it(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
@@ -649,6 +667,41 @@ def test_frame_save_file_mode_and_symlinks(tmp_path):
     assert (tmp_path / "link.png").is_symlink()
     with Image.open(tmp_path / "old.png") as image:
         assert image.size == (6, 4)
+
+
+def test_frame_save_errors_name_the_path_not_the_temporary_file(tmp_path):
+    frame = _half_transparent()
+    missing = tmp_path / "missing" / "x.png"
+    with pytest.raises(FileNotFoundError) as info:
+        frame.save(missing)
+    assert info.value.filename == str(missing) and ".tmp" not in str(info.value)
+    assert str(info.value) == f"[Errno 2] No such file or directory: {str(missing)!r}"
+    (tmp_path / "adir.png").mkdir()
+    with pytest.raises(IsADirectoryError) as info:
+        frame.save(tmp_path / "adir.png")
+    assert str(info.value) == f"[Errno 21] Is a directory: {str(tmp_path / 'adir.png')!r}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir.png"]
+
+
+def test_frame_save_rename_error_names_the_path(tmp_path, monkeypatch):
+    def refuse(source, target):
+        raise PermissionError(errno.EACCES, "Permission denied", source, target)
+
+    monkeypatch.setattr(os, "replace", refuse)
+    with pytest.raises(PermissionError) as info:
+        _half_transparent().save(tmp_path / "x.png")
+    assert str(info.value) == f"[Errno 13] Permission denied: {str(tmp_path / 'x.png')!r}"
+    assert not list(tmp_path.iterdir())  # the temporary file is gone
+
+
+def test_frame_save_keeps_pillows_own_errors(tmp_path, monkeypatch):
+    def refuse(self, fp, *args, **kwargs):
+        raise OSError("cannot write mode RGBA as JPEG")  # Pillow's, with no errno
+
+    monkeypatch.setattr(Image.Image, "save", refuse)
+    with pytest.raises(OSError, match=r"^cannot write mode RGBA as JPEG$"):
+        _half_transparent().save(tmp_path / "x.png")
+    assert not list(tmp_path.iterdir())
 
 
 def test_length_limits_follow_the_field(tmp_path, capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
 import secrets
@@ -78,8 +79,18 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
     A failed write removes the new file and leaves ``path`` as it was. The file gets the mode an
     ordinary ``open(path, "wb")`` would give it: that of the file it replaces, else 0o666 less
     the umask. A symbolic link at ``path`` stays and the file it points to is replaced.
+
+    Raises
+    ------
+    OSError
+        As ``open(path, "wb")`` would raise it: the same subclass, errno and strerror, naming
+        ``path`` (never the temporary file); ``IsADirectoryError`` for a directory at ``path``.
+        An OSError without an errno (Pillow's "cannot write mode ..." say) passes unchanged.
     """
-    target = os.path.realpath(os.fspath(path))
+    name = os.fspath(path)
+    target = os.path.realpath(name)
+    if os.path.isdir(target):  # else the rename would report the temporary file
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
     directory, base = os.path.split(target)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     while True:
@@ -89,6 +100,8 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
             break
         except FileExistsError:  # pragma: no cover - 1 in 4 billion
             continue
+        except OSError as exc:
+            raise _os_error(exc, name) from None
     try:
         with os.fdopen(fd, "wb") as file:
             write(file)
@@ -97,10 +110,17 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.chmod(temporary, stat.S_IMODE(os.stat(target).st_mode))
         os.replace(temporary, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(temporary)
+        if isinstance(exc, OSError) and exc.errno is not None:
+            raise _os_error(exc, name) from None
         raise
+
+
+def _os_error(exc: OSError, name: str) -> OSError:
+    """``exc`` as the same OSError subclass with its errno and strerror, naming ``name``."""
+    return type(exc)(exc.errno, exc.strerror, name)
 
 
 def to_uint8(pixels: np.ndarray) -> np.ndarray:
@@ -179,7 +199,8 @@ class Frame:
         ValueError
             For any other suffix or format, or a background that is not opaque for JPEG or BMP.
         OSError
-            When the file cannot be written; ``path`` is then unchanged.
+            When the file cannot be written, naming ``path`` as ``open(path, "wb")`` would;
+            ``path`` is then unchanged.
         """
         from .options import resolve_background
 

@@ -704,6 +704,19 @@ def test_frame_save_keeps_pillows_own_errors(tmp_path, monkeypatch):
     assert not list(tmp_path.iterdir())
 
 
+def test_frame_save_refuses_keywords_pillow_would_ignore(tmp_path):
+    """Pillow ignores keywords it does not know: a typo would silently give the default."""
+    frame = _half_transparent()
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'qualty' for JPEG; did you"):
+        frame.save(tmp_path / "x.jpg", qualty=95)
+    with pytest.raises(TypeError, match=r"'lossless' for PNG"):
+        frame.save(tmp_path / "x.png", lossless=True)  # a WebP option
+    assert not list(tmp_path.iterdir())
+    frame.save(tmp_path / "x.tif", compression="tiff_deflate", dpi=(72, 72))
+    with Image.open(tmp_path / "x.tif") as image:
+        assert image.info["compression"] == "tiff_adobe_deflate"
+
+
 def test_length_limits_follow_the_field(tmp_path, capsys):
     """The limits of --noise-scale are relative to the field's extent: 1e25 is fine for a field
     of extent 1e30 and refused, with the limits, for a unit one."""

@@ -559,6 +559,12 @@ def test_cli_argument_messages(parse, text, pattern):
             r"lic3d.reference.trace\(\) got an unexpected keyword argument 'size'",
         ),
         (
+            lambda r: lic3d.Frame(np.zeros((2, 2, 4))).save("x.jpg", qualty=95),
+            r"Frame.save\(\) got an unexpected keyword argument 'qualty' for JPEG; did you mean "
+            r"'quality'\? \(its options: background, format and for JPEG comment, dpi, .*; for "
+            r"any other Pillow option save frame.to_image\(\) with Pillow\)",
+        ),
+        (
             lambda r: lic3d.reference.render(FIELD, culing="none"),
             r"lic3d.reference.render\(\) got an unexpected keyword argument 'culing'; did you "
             r"mean 'culling'",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import difflib
 import errno
 import io
 import os
@@ -45,6 +46,42 @@ SAVE_FORMATS = {
 }
 #: Formats that keep the alpha channel; the others get a background behind transparent pixels.
 ALPHA_FORMATS = ("PNG", "TIFF", "WEBP")
+#: The Pillow options :meth:`Frame.save` passes on, per format: Pillow's writer options for one
+#: still image (Pillow silently ignores a keyword it does not know, so a typo such as
+#: ``qualty=95`` would give the default quality; :meth:`Frame.save` refuses it instead).
+SAVE_OPTIONS = {
+    "PNG": frozenset(
+        "bits compress_level compress_type dictionary dpi exif icc_profile optimize pnginfo "
+        "transparency".split()
+    ),
+    "TIFF": frozenset(
+        "artist big_tiff compression copyright date_time description dpi exif icc_profile "
+        "quality resolution resolution_unit software strip_size tiffinfo x_resolution "
+        "y_resolution".split()
+    ),
+    "WEBP": frozenset("alpha_quality exact exif icc_profile lossless method quality xmp".split()),
+    "JPEG": frozenset(
+        "comment dpi exif extra icc_profile keep_rgb optimize progression progressive qtables "
+        "quality restart_marker_blocks restart_marker_rows smooth streamtype subsampling "
+        "xmp".split()
+    ),
+    "BMP": frozenset({"dpi"}),
+}
+
+
+def _check_save_options(fmt: str, options) -> None:
+    """Raise ``TypeError`` for a keyword that is not one of ``SAVE_OPTIONS[fmt]``."""
+    unknown = sorted(set(options) - SAVE_OPTIONS[fmt])
+    if not unknown:
+        return
+    allowed = sorted(SAVE_OPTIONS[fmt])
+    close = difflib.get_close_matches(unknown[0], allowed, n=3)
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    raise TypeError(
+        f"Frame.save() got an unexpected keyword argument {unknown[0]!r} for {fmt}{hint} (its "
+        f"options: background, format and for {fmt} {', '.join(allowed)}; for any other Pillow "
+        f"option save frame.to_image() with Pillow)"
+    )
 
 
 def save_suffixes() -> tuple[str, ...]:
@@ -191,13 +228,16 @@ class Frame:
         format : {"PNG", "TIFF", "WEBP", "JPEG", "BMP"}, optional
             The format whatever the suffix (any case).
         **kwargs
-            Passed to Pillow's ``Image.save`` (e.g. ``quality=95`` for JPEG,
-            ``lossless=True`` for WebP).
+            Pillow's writer options for the format (e.g. ``quality=95`` for JPEG,
+            ``lossless=True`` for WebP), those of :data:`SAVE_OPTIONS`; for others (animation,
+            say) save :meth:`to_image` with Pillow.
 
         Raises
         ------
         ValueError
             For any other suffix or format, or a background that is not opaque for JPEG or BMP.
+        TypeError
+            For a keyword that is not an option of the format (Pillow would ignore it).
         OSError
             When the file cannot be written, naming ``path`` as ``open(path, "wb")`` would;
             ``path`` is then unchanged.
@@ -205,6 +245,7 @@ class Frame:
         from .options import resolve_background
 
         fmt = image_format(path, format=format)
+        _check_save_options(fmt, kwargs)
         keeps_alpha = fmt in ALPHA_FORMATS
         image = self.to_image()
         if background is not None or not keeps_alpha:

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import moderngl
@@ -284,6 +286,10 @@ def test_help_returns_zero(capsys):
         (["--elevation", "91"], "--elevation must be <= 90; got 91"),
         (["--fov", "0"], "--fov must be > 0; got 0"),
         (["--distance", "0"], "--distance must be > 0; got 0"),
+        (["--distance=-1e-300"], "--distance must be > 0; got -1e-300"),
+        (["--distance", "inf"], "--distance must be finite; got inf"),
+        (["--fov", "inf"], "--fov must be finite; got inf"),
+        (["--elevation", "-91"], "--elevation must be >= -90; got -91"),
         (["--colormap", "nope"], "--colormap must be one of magma"),
         (
             ["--background", "nope"],
@@ -318,6 +324,236 @@ def test_field_dependent_limits_name_the_option(tmp_path, capsys):
     assert line.startswith("lic3d: error: --ray-step must be >= "), line
     assert line.endswith("(--noise-scale, the default: pass a larger one)"), line
     assert not list(tmp_path.iterdir())
+
+
+def _render_options() -> set[str]:
+    """Every option string of ``lic3d render`` (and the top-level parser)."""
+    parser = cli._parser()
+    options = set()
+    for p in (parser, parser.commands["render"]):
+        for action in p._actions:
+            options.update(action.option_strings)
+    return options
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--spacing", "1e-20", "--distance", "5e-19"],
+        ["--distance", "5e-19", "--fov", "1e-300", "--orthographic"],
+        ["--distance", "1e300", "--orthographic"],
+    ],
+)
+def test_only_field_free_options_are_checked_before_loading(tmp_path, capsys, monkeypatch, args):
+    """A --distance or --fov that is fine for some field is not judged against a unit box."""
+
+    def load(args):
+        raise ValueError("reached the loading")
+
+    monkeypatch.setattr(cli, "_load_field", load)
+    assert cli.main(["render", "tornado", "--out", str(tmp_path / "x.png"), *args]) == 2
+    assert _one_error_line(capsys) == "lic3d: error: reached the loading"
+
+
+def test_camera_is_built_from_the_loaded_field(tmp_path, capsys):
+    """As in the API (Camera.orbit(field, distance=5e-19)): the distance is the field's."""
+    path = tmp_path / "small.npy"
+    np.save(path, lic3d.datasets.tornado((6, 6, 6)).data)
+    out = tmp_path / "x.png"
+    argv = ["render", str(path), "--out", str(out), "--size", "8", "--lic-steps", "2", "-q"]
+    assert cli.main([*argv, "--spacing", "1e-20", "--distance", "5e-19"]) == 0, capsys.readouterr()
+    with Image.open(out) as image:
+        assert image.size == (8, 8)
+
+
+@pytest.mark.filterwarnings("default")
+@pytest.mark.parametrize(
+    "args",
+    [["--fov", "1e-300"], ["--orthographic", "--distance", "1e300"], ["--spacing", "1e200"]],
+)
+def test_extreme_cameras_give_lines_naming_real_options(tmp_path, capsys, args):
+    """Whatever the library makes of an extreme camera, stderr is lines of ``lic3d: ...`` and
+    every --option they name is one of the command's."""
+    path = tmp_path / "small.npy"
+    np.save(path, lic3d.datasets.tornado((6, 6, 6)).data)
+    argv = ["render", str(path), "--out", str(tmp_path / "x.png"), "--size", "8", "-q", *args]
+    status = cli.main([*argv, "--lic-steps", "2"])
+    out, err = capsys.readouterr()
+    assert out == "" and "Traceback" not in err
+    lines = err.splitlines()
+    assert all(line.startswith("lic3d: ") for line in lines), err
+    assert (status == 2) == any(line.startswith("lic3d: error: ") for line in lines), err
+    named = set(re.findall(r"--[a-z][a-z_-]*", err))
+    assert named <= _render_options(), err
+
+
+TINY_CAMERA = "(--azimuth 30, --elevation 20, --distance 5, --fov 30)"
+
+
+@pytest.mark.parametrize(
+    ("args", "message", "expected"),
+    [
+        (
+            [],
+            "distance must be finite; got inf",
+            "--distance must be finite; got inf (the default: the distance that frames the field "
+            "in the --fov of 30 degrees)",
+        ),
+        (
+            ["--distance", "5"],
+            "view_up [0.0, 0.0, 1.0] is parallel to the view direction [0.0, 0.0, 0.0]; choose a "
+            "view_up perpendicular to focal_point - position",
+            f"cannot place the camera {TINY_CAMERA}: view_up [0.0, 0.0, 1.0] is parallel to the "
+            "view direction [0.0, 0.0, 0.0]; choose a view_up perpendicular to focal_point - "
+            "position",
+        ),
+        (
+            ["--distance", "5"],
+            "focal_point must differ from position; both are [0.5, 0.5, 0.5]",
+            f"cannot place the camera {TINY_CAMERA}: focal_point must differ from position; "
+            "both are [0.5, 0.5, 0.5]",
+        ),
+        (
+            ["--distance", "5", "--orthographic"],
+            "parallel_scale must be > 0; got 0",
+            "cannot place the camera (--azimuth 30, --elevation 20, --distance 5, --fov 30, "
+            "--orthographic): parallel_scale must be > 0; got 0",
+        ),
+    ],
+)
+def test_camera_errors_name_options_and_invent_none(
+    tmp_path, capsys, monkeypatch, args, message, expected
+):
+    """A message that starts with a keyword an option sets gets the option's name; any other
+    camera message is the library's, after the options it came from."""
+
+    def orbit(field, **kwargs):
+        raise ValueError(message)
+
+    monkeypatch.setattr(lic3d.Camera, "orbit", orbit)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), *args]) == 2
+    assert _one_error_line(capsys) == f"lic3d: error: {expected}"
+
+
+@pytest.mark.parametrize(
+    ("message", "expected"),
+    [
+        (
+            "lic_step must be between 1 and 2 world units; got 3 (noise_scale, the default)",
+            "--lic-step must be between 1 and 2 world units; got 3 (--noise-scale, the default)",
+        ),
+        ("interpolation must be one of 'hardware', 'exact'", None),
+        ("the distance between samples is too small", None),
+        ("a narrow fov is prose here, not a keyword", None),
+    ],
+)
+def test_render_errors_are_the_librarys_with_option_names(
+    tmp_path, capsys, monkeypatch, message, expected
+):
+    """Keywords that options set become the options; any other message passes unchanged."""
+
+    def render(self, field, **options):
+        raise ValueError(message)
+
+    monkeypatch.setattr(lic3d.Renderer, "render", render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png")]) == 2
+    assert _one_error_line(capsys) == f"lic3d: error: {expected or message}"
+
+
+# -- warnings are one line each --------------------------------------------------------------------
+@pytest.mark.filterwarnings("default")
+def test_nonfinite_warning_is_one_line(tmp_path, capsys):
+    path = tmp_path / "nan.npy"
+    data = np.zeros((2, 2, 2, 3), np.float32)
+    data[0, 0, 0, 0] = np.nan
+    np.save(path, data)
+    out = tmp_path / "x.png"
+    shown = warnings.showwarning
+    assert (
+        cli.main(["render", str(path), "--out", str(out), "--size", "8", "--lic-steps", "2"]) == 0
+    )
+    assert warnings.showwarning is shown  # main restores it: the library's warnings are unchanged
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.splitlines()
+    assert lines[0] == (
+        f"lic3d: warning: {path}: 1 of 8 vectors have NaN or Inf components; they are treated as "
+        "zero velocity (no flow)"
+    )
+    assert len(lines) == 2 and lines[1].startswith(f"wrote {out} "), captured.err
+
+
+def _warning_render(self, field, *, progress=None, **options):
+    if progress is not None:
+        progress(1, 2)
+    with np.errstate(over="warn"):
+        np.array([1e39]).astype(np.float32)  # numpy: overflow encountered in cast
+    warnings.warn("two\n  lines", UserWarning, stacklevel=1)
+    if progress is not None:
+        progress(2, 2)
+    return lic3d.Frame(np.zeros((12, 12, 4), np.float32), {"gl_renderer": "stub"})
+
+
+@pytest.mark.filterwarnings("default")
+def test_numpy_and_multiline_warnings_are_one_line_each(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # the progress line is ended first
+    out = tmp_path / "x.png"
+    assert cli.main([*TINY, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "\rrendering  50%\nlic3d: warning: overflow encountered in cast\n"
+        "lic3d: warning: two lines\n\rrendering 100%\n"
+    ), err
+    assert err.splitlines()[-1].startswith(f"wrote {out} (12x12"), err
+
+
+@pytest.mark.filterwarnings("default")
+def test_warnings_keep_their_source_with_traceback(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), "--traceback", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "RuntimeWarning: overflow encountered in cast" in err
+    assert "UserWarning: two" in err
+
+
+@pytest.mark.filterwarnings("error")
+def test_a_warning_made_an_error_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(lic3d.Renderer, "render", _warning_render)
+    assert cli.main([*TINY, "--out", str(tmp_path / "x.png"), "-q"]) == 2
+    assert _one_error_line(capsys) == (
+        "lic3d: error: overflow encountered in cast (a RuntimeWarning, which the warnings filter "
+        "turns into an error)"
+    )
+
+
+# -- the source -----------------------------------------------------------------------------------
+def test_missing_source_file_is_the_os_error(tmp_path, capsys):
+    """io.load's FileNotFoundError names the file: no second, earlier check with its own words."""
+    path = tmp_path / "missing.npy"
+    assert cli.main(["render", str(path), "--out", str(tmp_path / "x.png")]) == 2
+    assert (
+        _one_error_line(capsys)
+        == f"lic3d: error: [Errno 2] No such file or directory: {str(path)!r}"
+    )
+
+
+# -- the output file disappears during the render -------------------------------------------------
+def test_save_error_names_the_out_file(tmp_path, capsys, monkeypatch):
+    directory = tmp_path / "d"
+    directory.mkdir()
+    out = directory / "x.png"
+
+    def render(self, field, **options):
+        directory.rmdir()  # the directory goes while the image renders
+        return lic3d.Frame(np.zeros((12, 12, 4), np.float32))
+
+    monkeypatch.setattr(lic3d.Renderer, "render", render)
+    assert cli.main([*TINY, "--out", str(out), "-q"]) == 2
+    assert (
+        _one_error_line(capsys)
+        == f"lic3d: error: [Errno 2] No such file or directory: {str(out)!r}"
+    )
 
 
 # -- progress --------------------------------------------------------------------------------------
@@ -431,6 +667,54 @@ def test_frame_save_file_mode_and_symlinks(tmp_path):
     assert (tmp_path / "link.png").is_symlink()
     with Image.open(tmp_path / "old.png") as image:
         assert image.size == (6, 4)
+
+
+def test_frame_save_errors_name_the_path_not_the_temporary_file(tmp_path):
+    frame = _half_transparent()
+    missing = tmp_path / "missing" / "x.png"
+    with pytest.raises(FileNotFoundError) as info:
+        frame.save(missing)
+    assert info.value.filename == str(missing) and ".tmp" not in str(info.value)
+    assert str(info.value) == f"[Errno 2] No such file or directory: {str(missing)!r}"
+    (tmp_path / "adir.png").mkdir()
+    with pytest.raises(IsADirectoryError) as info:
+        frame.save(tmp_path / "adir.png")
+    assert str(info.value) == f"[Errno 21] Is a directory: {str(tmp_path / 'adir.png')!r}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir.png"]
+
+
+def test_frame_save_rename_error_names_the_path(tmp_path, monkeypatch):
+    def refuse(source, target):
+        raise PermissionError(errno.EACCES, "Permission denied", source, target)
+
+    monkeypatch.setattr(os, "replace", refuse)
+    with pytest.raises(PermissionError) as info:
+        _half_transparent().save(tmp_path / "x.png")
+    assert str(info.value) == f"[Errno 13] Permission denied: {str(tmp_path / 'x.png')!r}"
+    assert not list(tmp_path.iterdir())  # the temporary file is gone
+
+
+def test_frame_save_keeps_pillows_own_errors(tmp_path, monkeypatch):
+    def refuse(self, fp, *args, **kwargs):
+        raise OSError("cannot write mode RGBA as JPEG")  # Pillow's, with no errno
+
+    monkeypatch.setattr(Image.Image, "save", refuse)
+    with pytest.raises(OSError, match=r"^cannot write mode RGBA as JPEG$"):
+        _half_transparent().save(tmp_path / "x.png")
+    assert not list(tmp_path.iterdir())
+
+
+def test_frame_save_refuses_keywords_pillow_would_ignore(tmp_path):
+    """Pillow ignores keywords it does not know: a typo would silently give the default."""
+    frame = _half_transparent()
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'qualty' for JPEG; did you"):
+        frame.save(tmp_path / "x.jpg", qualty=95)
+    with pytest.raises(TypeError, match=r"'lossless' for PNG"):
+        frame.save(tmp_path / "x.png", lossless=True)  # a WebP option
+    assert not list(tmp_path.iterdir())
+    frame.save(tmp_path / "x.tif", compression="tiff_deflate", dpi=(72, 72))
+    with Image.open(tmp_path / "x.tif") as image:
+        assert image.info["compression"] == "tiff_adobe_deflate"
 
 
 def test_length_limits_follow_the_field(tmp_path, capsys):

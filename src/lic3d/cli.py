@@ -1,8 +1,11 @@
 """The ``lic3d`` command line: ``lic3d render ...`` and ``lic3d info``.
 
 Every error is one line on stderr, ``lic3d: error: ...``, and exit status 2 (130 for Ctrl-C);
-``--traceback`` or the environment variable ``LIC3D_TRACEBACK=1`` prints the traceback instead.
-The output path and the numeric options are checked before anything is loaded or rendered.
+every warning one line, ``lic3d: warning: ...``. ``--traceback`` or the environment variable
+``LIC3D_TRACEBACK=1`` prints the traceback of an error, and a warning's source line, instead.
+The output path and what does not depend on the field (types, signs, unit-free ranges) are
+checked before anything is loaded; the camera and the lengths, whose limits are relative to the
+field, once it is loaded, before anything is rendered.
 """
 
 from __future__ import annotations
@@ -15,10 +18,10 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 import moderngl
-import numpy as np
 
 from . import _validate, datasets, io, noise, transfer
 from .camera import Camera
@@ -28,7 +31,7 @@ from .gpu import ShaderCompileError
 from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
-from .options import INTEGRATORS, resolve_background, resolve_lic
+from .options import INTEGRATORS, MAX_LIC_STEPS, resolve_background, resolve_render
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
@@ -169,57 +172,57 @@ def _parser() -> _Parser:
     return parser
 
 
-#: keyword names of the library -> the options that set them (in the library's messages)
+#: keyword names of the library -> the options that set them. A name with an underscore is an
+#: identifier wherever it appears in a message; a plain word only as the message's first word
+#: (``distance must be > 0``), since elsewhere it may be prose.
 _OPTIONS = {
     "lic_steps": "--lic-steps",
     "lic_step": "--lic-step",
     "noise_scale": "--noise-scale",
     "ray_step": "--ray-step",
+    "distance": "--distance",
+    "fov": "--fov",
+    "azimuth": "--azimuth",
+    "elevation": "--elevation",
+    "colormap": "--colormap",
+    "size": "--size",
 }
-_KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")\b")
+_IDENTIFIER = re.compile(r"\b(" + "|".join(k for k in _OPTIONS if "_" in k) + r")\b")
+_FIRST_WORD = re.compile(r"^(" + "|".join(k for k in _OPTIONS if "_" not in k) + r")\b")
 
 
 def _as_options(message: str) -> str:
-    """The library's message with its keyword names replaced by the options that set them."""
-    return _KEYWORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+    """The library's message with the keywords that options set replaced by those options.
 
-
-def _option_error(exc: ValueError) -> ValueError:
-    """A camera, colormap or LIC ValueError (its message starts with the keyword) -> --keyword."""
-    message = str(exc)
-    return ValueError(
-        _as_options(message) if message.startswith(tuple(_OPTIONS)) else "--" + message
-    )
+    Nothing else changes: a message naming no such keyword passes as it is.
+    """
+    message = _FIRST_WORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+    return _IDENTIFIER.sub(lambda m: _OPTIONS[m.group(1)], message)
 
 
 def _check_options(args) -> None:
-    """Check the options before anything is loaded, with the library's checks where they exist.
-
-    The camera and LIC checks run on a stand-in field; the limits that depend on the field
-    (the lengths relative to its extent) come with the render, named by option too
-    (:func:`_as_options`).
+    """Check, before anything is loaded, what does not depend on the field: types, signs and the
+    unit-free ranges (--size, --shape, --elevation, --fov, --lic-steps), the colormap and the
+    background. Lengths (--distance, --lic-step, --noise-scale, --ray-step) are only checked to
+    be finite and > 0 here: their limits are relative to the field, and :func:`_camera` and
+    :func:`_check_lengths` judge them once it is loaded.
     """
     if args.source in DATASETS:
         _validate.integer("--shape", args.shape, low=2, high=4096)  # as lic3d.datasets
         _validate.real("--time", args.time)
     _validate.size2("--size", args.size)
+    _validate.real("--azimuth", args.azimuth)
+    _validate.real("--elevation", args.elevation, low=-90.0, high=90.0)  # as Camera.orbit
+    _validate.real("--fov", args.fov, low=0.0, high=179.0, low_open=True)  # as Camera
+    if args.lic_steps is not None:
+        _validate.integer("--lic-steps", args.lic_steps, low=0, high=MAX_LIC_STEPS)
+    for name in ("distance", "noise_scale", "lic_step", "ray_step"):
+        if getattr(args, name) is not None:
+            _validate.positive("--" + name.replace("_", "-"), getattr(args, name))
     try:
-        Camera.orbit(
-            [[0, 0, 0], [1, 1, 1]],
-            azimuth=args.azimuth,
-            elevation=args.elevation,
-            distance=args.distance,
-            fov=args.fov,
-        )
-        if args.lic_steps is not None:
-            resolve_lic(VectorField(np.zeros((2, 2, 2, 3), np.float32)), lic_steps=args.lic_steps)
-        # lengths: > 0 here; their limits relative to the field's extent come with the render
-        for name in ("noise_scale", "lic_step", "ray_step"):
-            if getattr(args, name) is not None:
-                _validate.positive(name, getattr(args, name))
         transfer.colormap(args.colormap)
     except ValueError as exc:
-        raise _option_error(exc) from None
+        raise ValueError(_as_options(str(exc))) from None
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -228,6 +231,39 @@ def _check_options(args) -> None:
                 f"--background must be 'none', a colour name such as 'black' or '#rrggbb'; "
                 f"got {args.background!r}"
             ) from None
+
+
+def _camera(args, field: VectorField) -> Camera:
+    """The camera of the options, around the loaded field.
+
+    A refusal that names a keyword an option sets is reported with the option's name (saying so
+    when the value was the default); any other is the library's message after the options the
+    camera was built from.
+    """
+    try:
+        return Camera.orbit(
+            field,
+            azimuth=args.azimuth,
+            elevation=args.elevation,
+            distance=args.distance,
+            fov=args.fov,
+            projection="orthographic" if args.orthographic else "perspective",
+        )
+    except ValueError as exc:
+        message = str(exc)
+        if _FIRST_WORD.match(message):
+            if message.startswith("distance") and args.distance is None:
+                message += (
+                    f" (the default: the distance that frames the field in the --fov of "
+                    f"{args.fov:g} degrees)"
+                )
+            raise ValueError(_as_options(message)) from None
+        distance = (
+            "default --distance" if args.distance is None else f"--distance {args.distance:g}"
+        )
+        given = f"--azimuth {args.azimuth:g}, --elevation {args.elevation:g}, {distance}, "
+        given += f"--fov {args.fov:g}" + (", --orthographic" if args.orthographic else "")
+        raise ValueError(f"cannot place the camera ({given}): {message}") from None
 
 
 def _check_output(out: str, background: str) -> None:
@@ -276,9 +312,50 @@ def _load_field(args) -> VectorField:
             f"source must be one of {', '.join(DATASETS)} or a {', '.join(io.SUFFIXES)} file; "
             f"got {args.source!r}"
         )
-    if not path.exists():
-        raise ValueError(f"source file {str(path)!r} does not exist")
     return io.load(path, array=args.array, spacing=args.spacing, origin=args.origin)
+
+
+def _check_lengths(args, field: VectorField, camera: Camera, template) -> None:
+    """Check the LIC and ray lengths against the loaded field, before the feature volume, the
+    GL context and the render (the library's checks, with the options' names)."""
+    try:
+        resolve_render(field, camera=camera, ray_step=args.ray_step, noise=template, **_lic(args))
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from None
+
+
+def _lic(args) -> dict:
+    """The LIC keywords the options give (those not given keep the library's defaults)."""
+    options = {
+        "lic_steps": args.lic_steps,
+        "lic_step": args.lic_step,
+        "noise_scale": args.noise_scale,
+    }
+    return {k: v for k, v in options.items() if v is not None}
+
+
+class _Stderr:
+    """Writes stderr: whole lines, and one progress line rewritten in place (``\\r``) that is
+    ended before any other line."""
+
+    def __init__(self) -> None:
+        self.open = False  # a progress line has been written and not ended
+
+    def progress(self, text: str) -> None:
+        print(f"\r{text}", end="", file=sys.stderr, flush=True)
+        self.open = True
+
+    def end(self) -> None:
+        if self.open:
+            print(file=sys.stderr, flush=True)
+            self.open = False
+
+    def line(self, text: str) -> None:
+        self.end()
+        print(text, file=sys.stderr, flush=True)
+
+
+_STDERR = _Stderr()
 
 
 def _render(args) -> int:
@@ -287,34 +364,22 @@ def _render(args) -> int:
     _check_options(args)
     _check_output(args.out, args.background)
     field = _load_field(args)
-    camera = Camera.orbit(
-        field,
-        azimuth=args.azimuth,
-        elevation=args.elevation,
-        distance=args.distance,
-        fov=args.fov,
-        projection="orthographic" if args.orthographic else "perspective",
-    )
-    options = {
-        "lic_steps": args.lic_steps,
-        "lic_step": args.lic_step,
-        "noise_scale": args.noise_scale,
-        "ray_step": args.ray_step,
-    }
-    options = {k: v for k, v in options.items() if v is not None}
+    camera = _camera(args, field)
+    template = noise.dense() if args.noise == "dense" else noise.sparse()
+    _check_lengths(args, field, camera, template)
+    options = _lic(args)
+    if args.ray_step is not None:
+        options["ray_step"] = args.ray_step
     background = None if args.background.lower() == "none" else args.background
     show = not args.quiet and sys.stderr.isatty()
-    shown = False
 
     def progress(done: int, total: int) -> None:
-        nonlocal shown
-        shown = True
-        print(f"\rrendering {done * 100 // total:3d}%", end="", file=sys.stderr, flush=True)
+        _STDERR.progress(f"rendering {done * 100 // total:3d}%")
 
     start = time.perf_counter()
     if args.importance != "magnitude":  # computed once per field; the render reuses it
         if not args.quiet:
-            print(f"computing {args.importance} on {field.shape} nodes ...", file=sys.stderr)
+            _STDERR.line(f"computing {args.importance} on {field.shape} nodes ...")
         resolve_importance(field, args.importance)
     try:
         with Renderer(size=args.size) as renderer:
@@ -326,24 +391,22 @@ def _render(args) -> int:
                 texture_format=args.texture_format,
                 colormap=args.colormap,
                 background=background,
-                noise=noise.dense() if args.noise == "dense" else noise.sparse(),
+                noise=template,
                 importance=args.importance,
                 lighting=args.lighting,
                 progress=progress if show else None,
                 **options,
             )
-    except ValueError as exc:  # a limit that depends on the field, e.g. the ray step
+    except ValueError as exc:  # a limit of the GL driver, say (--size)
         raise ValueError(_as_options(str(exc))) from exc
     finally:
-        if shown:  # end the progress line, also before an error message
-            print(file=sys.stderr)
+        _STDERR.end()  # end the progress line, also before an error message
     frame.save(args.out)
     if not args.quiet:
         w, h = frame.size
-        print(
+        _STDERR.line(
             f"wrote {args.out} ({w}x{h}, {time.perf_counter() - start:.2f} s, "
-            f"{frame.stats['gl_renderer']})",
-            file=sys.stderr,
+            f"{frame.stats['gl_renderer']})"
         )
     return 0
 
@@ -377,6 +440,9 @@ def _message(exc: BaseException) -> str:
     if isinstance(exc, MemoryError):
         text = "out of memory" + (f": {text}" if text else "")
         text += " (try a smaller --shape or --size)"
+    elif isinstance(exc, Warning):  # python -W error, PYTHONWARNINGS=error
+        article = "an" if type(exc).__name__[0] in "AEIOU" else "a"
+        text += f" ({article} {type(exc).__name__}, which the warnings filter turns into an error)"
     elif not isinstance(exc, (ValueError, OSError, RuntimeError, moderngl.Error)):
         text = f"unexpected {type(exc).__name__}" + (f": {text}" if text else "")
         text += " (rerun with --traceback or LIC3D_TRACEBACK=1 for the details)"
@@ -385,11 +451,23 @@ def _message(exc: BaseException) -> str:
     return f"lic3d: error: {text}"
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the command: one line, ``lic3d: warning: ...``."""
+    _STDERR.line(f"lic3d: warning: {_one_line(str(message))}")
+
+
+def _show_warning_in_full(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` with ``--traceback``: Python's format, with the source line."""
+    _STDERR.line(warnings.formatwarning(message, category, filename, lineno, line).rstrip("\n"))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``lic3d`` command; returns the exit status.
 
-    0 on success, 2 after any error (one line on stderr), 130 after Ctrl-C. With
-    ``--traceback`` or ``LIC3D_TRACEBACK=1`` in the environment an error prints its traceback.
+    0 on success, 2 after any error (one line on stderr), 130 after Ctrl-C. Warnings are one
+    line each, ``lic3d: warning: ...`` (which warnings show is up to the warnings filters, as
+    for any Python program). With ``--traceback`` or ``LIC3D_TRACEBACK=1`` in the environment
+    an error prints its traceback and a warning its source line.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = os.environ.get("LIC3D_TRACEBACK", "") not in ("", "0")
@@ -404,14 +482,19 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else 0
     debug = debug or args.traceback
-    try:
-        return _render(args) if args.command == "render" else _info()
-    except (Exception, KeyboardInterrupt) as exc:
-        if debug:
-            traceback.print_exc()
-        else:
-            print(_message(exc), file=sys.stderr)
-        return 130 if isinstance(exc, KeyboardInterrupt) else 2
+    with warnings.catch_warnings():  # restores showwarning: the library's warnings stay as they are
+        warnings.showwarning = _show_warning_in_full if debug else _show_warning
+        try:
+            return _render(args) if args.command == "render" else _info()
+        except (Exception, KeyboardInterrupt) as exc:
+            _STDERR.end()
+            if debug:
+                traceback.print_exc()
+            else:
+                _STDERR.line(_message(exc))
+            return 130 if isinstance(exc, KeyboardInterrupt) else 2
+        finally:
+            _STDERR.end()
 
 
 if __name__ == "__main__":  # pragma: no cover

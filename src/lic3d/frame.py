@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import difflib
+import errno
 import io
 import os
 import secrets
@@ -44,6 +46,42 @@ SAVE_FORMATS = {
 }
 #: Formats that keep the alpha channel; the others get a background behind transparent pixels.
 ALPHA_FORMATS = ("PNG", "TIFF", "WEBP")
+#: The Pillow options :meth:`Frame.save` passes on, per format: Pillow's writer options for one
+#: still image (Pillow silently ignores a keyword it does not know, so a typo such as
+#: ``qualty=95`` would give the default quality; :meth:`Frame.save` refuses it instead).
+SAVE_OPTIONS = {
+    "PNG": frozenset(
+        "bits compress_level compress_type dictionary dpi exif icc_profile optimize pnginfo "
+        "transparency".split()
+    ),
+    "TIFF": frozenset(
+        "artist big_tiff compression copyright date_time description dpi exif icc_profile "
+        "quality resolution resolution_unit software strip_size tiffinfo x_resolution "
+        "y_resolution".split()
+    ),
+    "WEBP": frozenset("alpha_quality exact exif icc_profile lossless method quality xmp".split()),
+    "JPEG": frozenset(
+        "comment dpi exif extra icc_profile keep_rgb optimize progression progressive qtables "
+        "quality restart_marker_blocks restart_marker_rows smooth streamtype subsampling "
+        "xmp".split()
+    ),
+    "BMP": frozenset({"dpi"}),
+}
+
+
+def _check_save_options(fmt: str, options) -> None:
+    """Raise ``TypeError`` for a keyword that is not one of ``SAVE_OPTIONS[fmt]``."""
+    unknown = sorted(set(options) - SAVE_OPTIONS[fmt])
+    if not unknown:
+        return
+    allowed = sorted(SAVE_OPTIONS[fmt])
+    close = difflib.get_close_matches(unknown[0], allowed, n=3)
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    raise TypeError(
+        f"Frame.save() got an unexpected keyword argument {unknown[0]!r} for {fmt}{hint} (its "
+        f"options: background, format and for {fmt} {', '.join(allowed)}; for any other Pillow "
+        f"option save frame.to_image() with Pillow)"
+    )
 
 
 def save_suffixes() -> tuple[str, ...]:
@@ -78,8 +116,18 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
     A failed write removes the new file and leaves ``path`` as it was. The file gets the mode an
     ordinary ``open(path, "wb")`` would give it: that of the file it replaces, else 0o666 less
     the umask. A symbolic link at ``path`` stays and the file it points to is replaced.
+
+    Raises
+    ------
+    OSError
+        As ``open(path, "wb")`` would raise it: the same subclass, errno and strerror, naming
+        ``path`` (never the temporary file); ``IsADirectoryError`` for a directory at ``path``.
+        An OSError without an errno (Pillow's "cannot write mode ..." say) passes unchanged.
     """
-    target = os.path.realpath(os.fspath(path))
+    name = os.fspath(path)
+    target = os.path.realpath(name)
+    if os.path.isdir(target):  # else the rename would report the temporary file
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
     directory, base = os.path.split(target)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     while True:
@@ -89,6 +137,8 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
             break
         except FileExistsError:  # pragma: no cover - 1 in 4 billion
             continue
+        except OSError as exc:
+            raise _os_error(exc, name) from None
     try:
         with os.fdopen(fd, "wb") as file:
             write(file)
@@ -97,10 +147,17 @@ def _replace_atomically(path: str | os.PathLike, write) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.chmod(temporary, stat.S_IMODE(os.stat(target).st_mode))
         os.replace(temporary, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(temporary)
+        if isinstance(exc, OSError) and exc.errno is not None:
+            raise _os_error(exc, name) from None
         raise
+
+
+def _os_error(exc: OSError, name: str) -> OSError:
+    """``exc`` as the same OSError subclass with its errno and strerror, naming ``name``."""
+    return type(exc)(exc.errno, exc.strerror, name)
 
 
 def to_uint8(pixels: np.ndarray) -> np.ndarray:
@@ -171,19 +228,24 @@ class Frame:
         format : {"PNG", "TIFF", "WEBP", "JPEG", "BMP"}, optional
             The format whatever the suffix (any case).
         **kwargs
-            Passed to Pillow's ``Image.save`` (e.g. ``quality=95`` for JPEG,
-            ``lossless=True`` for WebP).
+            Pillow's writer options for the format (e.g. ``quality=95`` for JPEG,
+            ``lossless=True`` for WebP), those of :data:`SAVE_OPTIONS`; for others (animation,
+            say) save :meth:`to_image` with Pillow.
 
         Raises
         ------
         ValueError
             For any other suffix or format, or a background that is not opaque for JPEG or BMP.
+        TypeError
+            For a keyword that is not an option of the format (Pillow would ignore it).
         OSError
-            When the file cannot be written; ``path`` is then unchanged.
+            When the file cannot be written, naming ``path`` as ``open(path, "wb")`` would;
+            ``path`` is then unchanged.
         """
         from .options import resolve_background
 
         fmt = image_format(path, format=format)
+        _check_save_options(fmt, kwargs)
         keeps_alpha = fmt in ALPHA_FORMATS
         image = self.to_image()
         if background is not None or not keeps_alpha:

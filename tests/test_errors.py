@@ -735,11 +735,21 @@ FILE_CASES = {
         lambda tmp: _compressed(tmp / "c.vti", [1, 96, 0, 8], zlib.compress(bytes(96))[:8]),
         r"c\.vti: DataArray 'v': corrupt compressed block 0 \(the compressed stream is cut short\)",
     ),
+    "npz geometry member size": (
+        lambda tmp: _savez(tmp / "g.npz", velocity=np.ones((2, 2, 2, 3)), origin=np.zeros((2, 2))),
+        r"g\.npz: key 'origin' must hold 3 numbers \(x, y, z\) or one for every axis; its header "
+        r"gives shape \(2, 2\) and dtype float64",
+    ),
 }
 
 
 def _write(path, data: bytes):
     path.write_bytes(data)
+    return path
+
+
+def _savez(path, **arrays):
+    np.savez(path, **arrays)
     return path
 
 

@@ -1040,6 +1040,26 @@ def test_npz_deflated_member_is_read_no_further_than_its_array(tmp_path):
     assert peak < BOMB // 8
 
 
+@pytest.mark.parametrize("key", ["spacing", "origin"])
+def test_npz_geometry_member_is_checked_before_it_is_read(tmp_path, key):
+    """A small archive whose spacing (or origin) inflates to 8 MiB is refused from its header."""
+    path = tmp_path / "g.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
+        archive.writestr(f"{key}.npy", _npy_bytes((BOMB // 4,), data=bytes(BOMB)))
+    assert path.stat().st_size < BOMB // 500
+
+    def call():
+        with pytest.raises(
+            ValueError,
+            match=rf"g\.npz: key '{key}' must hold 3 numbers \(x, y, z\) or one for every axis; "
+            rf"its header gives shape \({BOMB // 4},\) and dtype float32$",
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < 1 << 20
+
+
 def test_npz_other_zip_methods_and_non_zip_files(tmp_path):
     path = tmp_path / "b.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_BZIP2) as archive:

@@ -120,9 +120,10 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     - A ``.npy`` header, or that of a ``.npz`` member, may not claim more bytes than the file,
       or the member, holds after it; what follows the array is ignored, as numpy does. A
       ``.npz`` member is read as a bounded stream and must be stored or deflate-compressed
-      (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). Object arrays are
-      refused: nothing is unpickled. The data keep their dtype (float64 of either byte order
-      stays float64).
+      (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). A ``spacing`` or
+      ``origin`` member whose header gives more than 3 numbers is refused before it is read.
+      Object arrays are refused: nothing is unpickled. The data keep their dtype (float64 of
+      either byte order stays float64).
     - A compressed ``.vti`` array's header must describe exactly the bytes the grid needs
       before anything is inflated, and each block is inflated with a bound, no further than
       the size the header gives it (one byte more shows that it holds more, and is refused).

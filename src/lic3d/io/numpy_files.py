@@ -6,7 +6,8 @@ in either memory order, and ``.npz`` archives whose members are stored or deflat
 bounded stream, not with :func:`numpy.load`, which allocates what a header claims before reading.
 
 Refuses object arrays (nothing is unpickled), dtypes of 0-byte elements, negative sizes, a header
-that claims more bytes than the file or member holds after it, encrypted members and other zip
+that claims more bytes than the file or member holds after it, a ``spacing`` or ``origin``
+member whose header gives more than 3 numbers (before reading it), encrypted members and other zip
 methods, a ``.npy`` file given the name ``.npz``, and data of a shape other than
 (nz, ny, nx, 3) (or three (nz, ny, nx) components ``vx``, ``vy``, ``vz``).
 """
@@ -36,6 +37,7 @@ NPZ_COMPONENT_KEYS: tuple[str, ...] = ("vx", "vy", "vz")
 
 _NPY_MAGIC = b"\x93NUMPY"
 _ZIP_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+_NUMERIC_KINDS = "biufc"  # bool, integer, float, complex: elements of at most 32 bytes
 _READ_STEP = 1 << 20  # bytes read from a .npz member at a time
 # what zipfile raises for an archive it cannot read (beside OSError for a bad seek)
 _ZIP_ERRORS = (
@@ -247,6 +249,20 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
             f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "
             f"nx, 3) array) or keys 'vx', 'vy', 'vz' (or pass array=); {found}"
         )
-    spacing = npz.read("spacing") if "spacing" in keys else 1.0
-    origin = npz.read("origin") if "origin" in keys else 0.0
+    spacing = npz.read("spacing", _geometry_check(name, "spacing")) if "spacing" in keys else 1.0
+    origin = npz.read("origin", _geometry_check(name, "origin")) if "origin" in keys else 0.0
     return data, spacing, origin
+
+
+def _geometry_check(name: str, key: str) -> Callable[[_NpyHeader], None]:
+    """A check that refuses a ``spacing`` or ``origin`` member holding more than 3 numbers
+    before its data is read (a small deflated member can inflate to gigabytes)."""
+
+    def check(header: _NpyHeader) -> None:
+        if math.prod(header.shape) > 3 or header.dtype.kind not in _NUMERIC_KINDS:
+            raise ValueError(
+                f"{name}: key {key!r} must hold 3 numbers (x, y, z) or one for every axis; its "
+                f"header gives shape {header.shape} and dtype {header.dtype}"
+            )
+
+    return check

@@ -1,5 +1,8 @@
 """Noise templates: band limits, statistics, periodicity, determinism (no GL)."""
 
+import io
+import tracemalloc
+
 import numpy as np
 import pytest
 
@@ -318,6 +321,30 @@ def test_unusable_cache_files_are_regenerated(tmp_path, content):
         path.write_bytes(content)
     noise._MEMORY.clear()
     again = noise.dense(16, rng=21, cache_dir=tmp_path)
+    np.testing.assert_array_equal(again.data, good.data)
+    np.testing.assert_array_equal(np.load(path), good.data)  # and the file is mended
+
+
+@pytest.mark.parametrize("shape", [(2**20,) * 3, (512, 512, 512)], ids=["10-PiB", "512-MiB"])
+def test_cache_file_with_a_lying_header_is_regenerated(tmp_path, shape):
+    """A small cache file whose header claims a huge array is a miss, found from the header."""
+    noise._MEMORY.clear()
+    good = noise.dense(16, rng=1, cache_dir=tmp_path)
+    (path,) = tmp_path.glob("*.npy")
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f4", "fortran_order": False, "shape": shape}
+    )
+    path.write_bytes(header.getvalue() + bytes(97))
+    assert path.stat().st_size < 300
+    noise._MEMORY.clear()
+    tracemalloc.start()
+    try:
+        again = noise.dense(16, rng=1, cache_dir=tmp_path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 16 << 20  # generating a 16^3 template takes about 1 MiB
     np.testing.assert_array_equal(again.data, good.data)
     np.testing.assert_array_equal(np.load(path), good.data)  # and the file is mended
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import _validate
 from ._identity import FrozenDict, Identified, frozen_array
+from .io.numpy_files import _read_npy_array
 
 #: Storage formats of the noise texture (one global scale per quantity, see
 #: :meth:`NoiseTemplate.texture_data`).
@@ -304,16 +305,24 @@ def _make_template(key, kind, params, seed, cache_dir, make) -> NoiseTemplate:
 
 
 def _read_cached(path: Path, kind: str, params: dict, seed: int) -> NoiseTemplate | None:
-    """The template stored at ``path``, or None if it is missing or unusable (truncated,
-    empty, another size, non-finite): then it is generated again and the file replaced."""
-    if not path.is_file():
-        return None
+    """The template stored at ``path``, or None if it is missing or unusable (truncated, empty,
+    not a regular file, another size or dtype, non-finite, a header claiming more than the file
+    holds): then it is generated again and the file replaced.
+
+    Cache folders may be shared (``/tmp``) and the file names are predictable, so the file is
+    untrusted: it is read with the bounded ``.npy`` reader of :func:`lic3d.load`, and its header
+    must give the float32 ``(size, size, size)`` array before anything is allocated for it.
+    """
+    shape = (params["size"],) * 3
+
+    def check(header) -> None:
+        if header.shape != shape or header.dtype != np.float32:
+            raise ValueError(f"not a cached template: {header.shape} {header.dtype}")
+
     try:
-        data = np.load(path, allow_pickle=False)
-        if data.shape != (params["size"],) * 3:
-            return None
+        data = _read_npy_array(path, os.fspath(path), check)
         return NoiseTemplate(data, kind=kind, band=params.get("band"), seed=seed, params=params)
-    except (OSError, ValueError, EOFError):
+    except (OSError, ValueError):
         return None
 
 

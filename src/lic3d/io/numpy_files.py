@@ -132,18 +132,34 @@ def _check_vectors(name: str, what: str, shape: tuple[int, ...]) -> None:
         )
 
 
-def _read_npy(file: Path, name: str, array: str | None):
-    if array is not None:
-        raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
+def _read_npy_array(
+    file: Path, name: str, check: Callable[[_NpyHeader], None] | None = None
+) -> np.ndarray:
+    """The array of the ``.npy`` file ``file``, read with bounds, in native byte order.
+
+    Its header is checked (a numeric dtype, sizes >= 0, no more bytes than the file holds after
+    it) and ``check(header)`` may refuse it before anything is allocated for the data: unlike
+    :func:`numpy.load`, a small file whose header lies costs no more than its size. Every
+    refusal is a ValueError (naming the file as ``name``) and every OS error an OSError naming
+    it; :func:`load` and the disk cache of :mod:`lic3d.noise` read ``.npy`` files with this.
+    """
     with _open(file, name) as f:
         try:
             size = os.fstat(f.fileno()).st_size
             header = _npy_header(f, f"{name}: cannot read it as a .npy file")
-            _check_vectors(name, "the array", header.shape)
+            if check is not None:
+                check(header)
             data = _npy_data(f, header, name, size - f.tell(), "file")
         except OSError as exc:
             raise _os_error(exc, name) from None
-    return _native(data), 1.0, 0.0
+    return _native(data)
+
+
+def _read_npy(file: Path, name: str, array: str | None):
+    if array is not None:
+        raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
+    data = _read_npy_array(file, name, lambda h: _check_vectors(name, "the array", h.shape))
+    return data, 1.0, 0.0
 
 
 class _Npz:

@@ -740,11 +740,24 @@ FILE_CASES = {
         r"g\.npz: key 'origin' must hold 3 numbers \(x, y, z\) or one for every axis; its header "
         r"gives shape \(2, 2\) and dtype float64",
     ),
+    "npy long double": (
+        lambda tmp: _long_double_npy(tmp / "l.npy"),
+        r"l\.npy: the array has dtype float(96|128) \(long double\) and 1 of its 24 values is not "
+        r"exactly representable in float64; load keeps at most float64: round it with "
+        r"\.astype\(np\.float64\) and save it to load it",
+    ),
 }
 
 
 def _write(path, data: bytes):
     path.write_bytes(data)
+    return path
+
+
+def _long_double_npy(path):
+    data = np.zeros((2, 2, 2, 3), np.longdouble)
+    data[0, 0, 0, 0] = 1 + np.longdouble(2) ** -60  # between two float64 values
+    np.save(path, data)
     return path
 
 

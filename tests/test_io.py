@@ -15,6 +15,7 @@ import gc
 import io
 import lzma
 import os
+import re
 import time
 import tracemalloc
 import warnings
@@ -202,6 +203,36 @@ def test_npy_float64_is_kept_and_ints_become_float32(tmp_path):
     assert load(tmp_path / "d.npy").data.dtype == np.float64
     np.save(tmp_path / "i.npy", np.ones((*SHAPE, 3), dtype=np.int16))
     assert load(tmp_path / "i.npy").data.dtype == np.float32
+
+
+def test_long_double_becomes_float64_when_exact_and_is_refused_otherwise(tmp_path):
+    exact = _field(dtype=np.float64)
+    data = exact.astype(np.longdouble)
+    assert data.dtype.itemsize > 8  # an extended or quadruple precision type on this platform
+    np.save(tmp_path / "l.npy", data)
+    np.savez(tmp_path / "l.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    for name in ("l.npy", "l.npz", "c.npz"):
+        field = load(tmp_path / name)
+        assert field.data.dtype == np.float64, name
+        _check(field, exact, (1, 1, 1), (0, 0, 0))
+    data[0, 0, 0, 1] = 1 + np.longdouble(2) ** -60  # between two float64 values
+    data[0, 0, 1, 0] = np.longdouble(10) ** 400  # beyond float64
+    data[0, 1, 0, 2] = np.nan  # NaN is NaN in float64: a NonFiniteWarning, not an error
+    np.save(tmp_path / "l.npy", data)
+    np.savez(tmp_path / "l.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    long = re.escape(str(data.dtype))
+    for name, label, n in [("l.npy", "the array", 180), ("l.npz", "key 'velocity'", 180)]:
+        with pytest.raises(
+            ValueError,
+            match=rf"^.*{re.escape(name)}: {label} has dtype {long} \(long double\) and 2 of its "
+            rf"{n} values are not exactly representable in float64; load keeps at most float64: "
+            r"round it with \.astype\(np\.float64\) and save it to load it$",
+        ):
+            load(tmp_path / name)
+    with pytest.raises(ValueError, match=r"c\.npz: key 'vx' has dtype .* 1 of its 60 values is "):
+        load(tmp_path / "c.npz")
 
 
 def test_npy_errors(tmp_path):

@@ -81,6 +81,9 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     -------
     VectorField
         Data of shape (nz, ny, nx, 3): float64 if the file stores float64, otherwise float32.
+        A long double ``.npy``/``.npz`` array (float96 or float128) becomes float64 if every
+        value converts exactly and is refused otherwise (rather than silently rounded to
+        float32): round it with ``.astype(np.float64)`` to load it.
         Node ``data[k, j, i]`` sits at ``origin + (i, j, k) * spacing``, in the file's units.
 
     Raises

@@ -9,7 +9,8 @@ Refuses object arrays (nothing is unpickled), dtypes of 0-byte elements, negativ
 that claims more bytes than the file or member holds after it, a ``spacing`` or ``origin``
 member whose header gives more than 3 numbers (before reading it), encrypted members and other zip
 methods, a ``.npy`` file given the name ``.npz``, and data of a shape other than
-(nz, ny, nx, 3) (or three (nz, ny, nx) components ``vx``, ``vy``, ``vz``).
+(nz, ny, nx, 3) (or three (nz, ny, nx) components ``vx``, ``vy``, ``vz``). Long double data
+become float64 if every value converts exactly and are refused otherwise.
 """
 
 from __future__ import annotations
@@ -124,6 +125,24 @@ def _npy_data(stream, header: _NpyHeader, label: str, available: int, where: str
     return values.reshape(shape)
 
 
+def _at_most_float64(name: str, what: str, values: np.ndarray) -> np.ndarray:
+    """``values`` as float64 if they are long doubles (float96/float128), which VectorField would
+    round to float32; refused unless every value converts exactly (NaN stays NaN)."""
+    if values.dtype.kind != "f" or values.dtype.itemsize <= 8:
+        return values
+    with np.errstate(over="ignore"):  # a value beyond float64 becomes inf: counted below
+        rounded = values.astype(np.float64)
+    inexact = int(np.count_nonzero((rounded != values) & ~np.isnan(values)))
+    if inexact:
+        raise ValueError(
+            f"{name}: {what} has dtype {values.dtype} (long double) and {inexact} of its "
+            f"{values.size} values {'is' if inexact == 1 else 'are'} not exactly representable "
+            "in float64; load keeps at most float64: round it with .astype(np.float64) and save "
+            "it to load it"
+        )
+    return rounded
+
+
 def _check_vectors(name: str, what: str, shape: tuple[int, ...]) -> None:
     if len(shape) != 4 or shape[-1] != 3:
         raise ValueError(
@@ -159,7 +178,7 @@ def _read_npy(file: Path, name: str, array: str | None):
     if array is not None:
         raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
     data = _read_npy_array(file, name, lambda h: _check_vectors(name, "the array", h.shape))
-    return data, 1.0, 0.0
+    return _at_most_float64(name, "the array", data), 1.0, 0.0
 
 
 class _Npz:
@@ -240,7 +259,8 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
     keys = list(npz.members)
 
     def vectors(key: str) -> np.ndarray:
-        return npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
+        data = npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
+        return _at_most_float64(name, f"key {key!r}", data)
 
     found = (
         f"the file has keys [{_listing([_show(k) for k in keys])}]"
@@ -259,7 +279,10 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
             raise ValueError(
                 f"{name}: vx, vy, vz must be arrays of one shape (nz, ny, nx); got shapes {shapes}"
             )
-        data = np.stack([npz.read(k) for k in NPZ_COMPONENT_KEYS], axis=-1)
+        data = np.stack(
+            [_at_most_float64(name, f"key {k!r}", npz.read(k)) for k in NPZ_COMPONENT_KEYS],
+            axis=-1,
+        )
     else:
         raise ValueError(
             f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "

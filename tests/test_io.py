@@ -88,6 +88,7 @@ def write_vti(
     compressor_name=None,
     appended_encoding="raw",
     truncate=0,
+    block_size=64,
 ):
     """Write a .vti; ``arrays`` is a list of (section, name, values (npoints, ncomp))."""
     nz, ny, nx = shape
@@ -121,7 +122,13 @@ def write_vti(
                 text = text.rsplit(" ", truncate)[0]
             sections[section].append(f'{tag} format="ascii">\n{text}\n</DataArray>')
             continue
-        head, body = _blocks(payload, order=order, header=header or "u4", compressor=compressor)
+        head, body = _blocks(
+            payload,
+            order=order,
+            header=header or "u4",
+            compressor=compressor,
+            block_size=block_size,
+        )
         if truncate:
             body = body[:-truncate]
         if fmt == "binary":
@@ -875,6 +882,24 @@ def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
             load(path)
 
     assert _peak_bytes(call) < BOMB // 8
+
+
+@pytest.mark.parametrize("fmt", ["binary", "appended"])
+def test_vti_compressed_blocks_are_inflated_into_one_buffer_of_the_final_size(tmp_path, fmt):
+    """load holds the inflated data once (plus a block): no more than it holds for a .npy of the
+    same data (VectorField's copy and checks are the rest of the peak)."""
+    shape = (64, 64, 64)  # 3 MiB of float32 vectors in 96 blocks of 32 KiB (VTK's block size)
+    data = np.zeros((*shape, 3), np.float32)
+    data[::7] = 1.5
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    path = write_vti(
+        tmp_path / "z.vti", arrays, shape=shape, fmt=fmt, compress=True, block_size=1 << 15
+    )
+    np.save(tmp_path / "z.npy", data)
+    assert path.stat().st_size < 1 << 14
+    _check(load(path), data, SPACING, ORIGIN)
+    vti, npy = _peak_bytes(lambda: load(path)), _peak_bytes(lambda: load(tmp_path / "z.npy"))
+    assert vti < npy + (1 << 17), (vti, npy)  # a growing bytearray cost 0.11x of the data more
 
 
 @pytest.mark.parametrize(

@@ -412,7 +412,9 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
     """Header plus (possibly compressed) data of one binary array -> the data bytes.
 
     A compressed array's header must describe the ``expected * itemsize`` bytes the grid needs
-    before anything is inflated, and each block is inflated no further than its size.
+    before anything is inflated, and each block is inflated no further than its size, into its
+    place in one buffer of that size: the data are held once, plus one inflated block (neither
+    zlib nor lzma in the standard library inflates into a given buffer).
     """
     name, size = ctx.name, ctx.header.itemsize
     if ctx.compressor is None:
@@ -445,13 +447,15 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
             f"{name}: {label} is truncated: its header gives {compressed} compressed bytes, "
             f"the file holds {len(buf) - start}"
         )
-    out = bytearray()
+    if nblocks == 1:
+        return _inflate(ctx, label, 0, buf[start : start + compressed], total)
+    out = np.empty(total, np.uint8)  # each block is inflated and copied to its place in it
     for i, n in enumerate(sizes):
+        begin = i * block_size
         want = last if i == nblocks - 1 else block_size
-        block = _inflate(ctx, label, i, buf[start : start + n], want)
-        if nblocks == 1:
-            return block
-        out += block
+        out[begin : begin + want] = np.frombuffer(
+            _inflate(ctx, label, i, buf[start : start + n], want), np.uint8
+        )
         start += n
     return out
 

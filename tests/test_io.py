@@ -28,7 +28,7 @@ from PIL import Image
 
 import lic3d
 from lic3d import cli
-from lic3d.io import load
+from lic3d.io import _common, load
 
 SHAPE = (3, 4, 5)  # (nz, ny, nx)
 SPACING = (0.25, 0.5, 1.5)
@@ -1208,6 +1208,43 @@ def test_vtk_parsing_is_linear_in_the_number_of_arrays(tmp_path, binary):
 
     small, large = seconds(2500), seconds(10_000)
     assert large / small < 8, (small, large)  # quadratic parsing gives about 16
+
+
+@pytest.mark.parametrize("kind", ["str", "bytes"])
+def test_words_are_split_and_counted_like_split_across_pieces(monkeypatch, kind):
+    """The one word splitter of the readers (.vtk values, .vti ascii arrays) agrees with
+    str.split / bytes.split when its pieces cut the text everywhere."""
+    monkeypatch.setattr(_common, "_PIECE", 5)
+    rng = np.random.default_rng(3)
+    # "\x1c" and "\u3000" are spaces to str.split and not to bytes.split (nor in UTF-8)
+    alphabet = [
+        "a",
+        "bb",
+        "1.5e3",
+        "nan",
+        " ",
+        "\t",
+        "\n",
+        "\r\n",
+        "\x0b",
+        "\x0c",
+        "\x1c",
+        "\u3000",
+    ]
+    for _ in range(400):
+        text = "".join(rng.choice(alphabet, size=rng.integers(0, 40)))
+        if kind == "bytes":
+            text = text.encode()
+        pos = int(rng.integers(0, len(text) + 1))
+        stop = int(rng.integers(pos, len(text) + 1))
+        count = int(rng.integers(0, 12))
+        words, keep = text[pos:stop].split(), []
+        end, got = _common._split_words(text, pos, count, stop=stop, keep=keep)
+        assert got == min(count, len(words)), (text, pos, stop, count)
+        assert keep == words[:got]
+        assert pos <= end <= stop
+        assert text[pos:end].split() == words[:got] and text[end:stop].split() == words[got:]
+        assert _common._count_words(text, pos, stop) == len(words)
 
 
 def test_vtk_skipped_arrays_are_not_kept_as_tokens(tmp_path):

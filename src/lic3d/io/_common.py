@@ -5,8 +5,8 @@
   the caller gave it.
 - Geometry: native byte order, and negative spacings turned positive by flipping axes.
 - Parsing text: a fixed number of finite floats or exact integers from an attribute or a
-  keyword line, counting words in linear time, and a list of value tokens as one dtype (naming
-  the first bad one).
+  keyword line, splitting and counting words in linear time (one function for both), and a
+  list of value tokens as one dtype (naming the first bad one).
 - Messages: quotes of the file cut short, plurals, and lists of at most a few arrays or keys.
 """
 
@@ -15,7 +15,9 @@ from __future__ import annotations
 import errno
 import math
 import os
+import re
 import stat
+import sys
 from pathlib import Path
 from typing import IO
 
@@ -115,19 +117,53 @@ def _integers(name: str, what: str, text: str | None, count: int) -> list[int]:
     return values
 
 
-def _count_words(text: str | bytes, step: int = 1 << 14) -> int:
-    """The number of whitespace-separated words in ``text``, in linear time and without a list of
-    them all (a piece of ``step`` characters at a time)."""
-    count = 0
-    for start in range(0, len(text), step):
-        count += len(text[start : start + step].split())
-        if (
-            start
-            and not text[start - 1 : start].isspace()
-            and not text[start : start + 1].isspace()
-        ):
-            count -= 1  # a word across the cut was counted twice
-    return count
+_SPACE_BYTES = re.compile(rb"\s")  # what bytes.split splits on
+_SPACE_STR = re.compile(r"\s")  # what str.split splits on (the characters of str.isspace)
+_PIECE = 1 << 16  # characters split at a time (more for a word that is longer)
+
+
+def _split_words(
+    text: str | bytes,
+    pos: int = 0,
+    count: int = sys.maxsize,
+    *,
+    stop: int | None = None,
+    keep: list | None = None,
+) -> tuple[int, int]:
+    """Skip ``count`` whitespace-separated words of ``text[pos:stop]``: the one way the readers
+    split and count words.
+
+    Returns a position ``end`` and the number of words found, ``count`` or fewer if
+    ``text[pos:stop]`` holds fewer: ``text[pos:end]`` holds the words found and ``text[end:stop]``
+    the rest (``end`` is at the next word if it is in the same piece). The text is split a piece
+    at a time, never cut inside a word, so the time is linear in what is skipped and the memory
+    bounded (no list of all the words, no copy of the rest); the words are appended to ``keep``
+    when given.
+    """
+    size = len(text) if stop is None else stop
+    space = _SPACE_STR if isinstance(text, str) else _SPACE_BYTES
+    got = 0
+    step = min(256 + 16 * count, _PIECE)
+    while got < count and pos < size:
+        cut = space.search(text, min(pos + step, size), size)  # do not cut a word
+        end = cut.start() if cut else size
+        piece = text[pos:end]
+        need = count - got
+        words = piece.split(maxsplit=min(need, len(piece)))
+        if len(words) > need:  # the last item is the rest of the piece, from the next word on
+            if keep is not None:
+                keep.extend(words[:-1])
+            return end - len(words[-1]), count
+        if keep is not None:
+            keep.extend(words)
+        got += len(words)
+        pos = end
+    return pos, got
+
+
+def _count_words(text: str | bytes, pos: int = 0, stop: int | None = None) -> int:
+    """The number of whitespace-separated words in ``text[pos:stop]`` (see :func:`_split_words`)."""
+    return _split_words(text, pos, stop=stop)[1]
 
 
 def _parse_tokens(name: str, label: str, tokens: list, dtype: np.dtype) -> np.ndarray:

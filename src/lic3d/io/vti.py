@@ -40,6 +40,7 @@ from ._common import (
     _positive_spacing,
     _read_all,
     _show,
+    _split_words,
 )
 
 _XML_TYPES = {
@@ -361,9 +362,11 @@ def _read_data_array(ctx: _XmlContext, element, expected: int) -> np.ndarray:
     fmt = element.get("format", "ascii")
     if fmt == "ascii":
         text = element.text or ""
-        tokens = text.split(maxsplit=min(expected, len(text)))
-        if len(tokens) != expected:  # more: count the rest, without a list of it
-            got = len(tokens) if len(tokens) < expected else expected + _count_words(tokens[-1])
+        tokens: list[str] = []
+        end, got = _split_words(text, 0, expected, keep=tokens)
+        if got == expected:  # more: count the rest, without a list of it
+            got += _count_words(text, end)
+        if got != expected:
             raise ValueError(f"{name}: {label}: expected {expected} values, got {got}")
         return _parse_tokens(name, label, tokens, dtype.newbyteorder("="))
     if fmt == "binary":

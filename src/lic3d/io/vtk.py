@@ -33,38 +33,8 @@ from ._common import (
     _positive_spacing,
     _read_all,
     _show,
+    _split_words,
 )
-
-_SPACE = re.compile(rb"\s")
-
-
-def _skip_words(data: bytes, pos: int, count: int, keep: list | None = None) -> tuple[int, int]:
-    """Skip ``count`` whitespace-separated words of ``data`` from ``pos``.
-
-    Returns the position after them (at the next word, as ``bytes.split`` leaves it) and how
-    many were found: fewer at the end of ``data``. The words are split a piece at a time, so the
-    time is linear in what is skipped and the memory bounded; they are appended to ``keep`` when
-    given.
-    """
-    got, size = 0, len(data)
-    step = min(256 + 16 * count, 1 << 16)
-    while got < count and pos < size:
-        stop = min(pos + step, size)
-        space = _SPACE.search(data, stop)  # do not cut a word
-        stop = space.start() if space else size
-        piece = data[pos:stop]
-        need = count - got
-        words = piece.split(maxsplit=min(need, len(piece)))
-        if len(words) > need:  # the last item is the rest of the piece, from the next word on
-            if keep is not None:
-                keep.extend(words[:-1])
-            return stop - len(words[-1]), count
-        if keep is not None:
-            keep.extend(words)
-        got += len(words)
-        pos = stop
-    return pos, got
-
 
 _LEGACY_TYPES = {
     "unsigned_char": "u1",
@@ -160,11 +130,11 @@ class _Legacy:
             chunk = memoryview(raw)[start:end]
             return lambda: _native(np.frombuffer(chunk, dtype.newbyteorder(">")))
         tokens: list[bytes] | None = [] if keep else None
-        end, got = _skip_words(raw, start, count, tokens)
+        end, got = _split_words(raw, start, count, keep=tokens)
         # a keyword (a word that is not nan/inf) inside the values means they are cut short
         word = _WORD.search(raw, start, end)
         if word:
-            got = _count_words(raw[start : word.start()])
+            got = _count_words(raw, start, word.start())
         if got < count:
             raise self.error(f"{label}: expected {count} values, got {got}")
         self.pos = end

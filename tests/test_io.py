@@ -11,16 +11,16 @@ from __future__ import annotations
 import base64
 import builtins
 import errno
-import gc
 import io
 import lzma
 import os
 import re
-import time
+import sys
 import tracemalloc
 import warnings
 import zipfile
 import zlib
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -1191,23 +1191,75 @@ def _many_arrays_vtk(path, n: int, binary: bool):
     return write_vtk(path, body, binary=binary)
 
 
-@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
-def test_vtk_parsing_is_linear_in_the_number_of_arrays(tmp_path, binary):
-    def seconds(n: int) -> float:
-        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
-        best = float("inf")
-        for _ in range(3):
-            gc.disable()  # a collection scans the whole heap of the test session: noise here
-            try:
-                start = time.perf_counter()
-                load(path)
-                best = min(best, time.perf_counter() - start)
-            finally:
-                gc.enable()
-        return best
+class _Scanned(bytes):
+    """A file's bytes that count what a parser scans in ``scanned[0]``: a slice its length, find
+    up to what it finds, count its range; compiled patterns are counted by :func:`_counting`.
+    Any other method raises, so that a new way of scanning the file must be counted here."""
 
-    small, large = seconds(2500), seconds(10_000)
-    assert large / small < 8, (small, large)  # quadratic parsing gives about 16
+    scanned: ClassVar[list[int]] = [0]
+
+    def __getitem__(self, key):
+        if isinstance(key, slice):
+            start, stop, _ = key.indices(len(self))
+            _Scanned.scanned[0] += max(0, stop - start)
+        return bytes.__getitem__(self, key)
+
+    def find(self, sub, start=0, end=None):
+        end = len(self) if end is None else end
+        found = bytes.find(self, sub, start, end)
+        _Scanned.scanned[0] += (found + len(sub) if found >= 0 else end) - start
+        return found
+
+    def count(self, sub, start=0, end=None):
+        end = len(self) if end is None else end
+        _Scanned.scanned[0] += max(0, end - start)
+        return bytes.count(self, sub, start, end)
+
+    def __getattribute__(self, attr):
+        if not attr.startswith("__") and attr not in ("find", "count"):
+            raise AssertionError(f"the parser calls .{attr} on the file's bytes: count it here")
+        return object.__getattribute__(self, attr)
+
+
+class _CountedPattern:
+    """A compiled pattern whose searches of _Scanned bytes count what they scan."""
+
+    def __init__(self, pattern: re.Pattern) -> None:
+        self.pattern = pattern
+
+    def search(self, string, pos=0, endpos=sys.maxsize):
+        found = self.pattern.search(string, pos, endpos)
+        if isinstance(string, _Scanned):
+            _Scanned.scanned[0] += (found.end() if found else min(endpos, len(string))) - pos
+        return found
+
+    def __getattr__(self, attr):
+        raise AssertionError(f"the parser calls pattern.{attr}: count it here")
+
+
+def _counting(monkeypatch, *modules) -> list[int]:
+    """Make the readers of ``modules`` read _Scanned bytes and count their patterns' scans."""
+    for module in modules:
+        for key, value in vars(module).items():
+            if isinstance(value, re.Pattern):
+                monkeypatch.setattr(module, key, _CountedPattern(value))
+    read_all = _common._read_all
+    monkeypatch.setattr(lic3d.io.vtk, "_read_all", lambda *args: _Scanned(read_all(*args)))
+    _Scanned.scanned[0] = 0
+    return _Scanned.scanned
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_parsing_scans_each_byte_a_few_times(tmp_path, monkeypatch, binary):
+    """Linear time, counted: the bytes the parser scans (slices, finds, counts, searches) are a
+    few times the file's size, for 100 or 10000 arrays (re-scanning the rest of the file or the
+    lines before at every array, as before, scans ~5000 times the file for 10000 arrays)."""
+    for n in (100, 10_000):
+        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
+        scanned = _counting(monkeypatch, lic3d.io.vtk, _common)
+        _check(load(path), np.ones((2, 2, 2, 3)), SPACING, ORIGIN)
+        size = path.stat().st_size
+        assert size < scanned[0] < 4 * size, (n, scanned[0], size)
 
 
 @pytest.mark.parametrize("kind", ["str", "bytes"])

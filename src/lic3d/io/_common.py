@@ -136,14 +136,15 @@ def _split_words(
     Returns a position ``end`` and the number of words found, ``count`` or fewer if
     ``text[pos:stop]`` holds fewer: ``text[pos:end]`` holds the words found and ``text[end:stop]``
     the rest (``end`` is at the next word if it is in the same piece). The text is split a piece
-    at a time, never cut inside a word, so the time is linear in what is skipped and the memory
-    bounded (no list of all the words, no copy of the rest); the words are appended to ``keep``
-    when given.
+    at a time, never cut inside a word, pieces of about 16 characters per word wanted at first,
+    doubling up to ``_PIECE``: the time is linear in what is skipped (little is looked at beyond
+    it) and the memory bounded (no list of all the words, no copy of the rest); the words are
+    appended to ``keep`` when given.
     """
     size = len(text) if stop is None else stop
     space = _SPACE_STR if isinstance(text, str) else _SPACE_BYTES
     got = 0
-    step = min(256 + 16 * count, _PIECE)
+    step = min(16 + 16 * count, _PIECE)  # a guess, doubled while words are longer
     while got < count and pos < size:
         cut = space.search(text, min(pos + step, size), size)  # do not cut a word
         end = cut.start() if cut else size
@@ -158,6 +159,7 @@ def _split_words(
             keep.extend(words)
         got += len(words)
         pos = end
+        step = min(2 * step, _PIECE)
     return pos, got
 
 

@@ -7,8 +7,6 @@ validated before anything is sent to the GPU.
 from __future__ import annotations
 
 import argparse
-import base64
-import io
 import os
 import struct
 import zipfile
@@ -18,6 +16,7 @@ import numpy as np
 import pytest
 
 import lic3d
+from _files import VECTOR_TAG, compressed_array, npy_bytes, small_vti
 from lic3d import Camera, TransferFunction, VectorField, cli, datasets, kernels, noise, transfer
 from lic3d.options import check_points, resolve_background, resolve_lic, resolve_render
 
@@ -560,39 +559,14 @@ def test_unknown_keywords_name_the_public_function(renderer, call, pattern):
 
 
 # -- lic3d.load: one case per message about a file (each writes its file under tmp_path) --------
-def _vti(path, array_xml, *, appended=None, compressor=None, extent="0 1 0 1 0 1", prolog=""):
-    """A small .vti (a 2x2x2 grid unless ``extent`` says otherwise) holding ``array_xml``."""
-    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
-    if compressor:
-        attrs += f' compressor="{compressor}"'
-    text = (
-        f'<?xml version="1.0"?>{prolog}<VTKFile {attrs}><ImageData WholeExtent="{extent}">'
-        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>'
-        "</ImageData>"
-    ).encode()
-    if appended is not None:
-        text += b'<AppendedData encoding="raw">_' + appended + b"</AppendedData>"
-    path.write_bytes(text + b"</VTKFile>")
-    return path
-
-
-_TAG = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
+_vti = small_vti
+_TAG = VECTOR_TAG
 _ASCII = f'{_TAG} format="ascii">{" 1" * 24}</DataArray>'
+_npy = npy_bytes
 
 
 def _compressed(path, words, body):
-    head = np.array(words, "<u8").tobytes()
-    text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
-    array = f'{_TAG} format="binary">{text}</DataArray>'
-    return _vti(path, array, compressor="vtkZLibDataCompressor")
-
-
-def _npy(shape, descr="<f4", data=b"") -> bytes:
-    out = io.BytesIO()
-    np.lib.format.write_array_header_1_0(
-        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
-    )
-    return out.getvalue() + data
+    return _vti(path, compressed_array(words, body)[0], compressor="vtkZLibDataCompressor")
 
 
 def _npz(path, member: bytes, compression=zipfile.ZIP_STORED, patch=None):

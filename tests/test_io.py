@@ -27,6 +27,7 @@ import pytest
 from PIL import Image
 
 import lic3d
+from _files import compressed_array, npy_bytes, small_vti
 from lic3d import cli
 from lic3d.io import _common, load
 
@@ -830,35 +831,6 @@ def _peak_bytes(call) -> int:
         tracemalloc.stop()
 
 
-def _small_vti(path, array_xml, *, shape=(2, 2, 2), compressor=None, appended=None):
-    """A .vti of one Piece whose PointData holds ``array_xml`` (Vectors="v")."""
-    nz, ny, nx = shape
-    extent = f"0 {nx - 1} 0 {ny - 1} 0 {nz - 1}"
-    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
-    if compressor:
-        attrs += f' compressor="{compressor}"'
-    out = (
-        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n<ImageData WholeExtent="{extent}">\n'
-        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>\n'
-        "</ImageData>\n"
-    ).encode()
-    if appended is not None:
-        out += b'<AppendedData encoding="raw">_' + appended + b"\n</AppendedData>\n"
-    path.write_bytes(out + b"</VTKFile>\n")
-    return path
-
-
-def _compressed_array(words, body: bytes, fmt="binary"):
-    """The DataArray 'v' element and appended bytes of a compressed array with the given
-    header words ([number of blocks, block size, last block size, compressed sizes...])."""
-    head = np.array(words, "<u8").tobytes()
-    tag = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
-    if fmt == "binary":
-        text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
-        return f'{tag} format="binary">{text}</DataArray>', None
-    return f'{tag} format="appended" offset="0"/>', head + body
-
-
 BOMB = 1 << 23  # 8 MiB of zeros: a 2x2x2 grid of Float32 vectors needs 96 bytes
 
 
@@ -872,8 +844,8 @@ def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
     else:  # preset 0: a 256 KiB dictionary (the decoder allocates what the stream asks for)
         bomb = lzma.compress(bytes(BOMB), preset=0)
     assert len(bomb) < BOMB // 500
-    xml, appended = _compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
-    path = _small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
+    xml, appended = compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
+    path = small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
 
     def call():
         with pytest.raises(
@@ -922,8 +894,8 @@ def test_vti_compressed_blocks_are_inflated_into_one_buffer_of_the_final_size(tm
 )
 def test_vti_compression_header_is_checked_before_inflating(tmp_path, words, message):
     bomb = zlib.compress(bytes(BOMB))
-    xml, _ = _compressed_array([*words, len(bomb)], bomb)
-    path = _small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
+    xml, _ = compressed_array([*words, len(bomb)], bomb)
+    path = small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
 
     def call():
         with pytest.raises(ValueError, match=r"h\.vti: DataArray 'v': " + message):
@@ -962,7 +934,7 @@ def test_vti_appended_offset_beyond_the_data(tmp_path):
 )
 def test_vti_extent_is_exact(tmp_path, extent, message):
     values = " ".join(["1"] * 24)
-    text = _small_vti(
+    text = small_vti(
         tmp_path / "e.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     ).read_text()
@@ -998,7 +970,7 @@ def test_vti_doctype_is_refused(tmp_path):
 def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
     extra = 400_000
     values = " ".join(["1"] * 24) + " 10" * extra
-    path = _small_vti(
+    path = small_vti(
         tmp_path / "t.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     )
@@ -1016,7 +988,7 @@ def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
 
 def test_messages_show_at_most_a_line_of_the_file(tmp_path):
     values = " ".join(["1"] * 24)
-    text = _small_vti(
+    text = small_vti(
         tmp_path / "m.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     ).read_text()
@@ -1050,20 +1022,12 @@ def test_messages_list_a_few_arrays_of_a_file(tmp_path):
         load(write_vtk(tmp_path / "l.vtk", body))
 
 
-def _npy_bytes(shape, descr="<f4", data=b"") -> bytes:
-    out = io.BytesIO()
-    np.lib.format.write_array_header_1_0(
-        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
-    )
-    return out.getvalue() + data
-
-
 LIE = (10**5, 10**5, 10**5, 3)  # 1.2e16 bytes of float32
 
 
 def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
     path = tmp_path / "lie.npy"
-    path.write_bytes(_npy_bytes(LIE, data=bytes(96)))
+    path.write_bytes(npy_bytes(LIE, data=bytes(96)))
     assert path.stat().st_size < 300
     with pytest.raises(
         ValueError,
@@ -1077,7 +1041,7 @@ def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
 def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
     path = tmp_path / "lie.npz"
     with zipfile.ZipFile(path, "w", compression) as archive:
-        archive.writestr("velocity.npy", _npy_bytes(LIE, data=bytes(96)))
+        archive.writestr("velocity.npy", npy_bytes(LIE, data=bytes(96)))
     with pytest.raises(
         ValueError,
         match=r"lie\.npz: key 'velocity': the header claims an array of shape \(100000, 100000, "
@@ -1090,7 +1054,7 @@ def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
 def test_npz_deflated_member_is_read_no_further_than_its_array(tmp_path):
     path = tmp_path / "bomb.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
     assert path.stat().st_size < BOMB // 500
     peak = _peak_bytes(lambda: _check(load(path), np.zeros((2, 2, 2, 3)), (1, 1, 1), (0, 0, 0)))
     assert peak < BOMB // 8
@@ -1101,8 +1065,8 @@ def test_npz_geometry_member_is_checked_before_it_is_read(tmp_path, key):
     """A small archive whose spacing (or origin) inflates to 8 MiB is refused from its header."""
     path = tmp_path / "g.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
-        archive.writestr(f"{key}.npy", _npy_bytes((BOMB // 4,), data=bytes(BOMB)))
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(96)))
+        archive.writestr(f"{key}.npy", npy_bytes((BOMB // 4,), data=bytes(BOMB)))
     assert path.stat().st_size < BOMB // 500
 
     def call():
@@ -1119,7 +1083,7 @@ def test_npz_geometry_member_is_checked_before_it_is_read(tmp_path, key):
 def test_npz_other_zip_methods_and_non_zip_files(tmp_path):
     path = tmp_path / "b.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_BZIP2) as archive:
-        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(96)))
     with pytest.raises(
         ValueError,
         match=r"b\.npz: key 'velocity' is compressed with zip method 12; load reads members "

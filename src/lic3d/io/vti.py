@@ -415,9 +415,8 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
     """Header plus (possibly compressed) data of one binary array -> the data bytes.
 
     A compressed array's header must describe the ``expected * itemsize`` bytes the grid needs
-    before anything is inflated, and each block is inflated no further than its size, into its
-    place in one buffer of that size: the data are held once, plus one inflated block (neither
-    zlib nor lzma in the standard library inflates into a given buffer).
+    before anything is inflated, and each block is inflated no further than its size; what is
+    allocated grows with what the blocks truly inflate to.
     """
     name, size = ctx.name, ctx.header.itemsize
     if ctx.compressor is None:
@@ -452,13 +451,12 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
         )
     if nblocks == 1:
         return _inflate(ctx, label, 0, buf[start : start + compressed], total)
-    out = np.empty(total, np.uint8)  # each block is inflated and copied to its place in it
+    # A buffer that grows with what the blocks truly inflate to, not one of the size the header
+    # claims: its spare capacity is never written, so it costs address space, not memory.
+    out = bytearray()
     for i, n in enumerate(sizes):
-        begin = i * block_size
         want = last if i == nblocks - 1 else block_size
-        out[begin : begin + want] = np.frombuffer(
-            _inflate(ctx, label, i, buf[start : start + n], want), np.uint8
-        )
+        out += _inflate(ctx, label, i, buf[start : start + n], want)
         start += n
     return out
 

@@ -156,8 +156,9 @@ def _read_npy_array(
 ) -> np.ndarray:
     """The array of the ``.npy`` file ``file``, read with bounds, in native byte order.
 
-    Its header is checked (a numeric dtype, sizes >= 0, no more bytes than the file holds after
-    it) and ``check(header)`` may refuse it before anything is allocated for the data: unlike
+    Its header is checked (no Python objects, no 0-byte elements, sizes >= 0, no more bytes than
+    the file holds after it) and ``check(header)`` may refuse it before anything is allocated for
+    the data (what follows the array is ignored, as numpy does): unlike
     :func:`numpy.load`, a small file whose header lies costs no more than its size. Every
     refusal is a ValueError (naming the file as ``name``) and every OS error an OSError naming
     it; :func:`load` and the disk cache of :mod:`lic3d.noise` read ``.npy`` files with this.

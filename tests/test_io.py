@@ -11,23 +11,25 @@ from __future__ import annotations
 import base64
 import builtins
 import errno
-import gc
 import io
 import lzma
 import os
-import time
+import re
+import sys
 import tracemalloc
 import warnings
 import zipfile
 import zlib
+from typing import ClassVar
 
 import numpy as np
 import pytest
 from PIL import Image
 
 import lic3d
+from _files import compressed_array, npy_bytes, small_vti
 from lic3d import cli
-from lic3d.io import load
+from lic3d.io import _common, load
 
 SHAPE = (3, 4, 5)  # (nz, ny, nx)
 SPACING = (0.25, 0.5, 1.5)
@@ -87,6 +89,7 @@ def write_vti(
     compressor_name=None,
     appended_encoding="raw",
     truncate=0,
+    block_size=64,
 ):
     """Write a .vti; ``arrays`` is a list of (section, name, values (npoints, ncomp))."""
     nz, ny, nx = shape
@@ -120,7 +123,13 @@ def write_vti(
                 text = text.rsplit(" ", truncate)[0]
             sections[section].append(f'{tag} format="ascii">\n{text}\n</DataArray>')
             continue
-        head, body = _blocks(payload, order=order, header=header or "u4", compressor=compressor)
+        head, body = _blocks(
+            payload,
+            order=order,
+            header=header or "u4",
+            compressor=compressor,
+            block_size=block_size,
+        )
         if truncate:
             body = body[:-truncate]
         if fmt == "binary":
@@ -202,6 +211,36 @@ def test_npy_float64_is_kept_and_ints_become_float32(tmp_path):
     assert load(tmp_path / "d.npy").data.dtype == np.float64
     np.save(tmp_path / "i.npy", np.ones((*SHAPE, 3), dtype=np.int16))
     assert load(tmp_path / "i.npy").data.dtype == np.float32
+
+
+def test_long_double_becomes_float64_when_exact_and_is_refused_otherwise(tmp_path):
+    exact = _field(dtype=np.float64)
+    data = exact.astype(np.longdouble)
+    assert data.dtype.itemsize > 8  # an extended or quadruple precision type on this platform
+    np.save(tmp_path / "l.npy", data)
+    np.savez(tmp_path / "l.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    for name in ("l.npy", "l.npz", "c.npz"):
+        field = load(tmp_path / name)
+        assert field.data.dtype == np.float64, name
+        _check(field, exact, (1, 1, 1), (0, 0, 0))
+    data[0, 0, 0, 1] = 1 + np.longdouble(2) ** -60  # between two float64 values
+    data[0, 0, 1, 0] = np.longdouble(10) ** 400  # beyond float64
+    data[0, 1, 0, 2] = np.nan  # NaN is NaN in float64: a NonFiniteWarning, not an error
+    np.save(tmp_path / "l.npy", data)
+    np.savez(tmp_path / "l.npz", velocity=data)
+    np.savez(tmp_path / "c.npz", vx=data[..., 0], vy=data[..., 1], vz=data[..., 2])
+    long = re.escape(str(data.dtype))
+    for name, label, n in [("l.npy", "the array", 180), ("l.npz", "key 'velocity'", 180)]:
+        with pytest.raises(
+            ValueError,
+            match=rf"^.*{re.escape(name)}: {label} has dtype {long} \(long double\) and 2 of its "
+            rf"{n} values are not exactly representable in float64; load keeps at most float64: "
+            r"round it with \.astype\(np\.float64\) and save it to load it$",
+        ):
+            load(tmp_path / name)
+    with pytest.raises(ValueError, match=r"c\.npz: key 'vx' has dtype .* 1 of its 60 values is "):
+        load(tmp_path / "c.npz")
 
 
 def test_npy_errors(tmp_path):
@@ -792,35 +831,6 @@ def _peak_bytes(call) -> int:
         tracemalloc.stop()
 
 
-def _small_vti(path, array_xml, *, shape=(2, 2, 2), compressor=None, appended=None):
-    """A .vti of one Piece whose PointData holds ``array_xml`` (Vectors="v")."""
-    nz, ny, nx = shape
-    extent = f"0 {nx - 1} 0 {ny - 1} 0 {nz - 1}"
-    attrs = 'type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
-    if compressor:
-        attrs += f' compressor="{compressor}"'
-    out = (
-        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n<ImageData WholeExtent="{extent}">\n'
-        f'<Piece Extent="{extent}"><PointData Vectors="v">{array_xml}</PointData></Piece>\n'
-        "</ImageData>\n"
-    ).encode()
-    if appended is not None:
-        out += b'<AppendedData encoding="raw">_' + appended + b"\n</AppendedData>\n"
-    path.write_bytes(out + b"</VTKFile>\n")
-    return path
-
-
-def _compressed_array(words, body: bytes, fmt="binary"):
-    """The DataArray 'v' element and appended bytes of a compressed array with the given
-    header words ([number of blocks, block size, last block size, compressed sizes...])."""
-    head = np.array(words, "<u8").tobytes()
-    tag = '<DataArray type="Float32" Name="v" NumberOfComponents="3"'
-    if fmt == "binary":
-        text = base64.b64encode(head).decode() + base64.b64encode(body).decode()
-        return f'{tag} format="binary">{text}</DataArray>', None
-    return f'{tag} format="appended" offset="0"/>', head + body
-
-
 BOMB = 1 << 23  # 8 MiB of zeros: a 2x2x2 grid of Float32 vectors needs 96 bytes
 
 
@@ -834,8 +844,8 @@ def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
     else:  # preset 0: a 256 KiB dictionary (the decoder allocates what the stream asks for)
         bomb = lzma.compress(bytes(BOMB), preset=0)
     assert len(bomb) < BOMB // 500
-    xml, appended = _compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
-    path = _small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
+    xml, appended = compressed_array([1, 96, 0, len(bomb)], bomb, fmt)
+    path = small_vti(tmp_path / "bomb.vti", xml, compressor=compressor, appended=appended)
 
     def call():
         with pytest.raises(
@@ -844,6 +854,31 @@ def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
             load(path)
 
     assert _peak_bytes(call) < BOMB // 8
+
+
+def test_vti_compressed_array_is_not_allocated_before_its_blocks_inflate(tmp_path):
+    """A 500-byte file whose grid and header agree on 3 TiB (3 blocks of 1 TiB, each 26 bytes
+    of zlib) fails at block 0, having allocated only what that block inflates to. The grid's
+    size is the file's claim: inflating into a buffer of that size made first raised
+    MemoryError. (A buffer that grows costs no physical memory for its spare capacity: the
+    peak resident size of loading a compressed .vti is that of a .npy of the same data.)"""
+    body = zlib.compress(bytes(16))
+    xml, _ = compressed_array([3, 1 << 40, 0, *[len(body)] * 3], body * 3)
+    nx = (3 << 40) // 12
+    path = small_vti(
+        tmp_path / "t.vti", xml, extent=f"0 {nx - 1} 0 0 0 0", compressor="vtkZLibDataCompressor"
+    )
+    assert path.stat().st_size < 600
+
+    def call():
+        with pytest.raises(
+            ValueError,
+            match=r"t\.vti: DataArray 'v': compressed block 0 holds 16 bytes; its header says "
+            r"1099511627776$",
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < 1 << 20
 
 
 @pytest.mark.parametrize(
@@ -866,8 +901,8 @@ def test_vti_compressed_block_is_inflated_no_further_than_its_header_says(
 )
 def test_vti_compression_header_is_checked_before_inflating(tmp_path, words, message):
     bomb = zlib.compress(bytes(BOMB))
-    xml, _ = _compressed_array([*words, len(bomb)], bomb)
-    path = _small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
+    xml, _ = compressed_array([*words, len(bomb)], bomb)
+    path = small_vti(tmp_path / "h.vti", xml, compressor="vtkZLibDataCompressor")
 
     def call():
         with pytest.raises(ValueError, match=r"h\.vti: DataArray 'v': " + message):
@@ -906,7 +941,7 @@ def test_vti_appended_offset_beyond_the_data(tmp_path):
 )
 def test_vti_extent_is_exact(tmp_path, extent, message):
     values = " ".join(["1"] * 24)
-    text = _small_vti(
+    text = small_vti(
         tmp_path / "e.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     ).read_text()
@@ -942,7 +977,7 @@ def test_vti_doctype_is_refused(tmp_path):
 def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
     extra = 400_000
     values = " ".join(["1"] * 24) + " 10" * extra
-    path = _small_vti(
+    path = small_vti(
         tmp_path / "t.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     )
@@ -960,7 +995,7 @@ def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
 
 def test_messages_show_at_most_a_line_of_the_file(tmp_path):
     values = " ".join(["1"] * 24)
-    text = _small_vti(
+    text = small_vti(
         tmp_path / "m.vti",
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     ).read_text()
@@ -994,20 +1029,12 @@ def test_messages_list_a_few_arrays_of_a_file(tmp_path):
         load(write_vtk(tmp_path / "l.vtk", body))
 
 
-def _npy_bytes(shape, descr="<f4", data=b"") -> bytes:
-    out = io.BytesIO()
-    np.lib.format.write_array_header_1_0(
-        out, {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
-    )
-    return out.getvalue() + data
-
-
 LIE = (10**5, 10**5, 10**5, 3)  # 1.2e16 bytes of float32
 
 
 def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
     path = tmp_path / "lie.npy"
-    path.write_bytes(_npy_bytes(LIE, data=bytes(96)))
+    path.write_bytes(npy_bytes(LIE, data=bytes(96)))
     assert path.stat().st_size < 300
     with pytest.raises(
         ValueError,
@@ -1021,7 +1048,7 @@ def test_npy_header_claiming_more_than_the_file_holds(tmp_path):
 def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
     path = tmp_path / "lie.npz"
     with zipfile.ZipFile(path, "w", compression) as archive:
-        archive.writestr("velocity.npy", _npy_bytes(LIE, data=bytes(96)))
+        archive.writestr("velocity.npy", npy_bytes(LIE, data=bytes(96)))
     with pytest.raises(
         ValueError,
         match=r"lie\.npz: key 'velocity': the header claims an array of shape \(100000, 100000, "
@@ -1034,16 +1061,36 @@ def test_npz_member_claiming_more_than_it_holds(tmp_path, compression):
 def test_npz_deflated_member_is_read_no_further_than_its_array(tmp_path):
     path = tmp_path / "bomb.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(BOMB)))
     assert path.stat().st_size < BOMB // 500
     peak = _peak_bytes(lambda: _check(load(path), np.zeros((2, 2, 2, 3)), (1, 1, 1), (0, 0, 0)))
     assert peak < BOMB // 8
 
 
+@pytest.mark.parametrize("key", ["spacing", "origin"])
+def test_npz_geometry_member_is_checked_before_it_is_read(tmp_path, key):
+    """A small archive whose spacing (or origin) inflates to 8 MiB is refused from its header."""
+    path = tmp_path / "g.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(96)))
+        archive.writestr(f"{key}.npy", npy_bytes((BOMB // 4,), data=bytes(BOMB)))
+    assert path.stat().st_size < BOMB // 500
+
+    def call():
+        with pytest.raises(
+            ValueError,
+            match=rf"g\.npz: key '{key}' must hold 3 numbers \(x, y, z\) or one for every axis; "
+            rf"its header gives shape \({BOMB // 4},\) and dtype float32$",
+        ):
+            load(path)
+
+    assert _peak_bytes(call) < 1 << 20
+
+
 def test_npz_other_zip_methods_and_non_zip_files(tmp_path):
     path = tmp_path / "b.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_BZIP2) as archive:
-        archive.writestr("velocity.npy", _npy_bytes((2, 2, 2, 3), data=bytes(96)))
+        archive.writestr("velocity.npy", npy_bytes((2, 2, 2, 3), data=bytes(96)))
     with pytest.raises(
         ValueError,
         match=r"b\.npz: key 'velocity' is compressed with zip method 12; load reads members "
@@ -1115,23 +1162,112 @@ def _many_arrays_vtk(path, n: int, binary: bool):
     return write_vtk(path, body, binary=binary)
 
 
-@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
-def test_vtk_parsing_is_linear_in_the_number_of_arrays(tmp_path, binary):
-    def seconds(n: int) -> float:
-        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
-        best = float("inf")
-        for _ in range(3):
-            gc.disable()  # a collection scans the whole heap of the test session: noise here
-            try:
-                start = time.perf_counter()
-                load(path)
-                best = min(best, time.perf_counter() - start)
-            finally:
-                gc.enable()
-        return best
+class _Scanned(bytes):
+    """A file's bytes that count what a parser scans in ``scanned[0]``: a slice its length, find
+    up to what it finds, count its range; compiled patterns are counted by :func:`_counting`.
+    Any other method raises, so that a new way of scanning the file must be counted here."""
 
-    small, large = seconds(2500), seconds(10_000)
-    assert large / small < 8, (small, large)  # quadratic parsing gives about 16
+    scanned: ClassVar[list[int]] = [0]
+
+    def __getitem__(self, key):
+        if isinstance(key, slice):
+            start, stop, _ = key.indices(len(self))
+            _Scanned.scanned[0] += max(0, stop - start)
+        return bytes.__getitem__(self, key)
+
+    def find(self, sub, start=0, end=None):
+        end = len(self) if end is None else end
+        found = bytes.find(self, sub, start, end)
+        _Scanned.scanned[0] += (found + len(sub) if found >= 0 else end) - start
+        return found
+
+    def count(self, sub, start=0, end=None):
+        end = len(self) if end is None else end
+        _Scanned.scanned[0] += max(0, end - start)
+        return bytes.count(self, sub, start, end)
+
+    def __getattribute__(self, attr):
+        if not attr.startswith("__") and attr not in ("find", "count"):
+            raise AssertionError(f"the parser calls .{attr} on the file's bytes: count it here")
+        return object.__getattribute__(self, attr)
+
+
+class _CountedPattern:
+    """A compiled pattern whose searches of _Scanned bytes count what they scan."""
+
+    def __init__(self, pattern: re.Pattern) -> None:
+        self.pattern = pattern
+
+    def search(self, string, pos=0, endpos=sys.maxsize):
+        found = self.pattern.search(string, pos, endpos)
+        if isinstance(string, _Scanned):
+            _Scanned.scanned[0] += (found.end() if found else min(endpos, len(string))) - pos
+        return found
+
+    def __getattr__(self, attr):
+        raise AssertionError(f"the parser calls pattern.{attr}: count it here")
+
+
+def _counting(monkeypatch, *modules) -> list[int]:
+    """Make the readers of ``modules`` read _Scanned bytes and count their patterns' scans."""
+    for module in modules:
+        for key, value in vars(module).items():
+            if isinstance(value, re.Pattern):
+                monkeypatch.setattr(module, key, _CountedPattern(value))
+    read_all = _common._read_all
+    monkeypatch.setattr(lic3d.io.vtk, "_read_all", lambda *args: _Scanned(read_all(*args)))
+    _Scanned.scanned[0] = 0
+    return _Scanned.scanned
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_parsing_scans_each_byte_a_few_times(tmp_path, monkeypatch, binary):
+    """Linear time, counted: the bytes the parser scans (slices, finds, counts, searches) are a
+    few times the file's size, for 100 or 10000 arrays (re-scanning the rest of the file or the
+    lines before at every array, as before, scans ~5000 times the file for 10000 arrays)."""
+    for n in (100, 10_000):
+        path = _many_arrays_vtk(tmp_path / f"{n}.vtk", n, binary)
+        scanned = _counting(monkeypatch, lic3d.io.vtk, _common)
+        _check(load(path), np.ones((2, 2, 2, 3)), SPACING, ORIGIN)
+        size = path.stat().st_size
+        assert size < scanned[0] < 4 * size, (n, scanned[0], size)
+
+
+@pytest.mark.parametrize("kind", ["str", "bytes"])
+def test_words_are_split_and_counted_like_split_across_pieces(monkeypatch, kind):
+    """The one word splitter of the readers (.vtk values, .vti ascii arrays) agrees with
+    str.split / bytes.split when its pieces cut the text everywhere."""
+    monkeypatch.setattr(_common, "_PIECE", 5)
+    rng = np.random.default_rng(3)
+    # "\x1c" and "\u3000" are spaces to str.split and not to bytes.split (nor in UTF-8)
+    alphabet = [
+        "a",
+        "bb",
+        "1.5e3",
+        "nan",
+        " ",
+        "\t",
+        "\n",
+        "\r\n",
+        "\x0b",
+        "\x0c",
+        "\x1c",
+        "\u3000",
+    ]
+    for _ in range(400):
+        text = "".join(rng.choice(alphabet, size=rng.integers(0, 40)))
+        if kind == "bytes":
+            text = text.encode()
+        pos = int(rng.integers(0, len(text) + 1))
+        stop = int(rng.integers(pos, len(text) + 1))
+        count = int(rng.integers(0, 12))
+        words, keep = text[pos:stop].split(), []
+        end, got = _common._split_words(text, pos, count, stop=stop, keep=keep)
+        assert got == min(count, len(words)), (text, pos, stop, count)
+        assert keep == words[:got]
+        assert pos <= end <= stop
+        assert text[pos:end].split() == words[:got] and text[end:stop].split() == words[got:]
+        assert _common._count_words(text, pos, stop) == len(words)
 
 
 def test_vtk_skipped_arrays_are_not_kept_as_tokens(tmp_path):

@@ -81,6 +81,9 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     -------
     VectorField
         Data of shape (nz, ny, nx, 3): float64 if the file stores float64, otherwise float32.
+        A long double ``.npy``/``.npz`` array (float96 or float128) becomes float64 if every
+        value converts exactly and is refused otherwise (rather than silently rounded to
+        float32): round it with ``.astype(np.float64)`` to load it.
         Node ``data[k, j, i]`` sits at ``origin + (i, j, k) * spacing``, in the file's units.
 
     Raises
@@ -120,9 +123,10 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     - A ``.npy`` header, or that of a ``.npz`` member, may not claim more bytes than the file,
       or the member, holds after it; what follows the array is ignored, as numpy does. A
       ``.npz`` member is read as a bounded stream and must be stored or deflate-compressed
-      (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). Object arrays are
-      refused: nothing is unpickled. The data keep their dtype (float64 of either byte order
-      stays float64).
+      (what :func:`numpy.savez` and :func:`numpy.savez_compressed` write). A ``spacing`` or
+      ``origin`` member whose header gives more than 3 numbers is refused before it is read.
+      Object arrays are refused: nothing is unpickled. The data keep their dtype (float64 of
+      either byte order stays float64).
     - A compressed ``.vti`` array's header must describe exactly the bytes the grid needs
       before anything is inflated, and each block is inflated with a bound, no further than
       the size the header gives it (one byte more shows that it holds more, and is refused).

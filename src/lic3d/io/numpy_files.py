@@ -6,9 +6,11 @@ in either memory order, and ``.npz`` archives whose members are stored or deflat
 bounded stream, not with :func:`numpy.load`, which allocates what a header claims before reading.
 
 Refuses object arrays (nothing is unpickled), dtypes of 0-byte elements, negative sizes, a header
-that claims more bytes than the file or member holds after it, encrypted members and other zip
+that claims more bytes than the file or member holds after it, a ``spacing`` or ``origin``
+member whose header gives more than 3 numbers (before reading it), encrypted members and other zip
 methods, a ``.npy`` file given the name ``.npz``, and data of a shape other than
-(nz, ny, nx, 3) (or three (nz, ny, nx) components ``vx``, ``vy``, ``vz``).
+(nz, ny, nx, 3) (or three (nz, ny, nx) components ``vx``, ``vy``, ``vz``). Long double data
+become float64 if every value converts exactly and are refused otherwise.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ NPZ_COMPONENT_KEYS: tuple[str, ...] = ("vx", "vy", "vz")
 
 _NPY_MAGIC = b"\x93NUMPY"
 _ZIP_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+_NUMERIC_KINDS = "biufc"  # bool, integer, float, complex: elements of at most 32 bytes
 _READ_STEP = 1 << 20  # bytes read from a .npz member at a time
 # what zipfile raises for an archive it cannot read (beside OSError for a bad seek)
 _ZIP_ERRORS = (
@@ -122,6 +125,24 @@ def _npy_data(stream, header: _NpyHeader, label: str, available: int, where: str
     return values.reshape(shape)
 
 
+def _at_most_float64(name: str, what: str, values: np.ndarray) -> np.ndarray:
+    """``values`` as float64 if they are long doubles (float96/float128), which VectorField would
+    round to float32; refused unless every value converts exactly (NaN stays NaN)."""
+    if values.dtype.kind != "f" or values.dtype.itemsize <= 8:
+        return values
+    with np.errstate(over="ignore"):  # a value beyond float64 becomes inf: counted below
+        rounded = values.astype(np.float64)
+    inexact = int(np.count_nonzero((rounded != values) & ~np.isnan(values)))
+    if inexact:
+        raise ValueError(
+            f"{name}: {what} has dtype {values.dtype} (long double) and {inexact} of its "
+            f"{values.size} values {'is' if inexact == 1 else 'are'} not exactly representable "
+            "in float64; load keeps at most float64: round it with .astype(np.float64) and save "
+            "it to load it"
+        )
+    return rounded
+
+
 def _check_vectors(name: str, what: str, shape: tuple[int, ...]) -> None:
     if len(shape) != 4 or shape[-1] != 3:
         raise ValueError(
@@ -130,18 +151,35 @@ def _check_vectors(name: str, what: str, shape: tuple[int, ...]) -> None:
         )
 
 
-def _read_npy(file: Path, name: str, array: str | None):
-    if array is not None:
-        raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
+def _read_npy_array(
+    file: Path, name: str, check: Callable[[_NpyHeader], None] | None = None
+) -> np.ndarray:
+    """The array of the ``.npy`` file ``file``, read with bounds, in native byte order.
+
+    Its header is checked (no Python objects, no 0-byte elements, sizes >= 0, no more bytes than
+    the file holds after it) and ``check(header)`` may refuse it before anything is allocated for
+    the data (what follows the array is ignored, as numpy does): unlike
+    :func:`numpy.load`, a small file whose header lies costs no more than its size. Every
+    refusal is a ValueError (naming the file as ``name``) and every OS error an OSError naming
+    it; :func:`load` and the disk cache of :mod:`lic3d.noise` read ``.npy`` files with this.
+    """
     with _open(file, name) as f:
         try:
             size = os.fstat(f.fileno()).st_size
             header = _npy_header(f, f"{name}: cannot read it as a .npy file")
-            _check_vectors(name, "the array", header.shape)
+            if check is not None:
+                check(header)
             data = _npy_data(f, header, name, size - f.tell(), "file")
         except OSError as exc:
             raise _os_error(exc, name) from None
-    return _native(data), 1.0, 0.0
+    return _native(data)
+
+
+def _read_npy(file: Path, name: str, array: str | None):
+    if array is not None:
+        raise ValueError(f"{name}: a .npy file holds one array; array= must be None, got {array!r}")
+    data = _read_npy_array(file, name, lambda h: _check_vectors(name, "the array", h.shape))
+    return _at_most_float64(name, "the array", data), 1.0, 0.0
 
 
 class _Npz:
@@ -222,7 +260,8 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
     keys = list(npz.members)
 
     def vectors(key: str) -> np.ndarray:
-        return npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
+        data = npz.read(key, lambda h: _check_vectors(name, f"key {key!r}", h.shape))
+        return _at_most_float64(name, f"key {key!r}", data)
 
     found = (
         f"the file has keys [{_listing([_show(k) for k in keys])}]"
@@ -241,12 +280,29 @@ def _read_npz_members(npz: _Npz, name: str, array: str | None):
             raise ValueError(
                 f"{name}: vx, vy, vz must be arrays of one shape (nz, ny, nx); got shapes {shapes}"
             )
-        data = np.stack([npz.read(k) for k in NPZ_COMPONENT_KEYS], axis=-1)
+        data = np.stack(
+            [_at_most_float64(name, f"key {k!r}", npz.read(k)) for k in NPZ_COMPONENT_KEYS],
+            axis=-1,
+        )
     else:
         raise ValueError(
             f"{name}: no vector data: a .npz needs key 'velocity' or 'data' (an (nz, ny, "
             f"nx, 3) array) or keys 'vx', 'vy', 'vz' (or pass array=); {found}"
         )
-    spacing = npz.read("spacing") if "spacing" in keys else 1.0
-    origin = npz.read("origin") if "origin" in keys else 0.0
+    spacing = npz.read("spacing", _geometry_check(name, "spacing")) if "spacing" in keys else 1.0
+    origin = npz.read("origin", _geometry_check(name, "origin")) if "origin" in keys else 0.0
     return data, spacing, origin
+
+
+def _geometry_check(name: str, key: str) -> Callable[[_NpyHeader], None]:
+    """A check that refuses a ``spacing`` or ``origin`` member holding more than 3 numbers
+    before its data is read (a small deflated member can inflate to gigabytes)."""
+
+    def check(header: _NpyHeader) -> None:
+        if math.prod(header.shape) > 3 or header.dtype.kind not in _NUMERIC_KINDS:
+            raise ValueError(
+                f"{name}: key {key!r} must hold 3 numbers (x, y, z) or one for every axis; its "
+                f"header gives shape {header.shape} and dtype {header.dtype}"
+            )
+
+    return check

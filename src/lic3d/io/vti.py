@@ -40,6 +40,7 @@ from ._common import (
     _positive_spacing,
     _read_all,
     _show,
+    _split_words,
 )
 
 _XML_TYPES = {
@@ -361,9 +362,11 @@ def _read_data_array(ctx: _XmlContext, element, expected: int) -> np.ndarray:
     fmt = element.get("format", "ascii")
     if fmt == "ascii":
         text = element.text or ""
-        tokens = text.split(maxsplit=min(expected, len(text)))
-        if len(tokens) != expected:  # more: count the rest, without a list of it
-            got = len(tokens) if len(tokens) < expected else expected + _count_words(tokens[-1])
+        tokens: list[str] = []
+        end, got = _split_words(text, 0, expected, keep=tokens)
+        if got == expected:  # more: count the rest, without a list of it
+            got += _count_words(text, end)
+        if got != expected:
             raise ValueError(f"{name}: {label}: expected {expected} values, got {got}")
         return _parse_tokens(name, label, tokens, dtype.newbyteorder("="))
     if fmt == "binary":
@@ -412,7 +415,8 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
     """Header plus (possibly compressed) data of one binary array -> the data bytes.
 
     A compressed array's header must describe the ``expected * itemsize`` bytes the grid needs
-    before anything is inflated, and each block is inflated no further than its size.
+    before anything is inflated, and each block is inflated no further than its size; what is
+    allocated grows with what the blocks truly inflate to.
     """
     name, size = ctx.name, ctx.header.itemsize
     if ctx.compressor is None:
@@ -445,13 +449,14 @@ def _unpack(ctx: _XmlContext, label: str, buf: memoryview, expected: int, itemsi
             f"{name}: {label} is truncated: its header gives {compressed} compressed bytes, "
             f"the file holds {len(buf) - start}"
         )
+    if nblocks == 1:
+        return _inflate(ctx, label, 0, buf[start : start + compressed], total)
+    # A buffer that grows with what the blocks truly inflate to, not one of the size the header
+    # claims: its spare capacity is never written, so it costs address space, not memory.
     out = bytearray()
     for i, n in enumerate(sizes):
         want = last if i == nblocks - 1 else block_size
-        block = _inflate(ctx, label, i, buf[start : start + n], want)
-        if nblocks == 1:
-            return block
-        out += block
+        out += _inflate(ctx, label, i, buf[start : start + n], want)
         start += n
     return out
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +41,25 @@ def _no_gl_error(request):
     yield
     if "renderer" in request.fixturenames:
         request.getfixturevalue("renderer").check_error()
+
+
+@pytest.fixture
+def run_python(tmp_path):
+    """Run a Python script in a fresh interpreter with this lic3d (in tmp_path); returns the
+    completed process (stdout, stderr as text)."""
+
+    def run(script: str, timeout: float = 120):
+        env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}
+        return subprocess.run(
+            [sys.executable, "-c", script],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            cwd=tmp_path,
+            env=env,
+        )
+
+    return run
 
 
 @pytest.fixture(scope="session")

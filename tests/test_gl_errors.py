@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
-from pathlib import Path
 
 import moderngl
 import numpy as np
@@ -107,7 +103,7 @@ def test_renderer_refused_by_the_driver_limit_releases_its_context(monkeypatch):
         assert r.size == (64, 8)
 
 
-def test_renderer_too_large_for_memory_says_what_to_change(tmp_path):
+def test_renderer_too_large_for_memory_says_what_to_change(run_python):
     """Under a 3 GiB address-space limit the 8 GiB of targets of a 16384^2 image cannot be
     allocated: a GLMemoryError (a MemoryError) with the size and the memory, no leak."""
     script = textwrap.dedent(
@@ -129,15 +125,7 @@ def test_renderer_too_large_for_memory_says_what_to_change(tmp_path):
             print("then", r.render(lic3d.datasets.uniform((4, 4, 4)), lic_steps=1).rgba.shape)
         """
     )
-    env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}  # this lic3d
-    out = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-        env=env,
-    )
+    out = run_python(script)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].startswith("GLMemoryError Renderer(size=(16384, 16384)) needs 8 GiB of GPU")

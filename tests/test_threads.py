@@ -8,13 +8,10 @@ module caches (noise templates, importance volumes and features) are shared safe
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 import textwrap
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -338,7 +335,7 @@ def test_feature_volume_from_threads_is_computed_once(monkeypatch):
     assert {r.name for r in q} == {"q", "lambda2"} and len(calls) == 1
 
 
-def test_interpreter_exit_with_renderers_open_and_one_busy(tmp_path):
+def test_interpreter_exit_with_renderers_open_and_one_busy(run_python):
     """``__del__`` at exit never blocks: not on a renderer whose daemon thread is frozen inside
     a render (it holds the lock), nor on renderers never closed or held by a cycle."""
     script = textwrap.dedent(
@@ -365,14 +362,6 @@ def test_interpreter_exit_with_renderers_open_and_one_busy(tmp_path):
         print("exiting")
         """
     )
-    env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}  # this lic3d
-    out = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=tmp_path,
-        env=env,
-    )
+    out = run_python(script, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "exiting" and out.stderr == ""

@@ -192,3 +192,32 @@ def test_exact_interpolation_wraps_the_noise(renderer, oblique):
     field, points = oblique
     rho = renderer.probe(field, points, interpolation="exact", texture_format="rgba32f", **ORACLE)
     assert np.abs(rho - oracle(points, "gaussian")).max() < 1e-4
+
+
+def test_kernel_in_a_texture_equals_the_uniform_block(monkeypatch, tornado_small):
+    """Kernel weights live in a uniform block up to 4 KERNEL_VEC4 weights and in a texture
+    beyond: the two storages give the same rho, bit for bit (a block of 4 vec4 here, so that
+    lic_steps = 12 takes the texture)."""
+    from lic3d.gpu import programs
+
+    points = np.random.default_rng(11).random((200, 3)) * 0.8 + 0.1
+    opts = dict(lic_steps=12, integrator="rk4")
+    with lic3d.Renderer(size=4) as r:
+        block = r.probe(tornado_small, points, **opts)
+        frame = r.render(tornado_small, **opts)
+    monkeypatch.setattr(programs, "KERNEL_VEC4", 4)
+    assert not programs.kernel_in_block(12)
+    with lic3d.Renderer(size=4) as r:
+        texture = r.probe(tornado_small, points, **opts)
+        assert r.render(tornado_small, **opts).pixels.tobytes() == frame.pixels.tobytes()
+    np.testing.assert_array_equal(texture, block)
+
+
+def test_longest_kernels_match_the_reference(tornado_small):
+    """4096 LIC steps per direction (the limit; read from the texture) against the reference,
+    within float32 position drift over 4096 steps."""
+    points = np.random.default_rng(12).random((10, 3)) * 0.6 + 0.2
+    opts = dict(lic_steps=4096, lic_step=2e-5, texture_format="rgba32f")
+    with lic3d.Renderer(size=4) as r:
+        gpu = r.probe(tornado_small, points, interpolation="exact", **opts)
+    np.testing.assert_allclose(gpu, lic3d.reference.probe(tornado_small, points, **opts), atol=5e-3)

@@ -28,6 +28,8 @@ from ..derived import SKIP_BIAS, TINY_DIRECTION
 from ..options import LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
 from ..transfer import LUT_SIZE, Z_RANGE
 
+#: Uniform blocks, by binding point.
+BLOCKS = ("Kernel",)
 #: Set by the test suite: setting a uniform that no variant of the program declares raises
 #: (the compiler drops unused uniforms, so a misspelt name would otherwise be ignored silently).
 STRICT = False
@@ -120,10 +122,22 @@ def _field_defines(texture_format: str, interpolation: str) -> dict[str, object]
     return {"FIELD_RGBA8": texture_format == "rgba8", "INTERP_EXACT": interpolation == "exact"}
 
 
+#: vec4 entries of the kernel's uniform block: 16 KiB, the size every GL 4.3 driver allows, for
+#: up to 4 * 1024 weights (lic_steps <= 2047); longer kernels are read from a texture.
+KERNEL_VEC4 = 1024
+
+
+def kernel_in_block(lic_steps: int) -> bool:
+    """Whether the ``2 lic_steps + 1`` kernel weights fit the uniform block."""
+    return 2 * lic_steps + 1 <= 4 * KERNEL_VEC4
+
+
 def _lic_defines(v) -> dict[str, object]:
     """lic.glsl, noise.glsl and counters.glsl, for variants with the LIC fields."""
     return {
         **_field_defines(v.texture_format, v.interpolation),
+        "KERNEL_TEXTURE": v.kernel_texture,
+        "KERNEL_VEC4": KERNEL_VEC4,
         f"INTEGRATOR_{v.integrator.upper()}": True,
         "NOISE_UNORM8": v.noise_format == "unorm8",
         "NOISE_GRADIENT": v.gradient,
@@ -134,7 +148,14 @@ def _lic_defines(v) -> dict[str, object]:
 
 def _lic_fields(lic: LicOptions) -> tuple:
     """The first fields of the variants that run the LIC, as :func:`_lic_defines` reads them."""
-    return (lic.integrator, lic.texture_format, lic.interpolation, lic.noise_format, lic.gradient)
+    return (
+        lic.integrator,
+        lic.texture_format,
+        lic.interpolation,
+        lic.noise_format,
+        lic.gradient,
+        not kernel_in_block(lic.lic_steps),
+    )
 
 
 def _ray_defines(v) -> dict[str, object]:
@@ -163,6 +184,7 @@ class ProbeVariant(Variant):
     interpolation: str
     noise_format: str
     gradient: bool
+    kernel_texture: bool
     trace: bool
     counters: bool = False
 
@@ -198,6 +220,7 @@ class RaycastVariant(Variant):
     interpolation: str
     noise_format: str
     gradient: bool
+    kernel_texture: bool
     counters: bool
     perspective: bool
     jitter: bool
@@ -278,6 +301,9 @@ class Program:
         self.declared = declared_uniforms(variant.FRAGMENT)
         for name, unit in self.units.items():
             self.set(name, unit)
+        for binding, name in enumerate(BLOCKS):
+            if name in gl:
+                gl[name].binding = binding
         self.vao = ctx.vertex_array(gl, [])
 
     def set(self, name: str, value) -> None:
@@ -293,6 +319,11 @@ class Program:
     def texture(self, name: str, texture) -> None:
         """Bind ``texture`` to the unit of sampler ``name``."""
         texture.use(self.units[name])
+
+    def block(self, name: str, buffer) -> None:
+        """Bind ``buffer`` to the uniform block ``name`` (binding point: its index in
+        ``BLOCKS``)."""
+        buffer.bind_to_uniform_block(BLOCKS.index(name))
 
     def draw(self) -> None:
         self.vao.render(moderngl.TRIANGLES, vertices=3)

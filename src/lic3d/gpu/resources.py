@@ -22,6 +22,7 @@ from ..importance import Importance
 from ..noise import NOISE_GL_DTYPES
 from ..options import LicOptions, jitter_offsets
 from ..transfer import TransferFunction
+from .programs import KERNEL_VEC4, kernel_in_block
 from .session import Session
 
 #: Counters the shaders can fill (shaders/counters.glsl), in buffer order.
@@ -249,10 +250,18 @@ class Resources:
         return tex
 
     # -- small textures and targets -----------------------------------------------------------
-    def kernel(self, lic: LicOptions) -> moderngl.Texture:
-        def make() -> moderngl.Texture:
+    def kernel(self, lic: LicOptions):
+        """The kernel weights as float32: a uniform-block buffer of ``4 KERNEL_VEC4`` values
+        (zero padded) when they fit it, else a one-row texture read with ``texelFetch``."""
+
+        def make():
             w = lic.weights.astype(np.float32)
-            tex = self.session.ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
+            ctx = self.session.ctx
+            if kernel_in_block(lic.lic_steps):
+                padded = np.zeros(4 * KERNEL_VEC4, dtype=np.float32)
+                padded[: w.size] = w
+                return ctx.buffer(padded.tobytes())
+            tex = ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             return tex
 

@@ -34,7 +34,11 @@ def field_uniforms(
 def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local: LocalLic) -> None:
     """``lic.glsl`` and ``noise.glsl``: noise, kernel, step and their decode."""
     program.texture("u_noise", resources.noise(lic))
-    program.texture("u_kernel", resources.kernel(lic))
+    kernel = resources.kernel(lic)
+    if program.variant.kernel_texture:
+        program.texture("u_kernel", kernel)
+    else:
+        program.block("Kernel", kernel)
     g = local.gradient_decode
     program.set("u_noise_decode", (g, g, g, local.noise_scales[0]))
     program.set("u_noise_size", float(lic.noise.size))

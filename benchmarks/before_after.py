@@ -112,8 +112,8 @@ def main() -> int:
     for scene in samples["new"][0]:
         old = [s[scene]["ms"] for s in samples["old"]]
         new = [s[scene]["ms"] for s in samples["new"]]
-        same = all(s[scene] == samples["new"][0][scene] | {"ms": s[scene]["ms"]}
-                   for s in samples["old"] + samples["new"])  # fmt: skip
+        steps = [samples[w][0][scene]["lic_steps"] for w in ("old", "new")]
+        work = f"  (LIC steps {steps[1] / steps[0] - 1:+.3%})" if steps[0] != steps[1] else ""
         row = (
             f"{scene:12s} | {statistics.median(old):7.1f} ({min(old):6.1f}-{max(old):6.1f}) | "
             f"{statistics.median(new):7.1f} ({min(new):6.1f}-{max(new):6.1f}) | "
@@ -124,9 +124,10 @@ def main() -> int:
         fetches = counts["lic_steps"] * FETCHES_PER_STEP[integrator] + counts["ray_samples"]
         shares = [fetches / (statistics.median(x) / 1e3) / rate for x in (old, new)]
         row += f" {shares[0]:4.0%} / {shares[1]:4.0%}"
-        out(row + ("" if same else "  (counters differ!)"))
+        out(row + work)
     out()
-    out("Spread: the min-max of the rounds' best times; a ratio within it is noise.")
+    out("Spread: the min-max of the rounds' best times; a ratio within it is noise. Where the")
+    out("trees do different work (float32 rounding moving a sample), the LIC steps differ.")
     out.save("before_after.txt")
     return 0
 

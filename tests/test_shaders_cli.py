@@ -225,3 +225,22 @@ def test_cli_importance_lighting_sparse_noise(tmp_path):
         )
         == 0
     )
+
+
+def test_strict_mode_refuses_a_uniform_no_variant_declares(renderer, tornado_small):
+    """The suite runs with programs.STRICT: a misspelt uniform, or one set for a program whose
+    sources do not have it, raises instead of being dropped silently like an unused one."""
+    from lic3d.gpu.programs import STRICT, LayerVariant, ProbeVariant, declared_uniforms
+    from lic3d.options import resolve_lic, resolve_render
+
+    assert STRICT
+    assert "u_lic_step" in declared_uniforms("probe.frag")
+    assert "u_lic_step" not in declared_uniforms("empty.frag")  # the layer pass has no LIC
+    with lic3d.gpu.current(renderer.ctx):
+        probe = renderer.programs.get(ProbeVariant.of(resolve_lic(tornado_small), trace=False))
+        probe.set("u_lic_step", 0.5)  # declared: fine
+        with pytest.raises(KeyError, match="probe.frag declares no uniform 'u_lic_stpe'"):
+            probe.set("u_lic_stpe", 0.5)
+        layer = renderer.programs.get(LayerVariant.of(resolve_render(tornado_small)))
+        with pytest.raises(KeyError, match="empty.frag declares no uniform 'u_lic_step'"):
+            layer.set("u_lic_step", 0.5)

@@ -239,8 +239,8 @@ def test_strict_mode_refuses_a_uniform_no_variant_declares(renderer, tornado_sma
     with lic3d.gpu.current(renderer.ctx):
         probe = renderer.programs.get(ProbeVariant.of(resolve_lic(tornado_small), trace=False))
         probe.set("u_lic_step", 0.5)  # declared: fine
-        with pytest.raises(KeyError, match="probe.frag declares no uniform 'u_lic_stpe'"):
+        with pytest.raises(KeyError, match=r"probe\.frag declares no uniform 'u_lic_stpe'"):
             probe.set("u_lic_stpe", 0.5)
         layer = renderer.programs.get(LayerVariant.of(resolve_render(tornado_small)))
-        with pytest.raises(KeyError, match="empty.frag declares no uniform 'u_lic_step'"):
+        with pytest.raises(KeyError, match=r"empty\.frag declares no uniform 'u_lic_step'"):
             layer.set("u_lic_step", 0.5)

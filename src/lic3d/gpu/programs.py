@@ -132,30 +132,41 @@ def kernel_in_block(lic_steps: int) -> bool:
     return 2 * lic_steps + 1 <= 4 * KERNEL_VEC4
 
 
-def _lic_defines(v) -> dict[str, object]:
-    """lic.glsl, noise.glsl and counters.glsl, for variants with the LIC fields."""
-    return {
-        **_field_defines(v.texture_format, v.interpolation),
-        "KERNEL_TEXTURE": v.kernel_texture,
-        "KERNEL_VEC4": KERNEL_VEC4,
-        f"INTEGRATOR_{v.integrator.upper()}": True,
-        "NOISE_UNORM8": v.noise_format == "unorm8",
-        "NOISE_GRADIENT": v.gradient,
-        "MIN_SPEED": f"{MIN_SPEED:.1e}",
-        "COUNTERS": v.counters,
-    }
+@dataclass(frozen=True)
+class LicVariant(Variant):
+    """The fields of the programs that run the LIC (``lic.glsl``): probe and ray caster."""
 
+    integrator: str
+    texture_format: str
+    interpolation: str
+    noise_format: str
+    gradient: bool
+    kernel_texture: bool  # the kernel is longer than its uniform block
 
-def _lic_fields(lic: LicOptions) -> tuple:
-    """The first fields of the variants that run the LIC, as :func:`_lic_defines` reads them."""
-    return (
-        lic.integrator,
-        lic.texture_format,
-        lic.interpolation,
-        lic.noise_format,
-        lic.gradient,
-        not kernel_in_block(lic.lic_steps),
-    )
+    @staticmethod
+    def lic_fields(lic: LicOptions) -> tuple:
+        """The values of the fields above, from the resolved LIC options."""
+        return (
+            lic.integrator,
+            lic.texture_format,
+            lic.interpolation,
+            lic.noise_format,
+            lic.gradient,
+            not kernel_in_block(lic.lic_steps),
+        )
+
+    def defines(self) -> dict[str, object]:
+        """``lic.glsl``, ``noise.glsl`` and ``counters.glsl``."""
+        return {
+            **_field_defines(self.texture_format, self.interpolation),
+            "KERNEL_TEXTURE": self.kernel_texture,
+            "KERNEL_VEC4": KERNEL_VEC4,
+            f"INTEGRATOR_{self.integrator.upper()}": True,
+            "NOISE_UNORM8": self.noise_format == "unorm8",
+            "NOISE_GRADIENT": self.gradient,
+            "MIN_SPEED": f"{MIN_SPEED:.1e}",
+            "COUNTERS": self.counters,
+        }
 
 
 def _ray_defines(v) -> dict[str, object]:
@@ -174,30 +185,24 @@ def _ray_defines(v) -> dict[str, object]:
 
 
 @dataclass(frozen=True)
-class ProbeVariant(Variant):
+class ProbeVariant(LicVariant):
     """probe.frag: rho (or (LIC(grad N), rho), or the forward trace) at a list of points."""
 
     FRAGMENT: ClassVar[str] = "probe.frag"
     SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
-    integrator: str
-    texture_format: str
-    interpolation: str
-    noise_format: str
-    gradient: bool
-    kernel_texture: bool
     trace: bool
     counters: bool = False
 
     @classmethod
     def of(cls, lic: LicOptions, *, trace: bool) -> ProbeVariant:
-        return cls(*_lic_fields(lic), trace)
+        return cls(*cls.lic_fields(lic), trace)
 
     def defines(self) -> dict[str, object]:
-        return {**_lic_defines(self), "TRACE": self.trace}
+        return {**super().defines(), "TRACE": self.trace}
 
 
 @dataclass(frozen=True)
-class RaycastVariant(Variant):
+class RaycastVariant(LicVariant):
     """raycast.frag: the ray caster with inline LIC."""
 
     FRAGMENT: ClassVar[str] = "raycast.frag"
@@ -215,12 +220,6 @@ class RaycastVariant(Variant):
         "u_lic_volume",
         "u_importance",
     )
-    integrator: str
-    texture_format: str
-    interpolation: str
-    noise_format: str
-    gradient: bool
-    kernel_texture: bool
     counters: bool
     perspective: bool
     jitter: bool
@@ -234,7 +233,7 @@ class RaycastVariant(Variant):
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
         return cls(
-            *_lic_fields(opts.lic),
+            *cls.lic_fields(opts.lic),
             opts.counters,
             opts.camera.projection == "perspective",
             opts.jitter,
@@ -248,7 +247,7 @@ class RaycastVariant(Variant):
 
     def defines(self) -> dict[str, object]:
         return {
-            **_lic_defines(self),
+            **super().defines(),
             **_ray_defines(self),
             "Z_RANGE": f"{Z_RANGE:.1f}",
             "CULL_ERT": self.cull_ert,

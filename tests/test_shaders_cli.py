@@ -244,3 +244,32 @@ def test_strict_mode_refuses_a_uniform_no_variant_declares(renderer, tornado_sma
         layer = renderer.programs.get(LayerVariant.of(resolve_render(tornado_small)))
         with pytest.raises(KeyError, match=r"empty\.frag declares no uniform 'u_lic_step'"):
             layer.set("u_lic_step", 0.5)
+
+
+def test_uniform_names_of_arrays_lists_and_blocks():
+    from lic3d.gpu.programs import uniform_names
+
+    source = """
+    uniform vec4 u_planes[MAX_PLANES];  // an array: the name without its size
+    uniform vec3 u_a, u_b[2], u_c;
+    layout(r8ui, binding = 0) uniform writeonly uimage2DArray u_image;
+    layout(std140) uniform Kernel { vec4 u_w[1024]; float u_x, u_y; };
+    uniform float u_last;
+    """
+    assert uniform_names(source) == {
+        "u_planes", "u_a", "u_b", "u_c", "u_image", "Kernel", "u_w", "u_x", "u_y", "u_last"
+    }  # fmt: skip
+
+
+def test_strict_mode_refuses_to_draw_with_a_uniform_never_set(renderer, tornado_small):
+    from lic3d.gpu.programs import ProbeVariant
+    from lic3d.options import resolve_lic
+
+    with lic3d.gpu.current(renderer.ctx):
+        probe = renderer.programs.compile("probe.frag", ProbeVariant.of(
+            resolve_lic(tornado_small), trace=False).defines())  # fmt: skip
+        program = lic3d.gpu.programs.Program(renderer.ctx, probe, ProbeVariant.of(
+            resolve_lic(tornado_small), trace=False))  # fmt: skip
+        with pytest.raises(KeyError, match=r"probe\.frag: uniforms used but never set: .*u_count"):
+            program.draw()
+        program.release()

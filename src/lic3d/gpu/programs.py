@@ -94,10 +94,27 @@ def numbered(source: str) -> str:
 def declared_uniforms(fragment: str, vertex: str = "fullscreen.vert") -> frozenset[str]:
     """Uniform names that some variant of the program ``vertex`` + ``fragment`` declares (its
     sources with every include and every ``#ifdef`` branch)."""
-    source = preprocess(vertex) + preprocess(fragment)
-    pattern = re.compile(r"^\s*(?:layout\([^)]*\)\s*)?uniform\s+([^;]+);", re.M)
-    # the name is the declaration's last word: "uniform writeonly uimage2DArray u_layers_out"
-    return frozenset(m.group(1).split()[-1] for m in pattern.finditer(source))
+    return uniform_names(preprocess(vertex) + preprocess(fragment))
+
+
+def uniform_names(source: str) -> frozenset[str]:
+    """The uniform (and uniform block) names a GLSL source declares: arrays, lists and block
+    members included."""
+    source = re.sub(r"//[^\n]*", "", source)
+    names = set()
+    # "uniform [qualifiers] type a[, b[N]];" and "uniform Block { type a[N]; ... };"
+    for m in re.finditer(r"\buniform\s+(\w+)\s*\{([^}]*)\}|\buniform\s+([^;{]+);", source):
+        if m.group(1):  # a block: its name and its members
+            names.add(m.group(1))
+            declarations = m.group(2).split(";")
+        else:
+            declarations = [m.group(3)]
+        for declaration in declarations:
+            words = re.sub(r"\[[^]]*\]", "", declaration).replace(",", " , ").split()
+            # the names: the word before each comma and the last word
+            names.update(w for i, w in enumerate(words) if i + 1 == len(words) or words[i + 1] == ",")
+    names.discard(",")
+    return frozenset(names)
 
 
 # -- variants --------------------------------------------------------------------------------
@@ -298,6 +315,7 @@ class Program:
         self.variant = variant
         self.units = variant.units()
         self.declared = declared_uniforms(variant.FRAGMENT)
+        self._set: set[str] = set()  # for the STRICT check that every active uniform is set
         for name, unit in self.units.items():
             self.set(name, unit)
         for binding, name in enumerate(BLOCKS):
@@ -314,6 +332,7 @@ class Program:
             )
         if name in self.gl:
             self.gl[name].value = value
+            self._set.add(name)
 
     def texture(self, name: str, texture) -> None:
         """Bind ``texture`` to the unit of sampler ``name``."""
@@ -325,6 +344,14 @@ class Program:
         buffer.bind_to_uniform_block(BLOCKS.index(name))
 
     def draw(self) -> None:
+        if STRICT:  # every uniform the variant uses must have been given a value
+            unset = [
+                name
+                for name in self.gl
+                if isinstance(self.gl[name], moderngl.Uniform) and name not in self._set
+            ]
+            if unset:
+                raise KeyError(f"{self.variant.FRAGMENT}: uniforms used but never set: {unset}")
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:

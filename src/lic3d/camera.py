@@ -25,6 +25,24 @@ Projection = Literal["perspective", "orthographic"]
 RESOLUTION = 1e-12
 
 
+def pixel_rays(focal, half_right, half_up, forward, distance, perspective, width, height):
+    """``(q, d, t_eye)`` of every pixel centre, shapes (H, W, 3), (H, W, 3), (H, W), row 0 at the
+    bottom: ``q = focal + ndc_x half_right + ndc_y half_up``, ``d`` toward q from the eye (or
+    ``forward``), ``t_eye`` the ray parameter of the eye. ``q - eye`` is built from the view's
+    vectors, ``distance forward + ndc_x half_right + ndc_y half_up`` (as ``shaders/ray.glsl``),
+    not from two positions: no cancellation for an eye close to its focal plane."""
+    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+    y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
+    ndc_x, ndc_y = (a[..., None] for a in np.meshgrid(x, y))
+    side = ndc_x * half_right + ndc_y * half_up
+    q = focal + side
+    if perspective:
+        to_q = distance * forward + side
+        length = _validate.norm(to_q, axis=-1)
+        return q, to_q / length[..., None], -length
+    return q, np.broadcast_to(forward, q.shape).copy(), np.full((height, width), -distance)
+
+
 @dataclass(frozen=True, eq=False)
 class Camera:
     """A pinhole or parallel camera.
@@ -145,7 +163,8 @@ class Camera:
         return half_h * aspect, half_h
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rays through the pixel centres, as the renderer's shader builds them.
+        """Rays through the pixel centres, as the renderer's shader builds them (in world units;
+        the renderer builds the same in box-local units, :class:`lic3d.derived.LocalView`).
 
         Returns
         -------
@@ -157,26 +176,17 @@ class Camera:
             Ray parameter of the camera position (<= 0): rays start there.
         """
         half_w, half_h = self.half_extent(width / height)
-        x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-        y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
-        ndc_x, ndc_y = np.meshgrid(x, y)
         forward, right, up, dist = self._basis
-        q = (
-            self.focal_point
-            + (ndc_x * half_w)[..., None] * right
-            + (ndc_y * half_h)[..., None] * up
+        return pixel_rays(
+            self.focal_point,
+            right * half_w,
+            up * half_h,
+            forward,
+            dist,
+            self.projection == "perspective",
+            width,
+            height,
         )
-        if self.projection == "perspective":
-            # q - position, from the basis: no cancellation when the eye is close to the plane
-            to_q = (
-                dist * forward
-                + (ndc_x * half_w)[..., None] * right
-                + (ndc_y * half_h)[..., None] * up
-            )
-            length = _validate.norm(to_q, axis=-1)
-            return q, to_q / length[..., None], -length
-        d = np.broadcast_to(forward, q.shape).copy()
-        return q, d, np.full((height, width), -dist)
 
     # -- constructors -------------------------------------------------------------------------
     @classmethod

@@ -16,10 +16,13 @@ same objects, and its NumPy code mirrors the GLSL functions named in each docstr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate
+from .camera import pixel_rays
 from .field import VectorField
 from .lighting import GRADIENT_EPS
 from .options import LicOptions, RenderOptions
@@ -126,9 +129,18 @@ class RaySchedule:
             n = np.where(t0 <= t1, np.floor((t1 - t0) / self.step - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
 
-    def first_at(self, t0, u, t):
-        """Index of the first sample at or past distance ``t`` (biased low by ``SKIP_BIAS``)."""
-        return np.ceil((t - t0) / self.step - u - SKIP_BIAS).astype(np.int64)
+    @classmethod
+    def of(cls, field: VectorField, opts: RenderOptions) -> RaySchedule:
+        """The constant-step schedule of ``opts.ray_step``; ``max_samples`` bounds the samples of
+        any ray through the box (the layer slabs and the passes of a split ray are sized by
+        it)."""
+        unit = field.length_unit
+        step = opts.ray_step / unit
+        return cls(
+            step=step,
+            exponent=opts.ray_step / opts.lic.noise_scale,
+            max_samples=math.ceil(_validate.norm(field.extent) / opts.ray_step) + 2,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,11 +168,6 @@ class LocalView:
         cam = opts.camera
         half_w, half_h = cam.half_extent(width / height)
         origin, unit = field.origin, field.length_unit
-        schedule = RaySchedule(
-            step=opts.ray_step / unit,
-            exponent=opts.ray_step / opts.lic.noise_scale,
-            max_samples=opts.max_samples(field),
-        )
         return cls(
             focal=(cam.focal_point - origin) / unit,
             half_right=cam.right * (half_w / unit),
@@ -169,23 +176,23 @@ class LocalView:
             eye_distance=cam.distance / unit,
             perspective=cam.projection == "perspective",
             extent=field.extent / unit,
-            schedule=schedule,
+            schedule=RaySchedule.of(field, opts),
         )
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:
         """``(q, d, t_eye)`` of every pixel, flattened bottom row first (GL order): shapes
         (H W, 3), (H W, 3), (H W,)."""
-        x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-        y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
-        ndc_x, ndc_y = (a.reshape(-1, 1) for a in np.meshgrid(x, y))
-        q = self.focal + ndc_x * self.half_right + ndc_y * self.half_up
-        if self.perspective:
-            # q - eye from the view's vectors (no cancellation when the eye is close to q)
-            to_q = self.eye_distance * self.forward + ndc_x * self.half_right + ndc_y * self.half_up
-            length = np.linalg.norm(to_q, axis=-1)
-            return q, to_q / length[:, None], -length
-        d = np.broadcast_to(self.forward, q.shape).copy()
-        return q, d, np.full(len(q), -self.eye_distance)
+        q, d, t_eye = pixel_rays(
+            self.focal,
+            self.half_right,
+            self.half_up,
+            self.forward,
+            self.eye_distance,
+            self.perspective,
+            width,
+            height,
+        )
+        return q.reshape(-1, 3), d.reshape(-1, 3), t_eye.reshape(-1)
 
     def interval(self, q: np.ndarray, d: np.ndarray, t_eye: np.ndarray):
         """Where rays ``q + t d`` are inside the box and past the eye: ``(t0, t1)``, empty

@@ -11,7 +11,6 @@ import dataclasses
 import difflib
 import functools
 import inspect
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -207,6 +206,24 @@ def field_length(name: str, value, field: VectorField) -> float:
     return value
 
 
+def check_lic_volume(lic_volume, field: VectorField, lighting: str) -> np.ndarray | None:
+    """Validate ``lic_volume=`` of a render: None, or finite values of the field's shape
+    (returned as float32); lighting needs the inline LIC, which a LIC volume replaces."""
+    if lic_volume is None:
+        return None
+    if lighting != "none":
+        raise ValueError(
+            f"lighting={lighting!r} needs the inline LIC of the noise gradients; a lic_volume "
+            f"holds rho only: use lighting='none' with it"
+        )
+    rho = np.asarray(lic_volume, dtype=np.float32)
+    if rho.shape != field.shape or not np.all(np.isfinite(rho)):
+        raise ValueError(
+            f"lic_volume must be finite with the field's shape {field.shape}; got shape {rho.shape}"
+        )
+    return rho
+
+
 def check_points(points, field: VectorField) -> np.ndarray:
     """Validate world points for a probe: finite, shape (N, 3), within ``LENGTH_RANGE[1]``
     (1e6) times the field's largest extent of its box (float32 box-local coordinates hold no
@@ -292,15 +309,6 @@ class RenderOptions:
     def cull_importance(self) -> bool:
         """Samples of importance opacity 0 are skipped before any LIC work."""
         return self.culling == "full"
-
-    @property
-    def opacity_exponent(self) -> float:
-        """Opacity correction exponent ``ray_step / reference length`` (the noise voxel)."""
-        return self.ray_step / self.lic.noise_scale
-
-    def max_samples(self, field: VectorField) -> int:
-        """Upper bound on samples along one ray through the field's box."""
-        return math.ceil(_validate.norm(field.extent) / self.ray_step) + 2
 
 
 def _default_transfer(colormap) -> TransferFunction:

@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from . import _validate
+from .derived import LocalLic
 from .field import VectorField
 from .frame import Frame
 from .gpu import ProgramCache, Session, current
@@ -24,6 +25,7 @@ from .options import (
     LIC_KEYWORDS,
     RENDER_KEYWORDS,
     check_keywords,
+    check_lic_volume,
     check_points,
     resolve_lic,
     resolve_render,
@@ -163,8 +165,9 @@ class Renderer:
 
     @property
     def uploads(self) -> Counter[str]:
-        """Uploads so far, by kind (``field``, ``noise``, ``kernel``, ``transfer``, ...)."""
-        return self.resources.uploads
+        """Uploads so far, by kind (``field``, ``noise``, ``kernel``, ``transfer``, ...): a copy."""
+        with self.session.lock:
+            return Counter(self.resources.uploads)
 
     @property
     def loop_budget(self) -> int | None:
@@ -227,19 +230,7 @@ class Renderer:
         start = time.perf_counter()
         check_keywords("Renderer.render", options, _RENDER_CALL)
         opts = resolve_render(field, camera=camera, **options)
-        rho = None
-        if lic_volume is not None:
-            if opts.lighting != "none":
-                raise ValueError(
-                    f"lighting={opts.lighting!r} needs the inline LIC of the noise gradients; a "
-                    f"lic_volume holds rho only: use lighting='none' with it"
-                )
-            rho = np.asarray(lic_volume, dtype=np.float32)
-            if rho.shape != field.shape or not np.all(np.isfinite(rho)):
-                raise ValueError(
-                    f"lic_volume must be finite with the field's shape {field.shape}; got "
-                    f"shape {rho.shape}"
-                )
+        rho = check_lic_volume(lic_volume, field, opts.lighting)
         return raycast(
             self.session,
             self.resources,
@@ -293,7 +284,7 @@ class Renderer:
         values = self._at_points(field, lic, points, trace=False).astype(np.float64)
         if not gradient:
             return values[:, 0]
-        values[:, :3] /= field.length_unit  # per local length -> per world length
+        values[:, :3] /= LocalLic.of(field, lic).unit  # per local length -> per world length
         return values
 
     @exclusive
@@ -307,12 +298,12 @@ class Renderer:
         check_keywords("Renderer.lic_volume", lic_options, LIC_KEYWORDS)
         lic = resolve_lic(field, **lic_options)
         nz, ny, nx = field.shape
-        spacing, origin, unit = field.spacing, field.origin, field.length_unit
+        local, spacing = LocalLic.of(field, lic), field.spacing
 
         def nodes(start: int, stop: int) -> np.ndarray:  # node i = (x, y, z) in C order
             i = np.arange(start, stop)
-            world = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)]) * spacing + origin
-            return (world - origin) / unit  # the same rounding as probe() of the world nodes
+            ijk = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)])
+            return local.to_local(ijk * spacing + local.origin)  # as probe() of the nodes
 
         rho = self._evaluate(field, lic, nz * ny * nx, nodes, trace=False)
         return rho[:, 0].astype(np.float64).reshape(field.shape)
@@ -332,16 +323,17 @@ class Renderer:
             Steps taken (``lic_steps`` unless the trace stopped early).
         """
         check_keywords("Renderer.trace", lic_options, LIC_KEYWORDS)
-        out = self._at_points(field, resolve_lic(field, **lic_options), points, trace=True)
-        end = out[:, :3].astype(np.float64) * field.length_unit + field.origin
+        lic = resolve_lic(field, **lic_options)
+        out = self._at_points(field, lic, points, trace=True)
+        end = LocalLic.of(field, lic).to_world(out[:, :3])
         return end, np.rint(out[:, 3]).astype(np.int64)
 
     def _at_points(self, field: VectorField, lic, points, *, trace: bool) -> np.ndarray:
         """The probe pass at world ``points`` (N, 3): float32 (N, 1 or 4), box-local units."""
         pts = check_points(points, field)
-        origin, unit = field.origin, field.length_unit
+        local = LocalLic.of(field, lic)
         return self._evaluate(
-            field, lic, len(pts), lambda a, b: (pts[a:b] - origin) / unit, trace=trace
+            field, lic, len(pts), lambda a, b: local.to_local(pts[a:b]), trace=trace
         )
 
     def _evaluate(self, field, lic, count, local_points, *, trace: bool) -> np.ndarray:

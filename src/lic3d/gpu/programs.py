@@ -112,7 +112,9 @@ def uniform_names(source: str) -> frozenset[str]:
         for declaration in declarations:
             words = re.sub(r"\[[^]]*\]", "", declaration).replace(",", " , ").split()
             # the names: the word before each comma and the last word
-            names.update(w for i, w in enumerate(words) if i + 1 == len(words) or words[i + 1] == ",")
+            names.update(
+                w for i, w in enumerate(words) if i + 1 == len(words) or words[i + 1] == ","
+            )
     names.discard(",")
     return frozenset(names)
 
@@ -159,17 +161,19 @@ class LicVariant(Variant):
     noise_format: str
     gradient: bool
     kernel_texture: bool  # the kernel is longer than its uniform block
+    counters: bool
 
     @staticmethod
-    def lic_fields(lic: LicOptions) -> tuple:
+    def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
         """The values of the fields above, from the resolved LIC options."""
-        return (
-            lic.integrator,
-            lic.texture_format,
-            lic.interpolation,
-            lic.noise_format,
-            lic.gradient,
-            not kernel_in_block(lic.lic_steps),
+        return dict(
+            integrator=lic.integrator,
+            texture_format=lic.texture_format,
+            interpolation=lic.interpolation,
+            noise_format=lic.noise_format,
+            gradient=lic.gradient,
+            kernel_texture=not kernel_in_block(lic.lic_steps),
+            counters=counters,
         )
 
     def defines(self) -> dict[str, object]:
@@ -208,11 +212,10 @@ class ProbeVariant(LicVariant):
     FRAGMENT: ClassVar[str] = "probe.frag"
     SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
     trace: bool
-    counters: bool = False
 
     @classmethod
     def of(cls, lic: LicOptions, *, trace: bool) -> ProbeVariant:
-        return cls(*cls.lic_fields(lic), trace)
+        return cls(**cls.lic_fields(lic), trace=trace)
 
     def defines(self) -> dict[str, object]:
         return {**super().defines(), "TRACE": self.trace}
@@ -237,7 +240,6 @@ class RaycastVariant(LicVariant):
         "u_lic_volume",
         "u_importance",
     )
-    counters: bool
     perspective: bool
     jitter: bool
     cull_ert: bool
@@ -250,16 +252,15 @@ class RaycastVariant(LicVariant):
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
         return cls(
-            *cls.lic_fields(opts.lic),
-            opts.counters,
-            opts.camera.projection == "perspective",
-            opts.jitter,
-            opts.cull_ert,
-            opts.cull_importance,
-            opts.empty_space,
-            lic_volume,
-            opts.lighting,
-            opts.importance.is_volume,
+            **cls.lic_fields(opts.lic, opts.counters),
+            perspective=opts.camera.projection == "perspective",
+            jitter=opts.jitter,
+            cull_ert=opts.cull_ert,
+            cull_importance=opts.cull_importance,
+            empty_space=opts.empty_space,
+            lic_volume=lic_volume,
+            lighting=opts.lighting,
+            importance_volume=opts.importance.is_volume,
         )
 
     def defines(self) -> dict[str, object]:
@@ -293,12 +294,12 @@ class LayerVariant(Variant):
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:
         return cls(
-            opts.lic.texture_format,
-            opts.lic.interpolation,
-            opts.camera.projection == "perspective",
-            opts.jitter,
-            opts.counters,
-            opts.importance.is_volume,
+            texture_format=opts.lic.texture_format,
+            interpolation=opts.lic.interpolation,
+            perspective=opts.camera.projection == "perspective",
+            jitter=opts.jitter,
+            counters=opts.counters,
+            importance_volume=opts.importance.is_volume,
         )
 
     def defines(self) -> dict[str, object]:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections import Counter, OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import moderngl
 import numpy as np
@@ -52,17 +51,6 @@ class LRU(OrderedDict):
         for value in self.values():
             release(value)
         super().clear()
-
-
-@dataclass
-class Scaled:
-    """A texture whose texels are values divided by ``scales``."""
-
-    texture: moderngl.Texture
-    scales: tuple[float, float]
-
-    def release(self) -> None:
-        self.texture.release()
 
 
 def release(resource) -> None:
@@ -175,12 +163,20 @@ class Resources:
     def write_volume(self, texture: moderngl.Texture, texels: np.ndarray) -> None:
         """Replace the texels of a 3D texture of the same shape, in place (no reallocation)."""
         comps = 1 if texels.ndim == 3 else texels.shape[3]
+        data = np.ascontiguousarray(texels)
+        itemsize = np.dtype(texture.dtype.lstrip("n")).itemsize  # "nu1" is a normalised "u1"
+        expected = texture.width * texture.height * texture.depth * comps * itemsize
         if tuple(texture.size) != texels.shape[2::-1] or texture.components != comps:
             raise ValueError(
                 f"cannot write texels of shape {texels.shape} into a texture of size "
                 f"{texture.size} with {texture.components} components"
             )
-        texture.write(memoryview(np.ascontiguousarray(texels)).cast("B"))
+        if data.nbytes != expected:
+            raise ValueError(
+                f"cannot write {data.dtype} texels ({data.nbytes} bytes) into a texture of "
+                f"dtype {texture.dtype!r} ({expected} bytes)"
+            )
+        texture.write(memoryview(data).cast("B"))
 
     def field(self, field: VectorField, fmt: str) -> moderngl.Texture:
         limit = self.session.limit("GL_MAX_3D_TEXTURE_SIZE", 2048)

@@ -49,12 +49,7 @@ def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local:
 
 
 def ray_uniforms(
-    program: Program,
-    resources: Resources,
-    field: VectorField,
-    opts: RenderOptions,
-    view: LocalView,
-    size: tuple[int, int],
+    program: Program, resources: Resources, opts: RenderOptions, view: LocalView, size
 ) -> None:
     """``ray.glsl``: the camera, the sample schedule, the importance and its opacity table, and
     the brick grid when bricks are in use."""
@@ -77,10 +72,10 @@ def ray_uniforms(
         program.texture("u_importance", resources.importance(importance))
 
 
-def brick_uniforms(program: Program, bricks, field: VectorField) -> None:
+def brick_uniforms(program: Program, bricks, local: LocalLic) -> None:
     """``ray.glsl`` with ``ESS_BRICKS``: the brick occupancy grid."""
     program.texture("u_bricks", bricks)
-    program.set("u_brick_extent", tuple(BRICK_CELLS * field.spacing / field.length_unit))
+    program.set("u_brick_extent", tuple(BRICK_CELLS * local.spacing))
 
 
 def shading_uniforms(

@@ -162,7 +162,7 @@ def layer_pass(
     )
     program = programs.get(LayerVariant.of(opts))
     bind.field_uniforms(program, resources, field, opts.lic, local)
-    bind.ray_uniforms(program, resources, field, opts, view, size)
+    bind.ray_uniforms(program, resources, opts, view, size)
     per_draw = slabs
     if session.loop_budget is not None:
         per_draw = max(1, session.loop_budget // (LAYER_SAMPLES + 1))

@@ -74,13 +74,14 @@ def raycast(
         layer_ms = (time.perf_counter() - layer_start) * 1e3
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
     bind.field_uniforms(program, resources, field, opts.lic, local)
-    bind.lic_uniforms(program, resources, opts.lic, local)
-    bind.ray_uniforms(program, resources, field, opts, view, size)
+    if lic_volume is None:  # a LIC volume replaces the inline LIC: no noise, no kernel
+        bind.lic_uniforms(program, resources, opts.lic, local)
+    bind.ray_uniforms(program, resources, opts, view, size)
     bind.shading_uniforms(program, resources, opts, local)
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if opts.empty_space == "bricks":
-        bind.brick_uniforms(program, brick_texture(session, resources, field, opts), field)
+        bind.brick_uniforms(program, brick_texture(session, resources, field, opts), local)
     if lic_volume is not None:
         program.texture("u_lic_volume", resources.lic_volume(lic_volume))
     max_samples = view.schedule.max_samples

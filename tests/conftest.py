@@ -48,10 +48,15 @@ def run_python(tmp_path):
     """Run a Python script in a fresh interpreter with this lic3d (in tmp_path); returns the
     completed process (stdout, stderr as text)."""
 
-    def run(script: str, timeout: float = 120):
+    def run(script: str, timeout: float = 120, as_file: bool = False):
         env = {**os.environ, "PYTHONPATH": str(Path(lic3d.__file__).parents[1])}
+        command = [sys.executable, "-c", script]
+        if as_file:  # multiprocessing's spawn re-imports the main module from its file
+            path = tmp_path / "script.py"
+            path.write_text(script)
+            command = [sys.executable, str(path)]
         return subprocess.run(
-            [sys.executable, "-c", script],
+            command,
             capture_output=True,
             text=True,
             timeout=timeout,

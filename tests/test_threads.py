@@ -365,3 +365,44 @@ def test_interpreter_exit_with_renderers_open_and_one_busy(run_python):
     out = run_python(script, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "exiting" and out.stderr == ""
+
+
+def test_a_forked_child_gets_an_error_not_a_hang(run_python):
+    """EGL state does not survive fork: after the parent used a Renderer, a forked child that
+    renders would hang in the driver. It gets a RuntimeError saying to use 'spawn' instead,
+    for a new Renderer and for one inherited from the parent; 'spawn' workers render."""
+    script = textwrap.dedent(
+        """
+        import multiprocessing as mp
+        import lic3d
+
+        def child(kind):
+            try:
+                if kind == "new":
+                    lic3d.Renderer(size=8).render(lic3d.datasets.uniform((4, 4, 4)), lic_steps=1)
+                else:
+                    inherited.render(lic3d.datasets.uniform((4, 4, 4)), lic_steps=1)
+                return "rendered"
+            except RuntimeError as exc:
+                return str(exc)
+
+        def spawned(_):
+            with lic3d.Renderer(size=8) as r:
+                return r.render(lic3d.datasets.uniform((4, 4, 4)), lic_steps=1).rgba.shape
+
+        if __name__ == "__main__":
+            inherited = lic3d.Renderer(size=8)
+            inherited.render(lic3d.datasets.uniform((4, 4, 4)), lic_steps=1)
+            with mp.get_context("fork").Pool(1) as pool:
+                print(pool.map(child, ["new", "inherited"]))
+            with mp.get_context("spawn").Pool(1) as pool:
+                print(pool.map(spawned, [0]))
+            inherited.close()
+        """
+    )
+    out = run_python(script, timeout=120, as_file=True)
+    assert out.returncode == 0, out.stderr
+    forked, spawned = out.stdout.strip().splitlines()
+    assert forked.count("forked from a process that used EGL") == 2, forked
+    assert "multiprocessing.get_context('spawn')" in forked
+    assert spawned == "[(8, 8, 4)]"

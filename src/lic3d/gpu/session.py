@@ -9,6 +9,7 @@ makes the context current on the calling thread for the outermost call only.
 from __future__ import annotations
 
 import functools
+import os
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -37,6 +38,21 @@ class GLMemoryError(MemoryError):
 
 # The contexts made current by :func:`current` on this thread, innermost last.
 _CURRENT = threading.local()
+# The process that created this process's first EGL context: EGL and the driver's threads do
+# not survive fork, so a forked child of a process that used them must not touch GL at all.
+_EGL_PID: int | None = None
+FORK_MESSAGE = (
+    "lic3d cannot use OpenGL in a process forked from a process that used EGL (the driver's "
+    "threads and state do not survive fork: the context would hang). Start worker processes with "
+    "multiprocessing.get_context('spawn') (or 'forkserver'), or fork before the parent creates "
+    "any Renderer"
+)
+
+
+def check_not_forked() -> None:
+    """Raise ``RuntimeError`` (:data:`FORK_MESSAGE`) in a forked child of an EGL process."""
+    if _EGL_PID is not None and _EGL_PID != os.getpid():
+        raise RuntimeError(FORK_MESSAGE)
 
 
 @contextmanager
@@ -70,8 +86,11 @@ def create_context() -> moderngl.Context:
     The new context is current on no thread (use it inside :func:`current`); a context that
     :func:`current` made current on this thread is current again afterwards.
     """
+    global _EGL_PID
+    check_not_forked()
     stack = _CURRENT.__dict__.setdefault("stack", [])
     try:
+        _EGL_PID = os.getpid()
         ctx = moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
     except Exception as exc:  # glcontext raises plain Exceptions with driver-specific text
         raise GLUnavailableError(f"{INSTALL_HINT}\n(underlying error: {exc})") from exc
@@ -166,6 +185,8 @@ class Session:
         if self._ctx is None:
             return
         ctx, self._ctx = self._ctx, None
+        if _EGL_PID != os.getpid():  # a forked child: the parent's context is not ours to touch
+            return
         try:
             with current(ctx):
                 release()
@@ -238,6 +259,7 @@ def exclusive(method):
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
         session: Session = self.session
+        check_not_forked()
         with session.lock:
             session.check_not_in_callback(name)
             if session.depth:  # nested in a call of this renderer on this thread

@@ -1,16 +1,20 @@
-// The LIC integral, shared by the ray caster and the probe (lic3d/reference.py is the same math):
-//   rho(r) = sum_{j=-n..n} w_j N(sigma(s_j)) / sum_{taken} w_j,   s_j = j * h,
+// The LIC integral, shared by the ray caster and the probe (lic3d/reference/lic.py is the same
+// math; docs/math.md section 1):
+//   rho(r) = sum_{taken j} w_j N(sigma(s_j)) / sum_{taken j} w_j,   s_j = j * h,
 // sigma traced in box-local units along normalize(trilinear(v)); a direction stops where it
-// leaves the domain or the speed is below MIN_SPEED (relative to vmax).
+// leaves the domain, where the speed is at most MIN_SPEED (relative to vmax), or before a step
+// one of whose stages (midpoint, RK4) has no flow.
 #include "field.glsl"
 #include "noise.glsl"
 #include "counters.glsl"
 
 #ifdef KERNEL_TEXTURE
+// Kernels longer than the block's 4 * KERNEL_VEC4 weights (lic3d/gpu/programs.py)
 uniform sampler2D u_kernel;  // (2n + 1) x 1, entry n + j = kernel weight of sample j
 #else
-// The weights in a uniform block (7% faster than a texelFetch per step on llvmpipe, and the same
-// index in every lane on GPUs): weight of sample j at entry i = n + j, in [i / 4][i % 4].
+// The weights in a uniform block (faster than a texelFetch per step on llvmpipe: 11% with Euler,
+// 5% with RK4; the same index in every lane on GPUs): weight of sample j at entry i = n + j, in
+// [i / 4][i % 4].
 layout(std140) uniform Kernel { vec4 u_kernel_weights[KERNEL_VEC4]; };
 #endif
 uniform int u_lic_steps;     // n, steps per direction

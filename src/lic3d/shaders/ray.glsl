@@ -119,7 +119,8 @@ float importance(float t) {
 
 #ifdef ESS_BRICKS
 // Brick occupancy: 1 where some sample in the brick may be visible (conservative, computed in
-// lic3d/renderer.py from the field and the importance transfer function), 0 where none can.
+// lic3d/passes/empty_space.py from the field and the importance transfer function), 0 where
+// none can.
 uniform usampler3D u_bricks;
 uniform vec3 u_brick_extent;  // size of one brick, local units
 

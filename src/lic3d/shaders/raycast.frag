@@ -8,8 +8,8 @@
 // LIC_VOLUME reads rho from a precomputed volume instead (the two-step pipeline the paper
 // argues against; kept for comparison).
 // One pass normally; where the driver caps the loop iterations of a shader invocation
-// (llvmpipe: 65535, all loops together) the renderer splits each ray into segments of
-// u_pass_samples samples, one pass each, continuing from u_previous.
+// (llvmpipe: 65535, all loops together) lic3d/passes/raycast.py splits each ray into segments
+// of u_pass_samples samples, one pass each, continuing from u_previous.
 #include "ray.glsl"
 #include "lic.glsl"
 #ifdef LIGHTING_GRADIENT

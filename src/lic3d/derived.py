@@ -111,8 +111,8 @@ class RaySchedule:
     and stands for a length ``dt_i`` of the ray; its opacity is corrected by ``dt_i`` over the
     reference length (the noise voxel), its ``exponent``. The ray loop, brick skipping, the
     layer slabs and the passes of a split ray all go through the schedule (``ray_sample``,
-    ``sample_count`` and ``first_sample_at`` in shaders/ray.glsl). This schedule has one
-    constant step: ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the ray's jitter ``u``.
+    the sample count of ``make_ray`` and ``first_sample_at`` in shaders/ray.glsl). This schedule
+    has one constant step: ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the jitter ``u``.
     """
 
     step: float

@@ -3,8 +3,9 @@
 The LIC sum ``rho = sum_{j=-n..n} w_j N(sigma(s_j))`` with ``s_j = j * lic_step`` uses the kernel
 ``k`` over the support ``[-L, L]``, ``L = n * lic_step``. Because the samples are equidistant the
 kernel is needed only at ``t_j = j / n`` in [-1, 1]: :func:`weights` returns those 2n+1 values. The
-GPU reads them from a one-row texture with ``texelFetch`` (no filtering error) and the reference
-uses the same array, so both sum with identical weights. Where the trace stops early the sum is
+GPU reads them as float32 from a uniform block (a one-row texture read with ``texelFetch`` beyond
+4096 weights; no filtering either way) and the reference uses the same array, so both sum with
+identical weights. Where the trace stops early the sum is
 renormalised over the samples actually taken.
 """
 

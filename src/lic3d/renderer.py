@@ -71,8 +71,8 @@ class Renderer:
     (that thread waits for the render, which waits for the callback). Threads that should
     render in parallel need a Renderer each. Processes too: EGL does not survive ``fork``, so a
     process forked after its parent used a Renderer gets a ``RuntimeError`` from any GL call;
-    start worker processes with ``multiprocessing.get_context("spawn")``. The data objects a render reads
-    (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
+    start worker processes with ``multiprocessing.get_context("spawn")``. The data objects a
+    render reads (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
     :class:`~lic3d.TransferFunction`, :class:`~lic3d.Light`) are immutable, so threads may share
     them.
 

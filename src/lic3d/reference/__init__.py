@@ -15,8 +15,9 @@ For a point r (world units) with the field's box-local position ``x = (r - origi
 where ``w_j`` (j = -n..n) are :func:`lic3d.kernels.weights` and ``p_j`` for ``j > 0`` (``j < 0``)
 are the points reached by ``|j|`` integrator steps of length ``h = lic_step`` along (against)
 the unit direction ``normalize(v(p))`` of the trilinearly interpolated field. A direction stops
-at the first point whose speed is at most ``MIN_SPEED * vmax`` or whose next point leaves the
-domain box; the samples taken are those before the stop (p_0 always, provided x is inside the
+at the first point whose speed is at most ``MIN_SPEED * vmax``, before a step one of whose
+stages (midpoint, RK4) has no flow, or where the next point leaves the domain box; the samples
+taken are those before the stop (p_0 always, provided x is inside the
 domain; outside it rho is N(x)). The field is read as the GPU reads it (:meth:`VectorField.decoded`
 for ``texture_format``, clamped at the domain edges), and the noise is the periodic trilinear
 reconstruction of the template, scaled by ``noise_scale``. Interpolation is always exact

@@ -18,8 +18,7 @@ from . import _validate
 from .derived import LocalLic
 from .field import VectorField
 from .frame import Frame
-from .gpu import ProgramCache, Session, current
-from .gpu.resources import Resources
+from .gpu import Gpu, ProgramCache, Resources, Session, current
 from .gpu.session import exclusive
 from .options import (
     LIC_KEYWORDS,
@@ -151,6 +150,12 @@ class Renderer:
             session.lock.release()
 
     @property
+    def gpu(self) -> Gpu:
+        """What the passes draw with (built at each call: ``programs`` may be replaced, as
+        ``benchmarks/lic_loop.py`` does with a cache of edited shaders)."""
+        return Gpu(self.session, self.resources, self.programs, self.size)
+
+    @property
     def ctx(self):
         """The moderngl context (raises ``RuntimeError`` once closed)."""
         return self.session.ctx
@@ -234,10 +239,7 @@ class Renderer:
         opts = resolve_render(field, camera=camera, **options)
         rho = check_lic_volume(lic_volume, field, opts.lighting)
         return raycast(
-            self.session,
-            self.resources,
-            self.programs,
-            self.size,
+            self.gpu,
             field,
             opts,
             lic_volume=rho,
@@ -340,9 +342,7 @@ class Renderer:
 
     def _evaluate(self, field, lic, count, local_points, *, trace: bool) -> np.ndarray:
         return evaluate(
-            self.session,
-            self.resources,
-            self.programs,
+            self.gpu,
             field,
             lic,
             count,

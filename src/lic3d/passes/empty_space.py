@@ -20,23 +20,18 @@ empty bricks changes no pixel:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+import moderngl
 import numpy as np
 from scipy import ndimage
 
+from ..derived import LocalLic, LocalView
 from ..field import VectorField
+from ..gpu import Gpu
+from ..gpu.programs import LayerVariant
 from ..importance import Importance
 from ..options import BRICK_CELLS, LAYER_SAMPLES, RenderOptions
 from ..transfer import TransferFunction, sample_lut
-
-if TYPE_CHECKING:  # the GPU modules import this one for brick_occupancy
-    import moderngl
-
-    from ..derived import LocalLic, LocalView
-    from ..gpu.programs import ProgramCache
-    from ..gpu.resources import Resources
-    from ..gpu.session import Session
+from . import bind
 
 
 def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int, int]:
@@ -110,13 +105,10 @@ def brick_occupancy(
     return (max_opacity(opacity, t_lo, t_hi) > 0.0).astype(np.uint8)
 
 
-def brick_texture(
-    session: Session, resources: Resources, field: VectorField, opts: RenderOptions
-) -> moderngl.Texture:
+def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl.Texture:
     """The brick occupancy as a uint8 3D texture; recomputed only when the field, its texture
     format, the transfer function or the importance changes."""
-    import moderngl
-
+    session, resources = gpu.session, gpu.resources
     fmt = opts.lic.texture_format
 
     def make() -> moderngl.Texture:
@@ -132,19 +124,14 @@ def brick_texture(
 
 
 def layer_pass(
-    session: Session,
-    resources: Resources,
-    programs: ProgramCache,
-    size: tuple[int, int],
+    gpu: Gpu,
     field: VectorField,
     opts: RenderOptions,
     local: LocalLic,
     view: LocalView,
 ) -> moderngl.TextureArray:
     """Fill the layered structure (one image layer per slab of samples) and return it."""
-    from ..gpu.programs import LayerVariant
-    from . import bind
-
+    session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
     width, height = size
     slabs = -(-view.schedule.max_samples // LAYER_SAMPLES)
     ctx = session.ctx

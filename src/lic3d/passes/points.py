@@ -14,9 +14,8 @@ import numpy as np
 
 from ..derived import LocalLic
 from ..field import VectorField
-from ..gpu.programs import ProbeVariant, ProgramCache
-from ..gpu.resources import Resources
-from ..gpu.session import Session
+from ..gpu import Gpu
+from ..gpu.programs import ProbeVariant
 from ..options import LicOptions
 from . import bind
 
@@ -27,9 +26,7 @@ PROBE_CHUNK = PROBE_WIDTH * 4096
 
 
 def evaluate(
-    session: Session,
-    resources: Resources,
-    programs: ProgramCache,
+    gpu: Gpu,
     field: VectorField,
     lic: LicOptions,
     count: int,
@@ -41,6 +38,7 @@ def evaluate(
     box-local positions (stop - start, 3) of a chunk. Returns float32 (count, 1 or 4): rho,
     ``(LIC(grad N) per local length, rho)`` with ``lic.gradient``, or with ``trace`` the local
     end point of the forward trace and its steps."""
+    session, resources, programs = gpu.session, gpu.resources, gpu.programs
     comps = 4 if trace or lic.gradient else 1
     out = np.empty((count, comps), dtype=np.float32)
     if count == 0:

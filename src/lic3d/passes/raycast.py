@@ -18,9 +18,8 @@ import numpy as np
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..frame import Frame, composite
-from ..gpu.programs import ProgramCache, RaycastVariant
-from ..gpu.resources import Resources
-from ..gpu.session import Session
+from ..gpu import Gpu
+from ..gpu.programs import RaycastVariant
 from ..options import RenderOptions
 from . import bind
 from .empty_space import brick_texture, layer_pass
@@ -41,10 +40,7 @@ def samples_per_pass(loop_budget: int | None, lic_steps: int, max_samples: int) 
 
 
 def raycast(
-    session: Session,
-    resources: Resources,
-    programs: ProgramCache,
-    size: tuple[int, int],
+    gpu: Gpu,
     field: VectorField,
     opts: RenderOptions,
     *,
@@ -58,6 +54,7 @@ def raycast(
     ``start`` is the ``time.perf_counter()`` of the call, for ``stats["wall_time_ms"]``.
     """
     start = time.perf_counter() if start is None else start
+    session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
     uploads_before = resources.uploads.copy()
     ctx = session.ctx
     width, height = size
@@ -69,7 +66,7 @@ def raycast(
     if opts.empty_space == "layers":
         ctx.finish()
         layer_start = time.perf_counter()
-        layers = layer_pass(session, resources, programs, size, field, opts, local, view)
+        layers = layer_pass(gpu, field, opts, local, view)
         ctx.finish()
         layer_ms = (time.perf_counter() - layer_start) * 1e3
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
@@ -81,7 +78,7 @@ def raycast(
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if opts.empty_space == "bricks":
-        bind.brick_uniforms(program, brick_texture(session, resources, field, opts), local)
+        bind.brick_uniforms(program, brick_texture(gpu, field, opts), local)
     if lic_volume is not None:
         program.texture("u_lic_volume", resources.lic_volume(lic_volume))
     max_samples = view.schedule.max_samples

@@ -190,19 +190,42 @@ class LicVariant(Variant):
         }
 
 
-def _ray_defines(v) -> dict[str, object]:
-    """ray.glsl, for variants with the ray fields."""
-    return {
-        **_field_defines(v.texture_format, v.interpolation),
-        "PERSPECTIVE": v.perspective,
-        "JITTER": v.jitter,
-        "LAYER_SAMPLES": LAYER_SAMPLES,
-        "LUT_SIZE": LUT_SIZE,
-        "SKIP_BIAS": f"{SKIP_BIAS:g}",
-        "TINY_DIRECTION": f"{TINY_DIRECTION:g}",
-        "IMPORTANCE_VOLUME": v.importance_volume,
-        "COUNTERS": v.counters,
-    }
+@dataclass(frozen=True)
+class RayVariant(Variant):
+    """The fields of the programs that walk rays (``ray.glsl``): ray caster and layer pass."""
+
+    texture_format: str
+    interpolation: str
+    perspective: bool
+    jitter: bool
+    counters: bool
+    importance_volume: bool
+
+    @staticmethod
+    def ray_fields(opts: RenderOptions) -> dict[str, object]:
+        """The values of the fields above, from the resolved render options."""
+        return dict(
+            texture_format=opts.lic.texture_format,
+            interpolation=opts.lic.interpolation,
+            perspective=opts.camera.projection == "perspective",
+            jitter=opts.jitter,
+            counters=opts.counters,
+            importance_volume=opts.importance.is_volume,
+        )
+
+    def ray_defines(self) -> dict[str, object]:
+        """``ray.glsl`` (and ``field.glsl``)."""
+        return {
+            **_field_defines(self.texture_format, self.interpolation),
+            "PERSPECTIVE": self.perspective,
+            "JITTER": self.jitter,
+            "LAYER_SAMPLES": LAYER_SAMPLES,
+            "LUT_SIZE": LUT_SIZE,
+            "SKIP_BIAS": f"{SKIP_BIAS:g}",
+            "TINY_DIRECTION": f"{TINY_DIRECTION:g}",
+            "IMPORTANCE_VOLUME": self.importance_volume,
+            "COUNTERS": self.counters,
+        }
 
 
 @dataclass(frozen=True)
@@ -222,7 +245,7 @@ class ProbeVariant(LicVariant):
 
 
 @dataclass(frozen=True)
-class RaycastVariant(LicVariant):
+class RaycastVariant(LicVariant, RayVariant):
     """raycast.frag: the ray caster with inline LIC."""
 
     FRAGMENT: ClassVar[str] = "raycast.frag"
@@ -240,33 +263,27 @@ class RaycastVariant(LicVariant):
         "u_lic_volume",
         "u_importance",
     )
-    perspective: bool
-    jitter: bool
     cull_ert: bool
     cull_importance: bool
     empty_space: str
     lic_volume: bool
     lighting: str
-    importance_volume: bool
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
         return cls(
-            **cls.lic_fields(opts.lic, opts.counters),
-            perspective=opts.camera.projection == "perspective",
-            jitter=opts.jitter,
+            **{**cls.lic_fields(opts.lic, opts.counters), **cls.ray_fields(opts)},  # shared: once
             cull_ert=opts.cull_ert,
             cull_importance=opts.cull_importance,
             empty_space=opts.empty_space,
             lic_volume=lic_volume,
             lighting=opts.lighting,
-            importance_volume=opts.importance.is_volume,
         )
 
     def defines(self) -> dict[str, object]:
         return {
-            **super().defines(),
-            **_ray_defines(self),
+            **LicVariant.defines(self),
+            **self.ray_defines(),
             "Z_RANGE": f"{Z_RANGE:.1f}",
             "CULL_ERT": self.cull_ert,
             "CULL_IMPORTANCE": self.cull_importance,
@@ -278,32 +295,19 @@ class RaycastVariant(LicVariant):
 
 
 @dataclass(frozen=True)
-class LayerVariant(Variant):
+class LayerVariant(RayVariant):
     """empty.frag: the layered empty-space pass. It reads only the field and the importance
     (no LIC), so one variant serves every integrator and noise."""
 
     FRAGMENT: ClassVar[str] = "empty.frag"
     SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_jitter", "u_opacity", "u_importance")
-    texture_format: str
-    interpolation: str
-    perspective: bool
-    jitter: bool
-    counters: bool
-    importance_volume: bool
 
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:
-        return cls(
-            texture_format=opts.lic.texture_format,
-            interpolation=opts.lic.interpolation,
-            perspective=opts.camera.projection == "perspective",
-            jitter=opts.jitter,
-            counters=opts.counters,
-            importance_volume=opts.importance.is_volume,
-        )
+        return cls(**cls.ray_fields(opts))
 
     def defines(self) -> dict[str, object]:
-        return _ray_defines(self)
+        return self.ray_defines()
 
 
 # -- compiled programs -----------------------------------------------------------------------

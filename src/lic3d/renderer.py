@@ -309,7 +309,7 @@ class Renderer:
             ijk = np.column_stack([i % nx, (i // nx) % ny, i // (nx * ny)])
             return local.to_local(ijk * spacing + local.origin)  # as probe() of the nodes
 
-        rho = self._evaluate(field, lic, nz * ny * nx, nodes, trace=False)
+        rho = evaluate(self.gpu, field, lic, nz * ny * nx, nodes, trace=False)
         return rho[:, 0].astype(np.float64).reshape(field.shape)
 
     @exclusive
@@ -336,18 +336,8 @@ class Renderer:
         """The probe pass at world ``points`` (N, 3): float32 (N, 1 or 4), box-local units."""
         pts = check_points(points, field)
         local = LocalLic.of(field, lic)
-        return self._evaluate(
-            field, lic, len(pts), lambda a, b: local.to_local(pts[a:b]), trace=trace
-        )
-
-    def _evaluate(self, field, lic, count, local_points, *, trace: bool) -> np.ndarray:
         return evaluate(
-            self.gpu,
-            field,
-            lic,
-            count,
-            local_points,
-            trace=trace,
+            self.gpu, field, lic, len(pts), lambda a, b: local.to_local(pts[a:b]), trace=trace
         )
 
 

@@ -39,6 +39,10 @@ CASES = {
         lambda: VectorField(Z[:1]),
         r"data needs at least 2 nodes on every axis; got .* = \(1, 3, 3\)",
     ),
+    "copy flag": (
+        lambda: VectorField(Z, copy="no"),
+        r"copy must be True or False; got 'no'",
+    ),
     "spacing sign": (
         lambda: VectorField(Z, spacing=(1, 0, 1)),
         r"spacing must be > 0 on every axis; got \[1.0, 0.0, 1.0\]",

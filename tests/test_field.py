@@ -157,3 +157,20 @@ def test_copies_and_unpickled_objects_get_new_uids():
         for other in (copy.copy(obj), pickle.loads(pickle.dumps(obj))):
             assert other.uid != obj.uid
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(field)).data, field.data)
+
+
+def test_copy_false_adopts_the_array():
+    data = np.zeros((3, 4, 5, 3), dtype=np.float32)
+    data[1, 2, 3] = (np.nan, 1.0, 2.0)
+    with pytest.warns(lic3d.NonFiniteWarning):
+        field = lic3d.VectorField(data, copy=False)
+    assert np.shares_memory(field.data, data)
+    assert not data.flags.writeable
+    assert np.all(data[1, 2, 3] == 0.0)  # zeroed in place
+    ints = np.zeros((2, 2, 2, 3), dtype=np.int16)
+    assert not np.shares_memory(lic3d.VectorField(ints, copy=False).data, ints)
+    strided = np.zeros((2, 2, 4, 3), dtype=np.float32)[:, :, ::2]
+    assert not np.shares_memory(lic3d.VectorField(strided, copy=False).data, strided)
+    kept = np.zeros((2, 2, 2, 3), dtype=np.float32)
+    assert not np.shares_memory(lic3d.VectorField(kept).data, kept)
+    assert kept.flags.writeable

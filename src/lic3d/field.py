@@ -73,14 +73,18 @@ class VectorField(Identified):
         only ratios of lengths matter to the image).
     origin : (3,) floats, default 0
         World position of node ``data[0, 0, 0]``, in ``(x, y, z)`` order.
+    copy : bool, default True
+        False hands a writable, C-contiguous float32 or float64 array over to the field: it is
+        used without a copy (half the memory for a large field), made read-only, and NaN/Inf
+        vectors are zeroed in it. Other arrays are copied as with True.
 
     Notes
     -----
-    The data are copied and made read-only: the renderer caches the uploaded texture per field
-    object, so a changed field must be a new ``VectorField``.
+    The data are copied (unless ``copy=False``) and made read-only: the renderer caches the
+    uploaded texture per field object, so a changed field must be a new ``VectorField``.
     """
 
-    def __init__(self, data, *, spacing=1.0, origin=0.0) -> None:
+    def __init__(self, data, *, spacing=1.0, origin=0.0, copy: bool = True) -> None:
         arr = np.asarray(data)
         if arr.dtype.kind not in "iuf":
             raise ValueError(
@@ -96,8 +100,17 @@ class VectorField(Identified):
                 f"data needs at least 2 nodes on every axis; got shape (nz, ny, nx) = "
                 f"{arr.shape[:3]}"
             )
+        if not isinstance(copy, bool):
+            raise ValueError(f"copy must be True or False; got {copy!r}")
         dtype = np.float64 if arr.dtype == np.float64 else np.float32
-        arr = np.array(arr, dtype=dtype, copy=True)
+        owned = (
+            not copy
+            and arr.dtype == dtype
+            and arr.flags.c_contiguous
+            and arr.flags.writeable
+        )
+        if not owned:
+            arr = np.array(arr, dtype=dtype, copy=True)
         bad = ~np.all(np.isfinite(arr), axis=-1)
         n_bad = int(np.count_nonzero(bad))
         if n_bad:

@@ -13,19 +13,38 @@ The GPU stores the field in one RGBA 3D texture, one texel per grid node:
   colour and importance transfer functions, as in the paper, sec. 6.1).
 
 The LIC traces along ``normalize(trilinear(rgb))``: the raw vectors are interpolated and then
-normalised, so a linear field is reproduced exactly and only the storage precision differs:
+normalised, so a linear field is reproduced exactly and only the storage precision differs.
+
+The encoding is defined in float32 arithmetic, every operation rounded once, so that the GPU,
+which encodes the texture itself from the uploaded float32 vectors (``shaders/encode.comp``),
+and :meth:`VectorField.texture_data` (which :mod:`lic3d.reference` reads) give the same bits:
+
+* ``x = clip(u * inv, -1, 1)`` per component, with ``u`` the float32 data and
+  ``inv = float32(1 / vmax)`` (float64 data, and scales whose inverse is not a normal float32,
+  are divided by ``vmax`` in float64 and rounded to float32 first: then ``u = v / vmax`` and
+  ``inv = 1``);
+* ``s = (x_0 x_0 + x_1 x_1) + x_2 x_2`` and ``m = min(sqrt(s), 1)``, float32.
+
+``vmax`` itself is ``sqrt(max s)`` over the nodes with ``s = |v|^2`` evaluated the same way on
+the data (scaled by a power of two when ``|v|^2`` would leave the dtype's range), computed once
+when the field is made: it is the largest speed to within float32 rounding (about 1e-7).
 
 ``"rgba32f"``
-    32-bit floats: relative error about 6e-8 per component; the reference of the other two.
+    ``(x, m)`` as float32: relative error about 6e-8 per component; the reference of the other
+    two.
 ``"rgba16f"`` (default)
-    16-bit floats: relative error at most 2**-11 (4.9e-4) per component, for components down to
-    6.1e-5 * vmax; smaller ones are subnormal (absolute error 3e-8 * vmax) and below 3e-8 * vmax
-    they are zero. The direction error is below 1e-3 rad wherever the speed exceeds 1e-3 * vmax.
+    ``(x, m)`` rounded to half floats (nearest, ties to even): relative error at most 2**-11
+    (4.9e-4) per component, for components down to 6.1e-5 * vmax; smaller ones are subnormal
+    (absolute error 3e-8 * vmax) and below 3e-8 * vmax they are zero. The direction error is
+    below 1e-3 rad wherever the speed exceeds 1e-3 * vmax.
 ``"rgba8"``
-    8-bit normalised integers: components are stored as ``round(127 * v / vmax) + 128`` (zero is
+    8-bit normalised integers: components are stored as ``rint(127 x) + 128`` (zero is
     exact), so the absolute error is at most 0.5/127 = 3.9e-3 * vmax per component and the
     direction error about ``0.0068 * vmax / |v|`` rad: good where the speed is above ~10% of
-    ``vmax``, poor in slow regions. The speed channel is ``round(255 * |v| / vmax)``.
+    ``vmax``, poor in slow regions. The speed channel is ``rint(255 m)``.
+
+The GPU's texels equal these bits wherever its ``sqrt`` is correctly rounded (llvmpipe is, and
+the tests check it); elsewhere the speed channel may differ in its last rounding in rare texels.
 
 Precision of the *filtering* (the interpolation weights the texture unit uses) adds to this; see
 ``docs/math.md`` section 4.
@@ -33,6 +52,7 @@ Precision of the *filtering* (the interpolation weights the texture unit uses) a
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Literal
 
@@ -51,6 +71,70 @@ GL_DTYPES = {"rgba8": "nu1", "rgba16f": "f2", "rgba32f": "f4"}
 #: Node spacings a field may have, world units: any unit system fits (1e-30 to 1e30 are tested
 #: to render the same image), and float64 keeps lengths, camera distances and their ratios.
 SPACING_RANGE = (1e-300, 1e300)
+
+
+#: Nodes per chunk of the passes over the data (validation, speed, encoding): small enough
+#: for the temporaries of a chunk to stay in the CPU cache.
+CHUNK_NODES = 1 << 15
+
+
+def _chunks(n: int, size: int = CHUNK_NODES):
+    for a in range(0, n, size):
+        yield a, min(a + size, n)
+
+
+def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``(x^2 + y^2) + z^2`` of the vectors ``c`` (n, 3) in their dtype, into ``out`` (n,)
+    (``q`` (n, 3) is scratch)."""
+    np.multiply(c, c, out=q)
+    np.add(q[:, 0], q[:, 1], out=out)
+    np.add(out, q[:, 2], out=out)
+    return out
+
+
+def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float]:
+    """One pass over ``arr`` (nz, ny, nx, 3), chunk by chunk: copy it into a new array of
+    ``dtype`` when ``copy`` (else work in place), zero the vectors with a NaN or Inf component
+    and find ``vmax``. Returns ``(data, n_bad, vmax)``; see the module docstring for ``vmax``."""
+    out = np.empty(arr.shape, dtype) if copy else arr
+    src, dst = arr.reshape(-1, 3), out.reshape(-1, 3)
+    q = np.empty((CHUNK_NODES, 3), dtype)
+    sq = np.empty(CHUNK_NODES, dtype)
+    n_bad, best, in_range = 0, 0.0, True
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        for a, b in _chunks(len(dst)):
+            c = dst[a:b]
+            if copy:
+                c[...] = src[a:b]
+            m = _squares(c, q[: b - a], sq[: b - a]).max()
+            if not np.isfinite(m):  # non-finite components, or |v|^2 beyond the dtype's range
+                bad = ~np.isfinite(c).all(axis=1)
+                if bad.any():
+                    c[bad] = 0.0
+                    n_bad += int(np.count_nonzero(bad))
+                    m = _squares(c, q[: b - a], sq[: b - a]).max()
+                in_range = in_range and bool(np.isfinite(m))
+            best = max(best, float(m))
+    info = np.finfo(dtype)
+    if not in_range or 0.0 < best < float(info.tiny / info.eps):
+        return out, n_bad, _scaled_vmax(dst)  # |v|^2 overflows, or is too tiny to be accurate
+    return out, n_bad, best**0.5
+
+
+def _scaled_vmax(flat: np.ndarray) -> float:
+    """``vmax`` of finite vectors ``flat`` (n, 3) whose squares leave the dtype's range: ``s``
+    evaluated on the data scaled by ``2**-e`` (exact), with ``2**e`` near the largest
+    component."""
+    amax = max(float(np.max(np.abs(flat[a:b]))) for a, b in _chunks(len(flat)))
+    e = math.frexp(amax)[1]
+    q = np.empty((CHUNK_NODES, 3), flat.dtype)
+    sq = np.empty(CHUNK_NODES, flat.dtype)
+    best = 0.0
+    with np.errstate(under="ignore"):
+        for a, b in _chunks(len(flat)):
+            c = np.ldexp(flat[a:b], -e).astype(flat.dtype, copy=False)
+            best = max(best, float(_squares(c, q[: b - a], sq[: b - a]).max()))
+    return math.ldexp(best**0.5, e)
 
 
 class NonFiniteWarning(RuntimeWarning):
@@ -104,20 +188,13 @@ class VectorField(Identified):
             raise ValueError(f"copy must be True or False; got {copy!r}")
         dtype = np.float64 if arr.dtype == np.float64 else np.float32
         owned = (
-            not copy
-            and arr.dtype == dtype
-            and arr.flags.c_contiguous
-            and arr.flags.writeable
+            not copy and arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable
         )
-        if not owned:
-            arr = np.array(arr, dtype=dtype, copy=True)
-        bad = ~np.all(np.isfinite(arr), axis=-1)
-        n_bad = int(np.count_nonzero(bad))
+        arr, n_bad, self._max_magnitude = _scan(arr, copy=not owned, dtype=dtype)
         if n_bad:
-            arr[bad] = 0.0
             warnings.warn(
-                f"{n_bad} of {bad.size} vectors have NaN or Inf components; they are treated "
-                "as zero velocity (no flow)",
+                f"{n_bad} of {arr.size // 3} vectors have NaN or Inf components; they are "
+                "treated as zero velocity (no flow)",
                 NonFiniteWarning,
                 stacklevel=2,
             )
@@ -133,7 +210,6 @@ class VectorField(Identified):
             )
         self.n_nonfinite = n_bad
         self._new_uid()
-        self._max_magnitude: float | None = None
 
     @classmethod
     def from_xyz(cls, data, *, spacing=1.0, origin=0.0) -> VectorField:
@@ -207,9 +283,8 @@ class VectorField(Identified):
 
     @property
     def max_magnitude(self) -> float:
-        """Largest speed in the field (``vmax``); 0.0 for an all-zero field."""
-        if self._max_magnitude is None:
-            self._max_magnitude = float(self.magnitude().max())
+        """Largest speed in the field (``vmax``, to within float32 rounding: see the module
+        docstring), world units per unit time; 0.0 for an all-zero field."""
         return self._max_magnitude
 
     @property
@@ -219,26 +294,52 @@ class VectorField(Identified):
         return vmax if vmax > 0 else 1.0
 
     # -- texture encoding ---------------------------------------------------------------------
+    def encoding_input(self) -> tuple[np.ndarray, float, bool]:
+        """What the GPU encodes from: ``(data, inv, prescale)``.
+
+        ``inv`` is ``float32(1 / vmax)``; when ``prescale`` is True (float64 data, or a scale
+        whose inverse is not a normal float32) the vectors must first be divided by ``vmax`` in
+        float64 and rounded to float32, and ``inv`` is 1. See the module docstring.
+        """
+        inv = np.float32(1.0 / self.velocity_scale)
+        f32 = np.finfo(np.float32)
+        prescale = self._data.dtype != np.float32 or not (f32.tiny <= inv < np.inf)
+        return self._data, (1.0 if prescale else float(inv)), prescale
+
+    def encoding_slab(self, k0: int, k1: int) -> np.ndarray:
+        """The float32 vectors ``u`` of z-layers ``[k0, k1)`` that the encoding multiplies by
+        ``inv`` (:meth:`encoding_input`): a view of the data, or the prescaled copy."""
+        data, _, prescale = self.encoding_input()
+        if not prescale:
+            return data[k0:k1]
+        return (data[k0:k1] / self.velocity_scale).astype(np.float32)
+
     def texture_data(self, texture_format: TextureFormat = "rgba16f") -> np.ndarray:
         """The RGBA texel array the GPU stores, shape (nz, ny, nx, 4).
 
         dtype is uint8 for ``"rgba8"``, float16 for ``"rgba16f"`` and float32 for ``"rgba32f"``.
-        See the module docstring for the encoding.
+        See the module docstring for the encoding; the renderer computes the same bits on the
+        GPU, so this is for :mod:`lic3d.reference` and tests.
         """
         _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
-        scale = self.velocity_scale
+        _, inv, _ = self.encoding_input()
+        inv32 = np.float32(inv)
         out_dtype = {"rgba8": np.uint8, "rgba16f": np.float16, "rgba32f": np.float32}
         out = np.empty((*self.shape, 4), dtype=out_dtype[texture_format])
-        for k in range(self.shape[0]):  # slab by slab: no full float64 copy of a large field
-            v = self._data[k].astype(np.float64) / scale
-            m = np.sqrt(np.einsum("...i,...i->...", v, v))
-            np.clip(m, 0.0, 1.0, out=m)
+        nz = self.shape[0]
+        layers = max(1, CHUNK_NODES // (self.shape[1] * self.shape[2]))
+        for k0 in range(0, nz, layers):
+            k1 = min(k0 + layers, nz)
+            x = np.clip(self.encoding_slab(k0, k1) * inv32, -1.0, 1.0).reshape(-1, 3)
+            m = _squares(x, np.empty_like(x), np.empty(len(x), np.float32))
+            np.minimum(np.sqrt(m, out=m), 1.0, out=m)
+            texels = out[k0:k1].reshape(-1, 4)
             if texture_format == "rgba8":
-                out[k, ..., :3] = np.rint(127.0 * np.clip(v, -1.0, 1.0)) + 128.0
-                out[k, ..., 3] = np.rint(255.0 * m)
+                texels[:, :3] = np.rint(127.0 * x) + 128.0
+                texels[:, 3] = np.rint(255.0 * m)
             else:
-                out[k, ..., :3] = v
-                out[k, ..., 3] = m
+                texels[:, :3] = x
+                texels[:, 3] = m
         return out
 
     def decoded(self, texture_format: TextureFormat = "rgba32f") -> np.ndarray:

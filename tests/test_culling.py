@@ -1,12 +1,15 @@
 """Culling modes and empty-space skipping, proved by counters."""
 
+import zlib
+
 import numpy as np
 import pytest
 
 import lic3d
 from lic3d import Camera, TransferFunction, VectorField
+from lic3d.gpu import current
 from lic3d.importance import resolve_importance
-from lic3d.passes.empty_space import brick_occupancy, brick_shape, max_opacity
+from lic3d.passes.empty_space import brick_occupancy, brick_ranges, brick_shape, max_opacity
 from lic3d.transfer import piecewise
 
 OPAQUE = TransferFunction(opacity=[1.0, 1.0], density_opacity=[1.0, 1.0])
@@ -123,9 +126,9 @@ def test_counts_match_the_reference(tornado_small, culling):
 def test_layer_pass_compiles_once_for_all_integrators(tornado_small):
     with lic3d.Renderer(size=8) as r:
         r.render(tornado_small, empty_space="layers")
-        assert r.compiles == 2  # layer pass + euler ray caster
+        assert r.compiles == 3  # field encoding + layer pass + euler ray caster
         r.render(tornado_small, empty_space="layers", integrator="rk4")
-        assert r.compiles == 3  # the rk4 ray caster; the layer pass is reused
+        assert r.compiles == 4  # the rk4 ray caster; the layer pass is reused
 
 
 def test_layers_with_multi_pass_rays(renderer, tornado_small):
@@ -156,15 +159,22 @@ def test_skipping_saves_time_on_a_mostly_empty_scene():
     assert bricks.stats["ray_samples"] < 0.2 * plain.stats["ray_samples"]
 
 
-# -- brick occupancy (no GL) ---------------------------------------------------------------------
-def test_occupancy_is_conservative():
+# -- brick occupancy -----------------------------------------------------------------------------
+def occupancy(renderer, field, fmt, tf, importance=None):
+    importance = resolve_importance(field, importance)
+    with current(renderer.ctx):
+        lo, hi = brick_ranges(renderer.gpu, field, fmt, importance)
+    return brick_occupancy(lo, hi, tf, importance)
+
+
+def test_occupancy_is_conservative(renderer):
     """Every point whose importance opacity is > 0 lies in an occupied brick."""
     rng = np.random.default_rng(3)
     data = rng.normal(size=(19, 23, 29, 3)) * (rng.random((19, 23, 29, 1)) > 0.7)
     data[:, :, 12:] = 0.0  # no flow beyond x = 12 cells: those bricks must come out empty
     field = VectorField(data, spacing=(0.3, 0.2, 0.1))
     tf = TransferFunction(opacity=piecewise([(0, 0), (0.55, 0), (0.6, 1), (0.7, 0)]))
-    occ = brick_occupancy(field, "rgba16f", tf, resolve_importance(field, None))
+    occ = occupancy(renderer, field, "rgba16f", tf)
     assert occ.shape == brick_shape(field) == (3, 3, 4)
     assert 0 < occ.sum() < occ.size  # neither trivially full nor empty
     pts = rng.random((20000, 3)) * field.extent
@@ -180,15 +190,60 @@ def test_occupancy_is_conservative():
     assert np.all(occ[brick[visible, 2], brick[visible, 1], brick[visible, 0]] == 1)
 
 
-def test_occupancy_marks_empty_regions():
+def test_occupancy_marks_empty_regions(renderer):
     n = 33
     data = np.zeros((n, n, n, 3))
     data[:, :, 20:] = (1.0, 0.0, 0.0)  # flow only for x >= 20 cells
     field = VectorField(data)
-    occ = brick_occupancy(field, "rgba32f", TransferFunction(), resolve_importance(field, None))
+    occ = occupancy(renderer, field, "rgba32f", TransferFunction())
     assert occ.shape == (4, 4, 4)
     np.testing.assert_array_equal(occ[:, :, :2], 0)  # cells 0..15 plus apron: still empty
     np.testing.assert_array_equal(occ[:, :, 2:], 1)
+
+
+def _cpu_value_ranges(values, cells=8):
+    """The brick ranges as the previous release computed them (full-resolution filters): the
+    oracle of the GPU reduction."""
+    from scipy import ndimage
+
+    nz, ny, nx = values.shape
+    corners = [
+        values[dz : nz - 1 + dz, dy : ny - 1 + dy, dx : nx - 1 + dx]
+        for dz in (0, 1)
+        for dy in (0, 1)
+        for dx in (0, 1)
+    ]
+    lo = ndimage.minimum_filter(np.minimum.reduce(corners), size=3, mode="nearest")
+    hi = ndimage.maximum_filter(np.maximum.reduce(corners), size=3, mode="nearest")
+
+    def block(a, reduce):
+        a = np.pad(a, [(0, -s % cells) for s in a.shape], mode="edge")
+        nb = [s // cells for s in a.shape]
+        return reduce(a.reshape(nb[0], cells, nb[1], cells, nb[2], cells), axis=(1, 3, 5))
+
+    return block(lo, np.min), block(hi, np.max)
+
+
+@pytest.mark.parametrize("fmt", ["rgba8", "rgba16f", "rgba32f"])
+@pytest.mark.parametrize("shape", [(2, 3, 2), (9, 17, 33), (12, 20, 27)])
+@pytest.mark.parametrize("kind", ["magnitude", "array", "lambda2"])
+def test_occupancy_equals_the_full_resolution_filters(renderer, fmt, shape, kind):
+    """The GPU's brick ranges are those of the previous release's full-resolution filters on
+    the stored values, to the bit, so the occupancy (classified from them by the same code as
+    before) is identical under every transfer function."""
+    rng = np.random.default_rng(zlib.crc32(repr((fmt, shape, kind)).encode()))
+    data = rng.normal(size=(*shape, 3)) * (rng.random((*shape, 1)) > 0.6)
+    field = VectorField(data, spacing=(0.5, 0.25, 1.0))
+    importance = {"magnitude": None, "array": rng.normal(size=shape), "lambda2": "lambda2"}[kind]
+    resolved = resolve_importance(field, importance)
+    stored = (
+        field.decoded(fmt)[..., 3] if resolved.values is None else resolved.values.astype(float)
+    )
+    lo, hi = _cpu_value_ranges(stored)
+    with current(renderer.ctx):
+        got_lo, got_hi = brick_ranges(renderer.gpu, field, fmt, resolved)
+    np.testing.assert_array_equal(got_lo, lo)
+    np.testing.assert_array_equal(got_hi, hi)
 
 
 def test_max_opacity_of_a_peaked_table():

@@ -78,9 +78,10 @@ SPACING_RANGE = (1e-300, 1e300)
 CHUNK_NODES = 1 << 15
 
 
-def _chunks(n: int, size: int = CHUNK_NODES):
-    for a in range(0, n, size):
-        yield a, min(a + size, n)
+def _chunks(n: int):
+    """``(start, stop)`` of the chunks of ``CHUNK_NODES`` among ``n`` nodes."""
+    for a in range(0, n, CHUNK_NODES):
+        yield a, min(a + CHUNK_NODES, n)
 
 
 def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -98,8 +99,8 @@ def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float
     and find ``vmax``. Returns ``(data, n_bad, vmax)``; see the module docstring for ``vmax``."""
     out = np.empty(arr.shape, dtype) if copy else arr
     src, dst = arr.reshape(-1, 3), out.reshape(-1, 3)
-    q = np.empty((CHUNK_NODES, 3), dtype)
-    sq = np.empty(CHUNK_NODES, dtype)
+    q = np.empty((min(CHUNK_NODES, len(dst)), 3), dtype)
+    sq = np.empty(len(q), dtype)
     n_bad, best, in_range = 0, 0.0, True
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         for a, b in _chunks(len(dst)):
@@ -116,7 +117,7 @@ def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float
                 in_range = in_range and bool(np.isfinite(m))
             best = max(best, float(m))
     info = np.finfo(dtype)
-    if not in_range or 0.0 < best < float(info.tiny / info.eps):
+    if not in_range or best < float(info.tiny / info.eps):
         return out, n_bad, _scaled_vmax(dst)  # |v|^2 overflows, or is too tiny to be accurate
     return out, n_bad, best**0.5
 
@@ -127,8 +128,8 @@ def _scaled_vmax(flat: np.ndarray) -> float:
     component."""
     amax = max(float(np.max(np.abs(flat[a:b]))) for a, b in _chunks(len(flat)))
     e = math.frexp(amax)[1]
-    q = np.empty((CHUNK_NODES, 3), flat.dtype)
-    sq = np.empty(CHUNK_NODES, flat.dtype)
+    q = np.empty((min(CHUNK_NODES, len(flat)), 3), flat.dtype)
+    sq = np.empty(len(q), flat.dtype)
     best = 0.0
     with np.errstate(under="ignore"):
         for a, b in _chunks(len(flat)):
@@ -187,9 +188,7 @@ class VectorField(Identified):
         if not isinstance(copy, bool):
             raise ValueError(f"copy must be True or False; got {copy!r}")
         dtype = np.float64 if arr.dtype == np.float64 else np.float32
-        owned = (
-            not copy and arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable
-        )
+        owned = not copy and arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable
         arr, n_bad, self._max_magnitude = _scan(arr, copy=not owned, dtype=dtype)
         if n_bad:
             warnings.warn(
@@ -301,10 +300,10 @@ class VectorField(Identified):
         whose inverse is not a normal float32) the vectors must first be divided by ``vmax`` in
         float64 and rounded to float32, and ``inv`` is 1. See the module docstring.
         """
-        inv = np.float32(1.0 / self.velocity_scale)
+        inv = 1.0 / self.velocity_scale
         f32 = np.finfo(np.float32)
-        prescale = self._data.dtype != np.float32 or not (f32.tiny <= inv < np.inf)
-        return self._data, (1.0 if prescale else float(inv)), prescale
+        prescale = self._data.dtype != np.float32 or not (2 * f32.tiny <= inv <= f32.max / 2)
+        return self._data, (1.0 if prescale else float(np.float32(inv))), prescale
 
     def encoding_slab(self, k0: int, k1: int) -> np.ndarray:
         """The float32 vectors ``u`` of z-layers ``[k0, k1)`` that the encoding multiplies by

@@ -97,8 +97,8 @@ class Renderer:
         try:
             with current(self.session.ctx):
                 self._check_size()
-                self.resources = Resources(self.session, self.size)
                 self.programs = ProgramCache(self.session.ctx)
+                self.resources = Resources(self.session, self.size, self.programs)
         except BaseException:
             self.session.close(lambda: self._release())
             raise

@@ -25,7 +25,7 @@ from typing import ClassVar
 import moderngl
 
 from ..derived import SKIP_BIAS, TINY_DIRECTION
-from ..options import LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
+from ..options import BRICK_CELLS, LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
 from ..transfer import LUT_SIZE, Z_RANGE
 
 #: Uniform blocks, by binding point.
@@ -33,6 +33,9 @@ BLOCKS = ("Kernel",)
 #: Set by the test suite: setting a uniform that no variant of the program declares raises
 #: (the compiler drops unused uniforms, so a misspelt name would otherwise be ignored silently).
 STRICT = False
+
+#: The vertex shader of every drawing program (one fullscreen triangle).
+VERTEX = "fullscreen.vert"
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 
@@ -91,10 +94,11 @@ def numbered(source: str) -> str:
 
 
 @functools.cache
-def declared_uniforms(fragment: str, vertex: str = "fullscreen.vert") -> frozenset[str]:
-    """Uniform names that some variant of the program ``vertex`` + ``fragment`` declares (its
-    sources with every include and every ``#ifdef`` branch)."""
-    return uniform_names(preprocess(vertex) + preprocess(fragment))
+def declared_uniforms(main: str, vertex: str | None = "fullscreen.vert") -> frozenset[str]:
+    """Uniform names that some variant of the program ``vertex`` + ``main`` (a fragment
+    shader; a compute shader with ``vertex=None``) declares (its sources with every include and
+    every ``#ifdef`` branch)."""
+    return uniform_names((preprocess(vertex) if vertex else "") + preprocess(main))
 
 
 def uniform_names(source: str) -> frozenset[str]:
@@ -126,6 +130,8 @@ class Variant:
 
     FRAGMENT: ClassVar[str]
     SAMPLERS: ClassVar[tuple[str, ...]]
+    #: whether FRAGMENT is a compute shader (run over a grid of work groups, not drawn)
+    COMPUTE: ClassVar[bool] = False
 
     def defines(self) -> dict[str, object]:
         raise NotImplementedError
@@ -310,23 +316,63 @@ class LayerVariant(RayVariant):
         return self.ray_defines()
 
 
+@dataclass(frozen=True)
+class EncodeVariant(Variant):
+    """encode.comp: the field texture's texels from the float32 vectors of a slab of layers."""
+
+    FRAGMENT: ClassVar[str] = "encode.comp"
+    SAMPLERS: ClassVar[tuple[str, ...]] = ()
+    COMPUTE: ClassVar[bool] = True
+    #: work group size (x, y, z); the program runs over (nx, ny, layers) nodes
+    GROUP: ClassVar[tuple[int, int, int]] = (8, 8, 1)
+    texture_format: str
+
+    def defines(self) -> dict[str, object]:
+        return {
+            "FIELD_RGBA16F": self.texture_format == "rgba16f",
+            "FIELD_RGBA8": self.texture_format == "rgba8",
+        }
+
+
+@dataclass(frozen=True)
+class BrickRangeVariant(Variant):
+    """bricks.comp: the range of the importance over each brick's nodes, one axis per run:
+    x from the texture's ``channel`` ("a": the field's speed, "r": an importance volume), then
+    y and z (``channel=None``) from the buffer the previous run wrote."""
+
+    FRAGMENT: ClassVar[str] = "bricks.comp"
+    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_values",)
+    COMPUTE: ClassVar[bool] = True
+    GROUP: ClassVar[tuple[int, int, int]] = (8, 8, 1)
+    channel: str | None
+
+    def defines(self) -> dict[str, object]:
+        return {
+            "FROM_TEXTURE": self.channel is not None,
+            "CHANNEL": self.channel,
+            "BRICK_CELLS": BRICK_CELLS,
+        }
+
+
 # -- compiled programs -----------------------------------------------------------------------
 class Program:
     """A compiled variant: its GL program, an empty vertex array (the shaders draw one
-    fullscreen triangle from ``gl_VertexID``) and its texture units."""
+    fullscreen triangle from ``gl_VertexID``; none for a compute shader) and its texture
+    units."""
 
-    def __init__(self, ctx: moderngl.Context, gl: moderngl.Program, variant: Variant) -> None:
+    def __init__(self, ctx: moderngl.Context, gl, variant: Variant) -> None:
+        self.ctx = ctx
         self.gl = gl
         self.variant = variant
         self.units = variant.units()
-        self.declared = declared_uniforms(variant.FRAGMENT)
+        self.declared = declared_uniforms(variant.FRAGMENT, None if variant.COMPUTE else VERTEX)
         self._set: set[str] = set()  # for the STRICT check that every active uniform is set
         for name, unit in self.units.items():
             self.set(name, unit)
         for binding, name in enumerate(BLOCKS):
             if name in gl:
                 gl[name].binding = binding
-        self.vao = ctx.vertex_array(gl, [])
+        self.vao = None if variant.COMPUTE else ctx.vertex_array(gl, [])
 
     def set(self, name: str, value) -> None:
         """Set a uniform if this variant uses it (the compiler drops unused ones)."""
@@ -348,7 +394,7 @@ class Program:
         ``BLOCKS``)."""
         buffer.bind_to_uniform_block(BLOCKS.index(name))
 
-    def draw(self) -> None:
+    def _check_set(self) -> None:
         if STRICT:  # every uniform the variant uses must have been given a value
             unset = [
                 name
@@ -357,17 +403,30 @@ class Program:
             ]
             if unset:
                 raise KeyError(f"{self.variant.FRAGMENT}: uniforms used but never set: {unset}")
+
+    def draw(self) -> None:
+        """Draw the fullscreen triangle (into the bound framebuffer's scissor box)."""
+        self._check_set()
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
+    def run(self, size: tuple[int, int, int]) -> None:
+        """Run a compute shader over ``size`` invocations (x, y, z), in work groups of the
+        variant's ``GROUP``, and make its writes visible to what runs next."""
+        self._check_set()
+        groups = [-(-n // g) for n, g in zip(size, self.variant.GROUP, strict=True)]
+        self.gl.run(*groups)
+        self.ctx.memory_barrier()
+
     def release(self) -> None:
-        self.vao.release()
+        if self.vao is not None:
+            self.vao.release()
         self.gl.release()
 
 
 class ProgramCache:
     """Compiled programs keyed by variant; each distinct variant compiles once."""
 
-    VERTEX = "fullscreen.vert"
+    VERTEX = VERTEX
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self._ctx = ctx
@@ -377,7 +436,8 @@ class ProgramCache:
     def get(self, variant: Variant) -> Program:
         program = self._programs.get(variant)
         if program is None:
-            program = Program(self._ctx, self.compile(variant.FRAGMENT, variant.defines()), variant)
+            compile_ = self.compile_compute if variant.COMPUTE else self.compile
+            program = Program(self._ctx, compile_(variant.FRAGMENT, variant.defines()), variant)
             self._programs[variant] = program
         return program
 
@@ -392,6 +452,19 @@ class ProgramCache:
             raise ShaderCompileError(
                 f"compiling {self.VERTEX} + {fragment} with defines {dict(defines)} failed:\n"
                 f"{exc}\n--- {fragment} ---\n{numbered(fs)}"
+            ) from exc
+        self.compiles += 1
+        return program
+
+    def compile_compute(self, compute: str, defines: dict[str, object]):
+        """Compile the compute shader ``compute`` with ``defines`` (errors as :meth:`compile`)."""
+        source = preprocess(compute, defines)
+        try:
+            program = self._ctx.compute_shader(source)
+        except Exception as exc:
+            raise ShaderCompileError(
+                f"compiling {compute} with defines {dict(defines)} failed:\n{exc}\n"
+                f"--- {compute} ---\n{numbered(source)}"
             ) from exc
         self.compiles += 1
         return program

@@ -21,11 +21,16 @@ from ..importance import Importance
 from ..noise import NOISE_GL_DTYPES
 from ..options import LicOptions, jitter_offsets
 from ..transfer import TransferFunction
-from .programs import KERNEL_VEC4, kernel_in_block
+from .programs import KERNEL_VEC4, EncodeVariant, ProgramCache, kernel_in_block
 from .session import Session
 
 #: Counters the shaders can fill (shaders/counters.glsl), in buffer order.
 COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
+#: Nodes per upload of the field's float32 vectors to the encoding pass (12 MiB).
+ENCODE_SLAB_NODES = 1 << 20
+#: The unsigned-integer view of each field format that encode.comp stores its texel bits
+#: through (same texel size: GL_RG32UI, GL_R32UI), or the format itself (GL_RGBA32F).
+ENCODE_IMAGE_FORMATS = {"rgba16f": 0x823C, "rgba8": 0x8236, "rgba32f": 0x8814}
 
 
 class LRU(OrderedDict):
@@ -54,10 +59,11 @@ class LRU(OrderedDict):
 
 
 def release(resource) -> None:
+    """Release a GL object, or each of a dict of them; anything else (arrays) is left alone."""
     if isinstance(resource, dict):
         for item in resource.values():
             item.release()
-    else:
+    elif hasattr(resource, "release"):
         resource.release()
 
 
@@ -69,10 +75,13 @@ class Resources:
     session : Session
     size : (width, height)
         Image size: the accumulation targets of the ray caster are made here.
+    programs : ProgramCache
+        Where the encoding pass of the field texture comes from.
     """
 
-    def __init__(self, session: Session, size: tuple[int, int]) -> None:
+    def __init__(self, session: Session, size: tuple[int, int], programs: ProgramCache) -> None:
         self.session = session
+        self.programs = programs
         self.uploads: Counter[str] = Counter()
         self._fields = LRU(2)
         self._noises = LRU(2)
@@ -146,14 +155,34 @@ class Resources:
         clamped at the edges (grid data) or repeating (periodic noise). ``what`` it holds and the
         ``hint`` (what to make smaller) go into the :class:`GLMemoryError` if it does not fit."""
         comps = 1 if texels.ndim == 3 else texels.shape[3]
-        size = texels.shape[2::-1]
         data = np.ascontiguousarray(texels)
-        shape = " x ".join(str(n) for n in (*size, comps))
+        return self.empty_volume(
+            texels.shape[:3], comps, dtype, data, what=what, hint=hint, repeat=repeat
+        )
+
+    def empty_volume(
+        self,
+        shape: tuple[int, int, int],
+        comps: int,
+        dtype: str,
+        data: np.ndarray | None = None,
+        *,
+        what: str,
+        hint: str,
+        repeat: bool = False,
+    ) -> moderngl.Texture:
+        """A 3D texture of ``shape`` (nz, ny, nx) with ``comps`` channels of moderngl ``dtype``,
+        holding ``data`` (C-contiguous) or nothing yet; filtered as :meth:`volume_texture`."""
+        size = tuple(shape[::-1])
+        nbytes = int(np.prod(size)) * comps * np.dtype(dtype.lstrip("n")).itemsize
+        content = None if data is None else memoryview(data).cast("B")
+        shape_text = " x ".join(str(n) for n in (*size, comps))
         ctx = self.session.ctx
         tex = self.session.allocate(
-            lambda: ctx.texture3d(size, comps, memoryview(data).cast("B"), dtype=dtype),
-            f"{what} ({shape} {data.dtype.name}) needs {{bytes}} of GPU memory",
-            data.nbytes,
+            lambda: ctx.texture3d(size, comps, content, dtype=dtype),
+            f"{what} ({shape_text} {np.dtype(dtype.lstrip('n')).name}) needs {{bytes}} of GPU "
+            "memory",
+            nbytes,
             hint,
         )
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -187,16 +216,46 @@ class Resources:
             )
 
         def make() -> moderngl.Texture:
-            return self.volume_texture(
-                field.texture_data(fmt),
+            tex = self.empty_volume(
+                field.shape,
+                4,
                 GL_DTYPES[fmt],
                 what=f"the field texture (texture_format={fmt!r})",
                 hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
             )
+            try:
+                self._encode(tex, field, fmt)
+            except BaseException:
+                tex.release()
+                raise
+            return tex
 
         tex, made = self._fields.fetch((field.uid, fmt), make)
         self.uploads["field"] += made
         return tex
+
+    def _encode(self, tex: moderngl.Texture, field: VectorField, fmt: str) -> None:
+        """Fill the field texture: upload the float32 vectors slab by slab and let encode.comp
+        write each slab's texels (the bits of :meth:`VectorField.texture_data`)."""
+        nz, ny, nx = field.shape
+        layers = max(1, min(nz, ENCODE_SLAB_NODES // (ny * nx)))
+        _, inv, _ = field.encoding_input()
+        program = self.programs.get(EncodeVariant(fmt))
+        vectors = self.session.ctx.buffer(reserve=layers * ny * nx * 12)
+        try:
+            vectors.bind_to_storage_buffer(1)
+            tex.bind_to_image(0, read=False, write=True, format=ENCODE_IMAGE_FORMATS[fmt])
+            program.set("u_texels", 0)  # image unit 0 (its layout binding)
+            program.set("u_inverse_scale", inv)
+            for k0 in range(0, nz, layers):
+                k1 = min(k0 + layers, nz)
+                slab = np.ascontiguousarray(field.encoding_slab(k0, k1))
+                vectors.write(memoryview(slab).cast("B"))
+                program.set("u_nodes", (nx, ny, k1 - k0))
+                program.set("u_first_layer", k0)
+                program.run((nx, ny, k1 - k0))
+        finally:
+            vectors.release()
 
     def noise(self, lic: LicOptions) -> moderngl.Texture:
         """The noise texture: one channel, or (grad N, N) when the scene needs gradients

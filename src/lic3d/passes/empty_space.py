@@ -1,6 +1,6 @@
 """Empty-space skipping for ``culling="full"``: the brick occupancy grid and the layer pass.
 
-**Bricks** (numpy, uploaded once per field, transfer function and importance). The brick
+**Bricks** (made once per field, transfer function and importance). The brick
 occupancy grid marks, per brick of ``BRICK_CELLS^3`` grid cells, whether any point in
 it can have a non-zero importance opacity. It is conservative by construction, so skipping the
 empty bricks changes no pixel:
@@ -8,7 +8,12 @@ empty bricks changes no pixel:
 * the importance at a point is interpolated from the 8 nodes of its cell (the speed channel of
   the field texture, or the importance volume), so it lies between their minimum and maximum;
 * each brick takes the range over its cells and one cell of apron around them (points on a
-  brick face may be assigned to either neighbour by float rounding);
+  brick face may be assigned to either neighbour by float rounding), which is the range over
+  the nodes ``[BRICK_CELLS b - 1, BRICK_CELLS b + BRICK_CELLS + 1]`` of each axis (clamped
+  to the grid). A GPU pass (``shaders/bricks.comp``) reduces these boxes from the texture the
+  ray caster samples, one axis per run, so the ranges are those of the stored values exactly
+  and cost a few texel reads per node; they are kept per field, format and importance, and a
+  new transfer function only re-classifies them (numpy, at brick resolution);
 * the importance opacity table is piecewise linear (a linearly filtered 1D texture), so its
   maximum over a range ``[t_lo, t_hi]`` is the larger end value or an entry inside; the range
   is widened by the float32 rounding error of the shader's ``t = a s + b``.
@@ -22,12 +27,11 @@ from __future__ import annotations
 
 import moderngl
 import numpy as np
-from scipy import ndimage
 
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu import Gpu
-from ..gpu.programs import LayerVariant
+from ..gpu.programs import BrickRangeVariant, LayerVariant
 from ..importance import Importance
 from ..options import BRICK_CELLS, LAYER_SAMPLES, RenderOptions
 from ..transfer import TransferFunction, sample_lut
@@ -39,34 +43,44 @@ def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int,
     return tuple(-(-(n - 1) // cells) for n in field.shape)  # type: ignore[return-value]
 
 
-def _cell_range(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Min and max over the 8 corner nodes of every cell, shape (nz-1, ny-1, nx-1)."""
-    corners = [
-        m[dz : m.shape[0] - 1 + dz, dy : m.shape[1] - 1 + dy, dx : m.shape[2] - 1 + dx]
-        for dz in (0, 1)
-        for dy in (0, 1)
-        for dx in (0, 1)
-    ]
-    return np.minimum.reduce(corners), np.maximum.reduce(corners)
-
-
-def _block_reduce(a: np.ndarray, cells: int, reduce) -> np.ndarray:
-    pad = [(0, -s % cells) for s in a.shape]
-    a = np.pad(a, pad, mode="edge")
-    nb = [s // cells for s in a.shape]
-    blocks = a.reshape(nb[0], cells, nb[1], cells, nb[2], cells)
-    return reduce(blocks, axis=(1, 3, 5))
-
-
-def value_ranges(values: np.ndarray, cells: int = BRICK_CELLS) -> tuple[np.ndarray, np.ndarray]:
-    """Range ``(lo, hi)`` of node ``values`` (nz, ny, nx) over each brick and its apron.
-
-    ``values`` are the importance as the GPU stores it. Shape of each: :func:`brick_shape`.
-    """
-    lo, hi = _cell_range(values)
-    lo = ndimage.minimum_filter(lo, size=3, mode="nearest")  # one cell of apron
-    hi = ndimage.maximum_filter(hi, size=3, mode="nearest")
-    return _block_reduce(lo, cells, np.min), _block_reduce(hi, cells, np.max)
+def brick_ranges(
+    gpu: Gpu, field: VectorField, texture_format: str, importance: Importance
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range ``(lo, hi)`` of the stored importance (the value the shader reads: ``|v| / vmax``
+    from the field texture's alpha, or the importance volume) over each brick and its apron,
+    float64, each of shape :func:`brick_shape`."""
+    resources, ctx = gpu.resources, gpu.session.ctx
+    if importance.is_volume:
+        texture, channel = resources.importance(importance), "r"
+    else:
+        texture, channel = resources.field(field, texture_format), "a"
+    nz, ny, nx = field.shape
+    nbz, nby, nbx = brick_shape(field)
+    # (x, y, z) sizes: the nodes, then the outputs of the runs over x, y and z
+    sizes = [(nx, ny, nz), (nbx, ny, nz), (nbx, nby, nz), (nbx, nby, nbz)]
+    buffers: list[moderngl.Buffer] = []
+    try:
+        for axis in range(3):
+            program = gpu.programs.get(BrickRangeVariant(channel if axis == 0 else None))
+            out = ctx.buffer(reserve=8 * int(np.prod(sizes[axis + 1])))
+            buffers.append(out)
+            out.bind_to_storage_buffer(3)
+            if axis == 0:
+                program.texture("u_values", texture)
+            else:
+                buffers[-2].bind_to_storage_buffer(4)
+            program.set("u_axis", axis)
+            program.set("u_in_size", sizes[axis])
+            program.set("u_out_size", sizes[axis + 1])
+            program.run(sizes[axis + 1])
+        ranges = np.frombuffer(buffers[-1].read(), dtype=np.float32)
+    finally:
+        for buffer in buffers:
+            buffer.release()
+    ranges = ranges.reshape(nbz, nby, nbx, 2).astype(np.float64)
+    if channel == "a" and texture_format == "rgba8":  # the stored byte over 255, in float64
+        ranges = np.rint(ranges * 255.0) / 255.0
+    return ranges[..., 0], ranges[..., 1]
 
 
 def max_opacity(table: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> np.ndarray:
@@ -86,14 +100,10 @@ def max_opacity(table: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> np.nda
 
 
 def brick_occupancy(
-    field: VectorField,
-    texture_format: str,
-    transfer: TransferFunction,
-    importance: Importance,
-    cells: int = BRICK_CELLS,
+    lo: np.ndarray, hi: np.ndarray, transfer: TransferFunction, importance: Importance
 ) -> np.ndarray:
-    """1 where a brick may hold a visible sample, 0 where it cannot; uint8, :func:`brick_shape`."""
-    lo, hi = value_ranges(importance.stored(field, texture_format), cells)
+    """1 where a brick may hold a visible sample, 0 where it cannot, from the ranges of
+    :func:`brick_ranges`; uint8, their shape."""
     a, b = importance.value_map(transfer.value_range)
     # the shader computes t = a s + b in float32 (a, b rounded to float32 too): widen each end
     # by that rounding error, so a value sitting exactly on a step of the opacity table is never
@@ -106,18 +116,24 @@ def brick_occupancy(
 
 
 def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl.Texture:
-    """The brick occupancy as a uint8 3D texture; recomputed only when the field, its texture
-    format, the transfer function or the importance changes."""
+    """The brick occupancy as a uint8 3D texture; the ranges are reduced again only when the
+    field, its texture format or the importance changes, and classified again when the transfer
+    function changes. Run it before a draw binds its textures (it binds a texture unit)."""
     session, resources = gpu.session, gpu.resources
-    fmt = opts.lic.texture_format
+    fmt, importance = opts.lic.texture_format, opts.importance
+    (lo, hi), _ = resources.cached(
+        "brick_ranges",
+        (field.uid, fmt, importance.key),
+        lambda: brick_ranges(gpu, field, fmt, importance),
+    )
 
     def make() -> moderngl.Texture:
-        occ = brick_occupancy(field, fmt, opts.transfer, opts.importance)
+        occ = brick_occupancy(lo, hi, opts.transfer, importance)
         tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return tex
 
-    key = (field.uid, fmt, opts.transfer.uid, opts.importance.key)
+    key = (field.uid, fmt, opts.transfer.uid, importance.key)
     tex, made = resources.cached("bricks", key, make)
     resources.uploads["bricks"] += made
     return tex

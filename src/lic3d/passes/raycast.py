@@ -69,6 +69,8 @@ def raycast(
         layers = layer_pass(gpu, field, opts, local, view)
         ctx.finish()
         layer_ms = (time.perf_counter() - layer_start) * 1e3
+    # computed before the program binds its textures (the brick pass binds a texture unit)
+    bricks = brick_texture(gpu, field, opts) if opts.empty_space == "bricks" else None
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
     bind.field_uniforms(program, resources, field, opts.lic, local)
     if lic_volume is None:  # a LIC volume replaces the inline LIC: no noise, no kernel
@@ -77,8 +79,8 @@ def raycast(
     bind.shading_uniforms(program, resources, opts, local)
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
-    if opts.empty_space == "bricks":
-        bind.brick_uniforms(program, brick_texture(gpu, field, opts), local)
+    if bricks is not None:
+        bind.brick_uniforms(program, bricks, local)
     if lic_volume is not None:
         program.texture("u_lic_volume", resources.lic_volume(lic_volume))
     max_samples = view.schedule.max_samples

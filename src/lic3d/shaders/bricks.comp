@@ -1,0 +1,38 @@
+#version 430
+// The range (min, max) of the importance over each brick's nodes and one node of apron
+// (passes/empty_space.py): brick b of an axis covers the nodes [CELLS b - 1, CELLS b + CELLS + 1]
+// of that axis, clamped to the grid. The box is reduced one axis per run: x from the texture
+// (FROM_TEXTURE: its CHANNEL, at each node), then y and z from the buffer of the previous run.
+layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+
+layout(std430, binding = 3) writeonly buffer Ranges { vec2 u_ranges[]; };
+uniform ivec3 u_out_size;  // outputs (x, y, z) of this run: bricks along the reduced axes
+uniform int u_axis;        // the axis this run reduces: 0, 1 or 2
+uniform ivec3 u_in_size;   // inputs (x, y, z): the grid nodes, or the previous run's outputs
+
+#ifdef FROM_TEXTURE
+uniform sampler3D u_values;
+vec2 value(ivec3 p) {
+    float v = texelFetch(u_values, p, 0).CHANNEL;
+    return vec2(v);
+}
+#else
+layout(std430, binding = 4) readonly buffer Partial { vec2 u_partial[]; };
+vec2 value(ivec3 p) { return u_partial[(p.z * u_in_size.y + p.y) * u_in_size.x + p.x]; }
+#endif
+
+void main() {
+    ivec3 o = ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(o, u_out_size))) return;
+    int first = max(o[u_axis] * BRICK_CELLS - 1, 0);
+    int last = min(o[u_axis] * BRICK_CELLS + BRICK_CELLS + 1, u_in_size[u_axis] - 1);
+    ivec3 p = o;
+    p[u_axis] = first;
+    vec2 range = value(p);
+    for (int k = first + 1; k <= last; ++k) {
+        p[u_axis] = k;
+        vec2 v = value(p);
+        range = vec2(min(range.x, v.x), max(range.y, v.y));
+    }
+    u_ranges[(o.z * u_out_size.y + o.y) * u_out_size.x + o.x] = range;
+}

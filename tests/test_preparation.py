@@ -103,3 +103,20 @@ def test_vmax_does_not_depend_on_the_chunking(monkeypatch):
     assert whole.max_magnitude == chunked.max_magnitude
     np.testing.assert_array_equal(whole.data, chunked.data)
     np.testing.assert_array_equal(whole.texture_data(), chunked.texture_data())
+
+
+def test_stats_report_the_preparation_steps(renderer):
+    """The first render of a field reports its encoding and brick steps; a cached one only the
+    option checks; a new transfer function only re-classifies the bricks."""
+    field = lic3d.datasets.tornado((13, 12, 11))
+    first = renderer.render(field).stats["prepare_ms"]
+    assert {"options", "field", "brick_ranges", "bricks"} <= set(first)
+    assert all(v >= 0 for v in first.values())
+    assert set(renderer.render(field).stats["prepare_ms"]) == {"options"}
+    semi = lic3d.TransferFunction(opacity=lic3d.transfer.piecewise([(0, 0), (0.4, 0), (1, 1)]))
+    assert set(renderer.render(field, transfer=semi).stats["prepare_ms"]) == {
+        "options",
+        "bricks",
+    }
+    volume = renderer.render(field, importance="lambda2").stats["prepare_ms"]
+    assert {"importance", "brick_ranges", "bricks"} <= set(volume) and "field" not in volume

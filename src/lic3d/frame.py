@@ -178,8 +178,14 @@ class Frame:
         exact on hardware GPUs, but Mesa's llvmpipe rasterises later and reports only command
         submission), ``wall_time_ms`` (the whole call, uploads included), ``gl_renderer``,
         ``size``, ``passes`` (ray segments drawn; 1 unless the driver caps loop iterations),
-        ``uploads`` (what had to be sent to the GPU) and, when the render asked for
-        ``counters=True``, ``ray_samples``, ``lic_evaluations`` and ``lic_steps``.
+        ``uploads`` (what had to be sent to the GPU), ``prepare_ms`` (where the time before
+        the first draw went, in ms, by step: ``options`` (validating the options, which makes
+        the noise template and computes feature importances such as lambda2 the first time),
+        ``compile`` (shader variants compiled), ``field`` (uploading and encoding the field
+        texture), ``noise``, ``importance`` (uploads), ``brick_ranges`` and ``bricks``
+        (empty-space skipping); the steps a cached render skips are absent) and, when the
+        render asked for ``counters=True``, ``ray_samples``, ``lic_evaluations`` and
+        ``lic_steps``.
     """
 
     def __init__(self, pixels: np.ndarray, stats: dict[str, Any] | None = None) -> None:

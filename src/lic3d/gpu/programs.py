@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import re
+import time
 from dataclasses import dataclass
 from importlib import resources
 from typing import ClassVar
@@ -432,12 +433,15 @@ class ProgramCache:
         self._ctx = ctx
         self._programs: dict[Variant, Program] = {}
         self.compiles = 0
+        self.compile_ms = 0.0  # time spent compiling, all programs together
 
     def get(self, variant: Variant) -> Program:
         program = self._programs.get(variant)
         if program is None:
             compile_ = self.compile_compute if variant.COMPUTE else self.compile
+            start = time.perf_counter()
             program = Program(self._ctx, compile_(variant.FRAGMENT, variant.defines()), variant)
+            self.compile_ms += (time.perf_counter() - start) * 1e3
             self._programs[variant] = program
         return program
 

@@ -4,14 +4,17 @@ Data objects (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
 :class:`~lic3d.TransferFunction`, importance volumes) are immutable and carry a ``uid``, so a
 texture is cached by the identity of what it holds and uploaded again only when that changes
 (:attr:`Resources.uploads` counts each upload by kind; tests and ``Frame.stats["uploads"]`` use
-it to prove skipping). A texture whose content changes but whose shape does not is rewritten in
+it to prove skipping; :attr:`Resources.prepare_ms` adds up the time each kind took, for
+``Frame.stats["prepare_ms"]``). A texture whose content changes but whose shape does not is rewritten in
 place (:meth:`Resources.write_volume`), with no reallocation.
 """
 
 from __future__ import annotations
 
+import contextlib
+import time
 from collections import Counter, OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import moderngl
 import numpy as np
@@ -83,6 +86,8 @@ class Resources:
         self.session = session
         self.programs = programs
         self.uploads: Counter[str] = Counter()
+        #: milliseconds spent making each kind of resource (uploads, encoding, brick ranges)
+        self.prepare_ms: Counter[str] = Counter()
         self._fields = LRU(2)
         self._noises = LRU(2)
         self._importances = LRU(2)
@@ -137,6 +142,17 @@ class Resources:
         ``kind``; returns ``(resource, made)``."""
         cache = self._passes.setdefault(kind, LRU(capacity))
         return cache.fetch(key, make)
+
+    @contextlib.contextmanager
+    def timed(self, kind: str) -> Iterator[None]:
+        """Add the wall time of the block, until the GPU has finished it, to
+        ``prepare_ms[kind]``."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.session.ctx.finish()
+            self.prepare_ms[kind] += (time.perf_counter() - start) * 1e3
 
     # -- counters -----------------------------------------------------------------------------
     def clear_counters(self) -> None:
@@ -224,7 +240,8 @@ class Resources:
                 hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
             )
             try:
-                self._encode(tex, field, fmt)
+                with self.timed("field"):
+                    self._encode(tex, field, fmt)
             except BaseException:
                 tex.release()
                 raise
@@ -262,6 +279,7 @@ class Resources:
         (decoded with :attr:`lic3d.derived.LocalLic.noise_scales`)."""
         noise = lic.noise
 
+        @self.timed("noise")
         def make() -> moderngl.Texture:
             texels, _ = noise.texture_data(lic.noise_format, gradient=lic.gradient)
             return self.volume_texture(
@@ -277,6 +295,7 @@ class Resources:
         return tex
 
     def importance(self, importance: Importance) -> moderngl.Texture:
+        @self.timed("importance")
         def make() -> moderngl.Texture:
             return self.volume_texture(
                 importance.values,

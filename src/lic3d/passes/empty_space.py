@@ -124,9 +124,10 @@ def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl
     (lo, hi), _ = resources.cached(
         "brick_ranges",
         (field.uid, fmt, importance.key),
-        lambda: brick_ranges(gpu, field, fmt, importance),
+        resources.timed("brick_ranges")(lambda: brick_ranges(gpu, field, fmt, importance)),
     )
 
+    @resources.timed("bricks")
     def make() -> moderngl.Texture:
         occ = brick_occupancy(lo, hi, opts.transfer, importance)
         tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")

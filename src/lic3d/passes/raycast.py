@@ -39,6 +39,14 @@ def samples_per_pass(loop_budget: int | None, lic_steps: int, max_samples: int) 
     return max(1, min(max_samples, loop_budget // (1 + 2 * lic_steps)))
 
 
+def _prepared(made: dict[str, float], compile_ms: float) -> dict[str, float]:
+    """What a render spent before its first draw, by step (ms), the steps that ran only."""
+    steps = dict(made)
+    if compile_ms > 0:
+        steps["compile"] = compile_ms
+    return steps
+
+
 def raycast(
     gpu: Gpu,
     field: VectorField,
@@ -56,6 +64,7 @@ def raycast(
     start = time.perf_counter() if start is None else start
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
     uploads_before = resources.uploads.copy()
+    prepared_before, compile_before = resources.prepare_ms.copy(), programs.compile_ms
     ctx = session.ctx
     width, height = size
     local = LocalLic.of(field, opts.lic)
@@ -92,6 +101,7 @@ def raycast(
     band = PROGRESS_ROWS if progress is not None else height
     query = resources.query
     ctx.finish()
+    compile_ms = programs.compile_ms - compile_before
     draw_start = time.perf_counter()
     try:
         with query:
@@ -124,6 +134,7 @@ def raycast(
         "culling": opts.culling,
         "empty_space": opts.empty_space,
         "uploads": sorted((resources.uploads - uploads_before).elements()),
+        "prepare_ms": _prepared(resources.prepare_ms - prepared_before, compile_ms),
     }
     if opts.counters:
         stats.update(resources.read_counters())

@@ -1,8 +1,11 @@
 """Procedural flows against their analytic oracles (``docs/math.md`` section 9)."""
 
+import tracemalloc
+
 import numpy as np
 import pytest
 
+import _datasets_e8a75ce as frozen
 from lic3d import datasets
 
 
@@ -171,6 +174,75 @@ def test_dataset_samples_its_formula_on_its_nodes(name):
     expected = np.stack(np.broadcast_arrays(*fn(x, y, z, *args)), axis=-1)
     scale = np.abs(expected).max()
     np.testing.assert_allclose(f.data, expected, rtol=1e-6, atol=1e-6 * scale)
+
+
+# -- chunked generation: the same bits as the full-array formulas, bounded memory ------------------
+
+# non-default parameters of every dataset (PURE's for the classical flows)
+KWARGS = {
+    "tornado": {"time": 37},
+    "abc": {"a": 1.3, "b": -0.7, "c": 0.4},
+    "uniform": {"direction": (0.3, -2.0, 1.1), "speed": 2.5},
+    "rotation": {"axis": (1.0, 2.0, -0.5), "rate": -1.7, "center": (0.2, 0.9, 0.4)},
+    **{name: kwargs for name, (_, kwargs, _) in PURE.items()},
+}
+
+
+def _assert_same_field(new, old):
+    assert new.data.dtype == old.data.dtype == np.float32
+    assert new.data.shape == old.data.shape
+    np.testing.assert_array_equal(new.data.view(np.uint32), old.data.view(np.uint32))  # bits
+    np.testing.assert_array_equal(new.spacing, old.spacing)
+    np.testing.assert_array_equal(new.origin, old.origin)
+
+
+def test_every_dataset_has_a_frozen_reference():
+    assert set(KWARGS) == set(datasets.NAMES) == set(frozen.NAMES)
+
+
+@pytest.mark.parametrize("name", datasets.NAMES)
+@pytest.mark.parametrize("chunk", [None, 5, 17, 250])
+def test_chunks_give_the_bits_of_the_full_array_formulas(name, chunk, monkeypatch):
+    """Against a frozen copy of the full-array implementation (commit e8a75ce), at odd shapes
+    and chunk sizes of one x row (5), uneven blocks of y rows (17)
+    and z into uneven blocks of layers (250)."""
+    if chunk is not None:
+        monkeypatch.setattr(datasets, "_CHUNK_NODES", chunk)
+    for shape in [(3, 5, 7), (2, 2, 2), (5, 4, 3), (7, 9, 11), 6]:
+        for kwargs in ({}, KWARGS[name]):
+            new = getattr(datasets, name)(shape, **kwargs)
+            _assert_same_field(new, getattr(frozen, name)(shape, **kwargs))
+
+
+@pytest.mark.parametrize("name", datasets.NAMES)
+def test_default_chunks_give_the_bits_of_the_full_array_formulas(name):
+    """A shape of several default-sized chunks (long x rows, uneven blocks of y rows)."""
+    shape = (3, 29, 2 * datasets._CHUNK_NODES // 11 + 3)
+    _assert_same_field(
+        getattr(datasets, name)(shape, **KWARGS[name]),
+        getattr(frozen, name)(shape, **KWARGS[name]),
+    )
+
+
+def _peak_bytes(fn):
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        before = tracemalloc.get_traced_memory()[0]
+        result = fn()
+        return tracemalloc.get_traced_memory()[1] - before, result
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.parametrize("name", datasets.NAMES)
+def test_peak_memory_is_the_field_plus_a_chunk(name):
+    """numpy's allocations are traced: no full-size float64 temporaries, no copy of the output."""
+    peak, field = _peak_bytes(lambda: getattr(datasets, name)(64))
+    size = field.data.nbytes  # 3 MiB of float32
+    assert size == 12 * 64**3
+    assert peak < 1.5 * size + 2**20, (peak / size, peak)
+    del field
 
 
 # -- helpers for analytic oracles ------------------------------------------------------------------

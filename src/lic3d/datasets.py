@@ -5,14 +5,41 @@ is sampled with ``np.linspace`` nodes on an axis-aligned box ``[x0, x1] x [y0, y
 the last node included: ``spacing = (x1 - x0, y1 - y0, z1 - z0) / (n - 1)`` per axis and
 ``origin = (x0, y0, z0)``. The box is the unit cube ``[0, 1]^3`` unless the docstring names
 another domain. :data:`NAMES` lists every dataset.
+
+Memory: every dataset fills one preallocated float32 ``(nz, ny, nx, 3)`` array (12 bytes per
+node), which the returned :class:`~lic3d.field.VectorField` adopts without a copy. The float64
+formulas are evaluated chunk by chunk (whole x rows, about 16k nodes per chunk), so generation
+needs a working set of a few MB beyond the field itself, whatever the shape (a 512^3 field is
+1.5 GiB). The formulas are elementwise: the values are those of evaluating them on the whole
+grid at once, bit for bit.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from . import _validate
 from .field import VectorField
+
+#: Nodes per chunk of :func:`_sample` (whole x rows, at least one): 128 KiB per float64
+#: temporary, so a formula's working set stays in the L2 cache.
+_CHUNK_NODES = 1 << 14
+
+
+def _shape(shape) -> tuple[int, int, int]:
+    """``shape`` validated as ``(nz, ny, nx)`` (an int means a cube), at least 2 nodes per axis."""
+    if isinstance(shape, (int, np.integer)):
+        shape = (shape, shape, shape)
+    try:
+        nz, ny, nx = shape
+    except (TypeError, ValueError):
+        raise ValueError(f"shape must be (nz, ny, nx) or an int; got {shape!r}") from None
+    nz, ny, nx = (
+        _validate.integer(f"shape[{i}]", n, low=2, high=4096) for i, n in enumerate((nz, ny, nx))
+    )
+    return nz, ny, nx
 
 
 def _grid(
@@ -25,15 +52,7 @@ def _grid(
     (nz, 1, 1), (1, ny, 1) and (1, 1, nx), the spacing ``(dx, dy, dz) = (upper - lower) / (n - 1)``
     and the origin ``lower``, so the last node is ``upper``.
     """
-    if isinstance(shape, (int, np.integer)):
-        shape = (shape, shape, shape)
-    try:
-        nz, ny, nx = shape
-    except (TypeError, ValueError):
-        raise ValueError(f"shape must be (nz, ny, nx) or an int; got {shape!r}") from None
-    nz, ny, nx = (
-        _validate.integer(f"shape[{i}]", n, low=2, high=4096) for i, n in enumerate((nz, ny, nx))
-    )
+    nz, ny, nx = _shape(shape)
     lo = np.broadcast_to(np.asarray(lower, dtype=np.float64), (3,))
     hi = np.broadcast_to(np.asarray(upper, dtype=np.float64), (3,))
     z = np.linspace(lo[2], hi[2], nz)[:, None, None]
@@ -42,10 +61,57 @@ def _grid(
     return z, y, x, (hi - lo) / (np.array([nx, ny, nz]) - 1.0), lo.copy()
 
 
-def _field(uvw, spacing: np.ndarray, origin: np.ndarray) -> VectorField:
-    """Stack broadcastable velocity components ``(u, v, w)`` into a float32 VectorField."""
-    data = np.stack(np.broadcast_arrays(*uvw), axis=-1).astype(np.float32)
-    return VectorField(data, spacing=spacing, origin=origin)
+# Every dataset is a pure velocity function ``_xxx_velocity(x, y, z, ...)`` of broadcastable
+# float64 coordinates, returning the components (u, v, w) (not necessarily broadcast to one
+# shape), sampled by ``_sample``. The functions are safe at every point (no division by zero), so
+# the tests evaluate them at exact points such as critical points, and elementwise (no reduction
+# over the array, nothing that depends on its extent), so sampling them block by block gives the
+# same bits as sampling them on the whole grid at once.
+
+
+def _sample(
+    velocity: Callable[..., tuple], shape, lower=0.0, upper=1.0, *, args: tuple = ()
+) -> VectorField:
+    """Sample ``velocity(x, y, z, *args)`` on the nodes of :func:`_grid` into a float32 field.
+
+    ``velocity`` takes broadcastable float64 coordinates and returns the components
+    ``(u, v, w)``, each broadcastable to the coordinates' shape (scalars included). It is
+    evaluated on blocks of the grid's coordinate arrays (``z[k0:k1]``, ``y[:, j0:j1]`` and all
+    of ``x``, about :data:`_CHUNK_NODES` nodes per block) and each block is cast to float32 into
+    its slot of one preallocated ``(nz, ny, nx, 3)`` array, which the field adopts without a
+    copy. For elementwise formulas the result is bit-identical to evaluating the formula on the
+    whole grid and casting the stacked components, at a peak memory of the float32 field plus
+    a few block-sized float64 temporaries.
+    """
+    z, y, x, spacing, origin = _grid(shape, lower, upper)
+    nz, ny, nx = z.shape[0], y.shape[1], x.shape[2]
+    data = np.empty((nz, ny, nx, 3), dtype=np.float32)
+    rows = max(1, _CHUNK_NODES // nx)  # y rows per block
+    layers = max(1, rows // ny)  # z layers per block once a block holds every row
+    rows = min(rows, ny)
+    for k0 in range(0, nz, layers):
+        zs = z[k0 : k0 + layers]
+        for j0 in range(0, ny, rows):
+            block = data[k0 : k0 + layers, j0 : j0 + rows]
+            uvw = velocity(x, y[:, j0 : j0 + rows], zs, *args)
+            for c in range(3):
+                block[..., c] = uvw[c]  # broadcasts, and rounds float64 to float32 as astype
+    return VectorField(data, spacing=spacing, origin=origin, copy=False)
+
+
+def _tornado_velocity(x, y, z, time: float):
+    xc = 0.5 + 0.1 * np.sin(0.04 * time + 10.0 * z)
+    yc = 0.5 + 0.1 * np.cos(0.03 * time + 3.0 * z)
+    r = 0.1 + 0.4 * z**2 + 0.1 * z * np.sin(8.0 * z)
+    r2 = 0.2 + 0.1 * z
+    dx, dy = x - xc, y - yc
+    rho = np.sqrt(dx**2 + dy**2)
+    dev = np.abs(r - rho)
+    c = np.where(dev <= r2, 1.0, 0.8 - dev)
+    z0 = np.maximum(0.0, 0.1 * (0.1 - rho * z))
+    rho1 = np.sqrt(rho**2 + z0**2)
+    s = (r + r2 - rho1) * c / ((rho1 + 1e-11) * (1.0 + z))
+    return s * dy + 0.1 * dx, -s * dx + 0.1 * dy, s * z0
 
 
 def tornado(shape=(128, 128, 128), time: int = 0) -> VectorField:
@@ -68,26 +134,12 @@ def tornado(shape=(128, 128, 128), time: int = 0) -> VectorField:
     Returns
     -------
     VectorField
-        float32 data; speeds are O(1) (about 0.29 on the core line at z = 0).
+        float32 data, origin (0, 0, 0), last node (1, 1, 1); speeds are O(1) (about 0.29 on
+        the core line at z = 0).
     """
-    z, y, x, spacing, origin = _grid(shape)
+    shape = _shape(shape)
     t = float(_validate.real("time", time))
-    xc = 0.5 + 0.1 * np.sin(0.04 * t + 10.0 * z)
-    yc = 0.5 + 0.1 * np.cos(0.03 * t + 3.0 * z)
-    r = 0.1 + 0.4 * z**2 + 0.1 * z * np.sin(8.0 * z)
-    r2 = 0.2 + 0.1 * z
-    dx, dy = x - xc, y - yc
-    rho = np.sqrt(dx**2 + dy**2)
-    dev = np.abs(r - rho)
-    c = np.where(dev <= r2, 1.0, 0.8 - dev)
-    z0 = np.maximum(0.0, 0.1 * (0.1 - rho * z))
-    rho1 = np.sqrt(rho**2 + z0**2)
-    s = (r + r2 - rho1) * c / ((rho1 + 1e-11) * (1.0 + z))
-    u = s * dy + 0.1 * dx
-    v = -s * dx + 0.1 * dy
-    w = np.broadcast_to(s * z0, u.shape)
-    data = np.stack(np.broadcast_arrays(u, v, w), axis=-1).astype(np.float32)
-    return VectorField(data, spacing=spacing, origin=origin)
+    return _sample(_tornado_velocity, shape, args=(t,))
 
 
 def uniform(shape=(32, 32, 32), direction=(1.0, 0.0, 0.0), speed: float = 1.0) -> VectorField:
@@ -95,15 +147,21 @@ def uniform(shape=(32, 32, 32), direction=(1.0, 0.0, 0.0), speed: float = 1.0) -
 
     Streamlines are straight lines, so the LIC has a closed form (``docs/math.md`` section 1).
     """
-    z, y, x, spacing, origin = _grid(shape)
+    shape = _shape(shape)
     d = _validate.vector3("direction", direction)
     norm = _validate.norm(d)
     if norm == 0:
         raise ValueError("direction must be a non-zero vector; got [0, 0, 0]")
     speed = _validate.real("speed", speed, low=0.0)
-    vec = (speed * d / norm).astype(np.float32)
-    data = np.broadcast_to(vec, (z.shape[0], y.shape[1], x.shape[2], 3))
-    return VectorField(data, spacing=spacing, origin=origin)
+    vec = tuple(speed * d / norm)
+    return _sample(lambda x, y, z: vec, shape)
+
+
+def _rotation_velocity(x, y, z, axis: np.ndarray, rate: float, center: np.ndarray):
+    # rate * (axis x p), p = (x, y, z) - center, in np.cross's order of operations
+    px, py, pz = x - center[0], y - center[1], z - center[2]
+    a0, a1, a2 = axis
+    return rate * (a1 * pz - a2 * py), rate * (a2 * px - a0 * pz), rate * (a0 * py - a1 * px)
 
 
 def rotation(
@@ -116,17 +174,22 @@ def rotation(
     reproduces it exactly and a tracer's radius drift is pure integrator error
     (``docs/math.md`` section 2).
     """
-    z, y, x, spacing, origin = _grid(shape)
+    shape = _shape(shape)
     a = _validate.vector3("axis", axis)
     if not np.any(a):
         raise ValueError("axis must be a non-zero vector; got [0, 0, 0]")
     a = a / _validate.norm(a)
     c = _validate.vector3("center", center)
     rate = _validate.real("rate", rate)
-    px, py, pz = np.broadcast_arrays(x - c[0], y - c[1], z - c[2])
-    p = np.stack([px, py, pz], axis=-1)
-    data = (rate * np.cross(a, p)).astype(np.float32)
-    return VectorField(data, spacing=spacing, origin=origin)
+    return _sample(_rotation_velocity, shape, args=(a, rate, c))
+
+
+def _abc_velocity(x, y, z, a: float, b: float, c: float):
+    return (
+        a * np.sin(z) + c * np.cos(y),
+        b * np.sin(x) + a * np.cos(z),
+        c * np.sin(y) + b * np.cos(x),
+    )
 
 
 def abc(shape=(64, 64, 64), a: float = 1.0, b: float = 1.0, c: float = 1.0) -> VectorField:
@@ -136,19 +199,12 @@ def abc(shape=(64, 64, 64), a: float = 1.0, b: float = 1.0, c: float = 1.0) -> V
     Divergence-free with ``curl v = v``; for a = b = c = 1 it has 8 stagnation points, at odd
     multiples of pi/4, and chaotic streamlines: a curved-flow test case.
     """
-    z, y, x, spacing, origin = _grid(shape, 0.0, 2.0 * np.pi)
+    shape = _shape(shape)
     a, b, c = (_validate.real(n, v) for n, v in (("a", a), ("b", b), ("c", c)))
-    u = a * np.sin(z) + c * np.cos(y)
-    v = b * np.sin(x) + a * np.cos(z)
-    w = c * np.sin(y) + b * np.cos(x)
-    data = np.stack(np.broadcast_arrays(u, v, w), axis=-1).astype(np.float32)
-    return VectorField(data, spacing=spacing, origin=origin)
+    return _sample(_abc_velocity, shape, 0.0, 2.0 * np.pi, args=(a, b, c))
 
 
-# -- classical flows: pure velocity functions of the coordinates, sampled by the datasets ---------
-# Every ``_xxx_velocity(x, y, z, ...)`` takes broadcastable float64 coordinates and returns the
-# components (u, v, w) (not necessarily broadcast to one shape); it is safe at every point
-# (no division by zero), so the tests evaluate it at exact points such as critical points.
+# -- classical flows -------------------------------------------------------------------------------
 
 
 def _taylor_green_velocity(x, y, z, amplitude: float):
@@ -178,9 +234,9 @@ def taylor_green(shape=(64, 64, 64), amplitude: float = 1.0) -> VectorField:
     VectorField
         float32 data, origin (0, 0, 0), last node (2 pi, 2 pi, 2 pi).
     """
-    z, y, x, spacing, origin = _grid(shape, 0.0, 2.0 * np.pi)
+    shape = _shape(shape)
     amplitude = _validate.real("amplitude", amplitude)
-    return _field(_taylor_green_velocity(x, y, z, amplitude), spacing, origin)
+    return _sample(_taylor_green_velocity, shape, 0.0, 2.0 * np.pi, args=(amplitude,))
 
 
 def _burgers_velocity(x, y, z, strain: float, circulation: float, viscosity: float):
@@ -227,11 +283,11 @@ def burgers_vortex(
     VectorField
         float32 data, origin (-1, -1, -1), last node (1, 1, 1).
     """
-    z, y, x, spacing, origin = _grid(shape, -1.0, 1.0)
+    shape = _shape(shape)
     strain = _validate.positive("strain", strain)
     circulation = _validate.real("circulation", circulation)
     viscosity = _validate.positive("viscosity", viscosity)
-    return _field(_burgers_velocity(x, y, z, strain, circulation, viscosity), spacing, origin)
+    return _sample(_burgers_velocity, shape, -1.0, 1.0, args=(strain, circulation, viscosity))
 
 
 def _hill_inside(x, y, z, radius: float, speed: float):
@@ -293,9 +349,9 @@ def hill_vortex(shape=(64, 64, 64), radius: float = 1.0, speed: float = 1.0) -> 
         float32 data, origin (-2a, -2a, -2a), last node (2a, 2a, 2a).
     """
     radius = _validate.positive("radius", radius)
-    z, y, x, spacing, origin = _grid(shape, -2.0 * radius, 2.0 * radius)
+    shape = _shape(shape)
     speed = _validate.real("speed", speed)
-    return _field(_hill_velocity(x, y, z, radius, speed), spacing, origin)
+    return _sample(_hill_velocity, shape, -2.0 * radius, 2.0 * radius, args=(radius, speed))
 
 
 def _sphere_velocity(x, y, z, radius: float, speed: float):
@@ -340,9 +396,9 @@ def sphere_potential_flow(
         float32 data, origin (-4a, -4a, -4a), last node (4a, 4a, 4a).
     """
     radius = _validate.positive("radius", radius)
-    z, y, x, spacing, origin = _grid(shape, -4.0 * radius, 4.0 * radius)
+    shape = _shape(shape)
     speed = _validate.real("speed", speed)
-    return _field(_sphere_velocity(x, y, z, radius, speed), spacing, origin)
+    return _sample(_sphere_velocity, shape, -4.0 * radius, 4.0 * radius, args=(radius, speed))
 
 
 def _benard_velocity(x, y, z, amplitude: float, wavenumber: float):
@@ -389,9 +445,9 @@ def benard_rolls(
     wavenumber = _validate.positive("wavenumber", wavenumber)
     rolls = _validate.integer("rolls", rolls, low=1, high=10_000)
     upper = (rolls * np.pi / wavenumber, 2.0 * np.pi / wavenumber, 1.0)
-    z, y, x, spacing, origin = _grid(shape, 0.0, upper)
+    shape = _shape(shape)
     amplitude = _validate.real("amplitude", amplitude)
-    return _field(_benard_velocity(x, y, z, amplitude, wavenumber), spacing, origin)
+    return _sample(_benard_velocity, shape, 0.0, upper, args=(amplitude, wavenumber))
 
 
 def _double_gyre_velocity(x, y, z, time: float, amplitude: float, omega: float, epsilon: float):
@@ -439,12 +495,13 @@ def double_gyre(
     VectorField
         float32 data, origin (0, 0, 0), last node (2, 1, 1).
     """
-    z, y, x, spacing, origin = _grid(shape, 0.0, (2.0, 1.0, 1.0))
+    shape = _shape(shape)
     time = _validate.real("time", time)
     amplitude = _validate.real("amplitude", amplitude)
     omega = _validate.real("omega", omega)
     epsilon = _validate.real("epsilon", epsilon, low=-0.5, high=0.5)
-    return _field(_double_gyre_velocity(x, y, z, time, amplitude, omega, epsilon), spacing, origin)
+    args = (time, amplitude, omega, epsilon)
+    return _sample(_double_gyre_velocity, shape, 0.0, (2.0, 1.0, 1.0), args=args)
 
 
 def _lorenz_velocity(x, y, z, sigma: float, rho: float, beta: float):
@@ -474,11 +531,12 @@ def lorenz(
     VectorField
         float32 data, origin (-25, -30, 0), last node (25, 30, 55).
     """
-    z, y, x, spacing, origin = _grid(shape, (-25.0, -30.0, 0.0), (25.0, 30.0, 55.0))
+    shape = _shape(shape)
     sigma, rho, beta = (
         _validate.real(n, v) for n, v in (("sigma", sigma), ("rho", rho), ("beta", beta))
     )
-    return _field(_lorenz_velocity(x, y, z, sigma, rho, beta), spacing, origin)
+    lower, upper = (-25.0, -30.0, 0.0), (25.0, 30.0, 55.0)
+    return _sample(_lorenz_velocity, shape, lower, upper, args=(sigma, rho, beta))
 
 
 #: Every dataset's name, in a stable order; ``getattr(lic3d.datasets, name)(shape)`` builds it.

@@ -225,19 +225,27 @@ def test_default_chunks_give_the_bits_of_the_full_array_formulas(name):
 
 
 def _peak_bytes(fn):
-    tracemalloc.start()
+    """Peak traced memory during ``fn()`` above the traced memory before it, and its result."""
+    tracing = tracemalloc.is_tracing()  # e.g. python -X tracemalloc: leave it running
+    if not tracing:
+        tracemalloc.start()
     try:
         tracemalloc.reset_peak()
         before = tracemalloc.get_traced_memory()[0]
         result = fn()
         return tracemalloc.get_traced_memory()[1] - before, result
     finally:
-        tracemalloc.stop()
+        if not tracing:
+            tracemalloc.stop()
 
 
 @pytest.mark.parametrize("name", datasets.NAMES)
 def test_peak_memory_is_the_field_plus_a_chunk(name):
-    """numpy's allocations are traced: no full-size float64 temporaries, no copy of the output."""
+    """numpy's allocations are traced: no full-size float64 temporaries, no copy of the output.
+
+    The full-array code of e8a75ce peaked at 3x (abc) to 9x (tornado) the field; today about
+    0.35x of the field (1 MiB at 64^3) is VectorField's validation and the rest a chunk's
+    float64 temporaries."""
     peak, field = _peak_bytes(lambda: getattr(datasets, name)(64))
     size = field.data.nbytes  # 3 MiB of float32
     assert size == 12 * 64**3

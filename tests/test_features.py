@@ -36,6 +36,93 @@ def random_field(shape, seed, dtype=np.float64, spacing=SPACING):
     return VectorField(data, spacing=spacing, origin=ORIGIN)
 
 
+# -- the closed-form eigenvalue solver ------------------------------------------------------------
+EPS32 = float(np.finfo(np.float32).eps)
+
+
+def with_eigenvalues(eigenvalues, rng):
+    """Symmetric matrices ``Q diag(eigenvalues) Q^T`` with random rotations Q."""
+    q, _ = np.linalg.qr(rng.standard_normal((len(eigenvalues), 3, 3)))
+    return np.einsum("nij,nj,nkj->nik", q, eigenvalues, q)
+
+
+def solver_cases(n=4000):
+    rng = np.random.default_rng(20)
+    a = rng.standard_normal((n, 3, 3))
+    j2 = a @ a
+    x, y = rng.standard_normal(n), 1.0 + np.abs(rng.standard_normal(n))
+    zero = np.zeros(n)
+    cases = {
+        "random": 0.5 * (a + a.swapaxes(1, 2)),
+        "S^2 + O^2 of a random J": 0.5 * (j2 + j2.swapaxes(1, 2)),
+        "rank 1": with_eigenvalues(np.stack([zero, zero, x], 1), rng),
+        "rank 2": with_eigenvalues(np.stack([zero, x, y], 1), rng),
+        "rotation": with_eigenvalues(np.stack([-y, -y, zero], 1), rng),
+        "integer diagonal": np.stack([np.diag(d) for d in rng.integers(-3, 4, (n, 3))]) * 1.0,
+    }
+    for gap in (0.0, 1e-6, 1e-12):  # a double eigenvalue (below or above) or a triple one
+        cases[f"double low {gap:g}"] = with_eigenvalues(np.stack([x, x + gap, x + y], 1), rng)
+        cases[f"double high {gap:g}"] = with_eigenvalues(np.stack([x - y, x, x + gap], 1), rng)
+        spread = gap * rng.standard_normal((n, 2))
+        triple = np.stack([x, x + spread[:, 0], x + spread[:, 1]], 1)
+        cases[f"triple {gap:g}"] = with_eigenvalues(triple, rng)
+    for scale in (1e-150, 1e150):
+        cases[f"random x {scale:g}"] = cases["random"] * scale
+        cases[f"double low 1e-12 x {scale:g}"] = cases["double low 1e-12"] * scale
+    return cases
+
+
+SOLVER_CASES = solver_cases()
+
+
+@pytest.mark.parametrize("name", SOLVER_CASES)
+def test_middle_eigenvalue_within_the_stated_precision(name):
+    """|lambda2 - eigvalsh| <= 2 eps_32 ||M|| with ||M|| the spectral norm (docs/math.md
+    section 7), also where eigenvalues coincide (a naive trigonometric solution loses half the
+    digits there) and at huge and tiny scales."""
+    m = SOLVER_CASES[name]
+    expected = np.linalg.eigvalsh(m)
+    norm = np.max(np.abs(expected), axis=-1)
+    got = features._middle_eigenvalue(m)
+    assert got.shape == (len(m),) and got.dtype == np.float64
+    error = np.abs(got - expected[:, 1])
+    assert np.all(error <= 2 * EPS32 * norm), f"max error {np.max(error / norm) / EPS32:.2f} eps"
+
+
+def test_middle_eigenvalue_degenerate_ordered_and_scaled():
+    rng = np.random.default_rng(21)
+    q = rng.standard_normal(50) * 10.0 ** rng.integers(-100, 100, 50)
+    # all three equal (the deviator vanishes up to the rounding of tr(M) / 3): q to float64
+    # precision, and exactly 0 for the zero matrix
+    got = features._middle_eigenvalue(q[:, None, None] * np.eye(3))
+    np.testing.assert_allclose(got, q, rtol=4 * np.finfo(float).eps, atol=0)
+    np.testing.assert_array_equal(features._middle_eigenvalue(np.zeros((4, 3, 3))), 0.0)
+    # ascending order, not by magnitude: the sign is kept
+    for diag, middle in (((-5.0, 1.0, 3.0), 1.0), ((-9.0, -1.0, 0.0), -1.0), ((4, -8, 1), 1)):
+        for perm in ((0, 1, 2), (2, 0, 1), (1, 2, 0)):
+            got = features._middle_eigenvalue(np.diag(np.take(diag, perm)).astype(float))
+            assert abs(got - middle) <= 2 * EPS32 * np.max(np.abs(diag))
+    # scaling by a power of two scales the result exactly, far beyond float32's range
+    m = SOLVER_CASES["random"][:500]
+    base = features._middle_eigenvalue(m)
+    for k in (-400, -3, 7, 400):
+        np.testing.assert_array_equal(features._middle_eigenvalue(m * 2.0**k), base * 2.0**k)
+    # deviators so small that their squares underflow (then the result is q): finite, and off
+    # by at most |D|; tiny matrices whose every product underflows
+    q = rng.standard_normal(200)
+    d = SOLVER_CASES["random"][:200] * 1e-163
+    got = features._middle_eigenvalue(q[:, None, None] * np.eye(3) + d)
+    np.testing.assert_allclose(got, q, rtol=4 * np.finfo(float).eps, atol=0)
+    for scale in (1e-163, 1e-200, 1e-300):
+        tiny = SOLVER_CASES["random"][:200] * scale
+        expected = np.linalg.eigvalsh(tiny)
+        norm = np.max(np.abs(expected), axis=-1)
+        error = np.abs(features._middle_eigenvalue(tiny) - expected[:, 1])
+        assert np.all(error <= norm), scale  # no NaN or Inf; below 1e-160, no precision
+    # chunks of the solver's own loop do not change a result
+    np.testing.assert_array_equal(features._middle_eigenvalue(m, chunk_size=7), base)
+
+
 # -- velocity gradient ---------------------------------------------------------------------------
 @pytest.mark.parametrize("shape", [SHAPE, (2, 3, 4), (3, 2, 2), (4, 5, 2)])
 def test_gradient_is_np_gradient_with_axes_mapped(shape):
@@ -180,23 +267,38 @@ def test_taylor_green_vortex_columns():
 
 
 # -- chunking ----------------------------------------------------------------------------------
+# (7, 9, 6): a layer is 54 nodes, a row 6; these chunk sizes give blocks of 1, 2 and 3 rows,
+# 2 x 2 and 2 x 4 (rows x layers that divide neither axis), one and two layers, and the whole grid
+CHUNKS = (1, 6, 12, 18, 24, 48, 54, 108, 200, None, 10**6)
+
+
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_chunked_equals_unchunked(dtype):
-    field = random_field((7, 5, 6), seed=6, dtype=dtype)
-    nz = field.shape[0]
+    field = random_field((7, 9, 6), seed=6, dtype=dtype)
+    whole_size = field.data[..., 0].size
     for fn in (features.lambda2, features.q_criterion, features.magnitude):
-        whole = fn(field, chunk_size=nz)
-        for chunk in (1, 2, 3, 4, None, 1000):
+        whole = fn(field, chunk_size=whole_size)
+        for chunk in CHUNKS:
             np.testing.assert_array_equal(fn(field, chunk_size=chunk), whole, err_msg=fn.__name__)
-    whole = features.velocity_gradient(field, chunk_size=nz)
-    for chunk in (1, 2, 3):
+    whole = features.velocity_gradient(field, chunk_size=whole_size)
+    for chunk in (1, 12, 24, 48, 54):
         np.testing.assert_array_equal(features.velocity_gradient(field, chunk_size=chunk), whole)
+    for name in ("lambda2", "q"):
+        values, exp = features.scaled_criterion(field, name, chunk_size=whole_size)
+        for chunk in (1, 24, 48, None):
+            again, exp_again = features.scaled_criterion(field, name, chunk_size=chunk)
+            np.testing.assert_array_equal(again, values)
+            assert exp_again == exp
 
 
-def test_chunked_two_layer_grid():
-    field = random_field((2, 4, 3), seed=7)
-    for fn in (features.lambda2, features.q_criterion):
-        np.testing.assert_array_equal(fn(field, chunk_size=1), fn(field, chunk_size=2))
+@pytest.mark.parametrize("shape", [(2, 4, 3), (4, 2, 5), (2, 5, 2), (3, 2, 2)])
+def test_chunked_grids_with_two_node_axes(shape):
+    field = random_field(shape, seed=7)
+    layer = shape[1] * shape[2]
+    for fn in (features.lambda2, features.q_criterion, features.velocity_gradient):
+        whole = fn(field, chunk_size=layer * shape[0])
+        for chunk in (1, shape[2], 2 * shape[2], layer):
+            np.testing.assert_array_equal(fn(field, chunk_size=chunk), whole, err_msg=fn.__name__)
 
 
 def peak_bytes(fn, *args, **kwargs):
@@ -212,16 +314,17 @@ def test_chunks_bound_the_temporaries(monkeypatch):
     n = 64
     field = random_field((n, n, n), seed=8, dtype=np.float32)
     output = n**3 * 4  # the float32 result, 1 MiB
-    small = peak_bytes(features.lambda2, field, chunk_size=2)
-    whole = peak_bytes(features.lambda2, field, chunk_size=n)
-    # one slab of 2 layers: ~300 bytes per node of 2 * 64^2 nodes (2.4 MB) besides the output
-    assert small < output + 4 * 2**20
-    assert whole > 10 * small  # the unchunked J, S, O and M of 64^3 nodes: ~75 MB
-    small_q = peak_bytes(features.q_criterion, field, chunk_size=2)
-    assert small_q < output + 4 * 2**20
-    # the default chunk size follows SLAB_NODES
-    monkeypatch.setattr(features, "SLAB_NODES", 2 * n * n)
-    assert peak_bytes(features.q_criterion, field) < output + 4 * 2**20
+    small = peak_bytes(features.lambda2, field, chunk_size=2 * n * n)
+    whole = peak_bytes(features.lambda2, field, chunk_size=n**3)
+    # chunks of 2 layers: ~270 bytes per node of 2 * 64^2 nodes (2.2 MB) besides the output
+    assert small < output + 3 * 2**20
+    assert whole > 10 * small  # the unchunked window, J, M and solver buffers: ~70 MB
+    small_q = peak_bytes(features.q_criterion, field, chunk_size=2 * n * n)
+    assert small_q < output + 3 * 2**20
+    # the default chunk size follows CHUNK_NODES
+    monkeypatch.setattr(features, "CHUNK_NODES", 2 * n * n)
+    assert peak_bytes(features.lambda2, field) < output + 3 * 2**20
+    assert peak_bytes(features.scaled_criterion, field, "lambda2") < output + 3 * 2**20
 
 
 # -- magnitude ---------------------------------------------------------------------------------
@@ -277,7 +380,10 @@ def test_criteria_agree_with_their_definitions_on_a_random_field():
     m = s @ s + o @ o
     eig = np.linalg.eigvalsh(m)
     q = 0.5 * (np.sum(o**2, axis=(-2, -1)) - np.sum(s**2, axis=(-2, -1)))
-    np.testing.assert_allclose(features.lambda2(field), eig[..., 1], rtol=1e-6, atol=1e-6)
+    # the closed-form solver's stated precision (2 float32 eps of ||M||) plus the float32 rounding
+    norm = np.max(np.abs(eig), axis=-1)
+    error = np.abs(features.lambda2(field).astype(np.float64) - eig[..., 1])
+    assert np.all(error <= 2.5 * EPS32 * norm)
     np.testing.assert_allclose(features.q_criterion(field), q, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(q, -0.5 * np.trace(jac @ jac, axis1=-2, axis2=-1), atol=1e-12)
     np.testing.assert_allclose(q, -0.5 * eig.sum(axis=-1), atol=1e-12)  # tr M = -2 Q

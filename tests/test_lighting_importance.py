@@ -1,5 +1,7 @@
 """Noise texture formats, gradient lighting and importance volumes through the real shaders."""
 
+import tracemalloc
+
 import numpy as np
 import pytest
 
@@ -223,6 +225,38 @@ def test_importance_defaults_and_huge_units(renderer, tornado_small):
     tiny = renderer.render(tornado_small, importance=huge.astype(np.float64) * 1e-60, lic_steps=2)
     assert np.all(np.isfinite(frame.pixels)) and frame.pixels[..., 3].max() > 0.1
     np.testing.assert_allclose(frame.pixels, tiny.pixels, atol=1e-5)
+
+
+def peak_bytes(fn, *args):
+    tracemalloc.start()
+    try:
+        fn(*args)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_importance_volumes_are_computed_in_float32_chunks(monkeypatch):
+    """Feature and array importances make no full-size array besides the stored float32
+    volume (no float64 copies), and an array is stored as float32(float64(a) / max |a|)."""
+    resolve = lic3d.importance.resolve_importance
+    monkeypatch.setattr(lic3d.features, "CHUNK_NODES", 4096, raising=False)
+    n = 64
+    field = datasets.tornado((n,) * 3)
+    volume = 4 * n**3  # 1 MiB
+    for name in ("lambda2", "q"):
+        fresh = VectorField(field.data, spacing=field.spacing)  # the cache is per field object
+        assert peak_bytes(resolve, fresh, name) < volume + 1.5 * 2**20, name
+    rng = np.random.default_rng(3)
+    for dtype in (np.float32, np.float64, np.int16):
+        arr = (rng.standard_normal(field.shape) * 1e3).astype(dtype)
+        peak = peak_bytes(resolve, field, arr)
+        assert peak < volume + 1.5 * 2**20, dtype
+        values = arr.astype(np.float64)
+        top = np.abs(values).max()
+        imp = resolve(field, arr)
+        np.testing.assert_array_equal(imp.values, (values / top).astype(np.float32))
+        assert imp.scale == top and imp.default_range == (values.min(), values.max())
 
 
 @pytest.mark.parametrize(

@@ -18,24 +18,44 @@ boundary nodes of an axis with at least 3 nodes, and the first-order difference 
 of an axis with only 2. A field that is linear in ``(x, y, z)`` therefore has its exact gradient at
 every node (up to rounding).
 
+Eigenvalues
+-----------
+lambda2 is the middle eigenvalue of a symmetric 3 x 3 matrix ``M`` per node, found in closed form
+(the trigonometric solution of the characteristic cubic, Smith 1961) in a formulation that keeps
+its precision where eigenvalues coincide: the angle is ``atan2(r, s)`` with ``r = det(B) / 2``
+and ``s = sqrt(1 - r^2)`` for the normalised deviator ``B``, and ``s`` comes from a sum of
+squares that vanishes with the discriminant instead of from ``1 - r^2``, which loses half the
+digits at a double eigenvalue (``sqrt(eps) ||M||``: 1.5e-8 ``||M||`` in float64, 3e-4 ``||M||``
+in float32). The trace, the deviator and its norm are float64, the angle (most of the work)
+float32. The result is within ``2 eps_32 ||M||`` (``eps_32 = 2**-23``, ``||M||`` the spectral
+norm) of the exact middle eigenvalue of the float64 matrix at any scale, measured at most
+``1.2 eps_32 ||M||`` against ``np.linalg.eigvalsh`` on random, rank-deficient and near-degenerate
+matrices (two or three eigenvalues equal, or equal to 1e-12); the float32 outputs add their own
+rounding (half a float32 ulp), ``2.5 eps_32 ||M||`` in all. ``docs/math.md`` section 7 derives
+the formulas.
+
 Memory
 ------
-Every function works through the volume in slabs of ``chunk_size`` z-layers. The z-derivatives of
-a slab read one node beyond each of its faces (two at the domain's first and last layer, for the
-one-sided differences), so every node's result is computed by the same operations whatever the
-slab size: a chunked result is identical to the unchunked one. The temporaries of one slab take
-about 300 bytes per node (``J``, the strain and rotation tensors, ``S^2 + O^2`` and the
-eigenvalues, all float64); the default slab holds about 2**18 nodes (about 80 MB), e.g. 4 layers of
-a 256 x 256 grid, and never less than one layer.
+Every function works through the volume in chunks of about ``chunk_size`` nodes (default
+:data:`CHUNK_NODES`, 2**15): blocks of whole x-rows, a few rows of a few z-layers, so that the
+temporaries of one chunk (about 30 float64 per node, 8 MB, allocated once per call and reused)
+stay in the processor's caches. The differences of a block read the nodes beyond its faces (two
+at the domain's first and last node of an axis, for the one-sided differences), so every node's
+result is computed by the same operations whatever the chunk size: a chunked result is identical
+to the unchunked one.
 
 Range
 -----
-The computation is scaled by powers of two (exact) so the float64 intermediates neither overflow
-nor underflow for any finite field; the float32 results saturate to ``+-inf`` where their
-magnitude exceeds the float32 range (about 3.4e38) and flush to 0 below about 1e-45 (in the
-field's units: lambda2 of unit speeds on cells of 1e30 length units is 1e-60).
-:func:`scaled_criterion` gives lambda2 and Q as a float64 array and a power of two, for any
-units; the renderer's importance volumes use it.
+The computation is scaled by powers of two (exact): the data by their largest component, the
+spacing by its smallest, so no float64 intermediate overflows for any finite field. None
+underflows either where the velocity gradient exceeds about 1e-75 times the largest component
+over the smallest spacing (the squares of the deviator of ``M`` underflow below); where it is
+smaller, lambda2 is the mean eigenvalue ``tr(M) / 3`` instead, off by at most 1e-150 times that
+ratio squared. The float32 results saturate to ``+-inf`` where their magnitude exceeds the
+float32 range (about 3.4e38) and flush to 0 below about 1e-45 (in the field's units: lambda2 of
+unit speeds on cells of 1e30 length units is 1e-60). :func:`scaled_criterion` gives lambda2 and
+Q as float32 values in [-1, 1] and a power of two, for any units; the renderer's importance
+volumes use it.
 """
 
 from __future__ import annotations
@@ -48,8 +68,15 @@ import numpy as np
 from . import _validate
 from .field import VectorField
 
-#: Nodes per slab for the default ``chunk_size`` (about 300 bytes of temporaries per node).
-SLAB_NODES = 1 << 18
+#: Nodes per chunk for the default ``chunk_size``: about 30 float64 temporaries per node of a
+#: chunk (8 MB) that stay in the caches while a chunk is worked on.
+CHUNK_NODES = 1 << 15
+
+_RSQRT3 = 1.0 / math.sqrt(3.0)
+#: lower bound of the deviator norm ``p`` the solver divides by: ``p`` is 0 where ``D = M - q I``
+#: is 0 or so small (every ``|D_ij| < 2**-537.5``) that its squares underflow; ``B = D / 2**-537``
+#: then stays below 1 (no float32 overflow) and the result is ``q``, off by at most ``|D|``
+_TINY_P = 2.0**-537
 
 
 def _check_field(field) -> VectorField:
@@ -58,30 +85,76 @@ def _check_field(field) -> VectorField:
     return field
 
 
-def _layers(field: VectorField, chunk_size) -> int:
-    """Number of z-layers per slab: ``chunk_size`` validated, or the default for this grid."""
-    nz, ny, nx = field.shape
+def _chunk_nodes(chunk_size) -> int:
+    """``chunk_size`` validated, or the default."""
     if chunk_size is None:
-        return max(1, min(nz, SLAB_NODES // (ny * nx)))
-    return min(nz, _validate.integer("chunk_size", chunk_size, low=1))
+        return CHUNK_NODES
+    return _validate.integer("chunk_size", chunk_size, low=1)
 
 
-def _slabs(nz: int, layers: int) -> Iterator[tuple[int, int]]:
+def _block_shape(shape: tuple[int, int, int], nodes: int) -> tuple[int, int]:
+    """(z-layers, y-rows) of a block of whole x-rows holding at most ``nodes`` nodes (at least
+    one row): whole layers when a layer fits, else about as many layers as rows, which keeps
+    the neighbour rows and layers that a block's differences read few."""
+    nz, ny, nx = shape
+    rows = max(1, nodes // nx)
+    if rows >= ny:
+        return max(1, min(nz, rows // ny)), ny
+    layers = max(1, min(nz, math.isqrt(rows)))
+    return layers, max(1, rows // layers)
+
+
+def _blocks(shape: tuple[int, int, int], nodes: int) -> Iterator[tuple[int, int, int, int]]:
+    """``(k0, k1, j0, j1)``: the blocks ``[k0, k1) x [j0, j1) x all x`` covering the grid."""
+    nz, ny, _ = shape
+    layers, rows = _block_shape(shape, nodes)
     for k0 in range(0, nz, layers):
-        yield k0, min(k0 + layers, nz)
+        for j0 in range(0, ny, rows):
+            yield k0, min(k0 + layers, nz), j0, min(j0 + rows, ny)
 
 
-def _max_abs(data: np.ndarray, layers: int) -> float:
-    """``max |data|`` computed slab by slab (no full-size temporary)."""
-    return max(float(np.max(np.abs(data[k0:k1]))) for k0, k1 in _slabs(data.shape[0], layers))
+def _max_abs(data: np.ndarray, nodes: int) -> float:
+    """``max |data|`` computed chunk by chunk (no full-size temporary)."""
+    top = 0.0
+    for k0, k1, j0, j1 in _blocks(data.shape[:3], nodes):
+        block = data[k0:k1, j0:j1]
+        top = max(top, float(block.max()), -float(block.min()))
+    return top
 
 
-def _diff(f: np.ndarray, axis: int, h: float, n: int, w0: int, lo: int, hi: int) -> np.ndarray:
-    """Derivative along ``axis`` at the global nodes ``[lo, hi)`` of an axis with ``n`` nodes.
+def _window(lo: int, hi: int, n: int) -> tuple[int, int]:
+    """The nodes ``[w0, w1)`` of an axis with ``n`` nodes that the differences at the nodes
+    ``[lo, hi)`` read: one beyond each end, two at the domain's ends (one-sided differences)."""
+    w0, w1 = max(lo - 1, 0), min(hi + 1, n)
+    if n >= 3:
+        if lo == 0:
+            w1 = max(w1, 3)
+        if hi == n:
+            w0 = min(w0, n - 3)
+    return w0, w1
+
+
+def _derivative(
+    out: np.ndarray,
+    f: np.ndarray,
+    axis: int,
+    h: float,
+    n: int,
+    w0: int,
+    lo: int,
+    hi: int,
+    *,
+    interior: bool = True,
+    ends: bool = True,
+) -> None:
+    """``out`` = the derivative along ``axis`` at the global nodes ``[lo, hi)`` of an axis with
+    ``n`` nodes: the central differences inside (unless ``interior=False``) and the one-sided
+    ones at its first and last node where they are in ``[lo, hi)`` (unless ``ends=False``).
 
     ``f`` (float64) holds the global nodes ``[w0, w0 + f.shape[axis])`` of that axis, including
-    the neighbours the differences need. The formulas and their evaluation order are those of
-    ``np.gradient(f, h, edge_order=2 if n >= 3 else 1)`` on uniform spacing.
+    the neighbours the differences need, and matches ``out`` on the other axes. The formulas and
+    their evaluation order are those of ``np.gradient(f, h, edge_order=2 if n >= 3 else 1)`` on
+    uniform spacing, so the results are the same to the last bit.
     """
 
     def take(a: int, b: int) -> np.ndarray:
@@ -89,84 +162,111 @@ def _diff(f: np.ndarray, axis: int, h: float, n: int, w0: int, lo: int, hi: int)
         index[axis] = slice(a - w0, b - w0)
         return f[tuple(index)]
 
-    shape = list(f.shape)
-    shape[axis] = hi - lo
-    out = np.empty(shape)
-
-    def put(a: int, b: int, value: np.ndarray) -> None:
+    def at(a: int, b: int) -> np.ndarray:
         index = [slice(None)] * out.ndim
         index[axis] = slice(a - lo, b - lo)
-        out[tuple(index)] = value
+        return out[tuple(index)]
 
     a, b = max(lo, 1), min(hi, n - 1)
-    if a < b:  # second-order central differences
-        put(a, b, (take(a + 1, b + 1) - take(a - 1, b - 1)) / (2.0 * h))
-    if n >= 3:  # second-order one-sided differences at the two ends
+    if interior and a < b:  # second-order central differences
+        dst = at(a, b)
+        np.subtract(take(a + 1, b + 1), take(a - 1, b - 1), out=dst)
+        np.divide(dst, 2.0 * h, out=dst)
+    if not ends:
+        return
+    if n >= 3:  # second-order one-sided differences at the two ends: (a f0 + b f1) + c f2
         if lo == 0:
-            put(0, 1, (-1.5 / h) * take(0, 1) + (2.0 / h) * take(1, 2) + (-0.5 / h) * take(2, 3))
+            dst = at(0, 1)
+            np.multiply(take(0, 1), -1.5 / h, out=dst)
+            dst += (2.0 / h) * take(1, 2)
+            dst += (-0.5 / h) * take(2, 3)
         if hi == n:
-            put(
-                n - 1,
-                n,
-                (0.5 / h) * take(n - 3, n - 2)
-                + (-2.0 / h) * take(n - 2, n - 1)
-                + (1.5 / h) * take(n - 1, n),
-            )
+            dst = at(n - 1, n)
+            np.multiply(take(n - 3, n - 2), 0.5 / h, out=dst)
+            dst += (-2.0 / h) * take(n - 2, n - 1)
+            dst += (1.5 / h) * take(n - 1, n)
     else:  # two nodes: the one (first-order) difference at both
-        d = (take(1, 2) - take(0, 1)) / h
-        if lo == 0:
-            put(0, 1, d)
-        if hi == n:
-            put(1, 2, d)
-    return out
+        dst = at(lo, lo + 1)
+        np.subtract(take(1, 2), take(0, 1), out=dst)
+        np.divide(dst, h, out=dst)
+        if hi - lo == 2:
+            at(1, 2)[...] = dst
 
 
-class _Scaled:
-    """The field scaled by powers of two: data by ``2**-v_exp``, spacing by ``2**-h_exp``.
+def _times_power_of_two(values: np.ndarray, exp: int, out: np.ndarray) -> None:
+    """``out[...] = values * 2**exp``, correctly rounded to ``out``'s dtype, saturating to
+    +-inf (a multiplication where ``2**exp`` is a normal float64, else ``np.ldexp``)."""
+    with np.errstate(over="ignore", under="ignore"):
+        if -1022 <= exp <= 1023:
+            np.multiply(values, 2.0**exp, out=out)
+        else:
+            out[...] = np.ldexp(values, exp)
+
+
+class _Gradient:
+    """The velocity gradient block by block, of the field scaled by powers of two: data by
+    ``2**-v_exp``, spacing by ``2**-h_exp``.
 
     Both scalings are exact, so the scaled gradient is the true one times ``2**-j_exp`` with
     ``j_exp = v_exp - h_exp`` to the last bit, and the scaled values (|data| < 1, min spacing in
-    [0.5, 1)) keep every float64 intermediate in range.
+    [0.5, 1)) keep every float64 intermediate in range. The buffers (the window of a block and
+    its gradient) are allocated once and reused: a returned gradient is valid until the next
+    call.
     """
 
-    def __init__(self, field: VectorField, layers: int) -> None:
+    def __init__(self, field: VectorField, nodes: int) -> None:
         self.data = field.data
-        self.amax = _max_abs(self.data, layers)
+        self.shape = field.shape
+        self.nodes = nodes
+        self.amax = _max_abs(self.data, nodes)
         self.v_exp = math.frexp(self.amax)[1]
         spacing = field.spacing
         self.h_exp = math.frexp(float(np.min(spacing)))[1]
         self.spacing = np.ldexp(spacing, -self.h_exp)
         self.j_exp = self.v_exp - self.h_exp
+        nz, ny, nx = self.shape
+        layers, rows = _block_shape(self.shape, nodes)
+        self.block_nodes = layers * rows * nx
+        wz, wy = min(nz, max(layers + 2, 3)), min(ny, max(rows + 2, 3))
+        self._window = np.empty(3 * wz * wy * nx)
+        self._jac = np.empty((3, 3, self.block_nodes))
 
-    def gradient(self, k0: int, k1: int) -> np.ndarray:
-        """Scaled ``J`` of the slab of z-layers ``[k0, k1)``, shape (k1 - k0, ny, nx, 3, 3)."""
-        nz, ny, nx = self.data.shape[:3]
-        # window: the slab plus the neighbour layers its z-differences read
-        w0, w1 = max(k0 - 1, 0), min(k1 + 1, nz)
-        if nz >= 3:
-            if k0 == 0:
-                w1 = max(w1, 3)
-            if k1 == nz:
-                w0 = min(w0, nz - 3)
-        window = np.ldexp(self.data[w0:w1].astype(np.float64), -self.v_exp)
-        slab = window[k0 - w0 : k1 - w0]
+    def blocks(self) -> Iterator[tuple[int, int, int, int]]:
+        return _blocks(self.shape, self.nodes)
+
+    def __call__(self, k0: int, k1: int, j0: int, j1: int) -> np.ndarray:
+        """Scaled ``J[i, j]`` of the block ``[k0, k1) x [j0, j1)``, shape (3, 3, n) with the
+        block's ``n`` nodes in C order."""
+        nz, ny, nx = self.shape
+        z0, z1 = _window(k0, k1, nz)
+        y0, y1 = _window(j0, j1, ny)
+        src = np.moveaxis(self.data[z0:z1, y0:y1], 3, 0)
+        window = self._window[: src.size].reshape(src.shape)  # (3, z, y, x) float64
+        if -1022 <= -self.v_exp <= 1023:
+            np.multiply(src, 2.0**-self.v_exp, out=window, dtype=np.float64)
+        else:
+            np.copyto(window, src)
+            np.ldexp(window, -self.v_exp, out=window)
+        block = (3, k1 - k0, j1 - j0, nx)
+        n = block[1] * block[2] * nx
+        jac = self._jac[:, :, :n]
         dx, dy, dz = (float(h) for h in self.spacing)
-        jac = np.empty((k1 - k0, ny, nx, 3, 3))
-        for i in range(3):
-            jac[..., i, 0] = _diff(slab[..., i], 2, dx, nx, 0, 0, nx)
-            jac[..., i, 1] = _diff(slab[..., i], 1, dy, ny, 0, 0, ny)
-            jac[..., i, 2] = _diff(window[..., i], 0, dz, nz, w0, k0, k1)
+        kz, jy = slice(k0 - z0, k1 - z0), slice(j0 - y0, j1 - y0)
+        grad_x, grad_y, grad_z = (jac[:, j].reshape(block) for j in range(3))
+        # d/dx: the central differences along the rows of each layer of the block taken as one
+        # run (views: those rows are contiguous), which is faster than row by row; the wrong
+        # ones across the ends of rows are then overwritten by the one-sided differences
+        run = (3, block[1], block[2] * nx)
+        flat_x, flat_window = grad_x.reshape(run), window[:, kz, jy].reshape(run)
+        _derivative(flat_x, flat_window, 2, dx, run[2], 0, 0, run[2], ends=False)
+        _derivative(grad_x, window[:, kz, jy], 3, dx, nx, 0, 0, nx, interior=False)
+        _derivative(grad_y, window[:, kz], 2, dy, ny, y0, j0, j1)
+        _derivative(grad_z, window[:, :, jy], 1, dz, nz, z0, k0, k1)
         return jac
 
 
 def _empty_output(field: VectorField) -> np.ndarray:
     return np.zeros(field.shape, dtype=np.float32)
-
-
-def _store(out: np.ndarray, k0: int, k1: int, scaled_values: np.ndarray, exp: int) -> None:
-    """``out[k0:k1] = scaled_values * 2**exp`` as float32, saturating to +-inf."""
-    with np.errstate(over="ignore"):
-        out[k0:k1] = np.ldexp(scaled_values, exp)
 
 
 def magnitude(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
@@ -177,8 +277,8 @@ def magnitude(field: VectorField, *, chunk_size: int | None = None) -> np.ndarra
     field : VectorField
         The vector field, velocities in (length unit) / (time unit).
     chunk_size : int, optional
-        z-layers per slab (positive); default: about 2**18 nodes per slab. The result does not
-        depend on it.
+        Nodes per chunk (positive; rounded down to whole x-rows, at least one); default
+        :data:`CHUNK_NODES`. The result does not depend on it.
 
     Returns
     -------
@@ -189,17 +289,17 @@ def magnitude(field: VectorField, *, chunk_size: int | None = None) -> np.ndarra
         3.4e38) become ``inf``.
     """
     field = _check_field(field)
-    layers = _layers(field, chunk_size)
+    nodes = _chunk_nodes(chunk_size)
     data = field.data
     out = _empty_output(field)
-    amax = _max_abs(data, layers)
+    amax = _max_abs(data, nodes)
     if amax == 0.0:
         return out
-    for k0, k1 in _slabs(field.shape[0], layers):
-        scaled = data[k0:k1].astype(np.float64) / amax
+    for k0, k1, j0, j1 in _blocks(field.shape, nodes):
+        scaled = data[k0:k1, j0:j1].astype(np.float64) / amax
         speed = np.sqrt(np.einsum("...i,...i->...", scaled, scaled)) * amax
         with np.errstate(over="ignore"):
-            out[k0:k1] = speed
+            out[k0:k1, j0:j1] = speed
     return out
 
 
@@ -211,8 +311,8 @@ def velocity_gradient(field: VectorField, *, chunk_size: int | None = None) -> n
     field : VectorField
         The vector field: components ``(vx, vy, vz)``, nodes ``origin + (i, j, k) * spacing``.
     chunk_size : int, optional
-        z-layers per slab (positive); default: about 2**18 nodes per slab. The result does not
-        depend on it.
+        Nodes per chunk (positive; rounded down to whole x-rows, at least one); default
+        :data:`CHUNK_NODES`. The result does not depend on it.
 
     Returns
     -------
@@ -220,19 +320,20 @@ def velocity_gradient(field: VectorField, *, chunk_size: int | None = None) -> n
         Row ``i`` is the velocity component ``(vx, vy, vz)[i]``, column ``j`` the direction
         ``(x, y, z)[j]``; in (velocity unit) / (length unit) = 1 / (time unit). The finite
         differences are those of ``np.gradient`` (see the module docstring), so
-        ``J[..., i, 0] == np.gradient(field.data[..., i], dx, axis=2, edge_order=2)`` and so on.
-        The output itself takes 72 bytes per node (1.2 GB for 256^3); :func:`lambda2` and
-        :func:`q_criterion` never hold more than one slab of it.
+        ``J[..., i, 0] == np.gradient(field.data[..., i], dx, axis=2, edge_order=2)`` and so on
+        (for float64 data; float32 data are differenced in float64). The output itself takes
+        72 bytes per node (1.2 GB for 256^3); :func:`lambda2` and :func:`q_criterion` never
+        hold more than one chunk of it.
     """
     field = _check_field(field)
-    layers = _layers(field, chunk_size)
-    scaled = _Scaled(field, layers)
+    gradient = _Gradient(field, _chunk_nodes(chunk_size))
     out = np.zeros((*field.shape, 3, 3))
-    if scaled.amax == 0.0:
+    if gradient.amax == 0.0:
         return out
-    with np.errstate(over="ignore"):
-        for k0, k1 in _slabs(field.shape[0], layers):
-            out[k0:k1] = np.ldexp(scaled.gradient(k0, k1), scaled.j_exp)
+    nx = field.shape[2]
+    for k0, k1, j0, j1 in gradient.blocks():
+        jac = gradient(k0, k1, j0, j1).reshape(3, 3, k1 - k0, j1 - j0, nx)
+        _times_power_of_two(jac.transpose(2, 3, 4, 0, 1), gradient.j_exp, out[k0:k1, j0:j1])
     return out
 
 
@@ -244,13 +345,18 @@ def lambda2(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
     rate), lambda2 is the middle eigenvalue of the symmetric matrix ``M = S^2 + O^2`` (eigenvalues
     in ascending order, *not* by magnitude, so the sign is kept).
 
+    ``M = (J^2 + (J^2)^T) / 2`` is formed from ``J`` in float64 (its rounding is about
+    ``2**-52 |J|^2``) and its middle eigenvalue found in closed form within
+    ``2.5 eps_32 ||M||`` of the exact one, float32 rounding included (``eps_32 = 2**-23``,
+    ``||M||`` the spectral norm; see the module docstring).
+
     Parameters
     ----------
     field : VectorField
         The vector field.
     chunk_size : int, optional
-        z-layers per slab (positive); default: about 2**18 nodes per slab (about 80 MB of
-        temporaries). The result does not depend on it.
+        Nodes per chunk (positive; rounded down to whole x-rows, at least one); default
+        :data:`CHUNK_NODES` (about 8 MB of temporaries). The result does not depend on it.
 
     Returns
     -------
@@ -261,21 +367,7 @@ def lambda2(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
         ``W``: ``-W^2``; simple shear: 0; pure strain ``diag(1, -2, 1)``: 1. A zero field gives
         zeros.
     """
-    return _quadratic_per_slab(field, chunk_size, _lambda2_of_gradient)
-
-
-def _lambda2_of_gradient(holder: list) -> np.ndarray:
-    jac = holder.pop()  # the only reference: freed before the eigenvalues are computed
-    jac_t = jac.swapaxes(-1, -2)
-    strain = jac + jac_t
-    strain *= 0.5
-    rotation = jac - jac_t
-    rotation *= 0.5
-    del jac, jac_t
-    m = np.matmul(strain, strain)
-    m += np.matmul(rotation, rotation)
-    del strain, rotation
-    return np.linalg.eigvalsh(m)[..., 1]
+    return _criterion(field, chunk_size, "lambda2")
 
 
 def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndarray:
@@ -284,15 +376,16 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
     ``Q = (|O|_F^2 - |S|_F^2) / 2`` with the rotation rate ``O = (J - J^T) / 2``, the strain rate
     ``S = (J + J^T) / 2`` and the Frobenius norm ``|A|_F^2 = sum_ij A_ij^2``. It equals
     ``-tr(J^2) / 2`` and ``-tr(M) / 2`` with the matrix ``M = S^2 + O^2`` of :func:`lambda2`, i.e.
-    minus half the sum of the three eigenvalues whose middle one is lambda2.
+    minus half the sum of the three eigenvalues whose middle one is lambda2. It is computed as
+    ``-(J_00^2 + J_11^2 + J_22^2) / 2 - (J_01 J_10 + J_02 J_20 + J_12 J_21)`` in float64.
 
     Parameters
     ----------
     field : VectorField
         The vector field.
     chunk_size : int, optional
-        z-layers per slab (positive); default: about 2**18 nodes per slab. The result does not
-        depend on it.
+        Nodes per chunk (positive; rounded down to whole x-rows, at least one); default
+        :data:`CHUNK_NODES`. The result does not depend on it.
 
     Returns
     -------
@@ -302,54 +395,257 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
         rotation at rate ``W``: ``W^2``; simple shear: 0; pure strain ``diag(1, -2, 1)``: -3. A
         zero field gives zeros.
     """
-    return _quadratic_per_slab(field, chunk_size, _q_of_gradient)
+    return _criterion(field, chunk_size, "q")
 
 
-def _q_of_gradient(holder: list) -> np.ndarray:
-    jac = holder.pop()
-    diagonal = jac[..., 0, 0] ** 2 + jac[..., 1, 1] ** 2 + jac[..., 2, 2] ** 2
-    off_s = np.zeros(diagonal.shape)  # sum over i < j of S_ij^2
-    off_o = np.zeros(diagonal.shape)  # sum over i < j of O_ij^2
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        off_s += (0.5 * (jac[..., i, j] + jac[..., j, i])) ** 2
-        off_o += (0.5 * (jac[..., i, j] - jac[..., j, i])) ** 2
-    # (|O|^2 - |S|^2) / 2 = off_o - off_s - diagonal / 2
-    q = off_o - off_s
-    q -= 0.5 * diagonal
-    return q
+# -- the criteria on one chunk (flat float64 arrays, results written into preallocated buffers) --
+class _Work:
+    """The buffers of the per-chunk criteria: ``m`` (6, n) and ``t`` (4, n) float64, ``h``
+    (16, n) float32 and the float64 ``result`` (n,)."""
+
+    def __init__(self, nodes: int) -> None:
+        self.nodes = nodes
+        self._m = np.empty((6, nodes))
+        self._t = np.empty((4, nodes))
+        self._h = np.empty((16, nodes), dtype=np.float32)
+        self._result = np.empty(nodes)
+
+    def views(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(m, t, h, result)`` for a chunk of ``n`` nodes."""
+        return self._m[:, :n], self._t[:, :n], self._h[:, :n], self._result[:n]
 
 
-def _quadratic_per_slab(field, chunk_size, of_gradient) -> np.ndarray:
-    """A criterion quadratic in the velocity gradient, slab by slab: ``of_gradient([J])`` on the
-    power-of-two scaled gradient of each slab, scaled back by the square of that factor. J is
-    handed over in a list that the criterion empties, so it can free J (9 float64 per node)
-    before its own temporaries peak."""
+def _products(jac: np.ndarray, t: np.ndarray) -> None:
+    """``t[0:3] = J_01 J_10, J_02 J_20, J_12 J_21``."""
+    np.multiply(jac[0, 1], jac[1, 0], out=t[0])
+    np.multiply(jac[0, 2], jac[2, 0], out=t[1])
+    np.multiply(jac[1, 2], jac[2, 1], out=t[2])
+
+
+def _m_of_gradient(jac: np.ndarray, m: np.ndarray, t: np.ndarray) -> None:
+    """``m[:] = M_00, M_11, M_22, M_01, M_02, M_12`` of ``M = (J^2 + (J^2)^T) / 2 = S^2 + O^2``.
+
+    ``M_ii = J_ii^2 + sum_(k != i) J_ik J_ki`` and, for ``(i, j, k)`` the three indices,
+    ``2 M_ij = (J_ij + J_ji)(J_ii + J_jj) + J_ik J_kj + J_jk J_ki``: 36 operations per node.
+    """
+    _products(jac, t)
+    for i, (a, b) in enumerate(((0, 1), (0, 2), (1, 2))):  # the diagonal: J_ii^2 + P + P
+        np.multiply(jac[i, i], jac[i, i], out=m[i])
+        m[i] += t[a]
+        m[i] += t[b]
+    for row, (i, j, k) in zip((3, 4, 5), ((0, 1, 2), (0, 2, 1), (1, 2, 0)), strict=True):
+        out = m[row]
+        np.add(jac[i, j], jac[j, i], out=out)
+        np.add(jac[i, i], jac[j, j], out=t[0])
+        out *= t[0]
+        np.multiply(jac[i, k], jac[k, j], out=t[0])
+        out += t[0]
+        np.multiply(jac[j, k], jac[k, i], out=t[0])
+        out += t[0]
+        out *= 0.5
+
+
+def _q_of_gradient(jac: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
+    """``out = Q = -(J_00^2 + J_11^2 + J_22^2) / 2 - (J_01 J_10 + J_02 J_20 + J_12 J_21)``."""
+    _products(jac, t)
+    t[0] += t[1]
+    t[0] += t[2]
+    np.multiply(jac[0, 0], jac[0, 0], out=out)
+    np.multiply(jac[1, 1], jac[1, 1], out=t[1])
+    out += t[1]
+    np.multiply(jac[2, 2], jac[2, 2], out=t[1])
+    out += t[1]
+    out *= -0.5
+    out -= t[0]
+
+
+def _middle_eigenvalue_into(m: np.ndarray, t: np.ndarray, h: np.ndarray, out: np.ndarray) -> None:
+    """``out`` = the middle eigenvalue of the symmetric matrices ``m[:] = M_00, M_11, M_22,
+    M_01, M_02, M_12`` (each (n,) float64; ``m`` is overwritten; ``t`` (4, n) float64 and ``h``
+    (16, n) float32 are scratch).
+
+    With ``q = tr(M) / 3``, ``D = M - q I``, ``p = sqrt(tr(D^2) / 6)`` and ``B = D / p``
+    (eigenvalues ``2 cos(phi + 2 pi k / 3)``), the middle eigenvalue is
+    ``q - 2 p sin(atan2(r, s) / 3)`` with ``r = det(B) / 2`` and ``s = sqrt(1 - r^2)``. In the
+    5-dimensional coordinates ``u(X) = (X_00 - X_11, (X_00 + X_11 - 2 X_22) / sqrt 3, 2 X_01,
+    2 X_02, 2 X_12)`` of symmetric matrices (``u(X) . u(Y) = 2 <dev X, dev Y>``), with ``u =
+    u(B)`` (``|u|^2 = 12``) and ``v = u(adj B)``: ``r = u . v / 12`` and ``s = |v - r u| /
+    sqrt(12)``, the distance of ``v`` from the line of ``u`` (``s^2`` is the discriminant of
+    the cubic over 108). It is computed from differences that vanish with it, not from
+    ``1 - r^2``, so it keeps full precision at a double eigenvalue.
+
+    ``q``, ``p``, ``B`` and the result are float64, the angle (from ``B`` rounded to float32)
+    float32: about 25 float64 and 60 float32 operations per node, within ``2 eps_32 ||M||``.
+    """
+    a, b, c, d, e, f = m
+    q, p, x, y = t
+    np.add(a, b, out=q)
+    q += c
+    q *= 1.0 / 3.0
+    a -= q
+    b -= q
+    c -= q
+    np.multiply(a, a, out=p)  # p = sqrt((D_00^2 + D_11^2 + D_22^2 + 2 (D_01^2 + ...)) / 6)
+    np.multiply(b, b, out=x)
+    p += x
+    np.multiply(c, c, out=x)
+    p += x
+    np.multiply(d, d, out=y)
+    np.multiply(e, e, out=x)
+    y += x
+    np.multiply(f, f, out=x)
+    y += x
+    y *= 2.0
+    p += y
+    p *= 1.0 / 6.0
+    np.sqrt(p, out=p)
+    np.maximum(p, _TINY_P, out=x)  # p = 0 only where D = 0: then B = 0 and the result is q
+    np.divide(1.0, x, out=x)
+    for entry in m:
+        entry *= x
+    np.copyto(h[0:6], m)  # B in float32 (mixed-type ufuncs are slower than a cast)
+    b00, b11, b22, b01, b02, b12 = h[0:6]
+    c00, c11, c22, c01, c02, c12 = h[6:12]  # adj(B), the cofactors
+    tmp, u0, r, s = h[12:16]
+    for dst, (p1, p2, m1, m2) in zip(
+        h[6:12],
+        (
+            (b11, b22, b12, b12),
+            (b00, b22, b02, b02),
+            (b00, b11, b01, b01),
+            (b02, b12, b01, b22),
+            (b01, b12, b02, b11),
+            (b01, b02, b00, b12),
+        ),
+        strict=True,
+    ):
+        np.multiply(p1, p2, out=dst)
+        np.multiply(m1, m2, out=tmp)
+        dst -= tmp
+    np.subtract(b00, b11, out=u0)
+    u1 = b00  # (B_00 + B_11 - 2 B_22) / sqrt 3
+    u1 += b11
+    b22 *= 2.0
+    u1 -= b22
+    u1 *= _RSQRT3
+    v1 = c22  # (C_00 + C_11 - 2 C_22) / sqrt 3
+    v1 *= -2.0
+    v1 += c00
+    v1 += c11
+    v1 *= _RSQRT3
+    v0 = c00
+    v0 -= c11
+    np.multiply(b01, c01, out=r)  # r = u . v / 12 = (u0 v0 + u1 v1 + 4 (B_01 C_01 + ...)) / 12
+    np.multiply(b02, c02, out=tmp)
+    r += tmp
+    np.multiply(b12, c12, out=tmp)
+    r += tmp
+    r *= 4.0
+    np.multiply(u0, v0, out=tmp)
+    r += tmp
+    np.multiply(u1, v1, out=tmp)
+    r += tmp
+    r *= 1.0 / 12.0
+    for vk, uk in ((v0, u0), (v1, u1), (c01, b01), (c02, b02), (c12, b12)):  # w = v - r u
+        np.multiply(r, uk, out=tmp)
+        vk -= tmp
+    np.multiply(c01, c01, out=s)  # s = |w| / sqrt 12 = sqrt((w0^2 + w1^2 + 4 (...)) / 12)
+    np.multiply(c02, c02, out=tmp)
+    s += tmp
+    np.multiply(c12, c12, out=tmp)
+    s += tmp
+    s *= 4.0
+    np.multiply(v0, v0, out=tmp)
+    s += tmp
+    np.multiply(v1, v1, out=tmp)
+    s += tmp
+    s *= 1.0 / 12.0
+    np.sqrt(s, out=s)
+    np.arctan2(r, s, out=s)  # 3 phi - pi / 2, in [-pi / 2, pi / 2]
+    s *= 1.0 / 3.0
+    np.sin(s, out=s)
+    np.copyto(x, s)
+    x *= p
+    x *= 2.0
+    np.subtract(q, x, out=out)
+
+
+def _middle_eigenvalue(matrices: np.ndarray, *, chunk_size: int = CHUNK_NODES) -> np.ndarray:
+    """The middle eigenvalue of symmetric 3 x 3 matrices ``(..., 3, 3)`` (their upper triangles
+    are read), as float64 ``(...)``: the solver of :func:`lambda2` on given matrices."""
+    matrices = np.asarray(matrices, dtype=np.float64)
+    flat = matrices.reshape(-1, 3, 3)
+    out = np.empty(len(flat))
+    work = _Work(chunk_size)
+    for lo in range(0, len(flat), chunk_size):
+        block = flat[lo : lo + chunk_size]
+        m, t, h, result = work.views(len(block))
+        for row, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+            m[row] = block[:, i, j]
+        _middle_eigenvalue_into(m, t, h, result)
+        out[lo : lo + len(block)] = result
+    return out.reshape(matrices.shape[:-2])
+
+
+def _criterion_blocks(field: VectorField, chunk_size, name: str):
+    """``(gradient, k0, k1, j0, j1, values)`` per block: the criterion ``name`` of the scaled
+    field there, float64 (n,), valid until the next block; nothing for a zero field. The
+    criterion of the field is ``values * 2**(2 * gradient.j_exp)``."""
+    field = _check_field(field)
+    gradient = _Gradient(field, _chunk_nodes(chunk_size))
+    if gradient.amax == 0.0:
+        return
+    work = _Work(gradient.block_nodes)
+    for k0, k1, j0, j1 in gradient.blocks():
+        jac = gradient(k0, k1, j0, j1)
+        m, t, h, result = work.views(jac.shape[-1])
+        if name == "lambda2":
+            _m_of_gradient(jac, m, t)
+            _middle_eigenvalue_into(m, t, h, result)
+        else:
+            _q_of_gradient(jac, t, result)
+        yield gradient, k0, k1, j0, j1, result
+
+
+def _criterion(field: VectorField, chunk_size, name: str) -> np.ndarray:
+    """The criterion ``name`` as float32 (nz, ny, nx) in the field's units."""
     out = _empty_output(field)
-    for k0, k1, values, exp in _scaled_slabs(field, chunk_size, of_gradient):
-        _store(out, k0, k1, values, exp)
+    for gradient, k0, k1, j0, j1, values in _criterion_blocks(field, chunk_size, name):
+        block = out[k0:k1, j0:j1]
+        _times_power_of_two(values.reshape(block.shape), 2 * gradient.j_exp, block)
     return out
 
 
-def _scaled_slabs(field, chunk_size, of_gradient):
-    """``(k0, k1, values, exp)`` per slab: the criterion is ``values * 2**exp`` there (nothing
-    for a zero field)."""
-    field = _check_field(field)
-    layers = _layers(field, chunk_size)
-    scaled = _Scaled(field, layers)
-    if scaled.amax == 0.0:
-        return
-    for k0, k1 in _slabs(field.shape[0], layers):
-        yield k0, k1, of_gradient([scaled.gradient(k0, k1)]), 2 * scaled.j_exp
-
-
-def scaled_criterion(field: VectorField, name: str) -> tuple[np.ndarray, int]:
+def scaled_criterion(
+    field: VectorField, name: str, *, chunk_size: int | None = None
+) -> tuple[np.ndarray, int]:
     """``(values, exp)`` with the criterion ``name`` ("lambda2" or "q") equal to
-    ``values * 2**exp``: float64 values of moderate size whatever the field's units (the true
-    criterion may lie beyond float64, e.g. for cells of 1e-200 length units)."""
-    of_gradient = {"lambda2": _lambda2_of_gradient, "q": _q_of_gradient}[name]
-    out = np.zeros(field.shape)
-    exp = 0
-    for k0, k1, values, slab_exp in _scaled_slabs(field, None, of_gradient):
-        out[k0:k1] = values
-        exp = slab_exp  # the same for every slab
-    return out, exp
+    ``values * 2**exp`` whatever the field's units (the true criterion may lie beyond float64,
+    e.g. for cells of 1e-200 length units).
+
+    ``values`` is a float32 (nz, ny, nx) array with ``max |values|`` in [0.5, 1) (all zeros
+    for a zero criterion): each chunk is computed in float64, stored scaled by a power of two of
+    its own and rounded once, and the chunks are brought to the largest one's power of two at
+    the end (exactly, except values below 2**-126 of the largest, which become subnormal or
+    zero). No full-size array besides ``values`` is made.
+    """
+    out = _empty_output(field)
+    parts = []  # (block, exponent of its largest |value|)
+    exp0 = 0
+    for gradient, k0, k1, j0, j1, values in _criterion_blocks(field, chunk_size, name):
+        exp0 = 2 * gradient.j_exp  # the same for every block
+        top = max(float(values.max()), -float(values.min()))
+        if top == 0.0:
+            continue
+        e = math.frexp(top)[1]
+        block = out[k0:k1, j0:j1]
+        _times_power_of_two(values.reshape(block.shape), -e, block)
+        parts.append((block, e))
+    if not parts:
+        return out, exp0
+    e_max = max(e for _, e in parts)
+    with np.errstate(under="ignore"):
+        for block, e in parts:
+            if e != e_max:
+                block *= np.float32(2.0 ** max(e - e_max, -160))
+    return out, exp0 + e_max

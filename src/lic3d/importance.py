@@ -80,19 +80,32 @@ class Importance:
         return self.scale / (hi - lo), -lo / (hi - lo)
 
 
-def _normalised(name: str, values: np.ndarray, unit: float, key: tuple, positive: bool):
-    """An Importance for ``values * unit`` (values float64), stored divided by its max |.|."""
-    top = float(np.max(np.abs(values), initial=0.0))
-    top = top if top > 0.0 else 1.0
-    stored = frozen_array(values / top, np.float32)
-    scale = top * unit
+#: elements per chunk of the passes over an importance array (float64 temporaries of 512 KB)
+CHUNK = 1 << 16
+
+
+def _importance(name, stored, lo, hi, exp, key, positive) -> Importance:
+    """An Importance for values ``v * 2**exp`` whose extremes are ``lo <= v <= hi``, ``stored``
+    already divided by ``max(|lo|, |hi|)`` (or 1 if that is 0)."""
+    top = max(-lo, hi)
+    scale = math.ldexp(top, exp) if top > 0.0 else 1.0
     if positive:  # features: 0 up to the largest positive value
-        hi = float(values.max(initial=0.0)) * unit
+        hi = math.ldexp(max(hi, 0.0), exp)
         default = (0.0, hi if hi > 0.0 else scale)
     else:
-        lo, hi = float(values.min()) * unit, float(values.max()) * unit
+        lo, hi = math.ldexp(lo, exp), math.ldexp(hi, exp)
         default = (lo, hi if hi > lo else lo + max(1.0, abs(lo)))
-    return Importance(name, stored, scale, key, default)
+    return Importance(name, frozen_array(stored, copy=False), scale, key, default)
+
+
+def _extremes(values: np.ndarray) -> tuple[float, float]:
+    """``(min, max)`` of a C-contiguous float array, chunk by chunk (no temporaries)."""
+    flat = values.reshape(-1)
+    lo, hi = math.inf, -math.inf
+    for start in range(0, flat.size, CHUNK):
+        chunk = flat[start : start + CHUNK]
+        lo, hi = min(lo, float(chunk.min())), max(hi, float(chunk.max()))
+    return lo, hi
 
 
 def _feature(field: VectorField, name: str) -> Importance:
@@ -107,17 +120,18 @@ def _feature(field: VectorField, name: str) -> Importance:
 
 
 def _compute_feature(field: VectorField, name: str) -> Importance:
-    """-lambda2 or Q, from values scaled by a power of two (they go as (v / h)^2, which
-    overflows or underflows for huge speeds or tiny cells); the true values must be float64."""
+    """-lambda2 or Q, from float32 values scaled by a power of two (they go as (v / h)^2, which
+    overflows or underflows for huge speeds or tiny cells), normalised in place: the only
+    full-size array made is the stored volume."""
     from . import features
 
     values, exp = features.scaled_criterion(field, name)
-    if name == "lambda2":
-        values = -values  # positive in vortices
-    top = float(np.max(np.abs(values), initial=0.0))
+    lo, hi = _extremes(values)
+    if name == "lambda2":  # positive in vortices
+        lo, hi = -hi, -lo
+    top = max(-lo, hi)
     try:
-        unit = math.ldexp(1.0, exp)
-        finite = top == 0.0 or 0.0 < top * unit < math.inf
+        finite = top == 0.0 or 0.0 < math.ldexp(top, exp) < math.inf
     except OverflowError:
         finite = False
     if not finite:
@@ -126,7 +140,35 @@ def _compute_feature(field: VectorField, name: str) -> Importance:
             f"length, squared, in its units), beyond the float64 range: rescale the velocities or "
             f"the spacing, or pass the feature as an array"
         )
-    return _normalised(name, values, unit, (name, field.uid), True)
+    if top > 0.0:  # values / top, or -values / top for lambda2 (float32, exact max 1)
+        np.divide(values, -top if name == "lambda2" else top, out=values)
+    return _importance(name, values, lo, hi, exp, (name, field.uid), True)
+
+
+def _array_importance(arr: np.ndarray, key: tuple) -> Importance:
+    """An importance array (C-contiguous, numeric) checked and stored divided by its largest
+    ``|value|``, in two passes over chunks: ``float32(float64(arr) / top)`` element by element,
+    with no full-size temporary."""
+    flat = arr.reshape(-1)
+    lo, hi, bad = math.inf, -math.inf, 0
+    for start in range(0, flat.size, CHUNK):
+        chunk = flat[start : start + CHUNK].astype(np.float64)
+        finite = np.isfinite(chunk)
+        if not finite.all():
+            bad += int(finite.size - np.count_nonzero(finite))
+        elif not bad:
+            lo, hi = min(lo, float(chunk.min())), max(hi, float(chunk.max()))
+    if bad:
+        raise ValueError(f"importance array must be finite; got {bad} NaN or Inf values")
+    top = max(-lo, hi)
+    top = top if top > 0.0 else 1.0
+    stored = np.empty(arr.shape, dtype=np.float32)
+    out = stored.reshape(-1)
+    for start in range(0, flat.size, CHUNK):
+        chunk = flat[start : start + CHUNK].astype(np.float64)
+        chunk /= top
+        out[start : start + CHUNK] = chunk
+    return _importance("array", stored, lo, hi, 0, key, False)
 
 
 def resolve_importance(field: VectorField, importance) -> Importance:
@@ -169,11 +211,7 @@ def resolve_importance(field: VectorField, importance) -> Importance:
         if known is not None:  # the same content again (a re-render): no re-check, no re-scaling
             _ARRAYS.move_to_end(key)
             return known
-    values = arr.astype(np.float64)
-    bad = ~np.isfinite(values)
-    if bad.any():
-        raise ValueError(f"importance array must be finite; got {int(bad.sum())} NaN or Inf values")
-    resolved = _normalised("array", values, 1.0, key, False)
+    resolved = _array_importance(arr, key)
     with _LOCK:
         resolved = _ARRAYS.setdefault(key, resolved)  # another thread's, if it was first
         _ARRAYS.move_to_end(key)

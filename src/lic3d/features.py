@@ -25,7 +25,7 @@ lambda2 is the middle eigenvalue of a symmetric 3 x 3 matrix ``M`` per node, fou
 its precision where eigenvalues coincide: the angle is ``atan2(r, s)`` with ``r = det(B) / 2``
 and ``s = sqrt(1 - r^2)`` for the normalised deviator ``B``, and ``s`` comes from a sum of
 squares that vanishes with the discriminant instead of from ``1 - r^2``, which loses half the
-digits at a double eigenvalue (``sqrt(eps) ||M||``: 1.5e-8 ``||M||`` in float64, 3e-4 ``||M||``
+digits at a double eigenvalue (``sqrt(eps) ||M||``: 1.6e-8 ``||M||`` in float64, 4e-4 ``||M||``
 in float32). The trace, the deviator and its norm are float64, the angle (most of the work)
 float32. The result is within ``2 eps_32 ||M||`` (``eps_32 = 2**-23``, ``||M||`` the spectral
 norm) of the exact middle eigenvalue of the float64 matrix at any scale, measured at most
@@ -401,13 +401,14 @@ def q_criterion(field: VectorField, *, chunk_size: int | None = None) -> np.ndar
 # -- the criteria on one chunk (flat float64 arrays, results written into preallocated buffers) --
 class _Work:
     """The buffers of the per-chunk criteria: ``m`` (6, n) and ``t`` (4, n) float64, ``h``
-    (16, n) float32 and the float64 ``result`` (n,)."""
+    (16, n) float32 and the float64 ``result`` (n,); ``m`` and ``h`` (the eigenvalue solver's)
+    only with ``solver=True``."""
 
-    def __init__(self, nodes: int) -> None:
-        self.nodes = nodes
-        self._m = np.empty((6, nodes))
+    def __init__(self, nodes: int, *, solver: bool = True) -> None:
+        rows = nodes if solver else 0
+        self._m = np.empty((6, rows))
         self._t = np.empty((4, nodes))
-        self._h = np.empty((16, nodes), dtype=np.float32)
+        self._h = np.empty((16, rows), dtype=np.float32)
         self._result = np.empty(nodes)
 
     def views(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -595,7 +596,7 @@ def _criterion_blocks(field: VectorField, chunk_size, name: str):
     gradient = _Gradient(field, _chunk_nodes(chunk_size))
     if gradient.amax == 0.0:
         return
-    work = _Work(gradient.block_nodes)
+    work = _Work(gradient.block_nodes, solver=name == "lambda2")
     for k0, k1, j0, j1 in gradient.blocks():
         jac = gradient(k0, k1, j0, j1)
         m, t, h, result = work.views(jac.shape[-1])

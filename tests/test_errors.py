@@ -359,6 +359,10 @@ CASES = {
         r"importance='lambda2' of this field is of order .* \* 2\*\*\d+ .*beyond the float64 "
         r"range: rescale the velocities or the spacing, or pass the feature as an array",
     ),
+    "scaled criterion name": (
+        lambda: lic3d.features.scaled_criterion(FIELD, "vorticity"),
+        r"name must be one of 'lambda2', 'q'; got 'vorticity'",
+    ),
     "renderer size": (
         lambda: lic3d.Renderer(size=(8, -1)),
         r"size\[1\] \(height\) must be an integer in \[1, 16384\]; got -1",

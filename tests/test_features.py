@@ -389,6 +389,27 @@ def test_criteria_agree_with_their_definitions_on_a_random_field():
     np.testing.assert_allclose(q, -0.5 * eig.sum(axis=-1), atol=1e-12)  # tr M = -2 Q
 
 
+def test_scaled_criterion_across_chunks_of_very_different_size():
+    """Chunks whose criteria differ by 2**80 are brought to one power of two exactly (but for
+    values that end up below the float32 normal range)."""
+    data = np.random.default_rng(12).standard_normal((6, 8, 8, 3))
+    data[3:] *= 2.0**-40  # the criteria go as v^2: 2**-80 of the others in the upper half
+    field = VectorField(data, spacing=SPACING)
+    for name, fn in (("lambda2", features.lambda2), ("q", features.q_criterion)):
+        values, exp = features.scaled_criterion(field, name, chunk_size=64)
+        assert values.dtype == np.float32 and 0.5 <= np.max(np.abs(values)) <= 1.0
+        expected = fn(field).astype(np.float64)
+        assert np.max(np.abs(expected[4:])) < 2.0**-70 * np.max(np.abs(expected))  # 3 mixes
+        normal = np.abs(values) >= np.finfo(np.float32).tiny
+        assert normal[4:].mean() > 0.9  # most of the weak half, too
+        got = np.ldexp(values.astype(np.float64), exp)
+        np.testing.assert_array_equal(got[normal], expected[normal])
+        assert np.all(np.abs(got - expected)[~normal] <= np.ldexp(2.0**-149, exp))
+        again, exp_again = features.scaled_criterion(field, name, chunk_size=10**6)
+        np.testing.assert_array_equal(again, values)
+        assert exp_again == exp
+
+
 @pytest.mark.parametrize(
     "fn",
     [features.magnitude, features.velocity_gradient, features.lambda2, features.q_criterion],

@@ -620,17 +620,33 @@ def _criterion(field: VectorField, chunk_size, name: str) -> np.ndarray:
 def scaled_criterion(
     field: VectorField, name: str, *, chunk_size: int | None = None
 ) -> tuple[np.ndarray, int]:
-    """``(values, exp)`` with the criterion ``name`` ("lambda2" or "q") equal to
-    ``values * 2**exp`` whatever the field's units (the true criterion may lie beyond float64,
-    e.g. for cells of 1e-200 length units).
+    """A vortex criterion as float32 values of moderate size and a power of two, for any units.
 
-    ``values`` is a float32 (nz, ny, nx) array with ``max |values|`` in [0.5, 1) (all zeros
-    for a zero criterion): each chunk is computed in float64, stored scaled by a power of two of
-    its own and rounded once, and the chunks are brought to the largest one's power of two at
-    the end (exactly, except values below 2**-126 of the largest, which become subnormal or
-    zero). No full-size array besides ``values`` is made.
+    Parameters
+    ----------
+    field : VectorField
+        The vector field.
+    name : {"lambda2", "q"}
+        The criterion: :func:`lambda2` or :func:`q_criterion`.
+    chunk_size : int, optional
+        Nodes per chunk, as for :func:`lambda2`. The result does not depend on it (but for the
+        values below 2**-126 of the largest, see below).
+
+    Returns
+    -------
+    values : ndarray, shape (nz, ny, nx), float32
+        The criterion divided by ``2**exp``: ``max |values|`` in [0.5, 1] (all zeros for a zero
+        criterion). Each chunk is computed in float64 (within the precision stated for
+        :func:`lambda2`), stored scaled by a power of two of its own and rounded once, and the
+        chunks are brought to the largest one's power of two at the end: exactly, except values
+        below 2**-126 of the largest, which become subnormal or zero. No full-size array besides
+        ``values`` is made.
+    exp : int
+        The power of two: the criterion in the field's units is ``values * 2**exp``, which may
+        lie beyond float64 (e.g. for cells of 1e-200 length units).
     """
-    out = _empty_output(field)
+    name = _validate.choice("name", name, ("lambda2", "q"))
+    out = _empty_output(_check_field(field))
     parts = []  # (block, exponent of its largest |value|)
     exp0 = 0
     for gradient, k0, k1, j0, j1, values in _criterion_blocks(field, chunk_size, name):

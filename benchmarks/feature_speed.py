@@ -95,7 +95,11 @@ def main() -> int:
     sizes = (32, 64) if args.quick else (128, 256)
     out = Report("feature_speed", f"before: commit {BEFORE}", quick=args.quick)
     with tempfile.TemporaryDirectory() as folder:
-        old_features, old_importance = load_before(folder)
+        try:
+            old_features, old_importance = load_before(folder)
+        except (OSError, subprocess.CalledProcessError) as error:
+            print(f"needs git and commit {BEFORE} in this checkout's history: {error}")
+            return 1
         rows = [
             ("lambda2", old_features.lambda2, features.lambda2),
             ("q_criterion", old_features.q_criterion, features.q_criterion),

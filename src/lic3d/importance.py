@@ -63,13 +63,6 @@ class Importance:
     def is_volume(self) -> bool:
         return self.values is not None
 
-    def stored(self, field: VectorField, texture_format: str) -> np.ndarray:
-        """What the shader reads per node, (nz, ny, nx): ``|v| / vmax`` as stored in the field
-        texture, or :attr:`values`."""
-        if self.values is None:
-            return field.decoded(texture_format)[..., 3]
-        return self.values.astype(np.float64)
-
     def value_map(self, value_range) -> tuple[float, float]:
         """Coefficients ``(a, b)`` with ``t = clamp(a s + b, 0, 1)`` for the stored value s.
 

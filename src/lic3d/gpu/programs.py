@@ -319,13 +319,14 @@ class LayerVariant(RayVariant):
 
 @dataclass(frozen=True)
 class EncodeVariant(Variant):
-    """encode.comp: the field texture's texels from the float32 vectors of a slab of layers."""
+    """encode.comp: the field texture's texels from the float32 vectors of a slab of layers,
+    four nodes per invocation."""
 
     FRAGMENT: ClassVar[str] = "encode.comp"
     SAMPLERS: ClassVar[tuple[str, ...]] = ()
     COMPUTE: ClassVar[bool] = True
-    #: work group size (x, y, z); the program runs over (nx, ny, layers) nodes
-    GROUP: ClassVar[tuple[int, int, int]] = (8, 8, 1)
+    #: work group size (x, y, z)
+    GROUP: ClassVar[tuple[int, int, int]] = (64, 1, 1)
     texture_format: str
 
     def defines(self) -> dict[str, object]:
@@ -335,22 +336,27 @@ class EncodeVariant(Variant):
         }
 
 
+#: The image format each source of brick ranges is read through (GL enums): the field texture's
+#: raw bits (GL_RG32UI, GL_R32UI, GL_RGBA32F) or an importance volume (GL_R32F).
+BRICK_SOURCE_FORMATS = {"rgba16f": 0x823C, "rgba8": 0x8236, "rgba32f": 0x8814, "r32f": 0x822E}
+
+
 @dataclass(frozen=True)
 class BrickRangeVariant(Variant):
     """bricks.comp: the range of the importance over each brick's nodes, one axis per run:
-    x from the texture's ``channel`` ("a": the field's speed, "r": an importance volume), then
-    y and z (``channel=None``) from the buffer the previous run wrote."""
+    x from the texture (``source``: the field texture's format, whose speed channel is read,
+    or "r32f" for an importance volume), then y and z (``source=None``) from the buffer the
+    previous run wrote."""
 
     FRAGMENT: ClassVar[str] = "bricks.comp"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_values",)
+    SAMPLERS: ClassVar[tuple[str, ...]] = ()
     COMPUTE: ClassVar[bool] = True
     GROUP: ClassVar[tuple[int, int, int]] = (8, 8, 1)
-    channel: str | None
+    source: str | None
 
     def defines(self) -> dict[str, object]:
         return {
-            "FROM_TEXTURE": self.channel is not None,
-            "CHANNEL": self.channel,
+            **{f"SOURCE_{name.upper()}": self.source == name for name in BRICK_SOURCE_FORMATS},
             "BRICK_CELLS": BRICK_CELLS,
         }
 

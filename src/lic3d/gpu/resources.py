@@ -5,8 +5,9 @@ Data objects (:class:`~lic3d.VectorField`, :class:`~lic3d.noise.NoiseTemplate`,
 texture is cached by the identity of what it holds and uploaded again only when that changes
 (:attr:`Resources.uploads` counts each upload by kind; tests and ``Frame.stats["uploads"]`` use
 it to prove skipping; :attr:`Resources.prepare_ms` adds up the time each kind took, for
-``Frame.stats["prepare_ms"]``). A texture whose content changes but whose shape does not is rewritten in
-place (:meth:`Resources.write_volume`), with no reallocation.
+``Frame.stats["prepare_ms"]``). A texture whose content changes but whose shape does not is
+rewritten in place (:meth:`Resources.write_volume`), with no reallocation. The field texture is
+encoded on the GPU from uploaded float32 slabs (``shaders/encode.comp``).
 """
 
 from __future__ import annotations
@@ -31,9 +32,8 @@ from .session import Session
 COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
 #: Nodes per upload of the field's float32 vectors to the encoding pass (12 MiB).
 ENCODE_SLAB_NODES = 1 << 20
-#: The unsigned-integer view of each field format that encode.comp stores its texel bits
-#: through (same texel size: GL_RG32UI, GL_R32UI), or the format itself (GL_RGBA32F).
-ENCODE_IMAGE_FORMATS = {"rgba16f": 0x823C, "rgba8": 0x8236, "rgba32f": 0x8814}
+#: Bytes per texel of each field format.
+TEXEL_BYTES = {"rgba8": 4, "rgba16f": 8, "rgba32f": 16}
 
 
 class LRU(OrderedDict):
@@ -252,27 +252,33 @@ class Resources:
         return tex
 
     def _encode(self, tex: moderngl.Texture, field: VectorField, fmt: str) -> None:
-        """Fill the field texture: upload the float32 vectors slab by slab and let encode.comp
-        write each slab's texels (the bits of :meth:`VectorField.texture_data`)."""
+        """Fill the field texture: upload the float32 vectors slab by slab, let encode.comp
+        compute each slab's texel bits (those of :meth:`VectorField.texture_data`) into a
+        buffer and copy that buffer into the slab's layers."""
         nz, ny, nx = field.shape
         layers = max(1, min(nz, ENCODE_SLAB_NODES // (ny * nx)))
+        slab = layers * ny * nx
         _, inv, _ = field.encoding_input()
         program = self.programs.get(EncodeVariant(fmt))
-        vectors = self.session.ctx.buffer(reserve=layers * ny * nx * 12)
+        ctx = self.session.ctx
+        # the last group of four nodes may read (and write) up to three nodes past the slab
+        vectors = ctx.buffer(reserve=12 * (slab + 3))
+        texels = ctx.buffer(reserve=TEXEL_BYTES[fmt] * (slab + 3))
         try:
             vectors.bind_to_storage_buffer(1)
-            tex.bind_to_image(0, read=False, write=True, format=ENCODE_IMAGE_FORMATS[fmt])
-            program.set("u_texels", 0)  # image unit 0 (its layout binding)
+            texels.bind_to_storage_buffer(2)
             program.set("u_inverse_scale", inv)
             for k0 in range(0, nz, layers):
                 k1 = min(k0 + layers, nz)
-                slab = np.ascontiguousarray(field.encoding_slab(k0, k1))
-                vectors.write(memoryview(slab).cast("B"))
-                program.set("u_nodes", (nx, ny, k1 - k0))
-                program.set("u_first_layer", k0)
-                program.run((nx, ny, k1 - k0))
+                data = np.ascontiguousarray(field.encoding_slab(k0, k1))
+                vectors.write(memoryview(data).cast("B"))
+                quads = -(-data.shape[0] * ny * nx // 4)
+                program.set("u_quads", quads)
+                program.run((quads, 1, 1))
+                tex.write(texels, viewport=(0, 0, k0, nx, ny, k1 - k0))
         finally:
             vectors.release()
+            texels.release()
 
     def noise(self, lic: LicOptions) -> moderngl.Texture:
         """The noise texture: one channel, or (grad N, N) when the scene needs gradients

@@ -31,7 +31,7 @@ import numpy as np
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu import Gpu
-from ..gpu.programs import BrickRangeVariant, LayerVariant
+from ..gpu.programs import BRICK_SOURCE_FORMATS, BrickRangeVariant, LayerVariant
 from ..importance import Importance
 from ..options import BRICK_CELLS, LAYER_SAMPLES, RenderOptions
 from ..transfer import TransferFunction, sample_lut
@@ -43,17 +43,21 @@ def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int,
     return tuple(-(-(n - 1) // cells) for n in field.shape)  # type: ignore[return-value]
 
 
+def _values(resources, field: VectorField, texture_format: str, importance: Importance):
+    """The texture the shader reads the importance from, and its brick-range source."""
+    if importance.is_volume:
+        return resources.importance(importance), "r32f"
+    return resources.field(field, texture_format), texture_format
+
+
 def brick_ranges(
     gpu: Gpu, field: VectorField, texture_format: str, importance: Importance
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range ``(lo, hi)`` of the stored importance (the value the shader reads: ``|v| / vmax``
     from the field texture's alpha, or the importance volume) over each brick and its apron,
     float64, each of shape :func:`brick_shape`."""
-    resources, ctx = gpu.resources, gpu.session.ctx
-    if importance.is_volume:
-        texture, channel = resources.importance(importance), "r"
-    else:
-        texture, channel = resources.field(field, texture_format), "a"
+    ctx = gpu.session.ctx
+    texture, source = _values(gpu.resources, field, texture_format, importance)
     nz, ny, nx = field.shape
     nbz, nby, nbx = brick_shape(field)
     # (x, y, z) sizes: the nodes, then the outputs of the runs over x, y and z
@@ -61,12 +65,14 @@ def brick_ranges(
     buffers: list[moderngl.Buffer] = []
     try:
         for axis in range(3):
-            program = gpu.programs.get(BrickRangeVariant(channel if axis == 0 else None))
+            program = gpu.programs.get(BrickRangeVariant(source if axis == 0 else None))
             out = ctx.buffer(reserve=8 * int(np.prod(sizes[axis + 1])))
             buffers.append(out)
             out.bind_to_storage_buffer(3)
             if axis == 0:
-                program.texture("u_values", texture)
+                fmt = BRICK_SOURCE_FORMATS[source]
+                texture.bind_to_image(1, read=True, write=False, format=fmt)
+                program.set("u_values", 1)  # image unit 1 (its layout binding)
             else:
                 buffers[-2].bind_to_storage_buffer(4)
             program.set("u_axis", axis)
@@ -78,8 +84,8 @@ def brick_ranges(
         for buffer in buffers:
             buffer.release()
     ranges = ranges.reshape(nbz, nby, nbx, 2).astype(np.float64)
-    if channel == "a" and texture_format == "rgba8":  # the stored byte over 255, in float64
-        ranges = np.rint(ranges * 255.0) / 255.0
+    if source == "rgba8":  # bytes: the stored value is the byte over 255
+        ranges /= 255.0
     return ranges[..., 0], ranges[..., 1]
 
 
@@ -118,9 +124,10 @@ def brick_occupancy(
 def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl.Texture:
     """The brick occupancy as a uint8 3D texture; the ranges are reduced again only when the
     field, its texture format or the importance changes, and classified again when the transfer
-    function changes. Run it before a draw binds its textures (it binds a texture unit)."""
+    function changes. Run it before a draw binds its textures (it binds image unit 1)."""
     session, resources = gpu.session, gpu.resources
     fmt, importance = opts.lic.texture_format, opts.importance
+    _values(resources, field, fmt, importance)  # uploaded (and timed) first, on its own
     (lo, hi), _ = resources.cached(
         "brick_ranges",
         (field.uid, fmt, importance.key),

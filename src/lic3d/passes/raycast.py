@@ -78,7 +78,7 @@ def raycast(
         layers = layer_pass(gpu, field, opts, local, view)
         ctx.finish()
         layer_ms = (time.perf_counter() - layer_start) * 1e3
-    # computed before the program binds its textures (the brick pass binds a texture unit)
+    # the brick passes (compute, image unit 1) run before the draw binds anything
     bricks = brick_texture(gpu, field, opts) if opts.empty_space == "bricks" else None
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
     bind.field_uniforms(program, resources, field, opts.lic, local)

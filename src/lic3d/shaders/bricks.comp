@@ -2,7 +2,9 @@
 // The range (min, max) of the importance over each brick's nodes and one node of apron
 // (passes/empty_space.py): brick b of an axis covers the nodes [CELLS b - 1, CELLS b + CELLS + 1]
 // of that axis, clamped to the grid. The box is reduced one axis per run: x from the texture
-// (FROM_TEXTURE: its CHANNEL, at each node), then y and z from the buffer of the previous run.
+// (FROM_TEXTURE, read as an image of its raw bits: the speed channel of the field texture in
+// each SOURCE_* format, or an r32f importance volume), then y and z from the buffer of the
+// previous run. rgba8 speeds come out as their byte (0-255), exactly.
 layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 
 layout(std430, binding = 3) writeonly buffer Ranges { vec2 u_ranges[]; };
@@ -10,12 +12,18 @@ uniform ivec3 u_out_size;  // outputs (x, y, z) of this run: bricks along the re
 uniform int u_axis;        // the axis this run reduces: 0, 1 or 2
 uniform ivec3 u_in_size;   // inputs (x, y, z): the grid nodes, or the previous run's outputs
 
-#ifdef FROM_TEXTURE
-uniform sampler3D u_values;
-vec2 value(ivec3 p) {
-    float v = texelFetch(u_values, p, 0).CHANNEL;
-    return vec2(v);
-}
+#if defined(SOURCE_RGBA16F)  // (x, y | z, speed) as half floats in two words
+layout(rg32ui, binding = 1) readonly uniform uimage3D u_values;
+vec2 value(ivec3 p) { return vec2(unpackHalf2x16(imageLoad(u_values, p).y).y); }
+#elif defined(SOURCE_RGBA8)  // the speed in the top byte
+layout(r32ui, binding = 1) readonly uniform uimage3D u_values;
+vec2 value(ivec3 p) { return vec2(float(imageLoad(u_values, p).x >> 24)); }
+#elif defined(SOURCE_RGBA32F)
+layout(rgba32f, binding = 1) readonly uniform image3D u_values;
+vec2 value(ivec3 p) { return vec2(imageLoad(u_values, p).a); }
+#elif defined(SOURCE_R32F)  // an importance volume
+layout(r32f, binding = 1) readonly uniform image3D u_values;
+vec2 value(ivec3 p) { return vec2(imageLoad(u_values, p).r); }
 #else
 layout(std430, binding = 4) readonly buffer Partial { vec2 u_partial[]; };
 vec2 value(ivec3 p) { return u_partial[(p.z * u_in_size.y + p.y) * u_in_size.x + p.x]; }

@@ -1,25 +1,20 @@
 #version 430
-// The field texture from the float32 vectors of a slab of z-layers (field.py, "Texture formats"):
-// x = clamp(v * u_inverse_scale, -1, 1) and s = (x.x^2 + x.y^2) + x.z^2 in float32, each
-// operation rounded once ("precise": no fused multiply-adds), then
-//   FIELD_RGBA16F: (x, min(sqrt(s), 1)) rounded to half floats, to nearest even
-//   FIELD_RGBA8:   (roundEven(127 x) + 128, roundEven(255 min(sqrt(s), 1)))
-//   otherwise:     (x, min(sqrt(s), 1)) as float32.
-// Each texel's bits are computed here and stored through an unsigned-integer view of the
-// texture, so no driver conversion rounds them: the texels equal VectorField.texture_data.
-layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+// The field texture's texels from the float32 vectors of a slab of z-layers (field.py,
+// "Texture formats"): x = clamp(u * u_inverse_scale, -1, 1) and s = (x.x^2 + x.y^2) + x.z^2 in
+// float32, each operation rounded once ("precise": no fused multiply-adds), m = min(sqrt(s), 1),
+// stored as
+//   FIELD_RGBA16F: (x, m) rounded to half floats, to nearest even
+//   FIELD_RGBA8:   (roundEven(127 x) + 128, roundEven(255 m))
+//   otherwise:     (x, m) as float32.
+// The slab is processed as a flat run of nodes, four per invocation (three vec4 loads); each
+// texel's bits are computed here, so no driver conversion rounds them, and the texture is
+// written from the output buffer by a plain copy: the texels equal VectorField.texture_data.
+layout(local_size_x = 64) in;
 
-layout(std430, binding = 1) readonly buffer Vectors { float u_vectors[]; };
-#if defined(FIELD_RGBA16F)
-layout(rg32ui, binding = 0) uniform writeonly uimage3D u_texels;
-#elif defined(FIELD_RGBA8)
-layout(r32ui, binding = 0) uniform writeonly uimage3D u_texels;
-#else
-layout(rgba32f, binding = 0) uniform writeonly image3D u_texels;
-#endif
+layout(std430, binding = 1) readonly buffer Vectors { vec4 u_vectors[]; };
+layout(std430, binding = 2) writeonly buffer Texels { uvec4 u_texels[]; };
 
-uniform ivec3 u_nodes;       // (nx, ny, layers of this slab)
-uniform int u_first_layer;   // z of the slab's first layer
+uniform int u_quads;  // groups of four nodes in this slab (the last one may run past its end)
 uniform float u_inverse_scale;
 
 #ifdef FIELD_RGBA16F
@@ -36,24 +31,44 @@ uint half_bits(float f) {
 }
 #endif
 
-void main() {
-    ivec3 p = ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(p, u_nodes))) return;
-    int i = 3 * ((p.z * u_nodes.y + p.y) * u_nodes.x + p.x);
-    precise vec3 x = clamp(vec3(u_vectors[i], u_vectors[i + 1], u_vectors[i + 2]) * u_inverse_scale,
-                           -1.0, 1.0);
+#if defined(FIELD_RGBA16F)
+#define Texel uvec2
+#elif defined(FIELD_RGBA8)
+#define Texel uint
+#else
+#define Texel uvec4
+#endif
+
+Texel texel(vec3 u) {
+    precise vec3 x = clamp(u * u_inverse_scale, -1.0, 1.0);
     precise float s = x.x * x.x + x.y * x.y;
     s = s + x.z * x.z;
     float m = min(sqrt(s), 1.0);
-    ivec3 at = ivec3(p.xy, p.z + u_first_layer);
 #if defined(FIELD_RGBA16F)
-    imageStore(u_texels, at, uvec4(half_bits(x.x) | (half_bits(x.y) << 16),
-                                   half_bits(x.z) | (half_bits(m) << 16), 0u, 0u));
+    return uvec2(half_bits(x.x) | (half_bits(x.y) << 16), half_bits(x.z) | (half_bits(m) << 16));
 #elif defined(FIELD_RGBA8)
     uvec3 c = uvec3(roundEven(127.0 * x) + 128.0);
-    uint a = uint(roundEven(255.0 * m));
-    imageStore(u_texels, at, uvec4(c.x | (c.y << 8) | (c.z << 16) | (a << 24), 0u, 0u, 0u));
+    return c.x | (c.y << 8) | (c.z << 16) | (uint(roundEven(255.0 * m)) << 24);
 #else
-    imageStore(u_texels, at, vec4(x, m));
+    return floatBitsToUint(vec4(x, m));
+#endif
+}
+
+void main() {
+    int q = int(gl_GlobalInvocationID.x);
+    if (q >= u_quads) return;
+    vec4 a = u_vectors[3 * q], b = u_vectors[3 * q + 1], c = u_vectors[3 * q + 2];
+    Texel t0 = texel(a.xyz), t1 = texel(vec3(a.w, b.xy)), t2 = texel(vec3(b.zw, c.x));
+    Texel t3 = texel(c.yzw);
+#if defined(FIELD_RGBA16F)
+    u_texels[2 * q] = uvec4(t0, t1);
+    u_texels[2 * q + 1] = uvec4(t2, t3);
+#elif defined(FIELD_RGBA8)
+    u_texels[q] = uvec4(t0, t1, t2, t3);
+#else
+    u_texels[4 * q] = t0;
+    u_texels[4 * q + 1] = t1;
+    u_texels[4 * q + 2] = t2;
+    u_texels[4 * q + 3] = t3;
 #endif
 }

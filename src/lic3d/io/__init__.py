@@ -163,7 +163,7 @@ def _make_field(name: str, data, spacing, origin) -> VectorField:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", NonFiniteWarning)
         try:
-            field = VectorField(data, spacing=spacing, origin=origin)
+            field = VectorField(data, spacing=spacing, origin=origin, copy=False)
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
     for w in caught:

@@ -3,7 +3,8 @@
 - Opening files: :func:`_open` accepts regular files only (a device, pipe or socket could be
   read forever) and :func:`_os_error` gives every format the same OSError, naming the file as
   the caller gave it.
-- Geometry: native byte order, and negative spacings turned positive by flipping axes.
+- Arrays and geometry: native byte order (byte-swapped in place for arrays of our own), and
+  negative spacings turned positive by flipping axes.
 - Parsing text: a fixed number of finite floats or exact integers from an attribute or a
   keyword line, splitting and counting words in linear time (one function for both), and a
   list of value tokens as one dtype (naming the first bad one).
@@ -75,6 +76,15 @@ def _read_all(file: Path, name: str) -> bytes:
 def _native(values: np.ndarray) -> np.ndarray:
     """The array in native byte order (VectorField keeps only native float64 as float64)."""
     return values.astype(values.dtype.newbyteorder("="), copy=False)
+
+
+def _native_in_place(values: np.ndarray) -> np.ndarray:
+    """``values``, an array that is ours alone and writable, in native byte order: byte-swapped
+    in place (no second array of its size)."""
+    if values.dtype.isnative:
+        return values
+    values.byteswap(inplace=True)
+    return values.view(values.dtype.newbyteorder("="))
 
 
 def _positive_spacing(data: np.ndarray, spacing: np.ndarray, origin: np.ndarray):

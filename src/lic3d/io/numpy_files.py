@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._common import _listing, _native, _open, _os_error, _show
+from ._common import _listing, _native_in_place, _open, _os_error, _show
 
 # The first of these keys found in a .npz holds the (nz, ny, nx, 3) data.
 NPZ_DATA_KEYS: tuple[str, ...] = ("velocity", "data")
@@ -172,7 +172,7 @@ def _read_npy_array(
             data = _npy_data(f, header, name, size - f.tell(), "file")
         except OSError as exc:
             raise _os_error(exc, name) from None
-    return _native(data)
+    return _native_in_place(data)
 
 
 def _read_npy(file: Path, name: str, array: str | None):
@@ -225,7 +225,7 @@ class _Npz:
                 check(header)
             label = f"{self.name}: key {key!r}"
             data = _npy_data(stream, header, label, size - stream.tell(), "member")
-        return _native(data)
+        return _native_in_place(data)
 
 
 def _zip_os_error(exc: OSError, name: str) -> Exception:

@@ -1332,6 +1332,233 @@ def test_mutated_files_raise_value_errors_only(tmp_path):
                 pass
 
 
+# -- reading straight into the array: VTK's layout, small pieces, no copies -----------------------
+VTK_ENCODINGS = ["raw", "zlib", "base64", "base64-zlib", "appended-base64", "lzma"]
+
+
+def vtk_style_vti(path, data, encoding, *, block_size=64, extra=True):
+    """Write ``data`` (nz, ny, nx, 3) float32 as ``vtkXMLImageDataWriter`` of VTK 9 lays a file
+    out: header_type UInt32, version 0.1, indentation, an ``InformationKey`` after an inline
+    array's text, appended data after a newline and spaces. ``encoding``: ``raw`` or ``zlib``
+    (appended raw), ``base64`` or ``base64-zlib`` (inline binary), ``appended-base64``, ``lzma``
+    (appended raw, preset 0: the decoder of each block allocates a dictionary of 256 KiB, not
+    the 8 MiB of VTK's default level). ``extra`` puts a scalar array before the vectors (to be
+    skipped)."""
+    nz, ny, nx = data.shape[:3]
+    compressor = {
+        "zlib": zlib.compress,
+        "base64-zlib": zlib.compress,
+        "lzma": lambda block: lzma.compress(block, preset=0),  # a 256 KiB dictionary
+    }
+    compress = compressor.get(encoding)
+    arrays = [("s", np.arange(nx * ny * nz, dtype=np.float32), 1)] if extra else []
+    arrays.append(("v", np.asarray(data, np.float32), 3))
+    info = (
+        '\n          <InformationKey name="L2_NORM_RANGE" location="vtkDataArray" length="2">\n'
+        '            <Value index="0">\n              0.5\n            </Value>\n'
+        '            <Value index="1">\n              2.5\n            </Value>\n'
+        "          </InformationKey>\n        "
+    )
+    elements, appended = [], b""
+    for name, values, ncomp in arrays:
+        payload = values.astype("<f4").tobytes()
+        if compress is None:
+            head, body = np.array([len(payload)], "<u4").tobytes(), payload
+        else:
+            pieces = [payload[i : i + block_size] for i in range(0, len(payload), block_size)]
+            packed = [compress(p) for p in pieces]
+            words = [len(pieces), block_size, len(payload) % block_size, *map(len, packed)]
+            head, body = np.array(words, "<u4").tobytes(), b"".join(packed)
+        tag = (
+            f'<DataArray type="Float32" Name="{name}" NumberOfComponents="{ncomp}" '
+            f'RangeMin="0.5" RangeMax="2.5"'
+        )
+        if encoding.startswith("base64"):
+            text = (
+                base64.b64encode(head + body)
+                if compress is None
+                else (base64.b64encode(head) + base64.b64encode(body))
+            )
+            elements.append(f'{tag} format="binary">\n          {text.decode()}{info}</DataArray>')
+            continue
+        offset = f'offset="{len(appended)}"' + " " * 19  # VTK pads it to be rewritten
+        elements.append(f'{tag} format="appended" {offset}>{info}</DataArray>')
+        if encoding == "appended-base64":
+            appended += base64.b64encode(head + body)
+        else:
+            appended += head + body
+    attrs = 'type="ImageData" version="0.1" byte_order="LittleEndian" header_type="UInt32"'
+    if compress is not None:
+        name = "vtkLZMADataCompressor" if encoding == "lzma" else "vtkZLibDataCompressor"
+        attrs += f' compressor="{name}"'
+    extent = f"0 {nx - 1} 0 {ny - 1} 0 {nz - 1}"
+    xml = (
+        f'<?xml version="1.0"?>\n<VTKFile {attrs}>\n'
+        f'  <ImageData WholeExtent="{extent}" Origin="{" ".join(map(repr, ORIGIN))}" '
+        f'Spacing="{" ".join(map(repr, SPACING))}" Direction="1 0 0 0 1 0 0 0 1">\n'
+        f'    <Piece Extent="{extent}">\n      <PointData Vectors="v">\n        '
+        + "\n        ".join(elements)
+        + "\n      </PointData>\n      <CellData>\n      </CellData>\n    </Piece>\n"
+        "  </ImageData>\n"
+    ).encode()
+    if appended:
+        encoded = "base64" if encoding == "appended-base64" else "raw"
+        xml += f'  <AppendedData encoding="{encoded}">\n   _'.encode() + appended
+        xml += b"\n  </AppendedData>\n"
+    path.write_bytes(xml + b"</VTKFile>\n")
+    return path
+
+
+@pytest.mark.parametrize("encoding", VTK_ENCODINGS)
+@pytest.mark.parametrize("piece", [None, 1, 5, 64, 1000], ids=lambda p: f"piece{p}")
+def test_vti_as_vtk_writes_it_is_read_in_any_pieces(tmp_path, monkeypatch, encoding, piece):
+    """The data read are those written, whatever the size of the pieces the file is read,
+    decoded and inflated in (base64 groups, padded encodings and compressed blocks cut
+    anywhere; the XML parser fed a few bytes at a time, skipping the text of the array 's')."""
+    if piece is not None:
+        monkeypatch.setattr(lic3d.io.vti, "_CHUNK", piece)
+        monkeypatch.setattr(lic3d.io.vti, "_XML_PIECE", 16)
+    data = _field(shape=(6, 7, 8), seed=4)
+    path = vtk_style_vti(tmp_path / "v.vti", data, encoding)
+    _check(load(path), data)
+    _check(load(path, array="v"), data)
+
+
+@pytest.mark.parametrize("compress", [False, True], ids=["plain", "zlib"])
+def test_vti_base64_in_wrapped_lines(tmp_path, monkeypatch, compress):
+    """Base64 text in lines of 76 characters (as other writers wrap it) is read whatever the
+    pieces; a truncated one says how many values it holds, exactly, however much whitespace."""
+    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", 50)
+    data = _field(seed=5)
+    arrays = [("PointData", "v", data.reshape(-1, 3))]
+    path = write_vti(tmp_path / "w.vti", arrays, fmt="binary", compress=compress)
+    text = path.read_text()
+    start = text.index('format="binary">\n') + len('format="binary">\n')
+    stop = text.index("\n</DataArray>")
+    encoded = text[start:stop]
+    wrapped = "\n".join(encoded[i : i + 76] for i in range(0, len(encoded), 76))
+    path.write_text(text[:start] + wrapped + text[stop:])
+    _check(load(path), data)
+    if not compress:
+        cut = base64.b64encode(base64.b64decode(encoded)[:-8]).decode()
+        path.write_text(text[:start] + cut[:100] + " " * 5000 + cut[100:] + text[stop:])
+        with pytest.raises(
+            ValueError,
+            match=r"w\.vti: DataArray 'v' is truncated: expected 180 values \(720 bytes, says its "
+            r"header\), got 178$",
+        ):
+            load(path)
+
+
+def _reader_array(monkeypatch, suffix: str) -> list:
+    """Record the array the reader of ``suffix`` returns to load."""
+    got: list = []
+    reader = lic3d.io._READERS[suffix]
+
+    def record(*args):
+        result = reader(*args)
+        got.append(result[0])
+        return result
+
+    monkeypatch.setitem(lic3d.io._READERS, suffix, record)
+    return got
+
+
+def _files_of_each_kind(tmp_path, data):
+    """A file of each reader and binary encoding holding ``data``, with its spacing and origin."""
+    files = [
+        (vtk_style_vti(tmp_path / f"{e}.vti", data, e), SPACING, ORIGIN) for e in VTK_ENCODINGS
+    ]
+    np.save(tmp_path / "f.npy", data.astype(">f4"))
+    np.savez(tmp_path / "f.npz", velocity=data)
+    files += [(tmp_path / "f.npy", 1, 0), (tmp_path / "f.npz", 1, 0)]
+    for binary in (False, True):
+        body = [*_geometry(shape=data.shape[:3]), "VECTORS v float", data]
+        files.append((write_vtk(tmp_path / f"{binary}.vtk", body, binary=binary), SPACING, ORIGIN))
+    return files
+
+
+def test_load_hands_the_array_it_reads_to_the_field(tmp_path, monkeypatch):
+    """The field adopts the array the reader made (VectorField(copy=False)): no copy."""
+    data = _field(shape=(4, 5, 6), seed=6)
+    for path, spacing, origin in _files_of_each_kind(tmp_path, data):
+        got = _reader_array(monkeypatch, path.suffix)
+        field = load(path)
+        _check(field, data, spacing, origin)
+        assert np.shares_memory(field.data, got[-1]), path.name
+
+
+@pytest.mark.parametrize("encoding", [*VTK_ENCODINGS, "raw big-endian", "npy", "npy big-endian"])
+def test_load_makes_no_copy_of_the_data(tmp_path, monkeypatch, encoding):
+    """Loading a 64^3 field (3 MiB) allocates the array once: at its peak, load holds what
+    VectorField(copy=False) itself needs for it plus at most 10% of its size and 1 MiB (the
+    pieces in flight). Reading the whole file, decoding or inflating it whole, byte-swapping
+    into a new array or copying the result holds it twice."""
+    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", 1 << 16)
+    data = _field(shape=(64, 64, 64), seed=7)
+    if encoding.startswith("npy"):
+        path = tmp_path / "f.npy"
+        np.save(path, data.astype(">f4") if "big" in encoding else data)
+    elif encoding == "raw big-endian":
+        arrays = [("PointData", "v", data.reshape(-1, 3))]
+        path = write_vti(
+            tmp_path / "f.vti", arrays, shape=data.shape[:3], fmt="appended", order=">"
+        )
+    else:
+        path = vtk_style_vti(tmp_path / "f.vti", data, encoding, block_size=1 << 15, extra=False)
+    mine = data.copy()
+    field_alone = _peak_bytes(lambda: lic3d.VectorField(mine, copy=False))
+    fields: list = []
+    peak = _peak_bytes(lambda: fields.append(load(path)))
+    np.testing.assert_array_equal(fields[0].data, data)
+    assert peak < data.nbytes * 1.1 + field_alone + (1 << 20), (peak / data.nbytes, field_alone)
+
+
+def test_vti_zlib_array_falls_back_to_a_growing_buffer(tmp_path, monkeypatch):
+    """When the array cannot be allocated at the size its header gives (MemoryError: more
+    address space than the system grants), its blocks are inflated into a growing buffer."""
+    data = _field(shape=(6, 7, 8), seed=8)
+    path = vtk_style_vti(tmp_path / "z.vti", data, "zlib", extra=False)
+    empty = np.empty
+
+    def refuse(shape, dtype=float, *args, **kwargs):
+        if shape == data.size:
+            raise MemoryError
+        return empty(shape, dtype, *args, **kwargs)
+
+    monkeypatch.setattr(np, "empty", refuse)
+    _check(load(path), data)
+
+
+def test_mutated_vti_files_read_in_small_pieces_raise_value_errors_only(tmp_path, monkeypatch):
+    """The corruption fuzz of the readers, for .vti files as VTK writes them, read a few bytes
+    at a time (pieces cut base64 groups, headers and blocks)."""
+    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", 7)
+    monkeypatch.setattr(lic3d.io.vti, "_XML_PIECE", 16)
+    data = _field(shape=(2, 3, 4), seed=9)
+    seeds = [vtk_style_vti(tmp_path / "s.vti", data, e, block_size=40).read_bytes()
+             for e in VTK_ENCODINGS]  # fmt: skip
+    rng = np.random.default_rng(11)
+    for i in range(600):
+        raw = bytearray(seeds[i % len(seeds)])
+        for _ in range(int(rng.integers(1, 4))):
+            pos = int(rng.integers(len(raw)))
+            op = rng.integers(3)
+            if op == 0:
+                raw[pos] = int(rng.integers(256))
+            elif op == 1:
+                raw[pos:pos] = [b"=", b"<", b"\n", b"A", b"9" * 12, b"_"][rng.integers(6)]
+            else:
+                del raw[pos : pos + int(rng.integers(1, 16))]
+        (tmp_path / "m.vti").write_bytes(bytes(raw))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                load(tmp_path / "m.vti")
+            except ValueError:
+                pass
+
+
 # -- CLI -------------------------------------------------------------------------------------------
 def _args(*argv):
     return cli._parser().parse_args(["render", *argv, "--out", "x.png"])

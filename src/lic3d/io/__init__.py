@@ -130,10 +130,22 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
     - A compressed ``.vti`` array's header must describe exactly the bytes the grid needs
       before anything is inflated, and each block is inflated with a bound, no further than
       the size the header gives it (one byte more shows that it holds more, and is refused).
+      A zlib array is inflated into an array of that size only if its compressed bytes, which
+      the file must hold, could inflate to that much (deflate inflates at most 1032-fold);
+      otherwise, and for LZMA, into a buffer that grows with what its blocks truly inflate to.
     - A ``.vti`` may have no ``DOCTYPE`` (VTK writes none), so no XML entity is declared or
       expanded, and at most 100000 XML elements. ``AppendedData`` is found by the XML parser,
       so comments and ``CDATA`` may mention it.
     - Messages quote at most a line of the file and list at most a few of its arrays.
+
+    The data of a ``.npy``, ``.npz`` or ``.vti`` file are read in pieces straight into the
+    array that the returned field adopts (``VectorField(copy=False)``): raw bytes with
+    ``readinto``, base64 text decoded and compressed blocks inflated a few MiB at a time, a
+    foreign byte order swapped in place, so that loading holds the data once, plus a few MiB
+    (a legacy ``.vtk`` file is read whole, then converted). A ``.vti`` file is never read
+    whole: the XML is parsed up to ``AppendedData``, skipping the base64 text of inline
+    arrays, which is decoded only for the array returned. (An appended ``base64`` array's
+    offset counts the characters after ``_`` as they are in the file, as VTK's reader does.)
     """
     file = Path(path)
     name = os.fspath(path)

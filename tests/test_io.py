@@ -1409,12 +1409,23 @@ def vtk_style_vti(path, data, encoding, *, block_size=64, extra=True):
     return path
 
 
+def _threads(monkeypatch, workers: int) -> None:
+    """Inflate zlib arrays of any size on ``workers`` threads."""
+    monkeypatch.setattr(lic3d.io.vti, "_WORKERS", workers)
+    monkeypatch.setattr(lic3d.io.vti, "_PARALLEL_MIN", 0)
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=lambda w: f"{w}thread")
 @pytest.mark.parametrize("encoding", VTK_ENCODINGS)
 @pytest.mark.parametrize("piece", [None, 1, 5, 64, 1000], ids=lambda p: f"piece{p}")
-def test_vti_as_vtk_writes_it_is_read_in_any_pieces(tmp_path, monkeypatch, encoding, piece):
+def test_vti_as_vtk_writes_it_is_read_in_any_pieces(
+    tmp_path, monkeypatch, encoding, piece, workers
+):
     """The data read are those written, whatever the size of the pieces the file is read,
     decoded and inflated in (base64 groups, padded encodings and compressed blocks cut
-    anywhere; the XML parser fed a few bytes at a time, skipping the text of the array 's')."""
+    anywhere; the XML parser fed a few bytes at a time, skipping the text of the array 's'),
+    on one thread or several."""
+    _threads(monkeypatch, workers)
     if piece is not None:
         monkeypatch.setattr(lic3d.io.vti, "_CHUNK", piece)
         monkeypatch.setattr(lic3d.io.vti, "_XML_PIECE", 16)
@@ -1422,6 +1433,34 @@ def test_vti_as_vtk_writes_it_is_read_in_any_pieces(tmp_path, monkeypatch, encod
     path = vtk_style_vti(tmp_path / "v.vti", data, encoding)
     _check(load(path), data)
     _check(load(path, array="v"), data)
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=lambda w: f"{w}thread")
+def test_vti_block_errors_come_in_the_order_of_the_blocks(tmp_path, monkeypatch, workers):
+    """With blocks inflated on several threads, the error is still that of the first bad block
+    (block 3 inflates to too few bytes, block 30 is not zlib at all), as on one thread."""
+    _threads(monkeypatch, workers)
+    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", 1000)  # tasks of a few blocks
+    data = _field(shape=(4, 8, 8), seed=10)  # 3072 bytes: 48 blocks of 64
+    raw = vtk_style_vti(tmp_path / "b.vti", data, "zlib", extra=False).read_bytes()
+    start = raw.index(b"_", raw.index(b"<AppendedData")) + 1
+    words = np.frombuffer(raw[start : start + 4 * 3], "<u4").tolist()
+    sizes = np.frombuffer(raw[start + 12 : start + 12 + 4 * words[0]], "<u4").tolist()
+    offsets = np.cumsum([start + 12 + 4 * words[0], *sizes]).tolist()
+    short = zlib.compress(bytes(10))
+    assert len(short) < sizes[3]  # padded to its size: the stream ends before its bytes do
+    edited = bytearray(raw)
+    edited[offsets[3] : offsets[4]] = short.ljust(sizes[3], b"\0")
+    edited[offsets[30] : offsets[31]] = b"\xff" * sizes[30]
+    (tmp_path / "e.vti").write_bytes(bytes(edited))
+    with pytest.raises(
+        ValueError, match=r"e\.vti: DataArray 'v': compressed block 3 holds 10 bytes; its header "
+    ):
+        load(tmp_path / "e.vti")
+    edited[offsets[3] : offsets[4]] = raw[offsets[3] : offsets[4]]
+    (tmp_path / "e.vti").write_bytes(bytes(edited))
+    with pytest.raises(ValueError, match=r"e\.vti: DataArray 'v': corrupt compressed block 30 "):
+        load(tmp_path / "e.vti")
 
 
 @pytest.mark.parametrize("compress", [False, True], ids=["plain", "zlib"])
@@ -1530,16 +1569,21 @@ def test_vti_zlib_array_falls_back_to_a_growing_buffer(tmp_path, monkeypatch):
     _check(load(path), data)
 
 
-def test_mutated_vti_files_read_in_small_pieces_raise_value_errors_only(tmp_path, monkeypatch):
+@pytest.mark.parametrize(("piece", "workers"), [(7, 1), (300, 2)])
+def test_mutated_vti_files_read_in_small_pieces_raise_value_errors_only(
+    tmp_path, monkeypatch, piece, workers
+):
     """The corruption fuzz of the readers, for .vti files as VTK writes them, read a few bytes
-    at a time (pieces cut base64 groups, headers and blocks)."""
-    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", 7)
+    at a time (pieces cut base64 groups, headers and blocks), blocks inflated on one thread or
+    several."""
+    _threads(monkeypatch, workers)
+    monkeypatch.setattr(lic3d.io.vti, "_CHUNK", piece)
     monkeypatch.setattr(lic3d.io.vti, "_XML_PIECE", 16)
     data = _field(shape=(2, 3, 4), seed=9)
     seeds = [vtk_style_vti(tmp_path / "s.vti", data, e, block_size=40).read_bytes()
              for e in VTK_ENCODINGS]  # fmt: skip
     rng = np.random.default_rng(11)
-    for i in range(600):
+    for i in range(500):
         raw = bytearray(seeds[i % len(seeds)])
         for _ in range(int(rng.integers(1, 4))):
             pos = int(rng.integers(len(raw)))

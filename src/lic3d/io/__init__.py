@@ -140,12 +140,13 @@ def load(path, *, array: str | None = None, spacing=None, origin=None) -> Vector
 
     The data of a ``.npy``, ``.npz`` or ``.vti`` file are read in pieces straight into the
     array that the returned field adopts (``VectorField(copy=False)``): raw bytes with
-    ``readinto``, base64 text decoded and compressed blocks inflated a few MiB at a time, a
-    foreign byte order swapped in place, so that loading holds the data once, plus a few MiB
-    (a legacy ``.vtk`` file is read whole, then converted). A ``.vti`` file is never read
-    whole: the XML is parsed up to ``AppendedData``, skipping the base64 text of inline
-    arrays, which is decoded only for the array returned. (An appended ``base64`` array's
-    offset counts the characters after ``_`` as they are in the file, as VTK's reader does.)
+    ``readinto``, base64 text decoded and compressed blocks inflated a few MiB at a time (a
+    zlib array's blocks on up to 4 threads), a foreign byte order swapped in place, so that
+    loading holds the data once, plus a few MiB (a legacy ``.vtk`` file is read whole, then
+    converted). A ``.vti`` file is never read whole: the XML is parsed up to
+    ``AppendedData``, skipping the base64 text of inline arrays, which is decoded only for the
+    array returned. (An appended ``base64`` array's offset counts the characters after ``_``
+    as they are in the file, as VTK's reader does.)
     """
     file = Path(path)
     name = os.fspath(path)

@@ -13,9 +13,11 @@ The file is read in two passes, never whole:
 2. The one array returned is read from where it lies in the file, a piece at a time
    (``_CHUNK`` bytes), straight into the array handed to :class:`~lic3d.VectorField`: raw
    bytes are read into it, base64 text is decoded piece by piece and copied into it, and
-   compressed blocks are inflated one by one into it. A big-endian array is byte-swapped in
-   place. Every binary header is checked against the grid, and against what the file holds,
-   before the array is allocated; each compressed block is inflated no further than its size.
+   compressed blocks are inflated one by one into it (the blocks of a zlib array of 1 MiB or
+   more on a few threads: zlib lets go of the GIL; errors still come in the order of the
+   blocks). A big-endian array is byte-swapped in place. Every binary header is checked
+   against the grid, and against what the file holds, before the array is allocated; each
+   compressed block is inflated no further than its size.
 
 Refuses other VTK XML types and multi-piece files, a non-identity ``Direction``, a ``DOCTYPE``
 (no entity is declared or expanded), more than 100000 XML elements, cell data as the vectors,
@@ -27,12 +29,14 @@ from __future__ import annotations
 
 import base64
 import binascii
+import collections
 import lzma
 import os
 import re
 import sys
 import xml.etree.ElementTree as ET
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 from xml.parsers import expat
@@ -79,6 +83,8 @@ _XML_PIECE = 1 << 16  # the first piece of the file fed to the XML parser (then 
 # Deflate inflates at most 1032-fold (a 258-byte match per 2 bits): a zlib array's buffer is
 # allocated at the size its header gives only if its compressed bytes could hold that much.
 _ZLIB_MAX_RATIO = 1032
+_WORKERS = min(4, os.cpu_count() or 1)  # threads that inflate the blocks of a zlib array
+_PARALLEL_MIN = 1 << 20  # an array of fewer bytes is inflated on the calling thread alone
 # What the old whole-text reader stripped as whitespace (str.isspace among ASCII characters)
 _SPACE = b" \t\n\r\x0b\x0c\x1c\x1d\x1e\x1f"
 _NATIVE = "<" if sys.byteorder == "little" else ">"
@@ -777,14 +783,104 @@ def _unpack(ctx: _XmlContext, label: str, source: _Bytes, expected: int, dtype: 
         preallocate=ctx.compressor == "vtkZLibDataCompressor"
         and total <= _ZLIB_MAX_RATIO * compressed,
     )
-    index = 0
-    for i in range(0, nblocks, 1 << 16):
-        for n in sizes[i : i + (1 << 16)].tolist():
-            want = last if index == nblocks - 1 else block_size
-            if not _inflate(ctx, label, index, source, n, want, out):
-                raise _truncated_blocks(name, label, compressed, source.delivered - start)
-            index += 1
+    blocks = _blocks(sizes, block_size, last)
+    try:
+        if out.view is not None and _WORKERS > 1 and total >= _PARALLEL_MIN:
+            _inflate_parallel(ctx, label, source, blocks, out.view)
+        else:
+            for index, size, want in blocks:
+                _inflate(ctx, label, index, _pieces(source, size), want, out.write)
+    except _Short:
+        raise _truncated_blocks(name, label, compressed, source.delivered - start) from None
     return out.result()
+
+
+def _blocks(sizes: np.ndarray, block_size: int, last: int):
+    """``(index, compressed size, inflated size)`` of each block."""
+    n = len(sizes)
+    for i in range(0, n, 1 << 16):
+        for j, size in enumerate(sizes[i : i + (1 << 16)].tolist(), i):
+            yield j, size, last if j == n - 1 else block_size
+
+
+class _Short(Exception):
+    """The data end inside a compressed block."""
+
+
+def _pieces(source: _Bytes, size: int):
+    """The next ``size`` bytes of ``source``, in pieces of at most ``_CHUNK``."""
+    while size:
+        data = source.read(min(size, _CHUNK))
+        if not data:
+            raise _Short
+        size -= len(data)
+        yield data
+
+
+def _inflate_parallel(ctx: _XmlContext, label: str, source: _Bytes, blocks, view) -> None:
+    """Inflate the blocks into ``view`` on ``_WORKERS`` threads (zlib lets go of the GIL while
+    it inflates): in tasks of consecutive blocks of at most ``_CHUNK // 4`` compressed bytes,
+    read on this thread, at most ``2 * _WORKERS`` tasks in flight. A bigger block is inflated
+    here, in pieces, after the blocks before it. Errors are raised in the order of the blocks,
+    as if they were inflated one after another."""
+    limit = max(1, _CHUNK // 4)
+    pending: collections.deque = collections.deque()
+    task: list[tuple[int, int, int, int]] = []  # (index, size, want, offset in view)
+    nbytes = 0  # compressed bytes of the task
+
+    def drain(keep: int = 0) -> None:
+        while len(pending) > keep:
+            pending.popleft().result()  # raises what the task raised
+
+    def submit() -> None:
+        nonlocal task, nbytes
+        data = source.read(nbytes) if task else b""
+        if len(data) < nbytes:
+            drain()  # the blocks before come first
+            raise _Short
+        pos, items, data = 0, [], memoryview(data)
+        for index, size, want, offset in task:
+            items.append((index, data[pos : pos + size], want, offset))
+            pos += size
+        if items:
+            pending.append(pool.submit(_inflate_task, ctx, label, items, view))
+        task, nbytes = [], 0
+        drain(2 * _WORKERS)
+
+    pool = ThreadPoolExecutor(_WORKERS, thread_name_prefix="lic3d-inflate")
+    try:
+        offset = 0
+        for index, size, want in blocks:
+            if size > limit:
+                submit()
+                drain()
+                _inflate(ctx, label, index, _pieces(source, size), want, _Writer(view, offset))
+            else:
+                if nbytes + size > limit:
+                    submit()
+                task.append((index, size, want, offset))
+                nbytes += size
+            offset += want
+        submit()
+        drain()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Writer:
+    """Writes the pieces of one block into ``view`` from ``offset`` on."""
+
+    def __init__(self, view: memoryview, offset: int) -> None:
+        self.view, self.pos = view, offset
+
+    def __call__(self, data) -> None:
+        self.view[self.pos : self.pos + len(data)] = data
+        self.pos += len(data)
+
+
+def _inflate_task(ctx: _XmlContext, label: str, items, view: memoryview) -> None:
+    for index, data, want, offset in items:
+        _inflate(ctx, label, index, (data,), want, _Writer(view, offset))
 
 
 def _truncated(name: str, label: str, nbytes: int, itemsize: int, available: int) -> ValueError:
@@ -801,23 +897,17 @@ def _truncated_blocks(name: str, label: str, compressed: int, available: int) ->
     )
 
 
-def _inflate(
-    ctx: _XmlContext, label: str, index: int, source: _Bytes, size: int, want: int, out: _Sink
-) -> bool:
-    """Inflate compressed block ``index``, the next ``size`` bytes of ``source``, into ``out``;
-    it must inflate to exactly ``want`` bytes: it is inflated to at most one byte more, which
-    shows that it holds more. False if the source holds fewer than ``size`` bytes."""
+def _inflate(ctx: _XmlContext, label: str, index: int, pieces, want: int, write) -> None:
+    """Inflate compressed block ``index``, whose bytes come in ``pieces``, passing what it
+    inflates to to ``write``; it must inflate to exactly ``want`` bytes: it is inflated to at
+    most one byte more, which shows that it holds more."""
     name = ctx.name
     if ctx.compressor == "vtkZLibDataCompressor":
         stream: Any = zlib.decompressobj()
     else:
         stream = lzma.LZMADecompressor(memlimit=_LZMA_MEMLIMIT)
     got = 0
-    while size:
-        data = source.read(min(size, _CHUNK))
-        if not data:
-            return False
-        size -= len(data)
+    for data in pieces:
         if stream.eof:  # what follows the end of the stream is ignored
             continue
         try:
@@ -831,7 +921,7 @@ def _inflate(
                 f"{name}: {label}: compressed block {index} holds more than {want} bytes, the "
                 "size its header gives (load inflates no further)"
             )
-        out.write(block)
+        write(block)
     if not stream.eof:  # all its bytes are used and the stream has not ended
         raise ValueError(
             f"{name}: {label}: corrupt compressed block {index} (the compressed stream is cut "
@@ -841,4 +931,3 @@ def _inflate(
         raise ValueError(
             f"{name}: {label}: compressed block {index} holds {got} bytes; its header says {want}"
         )
-    return True

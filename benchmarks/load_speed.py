@@ -9,7 +9,7 @@ inline base64 (``format="binary"``). When VTK is importable the ``.vti`` files a
 ``vtkXMLImageDataWriter`` (genuine VTK output: header_type UInt32, zlib blocks of 32 KiB);
 without it, by this script in the same layout, and the VTK rows are left out.
 
-Each reader is timed best of ``--repeats`` (3), the readers of a file interleaved so that the
+Each reader is timed best of ``--repeats`` (5), the readers of a file interleaved so that the
 load of other processes falls on all alike; the files are read from the page cache (they have
 just been written). Rows:
 
@@ -42,6 +42,7 @@ import numpy as np
 from _report import Report
 
 import lic3d
+from lic3d.io import vti
 from lic3d.io.numpy_files import _read_npy
 from lic3d.io.vti import _read_vti
 
@@ -174,10 +175,14 @@ def time_before(src: str, files: dict[str, Path], repeats: int) -> dict[str, flo
     return json.loads(out.stdout)
 
 
+def loads() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a 64^3 field (smoke test)")
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many (3)")
+    parser.add_argument("--repeats", type=int, default=5, help="best of this many (5)")
     parser.add_argument("--before", metavar="SRC", help="also time lic3d.load of this src folder")
     args = parser.parse_args()
     n = 64 if args.quick else 256
@@ -185,6 +190,7 @@ def main() -> int:
     out = Report("load speed", f"field {n}^3 x 3 float32", vtk_note, quick=args.quick)
     data = field(n)
     out(f"field: {data.nbytes / 2**20:.0f} MiB; times are the best of {args.repeats}, in seconds")
+    out(f"zlib blocks inflated on {vti._WORKERS} threads; load average at the start: {loads()}")
     with tempfile.TemporaryDirectory(prefix="lic3d-load-") as tmp:
         folder = Path(tmp)
         start = time.perf_counter()
@@ -238,6 +244,7 @@ def main() -> int:
             lic3d.VectorField(mine, copy=False)
             validation.append(time.perf_counter() - start)
         out(f"VectorField(copy=False) of the array alone: {min(validation):.3f} s")
+    out(f"load average at the end: {loads()} (other jobs share the cores)")
     out()
     out("lic3d.load = reader + VectorField(copy=False); VTK / np: vtkXMLImageDataReader plus")
     out("vtk_to_numpy for the .vti files, np.load for the .npy.")

@@ -15,7 +15,10 @@ alternate, so the load of a shared machine hits both alike):
 * ``peak``: the largest resident memory during ``VectorField`` plus the first render, above
   what the process held before the array was loaded, as a multiple of the float32 field;
 * ``lambda2``: the same for the first render with ``importance="lambda2"`` (the feature
-  volume, its upload and its bricks).
+  volume, its upload and its bricks);
+* ``step``: ``VectorField`` plus the preparation of a further field of the same shape once the
+  renderer's field cache is full, as for each new time step of an unsteady flow (the new tree
+  writes it into the evicted field's texture).
 
 The children use only the public API that both trees have. Writes
 ``benchmarks/results/preparation.txt``. Load times against VTK's reader are in
@@ -82,6 +85,15 @@ with lic3d.Renderer(size=(size, size)) as r:
     lam = r.render(field, importance="lambda2").stats
     out["lambda2_s"] = (lam["wall_time_ms"] - lam["render_ms"]) / 1e3
     out["lambda2_breakdown"] = lam.get("prepare_ms", {})
+    # time steps: new fields of the same shape, the third one once the cache is full
+    for step in (1, 2):
+        data = data[::-1].copy()  # other values (the tornado flipped in z), same shape
+        start = time.perf_counter()
+        field = lic3d.VectorField(data, copy=False) if adopt else lic3d.VectorField(data)
+        made = time.perf_counter() - start
+        stats = r.render(field).stats
+    out["step_s"] = made + (stats["wall_time_ms"] - stats["render_ms"]) / 1e3
+    out["step_breakdown"] = stats.get("prepare_ms", {})
 print(json.dumps(out))
 """
 
@@ -167,7 +179,7 @@ def _s(value) -> str:
 def report(out: Report, results: dict[int, dict[str, dict]]) -> None:
     out()
     out("seconds (peak memory: multiples of the float32 field, 12 bytes per node)")
-    out("N    tree  | dataset (peak) | VectorField | prepare | render | lambda2 | peak")
+    out("N    tree  | dataset (peak) | VectorField | prepare | render | lambda2 | step  | peak")
     for n, row in results.items():
         field_bytes = 12 * n**3
         for which in ("old", "new", "adopt"):
@@ -184,7 +196,8 @@ def report(out: Report, results: dict[int, dict[str, dict]]) -> None:
             )
             out(
                 f"{n:<4} {which:5s} | {dataset} | {_s(r['field_s'])}     | {_s(r['prepare_s'])} "
-                f"| {r['render_s']:6.2f} | {_s(r['lambda2_s'])} | {r['peak'] / field_bytes:4.2f}x"
+                f"| {r['render_s']:6.2f} | {_s(r['lambda2_s'])} | {r['step_s']:5.2f} "
+                f"| {r['peak'] / field_bytes:4.2f}x"
             )
         if "old" in row and "error" not in row["old"]:
             old, new = row["old"], row["new"]
@@ -203,6 +216,8 @@ def report(out: Report, results: dict[int, dict[str, dict]]) -> None:
                 f"     new, copy=False: VectorField + prepare {total:.2f} s against render "
                 f"{adopt['render_s']:.2f} s; Frame.stats['prepare_ms'] (s): {steps}"
             )
+            steps = ", ".join(f"{k} {v / 1e3:.2f}" for k, v in adopt["step_breakdown"].items())
+            out(f"     new, copy=False, a time step: {adopt['step_s']:.2f} s ({steps})")
     out()
     out("prepare = the first render's wall time outside its draws; 'adopt' is the new tree with")
     out("VectorField(data, copy=False) (no copy of the loaded array).")

@@ -120,3 +120,21 @@ def test_stats_report_the_preparation_steps(renderer):
     }
     volume = renderer.render(field, importance="lambda2").stats["prepare_ms"]
     assert {"importance", "brick_ranges", "bricks"} <= set(volume) and "field" not in volume
+
+
+def test_a_new_time_step_reuses_the_evicted_texture():
+    """Fields of one shape in turn (time steps) are written into the texture of the one the
+    cache evicts, with their own texels; another shape gets a texture of its own."""
+    steps = [lic3d.datasets.tornado((9, 10, 11), time=t) for t in range(4)]
+    with lic3d.Renderer(size=8) as r, current(r.ctx):
+        textures = [r.resources.field(f, "rgba16f") for f in steps[:2]]
+        first = textures[0].glo
+        third = r.resources.field(steps[2], "rgba16f")
+        assert third.glo == first  # the least recently used one, rewritten
+        np.testing.assert_array_equal(
+            np.frombuffer(third.read(), np.uint16).reshape(9, 10, 11, 4),
+            steps[2].texture_data("rgba16f").view(np.uint16),
+        )
+        other = r.resources.field(lic3d.datasets.tornado((9, 10, 12)), "rgba16f")
+        assert other.size == (12, 10, 9)
+        assert r.resources.uploads["field"] == 4

@@ -55,6 +55,18 @@ class LRU(OrderedDict):
             release(old)
         return value, True
 
+    def recycle(self, fits: Callable[[object], bool]):
+        """Make room for one more entry: when full, remove the least recently used one and
+        return its resource if ``fits(resource)`` (for the caller to overwrite), else release it
+        and return None."""
+        if len(self) < self.capacity or not self:
+            return None
+        _, old = self.popitem(last=False)
+        if fits(old):
+            return old
+        release(old)
+        return None
+
     def clear(self) -> None:
         for value in self.values():
             release(value)
@@ -231,17 +243,23 @@ class Resources:
                 f"{limit} per axis of a 3D texture"
             )
 
+        dtype, size = GL_DTYPES[fmt], tuple(field.shape[::-1])
+
+        @self.timed("field")
         def make() -> moderngl.Texture:
-            tex = self.empty_volume(
-                field.shape,
-                4,
-                GL_DTYPES[fmt],
-                what=f"the field texture (texture_format={fmt!r})",
-                hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
-            )
+            # a new field of an evicted one's shape and format (the next time step) is written
+            # into that texture: no reallocation
+            tex = self._fields.recycle(lambda t: t.size == size and t.dtype == dtype)
+            if tex is None:
+                tex = self.empty_volume(
+                    field.shape,
+                    4,
+                    dtype,
+                    what=f"the field texture (texture_format={fmt!r})",
+                    hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
+                )
             try:
-                with self.timed("field"):
-                    self._encode(tex, field, fmt)
+                self._encode(tex, field, fmt)
             except BaseException:
                 tex.release()
                 raise

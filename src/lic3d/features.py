@@ -460,6 +460,21 @@ def _q_of_gradient(jac: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
     out -= t[0]
 
 
+def _dot12(a, b, out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
+    """``(a0 b0 + a1 b1 + 4 (a2 b2 + a3 b3 + a4 b4)) / 12`` of two 5-vectors of arrays (the
+    coordinates of symmetric traceless matrices), into ``out``."""
+    np.multiply(a[2], b[2], out=out)
+    for k in (3, 4):
+        np.multiply(a[k], b[k], out=tmp)
+        out += tmp
+    out *= 4.0
+    for k in (0, 1):
+        np.multiply(a[k], b[k], out=tmp)
+        out += tmp
+    out *= 1.0 / 12.0
+    return out
+
+
 def _middle_eigenvalue_into(m: np.ndarray, t: np.ndarray, h: np.ndarray, out: np.ndarray) -> None:
     """``out`` = the middle eigenvalue of the symmetric matrices ``m[:] = M_00, M_11, M_22,
     M_01, M_02, M_12`` (each (n,) float64; ``m`` is overwritten; ``t`` (4, n) float64 and ``h``
@@ -536,31 +551,11 @@ def _middle_eigenvalue_into(m: np.ndarray, t: np.ndarray, h: np.ndarray, out: np
     v1 *= _RSQRT3
     v0 = c00
     v0 -= c11
-    np.multiply(b01, c01, out=r)  # r = u . v / 12 = (u0 v0 + u1 v1 + 4 (B_01 C_01 + ...)) / 12
-    np.multiply(b02, c02, out=tmp)
-    r += tmp
-    np.multiply(b12, c12, out=tmp)
-    r += tmp
-    r *= 4.0
-    np.multiply(u0, v0, out=tmp)
-    r += tmp
-    np.multiply(u1, v1, out=tmp)
-    r += tmp
-    r *= 1.0 / 12.0
+    _dot12((u0, u1, b01, b02, b12), (v0, v1, c01, c02, c12), r, tmp)  # r = u . v / 12
     for vk, uk in ((v0, u0), (v1, u1), (c01, b01), (c02, b02), (c12, b12)):  # w = v - r u
         np.multiply(r, uk, out=tmp)
         vk -= tmp
-    np.multiply(c01, c01, out=s)  # s = |w| / sqrt 12 = sqrt((w0^2 + w1^2 + 4 (...)) / 12)
-    np.multiply(c02, c02, out=tmp)
-    s += tmp
-    np.multiply(c12, c12, out=tmp)
-    s += tmp
-    s *= 4.0
-    np.multiply(v0, v0, out=tmp)
-    s += tmp
-    np.multiply(v1, v1, out=tmp)
-    s += tmp
-    s *= 1.0 / 12.0
+    _dot12((v0, v1, c01, c02, c12), (v0, v1, c01, c02, c12), s, tmp)  # s = |w|^2 / 12
     np.sqrt(s, out=s)
     np.arctan2(r, s, out=s)  # 3 phi - pi / 2, in [-pi / 2, pi / 2]
     s *= 1.0 / 3.0

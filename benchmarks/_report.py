@@ -5,14 +5,30 @@ matplotlib."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
+import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import lic3d
 
 RESULTS = Path(__file__).parent / "results"
+ROOT = RESULTS.parent.parent
+
+
+@contextlib.contextmanager
+def old_tree(rev: str, path: Path) -> Iterator[Path]:
+    """The commit ``rev`` checked out (detached) into a temporary git worktree at ``path``,
+    removed afterwards; its ``src`` is the tree to put on ``PYTHONPATH``."""
+    git = ["git", "-C", str(ROOT), "worktree"]
+    subprocess.run([*git, "add", "--detach", "-q", str(path), rev], check=True)
+    try:
+        yield path
+    finally:
+        subprocess.run([*git, "remove", "--force", str(path)], check=True)
 
 
 class Report:

@@ -23,7 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _report import Report
+from _report import Report, old_tree
 from render_speed import FETCHES_PER_STEP, raw_fetch_rate
 
 import lic3d
@@ -87,23 +87,13 @@ def main() -> int:
         f"tornado {shape}^3, {size}x{size}, best of {repeats} per round, {rounds} rounds",
         quick=args.quick,
     )
-    with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "old"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), args.old],
-            check=True,
-        )
-        try:
-            samples: dict[str, list[dict]] = {"old": [], "new": []}
-            for k in range(rounds):
-                order = ("old", "new") if k % 2 == 0 else ("new", "old")
-                for which in order:
-                    src = tree / "src" if which == "old" else ROOT / "src"
-                    samples[which].append(run_tree(src, shape, size, repeats))
-        finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=True
-            )
+    with tempfile.TemporaryDirectory() as tmp, old_tree(args.old, Path(tmp) / "old") as tree:
+        samples: dict[str, list[dict]] = {"old": [], "new": []}
+        for k in range(rounds):
+            order = ("old", "new") if k % 2 == 0 else ("new", "old")
+            for which in order:
+                src = tree / "src" if which == "old" else ROOT / "src"
+                samples[which].append(run_tree(src, shape, size, repeats))
     with lic3d.Renderer(size=4) as r, lic3d.gpu.current(r.ctx):
         rate = raw_fetch_rate(r.ctx, size, pairs=32, repeats=3)
     out(f"raw dependent trilinear fetch rate: {rate / 1e6:.0f} M fetches/s")

@@ -35,7 +35,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _report import Report
+from _report import Report, old_tree
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit before the issue "Time to first image".
@@ -131,42 +131,32 @@ def main() -> int:
         quick=args.quick,
     )
     results: dict[int, dict[str, dict]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "old"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), args.old],
-            check=True,
-        )
-        try:
-            for n in sorted(set(sizes) | new_only):
-                path = Path(tmp) / f"tornado{n}.npy"
-                make = (
-                    "import sys, numpy as np, lic3d; "
-                    "np.save(sys.argv[1], lic3d.datasets.tornado((int(sys.argv[2]),) * 3).data)"
-                )
-                subprocess.run(
-                    [sys.executable, "-c", make, str(path), str(n)],
-                    env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
-                    check=True,
-                )
-                trees = ["new"] if n in new_only else ["old", "new"]
-                if n % 2:
-                    trees.reverse()
-                row: dict[str, dict] = {}
-                for which in trees:
-                    src = tree / "src" if which == "old" else ROOT / "src"
-                    row[which] = {
-                        **child(src, DATASET_CHILD, n),
-                        **child(src, PREPARE_CHILD, path, args.size, "copy"),
-                    }
-                    print(which, n, row[which], flush=True)
-                row["adopt"] = child(ROOT / "src", PREPARE_CHILD, path, args.size, "adopt")
-                path.unlink()
-                results[n] = row
-        finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=True
+    with tempfile.TemporaryDirectory() as tmp, old_tree(args.old, Path(tmp) / "old") as tree:
+        for n in sorted(set(sizes) | new_only):
+            path = Path(tmp) / f"tornado{n}.npy"
+            make = (
+                "import sys, numpy as np, lic3d; "
+                "np.save(sys.argv[1], lic3d.datasets.tornado((int(sys.argv[2]),) * 3).data)"
             )
+            subprocess.run(
+                [sys.executable, "-c", make, str(path), str(n)],
+                env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+                check=True,
+            )
+            trees = ["new"] if n in new_only else ["old", "new"]
+            if n % 2:
+                trees.reverse()
+            row: dict[str, dict] = {}
+            for which in trees:
+                src = tree / "src" if which == "old" else ROOT / "src"
+                row[which] = {
+                    **child(src, DATASET_CHILD, n),
+                    **child(src, PREPARE_CHILD, path, args.size, "copy"),
+                }
+                print(which, n, row[which], flush=True)
+            row["adopt"] = child(ROOT / "src", PREPARE_CHILD, path, args.size, "adopt")
+            path.unlink()
+            results[n] = row
     report(out, results)
     out.save("preparation.txt")
     return 0

@@ -284,3 +284,22 @@ def test_bricks_conservative_at_an_opacity_step(renderer):
         skipped = renderer.render(field, empty_space="bricks", **opts)
         full = renderer.render(field, empty_space="none", **opts)
         np.testing.assert_array_equal(skipped.pixels, full.pixels)
+
+
+@pytest.mark.parametrize("storage_nodes", [1, 40 * 24, 3 * 40 * 24])
+def test_brick_ranges_in_slabs_of_bricks(renderer, monkeypatch, storage_nodes):
+    """A grid whose first run would exceed a storage block is reduced in slabs of bricks along
+    z (one brick layer per slab, or a few); the ranges are the same as in one piece."""
+    rng = np.random.default_rng(21)
+    field = VectorField(rng.normal(size=(37, 24, 40, 3)) * (rng.random((37, 24, 40, 1)) > 0.5))
+    importance = resolve_importance(field, None)
+    with current(renderer.ctx):
+        whole = brick_ranges(renderer.gpu, field, "rgba16f", importance)
+        monkeypatch.setattr(
+            lic3d.gpu.resources.Resources, "storage_nodes", lambda self, b: storage_nodes
+        )
+        sliced = brick_ranges(renderer.gpu, field, "rgba16f", importance)
+    lo, hi = _cpu_value_ranges(field.decoded("rgba16f")[..., 3])
+    for got in (whole, sliced):
+        np.testing.assert_array_equal(got[0], lo)
+        np.testing.assert_array_equal(got[1], hi)

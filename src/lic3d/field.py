@@ -20,9 +20,9 @@ which encodes the texture itself from the uploaded float32 vectors (``shaders/en
 and :meth:`VectorField.texture_data` (which :mod:`lic3d.reference` reads) give the same bits:
 
 * ``x = clip(u * inv, -1, 1)`` per component, with ``u`` the float32 data and
-  ``inv = float32(1 / vmax)`` (float64 data, and scales whose inverse is not a normal float32,
-  are divided by ``vmax`` in float64 and rounded to float32 first: then ``u = v / vmax`` and
-  ``inv = 1``);
+  ``inv = float32(1 / vmax)`` (float64 data, and speeds ``vmax`` above ``2**125`` or below
+  ``2**-100``, are divided by ``vmax`` in float64 and rounded to float32 first: then
+  ``u = v / vmax`` and ``inv = 1``, so no input that matters is a float32 subnormal);
 * ``s = (x_0 x_0 + x_1 x_1) + x_2 x_2`` and ``m = min(sqrt(s), 1)``, float32.
 
 ``vmax`` itself is ``sqrt(max s)`` over the nodes with ``s = |v|^2`` evaluated the same way on
@@ -43,8 +43,11 @@ when the field is made: it is the largest speed to within float32 rounding (abou
     direction error about ``0.0068 * vmax / |v|`` rad: good where the speed is above ~10% of
     ``vmax``, poor in slow regions. The speed channel is ``rint(255 m)``.
 
-The GPU's texels equal these bits wherever its ``sqrt`` is correctly rounded (llvmpipe is, and
-the tests check it); elsewhere the speed channel may differ in its last rounding in rare texels.
+The GPU's texels equal these bits wherever its ``sqrt`` is correctly rounded and it keeps
+float32 subnormals (llvmpipe does both, and the tests check it). Elsewhere the speed channel may
+differ in its last rounding in rare texels, and a GPU that flushes subnormals to zero stores 0
+for rgba32f components below ``2**-126 vmax`` (and speeds below about ``1e-19 vmax``); the
+half-float and 8-bit formats round those to 0 anyway.
 
 Precision of the *filtering* (the interpolation weights the texture unit uses) adds to this; see
 ``docs/math.md`` section 4.
@@ -94,19 +97,21 @@ def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
 
 
 def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float]:
-    """One pass over ``arr`` (nz, ny, nx, 3), chunk by chunk: copy it into a new array of
-    ``dtype`` when ``copy`` (else work in place), zero the vectors with a NaN or Inf component
+    """Copy ``arr`` (nz, ny, nx, 3) into a new array of ``dtype`` slab by slab when ``copy``
+    (else work in place), then in one chunked pass zero the vectors with a NaN or Inf component
     and find ``vmax``. Returns ``(data, n_bad, vmax)``; see the module docstring for ``vmax``."""
     out = np.empty(arr.shape, dtype) if copy else arr
-    src, dst = arr.reshape(-1, 3), out.reshape(-1, 3)
+    if copy:  # slab by slab: a strided input (from_xyz, flipped views) is never copied whole
+        layers = max(1, CHUNK_NODES // max(1, arr.shape[1] * arr.shape[2]))
+        for k0 in range(0, arr.shape[0], layers):
+            out[k0 : k0 + layers] = arr[k0 : k0 + layers]
+    dst = out.reshape(-1, 3)
     q = np.empty((min(CHUNK_NODES, len(dst)), 3), dtype)
     sq = np.empty(len(q), dtype)
     n_bad, best, in_range = 0, 0.0, True
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         for a, b in _chunks(len(dst)):
             c = dst[a:b]
-            if copy:
-                c[...] = src[a:b]
             m = _squares(c, q[: b - a], sq[: b - a]).max()
             if not np.isfinite(m):  # non-finite components, or |v|^2 beyond the dtype's range
                 bad = ~np.isfinite(c).all(axis=1)
@@ -296,22 +301,27 @@ class VectorField(Identified):
     def encoding_input(self) -> tuple[np.ndarray, float, bool]:
         """What the GPU encodes from: ``(data, inv, prescale)``.
 
-        ``inv`` is ``float32(1 / vmax)``; when ``prescale`` is True (float64 data, or a scale
-        whose inverse is not a normal float32) the vectors must first be divided by ``vmax`` in
+        ``inv`` is ``float32(1 / vmax)``; when ``prescale`` is True (float64 data, or ``vmax``
+        above ``2**125`` or below ``2**-100``) the vectors must first be divided by ``vmax`` in
         float64 and rounded to float32, and ``inv`` is 1. See the module docstring.
         """
         inv = 1.0 / self.velocity_scale
         f32 = np.finfo(np.float32)
-        prescale = self._data.dtype != np.float32 or not (2 * f32.tiny <= inv <= f32.max / 2)
+        # above 2**100 the data that matter (down to 2**-26 vmax) could be float32 subnormals,
+        # which GPUs may flush to zero: such fields are prescaled too
+        normal = 2.0 * float(f32.tiny) <= inv <= 2.0**100
+        prescale = self._data.dtype != np.float32 or not normal
         return self._data, (1.0 if prescale else float(np.float32(inv))), prescale
 
-    def encoding_slab(self, k0: int, k1: int) -> np.ndarray:
-        """The float32 vectors ``u`` of z-layers ``[k0, k1)`` that the encoding multiplies by
-        ``inv`` (:meth:`encoding_input`): a view of the data, or the prescaled copy."""
+    def encoding_slab(self, k0: int, k1: int, rows: slice = slice(None)) -> np.ndarray:
+        """The float32 vectors ``u`` of z-layers ``[k0, k1)`` (and ``rows`` of y) that the
+        encoding multiplies by ``inv`` (:meth:`encoding_input`): a view of the data, or the
+        prescaled copy."""
         data, _, prescale = self.encoding_input()
+        block = data[k0:k1, rows]
         if not prescale:
-            return data[k0:k1]
-        return (data[k0:k1] / self.velocity_scale).astype(np.float32)
+            return block
+        return np.divide(block, self.velocity_scale, dtype=np.float64).astype(np.float32)
 
     def texture_data(self, texture_format: TextureFormat = "rgba16f") -> np.ndarray:
         """The RGBA texel array the GPU stores, shape (nz, ny, nx, 4).

@@ -183,7 +183,8 @@ class Frame:
         the noise template and computes feature importances such as lambda2 the first time),
         ``compile`` (shader variants compiled), ``field`` (uploading and encoding the field
         texture), ``noise``, ``importance`` (uploads), ``brick_ranges`` and ``bricks``
-        (empty-space skipping); the steps a cached render skips are absent) and, when the
+        (empty-space skipping); shaders compiled within a step count under ``compile`` only;
+        the steps a cached render skips are absent) and, when the
         render asked for ``counters=True``, ``ray_samples``, ``lic_evaluations`` and
         ``lic_steps``.
     """

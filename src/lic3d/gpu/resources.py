@@ -159,12 +159,14 @@ class Resources:
     def timed(self, kind: str) -> Iterator[None]:
         """Add the wall time of the block, until the GPU has finished it, to
         ``prepare_ms[kind]``."""
-        start = time.perf_counter()
+        start, compiling = time.perf_counter(), self.programs.compile_ms
         try:
             yield
         finally:
             self.session.ctx.finish()
-            self.prepare_ms[kind] += (time.perf_counter() - start) * 1e3
+            elapsed = (time.perf_counter() - start) * 1e3
+            # shaders compiled meanwhile count under "compile" (ProgramCache.compile_ms) only
+            self.prepare_ms[kind] += elapsed - (self.programs.compile_ms - compiling)
 
     # -- counters -----------------------------------------------------------------------------
     def clear_counters(self) -> None:
@@ -269,34 +271,54 @@ class Resources:
         self.uploads["field"] += made
         return tex
 
+    def storage_nodes(self, bytes_per_node: int) -> int:
+        """How many nodes of ``bytes_per_node`` one shader storage block may hold (with the
+        three nodes of slack encode.comp reads past a slab's end)."""
+        limit = self.session.limit("GL_MAX_SHADER_STORAGE_BLOCK_SIZE", 1 << 24)
+        return max(1, limit // bytes_per_node - 3)
+
     def _encode(self, tex: moderngl.Texture, field: VectorField, fmt: str) -> None:
-        """Fill the field texture: upload the float32 vectors slab by slab, let encode.comp
+        """Fill the field texture: upload the float32 vectors slab by slab (whole layers, or
+        bands of rows of one layer where a layer exceeds a storage block), let encode.comp
         compute each slab's texel bits (those of :meth:`VectorField.texture_data`) into a
-        buffer and copy that buffer into the slab's layers."""
+        buffer and copy that buffer into the slab's box of the texture."""
         nz, ny, nx = field.shape
-        layers = max(1, min(nz, ENCODE_SLAB_NODES // (ny * nx)))
-        slab = layers * ny * nx
+        cap = min(ENCODE_SLAB_NODES, self.storage_nodes(max(12, TEXEL_BYTES[fmt])))
+        layers = max(1, min(nz, cap // (ny * nx)))
+        rows = ny if cap >= ny * nx else max(1, cap // nx)
+        slab = layers * rows * nx
         _, inv, _ = field.encoding_input()
         program = self.programs.get(EncodeVariant(fmt))
-        ctx = self.session.ctx
-        # the last group of four nodes may read (and write) up to three nodes past the slab
-        vectors = ctx.buffer(reserve=12 * (slab + 3))
-        texels = ctx.buffer(reserve=TEXEL_BYTES[fmt] * (slab + 3))
+        hint = "use a smaller field or close other Renderers"
+        buffers = []
         try:
+            for nbytes in (12, TEXEL_BYTES[fmt]):  # the last group of four nodes may run past
+                size = nbytes * (slab + 3)
+                buffers.append(
+                    self.session.allocate(
+                        lambda size=size: self.session.ctx.buffer(reserve=size),
+                        "the field encoding's slab buffer needs {bytes} of GPU memory",
+                        size,
+                        hint,
+                    )
+                )
+            vectors, texels = buffers
             vectors.bind_to_storage_buffer(1)
             texels.bind_to_storage_buffer(2)
             program.set("u_inverse_scale", inv)
             for k0 in range(0, nz, layers):
                 k1 = min(k0 + layers, nz)
-                data = np.ascontiguousarray(field.encoding_slab(k0, k1))
-                vectors.write(memoryview(data).cast("B"))
-                quads = -(-data.shape[0] * ny * nx // 4)
-                program.set("u_quads", quads)
-                program.run((quads, 1, 1))
-                tex.write(texels, viewport=(0, 0, k0, nx, ny, k1 - k0))
+                for y0 in range(0, ny, rows):
+                    y1 = min(y0 + rows, ny)
+                    data = np.ascontiguousarray(field.encoding_slab(k0, k1, slice(y0, y1)))
+                    vectors.write(memoryview(data).cast("B"))
+                    quads = -(-data.size // 12)
+                    program.set("u_quads", quads)
+                    program.run((quads, 1, 1))
+                    tex.write(texels, viewport=(0, y0, k0, nx, y1 - y0, k1 - k0))
         finally:
-            vectors.release()
-            texels.release()
+            for buffer in buffers:
+                buffer.release()
 
     def noise(self, lic: LicOptions) -> moderngl.Texture:
         """The noise texture: one channel, or (grad N, N) when the scene needs gradients

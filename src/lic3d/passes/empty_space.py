@@ -50,32 +50,37 @@ def _values(resources, field: VectorField, texture_format: str, importance: Impo
     return resources.field(field, texture_format), texture_format
 
 
-def brick_ranges(
-    gpu: Gpu, field: VectorField, texture_format: str, importance: Importance
-) -> tuple[np.ndarray, np.ndarray]:
-    """Range ``(lo, hi)`` of the stored importance (the value the shader reads: ``|v| / vmax``
-    from the field texture's alpha, or the importance volume) over each brick and its apron,
-    float64, each of shape :func:`brick_shape`."""
-    ctx = gpu.session.ctx
-    texture, source = _values(gpu.resources, field, texture_format, importance)
-    nz, ny, nx = field.shape
-    nbz, nby, nbx = brick_shape(field)
+def _slab_ranges(gpu: Gpu, texture, source: str, nodes, z0: int, bricks_z: int, shift: int):
+    """The brick ranges of ``bricks_z`` layers of bricks from ``nodes`` (x, y, z) layers of the
+    texture starting at ``z0`` (``shift``: 1 when ``z0`` is the apron node below the first
+    brick), as float32 (bricks_z, nby, nbx, 2)."""
+    session = gpu.session
+    nx, ny, nzs = nodes
+    nbx, nby = -(-(nx - 1) // BRICK_CELLS), -(-(ny - 1) // BRICK_CELLS)
     # (x, y, z) sizes: the nodes, then the outputs of the runs over x, y and z
-    sizes = [(nx, ny, nz), (nbx, ny, nz), (nbx, nby, nz), (nbx, nby, nbz)]
+    sizes = [(nx, ny, nzs), (nbx, ny, nzs), (nbx, nby, nzs), (nbx, nby, bricks_z)]
     buffers: list[moderngl.Buffer] = []
     try:
         for axis in range(3):
             program = gpu.programs.get(BrickRangeVariant(source if axis == 0 else None))
-            out = ctx.buffer(reserve=8 * int(np.prod(sizes[axis + 1])))
+            nbytes = 8 * int(np.prod(sizes[axis + 1]))
+            out = session.allocate(
+                lambda nbytes=nbytes: session.ctx.buffer(reserve=nbytes),
+                "the brick ranges need a buffer of {bytes} of GPU memory",
+                nbytes,
+                "use empty_space='layers' or a smaller field",
+            )
             buffers.append(out)
             out.bind_to_storage_buffer(3)
             if axis == 0:
                 fmt = BRICK_SOURCE_FORMATS[source]
                 texture.bind_to_image(1, read=True, write=False, format=fmt)
                 program.set("u_values", 1)  # image unit 1 (its layout binding)
+                program.set("u_source_z", z0)
             else:
                 buffers[-2].bind_to_storage_buffer(4)
             program.set("u_axis", axis)
+            program.set("u_shift", shift if axis == 2 else 0)
             program.set("u_in_size", sizes[axis])
             program.set("u_out_size", sizes[axis + 1])
             program.run(sizes[axis + 1])
@@ -83,7 +88,33 @@ def brick_ranges(
     finally:
         for buffer in buffers:
             buffer.release()
-    ranges = ranges.reshape(nbz, nby, nbx, 2).astype(np.float64)
+    return ranges.reshape(bricks_z, nby, nbx, 2)
+
+
+def brick_ranges(
+    gpu: Gpu, field: VectorField, texture_format: str, importance: Importance
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range ``(lo, hi)`` of the stored importance (the value the shader reads: ``|v| / vmax``
+    from the field texture's alpha, or the importance volume) over each brick and its apron,
+    float64, each of shape :func:`brick_shape`."""
+    resources = gpu.resources
+    texture, source = _values(resources, field, texture_format, importance)
+    nz, ny, nx = field.shape
+    nbz, _, nbx = brick_shape(field)
+    # slabs of bricks along z, so that the x run's output fits one storage block
+    per_slab = max(1, (resources.storage_nodes(8) // (nbx * ny) - 3) // BRICK_CELLS)
+    slabs = []
+    for bz0 in range(0, nbz, per_slab):
+        bz1 = min(bz0 + per_slab, nbz)
+        z0 = max(BRICK_CELLS * bz0 - 1, 0)  # the slab's nodes, with the apron
+        z1 = min(BRICK_CELLS * bz1 + 1, nz - 1)
+        slabs.append(
+            _slab_ranges(
+                gpu, texture, source, (nx, ny, z1 - z0 + 1), z0, bz1 - bz0, BRICK_CELLS * bz0 - z0
+            )
+        )
+    ranges = np.concatenate(slabs)
+    ranges = ranges.astype(np.float64)
     if source == "rgba8":  # bytes: the stored value is the byte over 255
         ranges /= 255.0
     return ranges[..., 0], ranges[..., 1]

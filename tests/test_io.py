@@ -821,6 +821,16 @@ def test_os_errors_are_oserrors_naming_the_file(tmp_path, suffix, monkeypatch):
     assert (caught.value.errno, caught.value.filename) == (errno.EACCES, str(path))
 
 
+def _refusal_peak(path, pattern: str) -> int:
+    """Peak traced bytes while ``load(path)`` raises the ValueError ``pattern``."""
+
+    def call():
+        with pytest.raises(ValueError, match=pattern):
+            load(path)
+
+    return _peak_bytes(call)
+
+
 def _peak_bytes(call) -> int:
     """Peak memory traced while ``call()`` runs."""
     tracemalloc.start()
@@ -870,15 +880,14 @@ def test_vti_compressed_array_is_not_allocated_before_its_blocks_inflate(tmp_pat
     )
     assert path.stat().st_size < 600
 
-    def call():
-        with pytest.raises(
-            ValueError,
-            match=r"t\.vti: DataArray 'v': compressed block 0 holds 16 bytes; its header says "
+    assert (
+        _refusal_peak(
+            path,
+            r"t\.vti: DataArray 'v': compressed block 0 holds 16 bytes; its header says "
             r"1099511627776$",
-        ):
-            load(path)
-
-    assert _peak_bytes(call) < 1 << 20
+        )
+        < 1 << 20
+    )
 
 
 @pytest.mark.parametrize(
@@ -982,15 +991,14 @@ def test_vti_ascii_too_many_values_counted_without_a_token_list(tmp_path):
         f'<DataArray type="Float32" Name="v" NumberOfComponents="3">{values}</DataArray>',
     )
 
-    def call():
-        with pytest.raises(
-            ValueError,
-            match=rf"t\.vti: DataArray 'v': expected 24 values, got "
+    assert (
+        _refusal_peak(
+            path,
+            rf"t\.vti: DataArray 'v': expected 24 values, got "
             rf"{24 + extra}$",
-        ):
-            load(path)
-
-    assert _peak_bytes(call) < 6 * path.stat().st_size
+        )
+        < 6 * path.stat().st_size
+    )
 
 
 def test_messages_show_at_most_a_line_of_the_file(tmp_path):
@@ -1076,15 +1084,14 @@ def test_npz_geometry_member_is_checked_before_it_is_read(tmp_path, key):
         archive.writestr(f"{key}.npy", npy_bytes((BOMB // 4,), data=bytes(BOMB)))
     assert path.stat().st_size < BOMB // 500
 
-    def call():
-        with pytest.raises(
-            ValueError,
-            match=rf"g\.npz: key '{key}' must hold 3 numbers \(x, y, z\) or one for every axis; "
+    assert (
+        _refusal_peak(
+            path,
+            rf"g\.npz: key '{key}' must hold 3 numbers \(x, y, z\) or one for every axis; "
             rf"its header gives shape \({BOMB // 4},\) and dtype float32$",
-        ):
-            load(path)
-
-    assert _peak_bytes(call) < 1 << 20
+        )
+        < 1 << 20
+    )
 
 
 def test_npz_other_zip_methods_and_non_zip_files(tmp_path):

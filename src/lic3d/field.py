@@ -87,6 +87,11 @@ def _chunks(n: int):
         yield a, min(a + CHUNK_NODES, n)
 
 
+def _chunk_layers(shape) -> int:
+    """z-layers of a (nz, ny, nx, ...) array per chunk of about ``CHUNK_NODES`` nodes."""
+    return max(1, CHUNK_NODES // max(1, shape[1] * shape[2]))
+
+
 def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``(x^2 + y^2) + z^2`` of the vectors ``c`` (n, 3) in their dtype, into ``out`` (n,)
     (``q`` (n, 3) is scratch)."""
@@ -102,7 +107,7 @@ def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float
     and find ``vmax``. Returns ``(data, n_bad, vmax)``; see the module docstring for ``vmax``."""
     out = np.empty(arr.shape, dtype) if copy else arr
     if copy:  # slab by slab: a strided input (from_xyz, flipped views) is never copied whole
-        layers = max(1, CHUNK_NODES // max(1, arr.shape[1] * arr.shape[2]))
+        layers = _chunk_layers(arr.shape)
         for k0 in range(0, arr.shape[0], layers):
             out[k0 : k0 + layers] = arr[k0 : k0 + layers]
     dst = out.reshape(-1, 3)
@@ -298,8 +303,8 @@ class VectorField(Identified):
         return vmax if vmax > 0 else 1.0
 
     # -- texture encoding ---------------------------------------------------------------------
-    def encoding_input(self) -> tuple[np.ndarray, float, bool]:
-        """What the GPU encodes from: ``(data, inv, prescale)``.
+    def encoding_input(self) -> tuple[float, bool]:
+        """How the data are encoded: ``(inv, prescale)``.
 
         ``inv`` is ``float32(1 / vmax)``; when ``prescale`` is True (float64 data, or ``vmax``
         above ``2**125`` or below ``2**-100``) the vectors must first be divided by ``vmax`` in
@@ -311,14 +316,14 @@ class VectorField(Identified):
         # which GPUs may flush to zero: such fields are prescaled too
         normal = 2.0 * float(f32.tiny) <= inv <= 2.0**100
         prescale = self._data.dtype != np.float32 or not normal
-        return self._data, (1.0 if prescale else float(np.float32(inv))), prescale
+        return (1.0 if prescale else float(np.float32(inv))), prescale
 
     def encoding_slab(self, k0: int, k1: int, rows: slice = slice(None)) -> np.ndarray:
         """The float32 vectors ``u`` of z-layers ``[k0, k1)`` (and ``rows`` of y) that the
         encoding multiplies by ``inv`` (:meth:`encoding_input`): a view of the data, or the
         prescaled copy."""
-        data, _, prescale = self.encoding_input()
-        block = data[k0:k1, rows]
+        _, prescale = self.encoding_input()
+        block = self._data[k0:k1, rows]
         if not prescale:
             return block
         return np.divide(block, self.velocity_scale, dtype=np.float64).astype(np.float32)
@@ -331,12 +336,11 @@ class VectorField(Identified):
         GPU, so this is for :mod:`lic3d.reference` and tests.
         """
         _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
-        _, inv, _ = self.encoding_input()
-        inv32 = np.float32(inv)
+        inv32 = np.float32(self.encoding_input()[0])
         out_dtype = {"rgba8": np.uint8, "rgba16f": np.float16, "rgba32f": np.float32}
         out = np.empty((*self.shape, 4), dtype=out_dtype[texture_format])
         nz = self.shape[0]
-        layers = max(1, CHUNK_NODES // (self.shape[1] * self.shape[2]))
+        layers = _chunk_layers(self.shape)
         for k0 in range(0, nz, layers):
             k1 = min(k0 + layers, nz)
             x = np.clip(self.encoding_slab(k0, k1) * inv32, -1.0, 1.0).reshape(-1, 3)

@@ -287,7 +287,7 @@ class Resources:
         layers = max(1, min(nz, cap // (ny * nx)))
         rows = ny if cap >= ny * nx else max(1, cap // nx)
         slab = layers * rows * nx
-        _, inv, _ = field.encoding_input()
+        inv, _ = field.encoding_input()
         program = self.programs.get(EncodeVariant(fmt))
         hint = "use a smaller field or close other Renderers"
         buffers = []

@@ -38,9 +38,14 @@ from ..transfer import TransferFunction, sample_lut
 from . import bind
 
 
-def brick_shape(field: VectorField, cells: int = BRICK_CELLS) -> tuple[int, int, int]:
-    """Bricks per axis ``(nbz, nby, nbx)``: ``ceil((n - 1) / cells)``."""
-    return tuple(-(-(n - 1) // cells) for n in field.shape)  # type: ignore[return-value]
+def _bricks(nodes: int) -> int:
+    """Bricks along an axis of ``nodes`` nodes: ``ceil((nodes - 1) / BRICK_CELLS)``."""
+    return -(-(nodes - 1) // BRICK_CELLS)
+
+
+def brick_shape(field: VectorField) -> tuple[int, int, int]:
+    """Bricks per axis ``(nbz, nby, nbx)``: ``ceil((n - 1) / BRICK_CELLS)``."""
+    return tuple(_bricks(n) for n in field.shape)  # type: ignore[return-value]
 
 
 def _values(resources, field: VectorField, texture_format: str, importance: Importance):
@@ -56,7 +61,7 @@ def _slab_ranges(gpu: Gpu, texture, source: str, nodes, z0: int, bricks_z: int, 
     brick), as float32 (bricks_z, nby, nbx, 2)."""
     session = gpu.session
     nx, ny, nzs = nodes
-    nbx, nby = -(-(nx - 1) // BRICK_CELLS), -(-(ny - 1) // BRICK_CELLS)
+    nbx, nby = _bricks(nx), _bricks(ny)
     # (x, y, z) sizes: the nodes, then the outputs of the runs over x, y and z
     sizes = [(nx, ny, nzs), (nbx, ny, nzs), (nbx, nby, nzs), (nbx, nby, bricks_z)]
     buffers: list[moderngl.Buffer] = []

@@ -14,7 +14,7 @@ layout(std430, binding = 3) writeonly buffer Ranges { vec2 u_ranges[]; };
 uniform ivec3 u_out_size;  // outputs (x, y, z) of this run: bricks along the reduced axes
 uniform int u_axis;        // the axis this run reduces: 0, 1 or 2
 uniform ivec3 u_in_size;   // inputs (x, y, z): the grid nodes, or the previous run's outputs
-uniform int u_shift;       // the input index of the reduced axis' node 0 of brick 0, plus 1
+uniform int u_shift;       // added to the windows: 1 where the input starts one node below brick 0
 
 uniform int u_source_z;    // x run: the texture layer of the slab's first input layer
 #define AT(p) imageLoad(u_values, p + ivec3(0, 0, u_source_z))

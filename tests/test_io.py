@@ -1319,24 +1319,34 @@ def test_mutated_files_raise_value_errors_only(tmp_path):
     rng = np.random.default_rng(7)
     for i in range(1500):
         suffix, raw = seeds[i % len(seeds)]
-        raw = bytearray(raw)
-        for _ in range(int(rng.integers(1, 4))):
-            pos = int(rng.integers(len(raw)))
-            op = rng.integers(3)
-            if op == 0:
-                raw[pos] = int(rng.integers(256))
-            elif op == 1:
-                raw[pos:pos] = inserts[rng.integers(len(inserts))]
-            else:
-                del raw[pos : pos + int(rng.integers(1, 16))]
         path = tmp_path / f"m{suffix}"
-        path.write_bytes(bytes(raw))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # NonFiniteWarning, numpy's Python 2 header warning
-            try:
-                load(path)
-            except ValueError:
-                pass
+        path.write_bytes(_mutated(raw, rng, inserts))
+        _load_or_value_error(path)
+
+
+def _mutated(raw: bytes, rng, inserts) -> bytes:
+    """``raw`` with 1 to 3 random byte changes, insertions (of ``inserts``) or deletions."""
+    raw = bytearray(raw)
+    for _ in range(int(rng.integers(1, 4))):
+        pos = int(rng.integers(len(raw)))
+        op = rng.integers(3)
+        if op == 0:
+            raw[pos] = int(rng.integers(256))
+        elif op == 1:
+            raw[pos:pos] = inserts[rng.integers(len(inserts))]
+        else:
+            del raw[pos : pos + int(rng.integers(1, 16))]
+    return bytes(raw)
+
+
+def _load_or_value_error(path) -> None:
+    """``load(path)``: it may refuse the file with a ValueError, nothing else."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # NonFiniteWarning, numpy's Python 2 header warning
+        try:
+            load(path)
+        except ValueError:
+            pass
 
 
 # -- reading straight into the array: VTK's layout, small pieces, no copies -----------------------
@@ -1591,23 +1601,9 @@ def test_mutated_vti_files_read_in_small_pieces_raise_value_errors_only(
              for e in VTK_ENCODINGS]  # fmt: skip
     rng = np.random.default_rng(11)
     for i in range(500):
-        raw = bytearray(seeds[i % len(seeds)])
-        for _ in range(int(rng.integers(1, 4))):
-            pos = int(rng.integers(len(raw)))
-            op = rng.integers(3)
-            if op == 0:
-                raw[pos] = int(rng.integers(256))
-            elif op == 1:
-                raw[pos:pos] = [b"=", b"<", b"\n", b"A", b"9" * 12, b"_"][rng.integers(6)]
-            else:
-                del raw[pos : pos + int(rng.integers(1, 16))]
-        (tmp_path / "m.vti").write_bytes(bytes(raw))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                load(tmp_path / "m.vti")
-            except ValueError:
-                pass
+        inserts = [b"=", b"<", b"\n", b"A", b"9" * 12, b"_"]
+        (tmp_path / "m.vti").write_bytes(_mutated(seeds[i % len(seeds)], rng, inserts))
+        _load_or_value_error(tmp_path / "m.vti")
 
 
 # -- CLI -------------------------------------------------------------------------------------------

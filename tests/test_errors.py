@@ -94,7 +94,7 @@ CASES = {
     ),
     "band empty": (
         lambda: noise.dense(8, band=(0.01, 0.02)),
-        r"band \(0.01, 0.02\) holds no frequency of a 8\^3 grid",
+        r"band \(0.01, 0.02\) holds no frequency of a 8x8x8 grid",
     ),
     "noise size": (lambda: noise.dense(2), r"size must be an integer in \[4, 512\]; got 2"),
     "noise size type": (lambda: noise.dense(8.5), r"size must be an integer; got 8.5"),
@@ -107,8 +107,8 @@ CASES = {
         r"rng must be an int seed, a numpy Generator or None; got 'seed'",
     ),
     "template shape": (
-        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 2))),
-        r"noise data must have shape \(n, n, n\) with n >= 2; got \(4, 4, 2\)",
+        lambda: lic3d.NoiseTemplate(np.zeros((4, 4, 1))),
+        r"noise data must have shape \(nz, ny, nx\) with every edge >= 2; got \(4, 4, 1\)",
     ),
     "template dtype": (
         lambda: lic3d.NoiseTemplate(np.zeros((2, 2, 2), bool)),
@@ -251,8 +251,12 @@ CASES = {
     # shared LIC / render options (validated before the GPU sees them)
     "field type": (lambda: resolve_lic(Z), r"field must be a lic3d.VectorField; got ndarray"),
     "noise type": (
+        lambda: resolve_lic(FIELD, noise=3),
+        r"noise must be 'dense', 'sparse' or a lic3d.noise.NoiseTemplate .*; got int",
+    ),
+    "noise name": (
         lambda: resolve_lic(FIELD, noise="white"),
-        r"noise must be a lic3d.noise.NoiseTemplate .*; got str",
+        r"noise must be one of 'dense', 'sparse'; got 'white'",
     ),
     "noise_scale": (lambda: resolve_lic(FIELD, noise_scale=0), r"noise_scale must be > 0; got 0"),
     "lic_steps": (

@@ -108,7 +108,7 @@ def test_noise_template_is_immutable():
         tpl.params.update(size=16)
     with pytest.raises(TypeError, match="read-only"):
         del tpl.params["band"]
-    assert tpl.params == {"size": 8, "band": (0.15, 0.3)}
+    assert tpl.params == {"size": (8, 8, 8), "band": (0.15, 0.3)}
     for name in ("data", "kind", "band", "seed", "params"):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(tpl, name, None)

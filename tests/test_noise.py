@@ -78,8 +78,9 @@ def test_dense_size_errors(size):
 
 
 def test_template_validation():
-    with pytest.raises(ValueError, match=r"\(n, n, n\)"):
-        lic3d.NoiseTemplate(np.zeros((4, 4, 5)))
+    with pytest.raises(ValueError, match=r"\(nz, ny, nx\) with every edge >= 2"):
+        lic3d.NoiseTemplate(np.zeros((4, 4, 1)))
+    assert lic3d.NoiseTemplate(np.zeros((4, 3, 5))).size == (5, 3, 4)  # (nx, ny, nz)
     with pytest.raises(ValueError, match="finite"):
         lic3d.NoiseTemplate(np.full((4, 4, 4), np.nan))
 
@@ -89,13 +90,15 @@ def test_lic_std_predicts_uniform_flow_lic():
     field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0))
     tpl = noise.dense(32, rng=2)
     rng = np.random.default_rng(0)
-    pts = np.column_stack([np.full(4000, 0.5), rng.random(4000), rng.random(4000)])
+    # every streamline stays inside [0, 1] (at most 10 steps of 1/64 either way)
+    pts = np.column_stack([0.2 + 0.6 * rng.random(8000), rng.random(8000), rng.random(8000)])
     for steps, h in [(0, 1.0), (10, 1.0), (20, 0.5)]:
         opts = dict(noise=tpl, noise_scale=1 / 64, lic_steps=steps, lic_step=h / 64)
         rho = lic3d.reference.probe(field, pts, **opts)
         w = lic3d.kernels.weights("gaussian", steps)
         predicted = noise.lic_std(tpl, w, h)
-        assert np.std(rho) == pytest.approx(predicted, rel=0.05)
+        # measured: within 2% for seeds 0..7 (points at one x gave up to 11%: fewer samples)
+        assert np.std(rho) == pytest.approx(predicted, rel=0.03)
 
 
 # -- sparse noise -----------------------------------------------------------------------------
@@ -115,7 +118,11 @@ def test_sparse_blob_count_is_the_point_count(points):
     """Halton points are well separated (these sets: at least 4.9 voxels apart, about 5
     sigma), so every point is one blob with its own maximum."""
     tpl = noise.sparse(32, points=points, sigma=1.0, rng=2)
-    assert tpl.kind == "sparse" and tpl.params == {"size": 32, "points": points, "sigma": 1.0}
+    assert tpl.kind == "sparse" and tpl.params == {
+        "size": (32,) * 3,
+        "points": points,
+        "sigma": 1.0,
+    }
     assert abs(float(tpl.data.mean())) < 1e-5
     assert float(tpl.data.std()) == pytest.approx(1.0, abs=1e-5)
     assert len(local_maxima(tpl.data, float(tpl.data.mean()))) == points
@@ -262,14 +269,14 @@ def test_gradient_quantisation_uses_one_global_scale():
 # -- caching ---------------------------------------------------------------------------------
 def test_disk_cache_round_trip(tmp_path, monkeypatch):
     a = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
-    files = list(tmp_path.glob("lic3d-noise-sparse-16-*.npy"))
+    files = list(tmp_path.glob("lic3d-noise-sparse-16x16x16-*.npy"))
     assert len(files) == 1
     noise._MEMORY.clear()  # a new process: only the disk cache remains
 
     def fail(*args, **kwargs):
         raise AssertionError("the FFT ran although the template was on disk")
 
-    monkeypatch.setattr(noise.np.fft, "irfftn", fail)
+    monkeypatch.setattr(noise, "_irfftn", fail)
     b = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
     np.testing.assert_array_equal(a.data, b.data)
     assert b.seed == 11 and b.params == a.params

@@ -45,13 +45,12 @@ TOLERANCE = {"rgba32f": 1e-3, "rgba16f": 1e-3, "rgba8": 2e-2}
 ORACLE = dict(noise=noise.dense(32, rng=4), noise_scale=1 / 40, lic_steps=12, lic_step=0.01)
 
 
-def oracle(points, kernel):
+def oracle(points, kernel, template=ORACLE["noise"]):
     """sum_j w_j N(r + j h d) for the straight streamlines of the oblique uniform flow."""
     n, h = ORACLE["lic_steps"], ORACLE["lic_step"]
     w = lic3d.kernels.weights(kernel, n)
     return sum(
-        w[j + n]
-        * trilinear_periodic(ORACLE["noise"], ORACLE["noise_scale"], points + j * h * DIRECTION)
+        w[j + n] * trilinear_periodic(template, ORACLE["noise_scale"], points + j * h * DIRECTION)
         for j in range(-n, n + 1)
     )
 
@@ -169,7 +168,9 @@ def test_probe_input_errors(renderer, tornado_small):
         renderer.probe(tornado_small, np.zeros((1, 3)), lic_step=0)
     with pytest.raises(ValueError, match="noise_scale must be finite"):
         renderer.probe(tornado_small, np.zeros((1, 3)), noise_scale=np.inf)
-    with pytest.raises(ValueError, match=r"noise must be a lic3d\.noise\.NoiseTemplate"):
+    with pytest.raises(
+        ValueError, match=r"noise must be .dense., .sparse. or a lic3d\.noise\.NoiseTemplate"
+    ):
         renderer.probe(tornado_small, np.zeros((1, 3)), noise=np.zeros((4, 4, 4)))
     with pytest.raises(ValueError, match=r"field must be a lic3d\.VectorField"):
         renderer.probe(np.zeros((4, 4, 4, 3)), np.zeros((1, 3)))
@@ -192,6 +193,22 @@ def test_exact_interpolation_wraps_the_noise(renderer, oblique):
     field, points = oblique
     rho = renderer.probe(field, points, interpolation="exact", texture_format="rgba32f", **ORACLE)
     assert np.abs(rho - oracle(points, "gaussian")).max() < 1e-4
+
+
+@pytest.mark.parametrize("interpolation", ["hardware", "exact"])
+def test_box_shaped_template_oracle(renderer, oblique, interpolation):
+    """A template of different edges per axis (24 x 16 x 40 voxels: tiles 0.6, 0.4 and 1.0)
+    tiles each axis with its own period, on the GPU and in the reference; the points span
+    more than a tile along y, so a period taken from the wrong axis would show."""
+    field, points = oblique
+    template = noise.dense((24, 16, 40), rng=4)
+    opts = {**ORACLE, "noise": template, "texture_format": "rgba32f"}
+    expected = oracle(points, "gaussian", template)
+    rho = renderer.probe(field, points, interpolation=interpolation, **opts)
+    assert np.abs(rho - expected).max() < {"hardware": 1e-3, "exact": 1e-4}[interpolation]
+    np.testing.assert_allclose(lic3d.reference.probe(field, points, **opts), expected, atol=1e-6)
+    swapped = lic3d.NoiseTemplate(template.data.transpose(2, 1, 0))  # x and z exchanged
+    assert np.abs(oracle(points, "gaussian", swapped) - expected).max() > 0.5
 
 
 def test_kernel_in_a_texture_equals_the_uniform_block(monkeypatch, tornado_small):

@@ -2,9 +2,10 @@
 
 A field with spacing ``s`` and origin ``o`` (and a camera scaled alike, or the default camera)
 must give the same image for every ``s`` from 1e-30 to 1e30 (astrophysics in cm, microfluidics
-in m) and origin offsets up to 1e6 box sizes. The noise tiles world space, so origin offsets are
-whole noise tiles here (other offsets shift the noise pattern, by design). Lengths that float32
-box-local coordinates cannot resolve are refused with the limit in the message.
+in m) and origin offsets up to 1e6 box sizes. The noise tiles world space (its default tile
+covers the box), so origin offsets are whole noise tiles here (other offsets shift the noise
+pattern, by design). Lengths that float32 box-local coordinates cannot resolve are refused with
+the limit in the message.
 """
 
 from __future__ import annotations
@@ -28,14 +29,15 @@ SEMI = TransferFunction(opacity=[0.0, 0.6], density_opacity=[0.2, 1.0])
 
 
 def field_at(scale: float, tiles: float = 0.0, noise_scale: float | None = None) -> VectorField:
-    """The base field with lengths times ``scale``, moved by ``tiles`` noise tiles (of the
-    default noise, or of 64^3 voxels of ``noise_scale`` times ``scale``)."""
+    """The base field with lengths times ``scale``, moved by ``tiles`` periods of its default
+    noise template (the one that covers the box, :func:`lic3d.noise.for_domain`) with the
+    default noise scale or ``noise_scale`` times ``scale``: ``tiles`` along x, ``-2 tiles``
+    along y."""
     spacing = SPACING * scale
-    if noise_scale is None:
-        tile = 64 * float(np.max((np.array(DATA.shape[2::-1]) - 1) * spacing)) / 256
-    else:
-        tile = 64 * noise_scale * scale
-    return VectorField(DATA, spacing=spacing, origin=(tiles * tile, -2 * tiles * tile, 0.0))
+    extent = (np.array(DATA.shape[2::-1]) - 1) * spacing
+    voxel = float(np.max(extent)) / 256 if noise_scale is None else noise_scale * scale
+    tile = np.array(lic3d.noise.domain_size(extent, voxel)) * voxel
+    return VectorField(DATA, spacing=spacing, origin=(tiles * tile[0], -2 * tiles * tile[1], 0.0))
 
 
 def scaled_camera(field: VectorField, scale: float, **kwargs) -> Camera:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import moderngl
 
-from . import _validate, datasets, io, noise, transfer
+from . import _validate, datasets, io, transfer
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
@@ -315,11 +315,11 @@ def _load_field(args) -> VectorField:
     return io.load(path, array=args.array, spacing=args.spacing, origin=args.origin)
 
 
-def _check_lengths(args, field: VectorField, camera: Camera, template) -> None:
+def _check_lengths(args, field: VectorField, camera: Camera) -> None:
     """Check the LIC and ray lengths against the loaded field, before the feature volume, the
     GL context and the render (the library's checks, with the options' names)."""
     try:
-        resolve_render(field, camera=camera, ray_step=args.ray_step, noise=template, **_lic(args))
+        resolve_render(field, camera=camera, ray_step=args.ray_step, noise=args.noise, **_lic(args))
     except ValueError as exc:
         raise ValueError(_as_options(str(exc))) from None
 
@@ -365,8 +365,7 @@ def _render(args) -> int:
     _check_output(args.out, args.background)
     field = _load_field(args)
     camera = _camera(args, field)
-    template = noise.dense() if args.noise == "dense" else noise.sparse()
-    _check_lengths(args, field, camera, template)
+    _check_lengths(args, field, camera)
     options = _lic(args)
     if args.ray_step is not None:
         options["ray_step"] = args.ray_step
@@ -391,7 +390,7 @@ def _render(args) -> int:
                 texture_format=args.texture_format,
                 colormap=args.colormap,
                 background=background,
-                noise=template,
+                noise=args.noise,
                 importance=args.importance,
                 lighting=args.lighting,
                 progress=progress if show else None,

@@ -49,8 +49,8 @@ class LocalLic:
         The domain box ``[0, extent]`` and the node spacing, local units.
     lic_step, noise_scale : float
         LIC step h and noise voxel, local units.
-    noise_inv_tile : float
-        Local length -> noise tiles (``1 / (noise_scale * template size)``).
+    noise_inv_tile : ndarray (3,)
+        Local length -> noise tiles along x, y, z (``1 / (noise_scale * template edges)``).
     noise_phase : ndarray (3,)
         ``origin / tile`` modulo 1: where the world-fixed noise tiling starts at the local
         origin, in tiles.
@@ -68,7 +68,7 @@ class LocalLic:
     spacing: np.ndarray
     lic_step: float
     noise_scale: float
-    noise_inv_tile: float
+    noise_inv_tile: np.ndarray
     noise_phase: np.ndarray
     noise_scales: tuple[float, float]
     gradient_decode: float
@@ -77,7 +77,7 @@ class LocalLic:
     @classmethod
     def of(cls, field: VectorField, lic: LicOptions) -> LocalLic:
         unit = field.length_unit
-        tile = lic.noise_scale * lic.noise.size
+        tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)  # world, (x, y, z)
         s_n, s_g = lic.noise.scales(gradient=lic.gradient)
         decode = s_g * unit / lic.noise_scale
         return cls(

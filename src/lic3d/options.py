@@ -128,7 +128,7 @@ class LicOptions:
 def resolve_lic(
     field: VectorField,
     *,
-    noise: NoiseTemplate | None = None,
+    noise: NoiseTemplate | str = "dense",
     noise_scale: float | None = None,
     lic_steps: int = DEFAULT_LIC_STEPS,
     lic_step: float | None = None,
@@ -143,8 +143,12 @@ def resolve_lic(
     Parameters
     ----------
     field : VectorField
-    noise : NoiseTemplate, optional
-        Default ``lic3d.noise.dense()`` (64^3, band (1/8, 1/4) cycles per voxel, seed 0).
+    noise : {"dense", "sparse"} or NoiseTemplate, default "dense"
+        A name gives the template that covers the field's box
+        (:func:`lic3d.noise.for_domain`: band-pass noise with the band (1/8, 1/4) cycles per
+        voxel, or Halton blobs; seed 0): no pattern repeats inside the box. A template is used
+        as given and tiles space with its period (a 64^3 template repeats 4 times along a box
+        of the default ``noise_scale``).
     noise_scale : float, optional
         World length of one noise voxel; default :func:`default_noise_scale`.
     lic_steps : int, default 30
@@ -171,13 +175,13 @@ def resolve_lic(
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
-    if noise is None:
-        noise = noise_module.dense()
-    elif not isinstance(noise, NoiseTemplate):
+    if not isinstance(noise, (str, NoiseTemplate)):
         raise ValueError(
-            f"noise must be a lic3d.noise.NoiseTemplate (e.g. lic3d.noise.dense()); "
-            f"got {type(noise).__name__}"
+            f"noise must be 'dense', 'sparse' or a lic3d.noise.NoiseTemplate (e.g. "
+            f"lic3d.noise.dense()); got {type(noise).__name__}"
         )
+    if isinstance(noise, str):
+        _validate.choice("noise", noise, noise_module.NOISE_KINDS)
     scale = default_noise_scale(field) if noise_scale is None else noise_scale
     scale = field_length("noise_scale", scale, field)
     n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
@@ -187,6 +191,8 @@ def resolve_lic(
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
     _validate.choice("interpolation", interpolation, INTERPOLATIONS)
     _validate.choice("noise_format", noise_format, NOISE_FORMATS)
+    if isinstance(noise, str):  # made last: every other option is valid
+        noise = noise_module.for_domain(field.extent, scale, noise)
     return LicOptions(
         noise, scale, n, h, kernel, integrator, texture_format, interpolation, noise_format
     )

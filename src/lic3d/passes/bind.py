@@ -41,8 +41,8 @@ def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local:
         program.block("Kernel", kernel)
     g = local.gradient_decode
     program.set("u_noise_decode", (g, g, g, local.noise_scales[0]))
-    program.set("u_noise_size", float(lic.noise.size))
-    program.set("u_noise_inv_tile", local.noise_inv_tile)
+    program.set("u_noise_size", tuple(float(n) for n in lic.noise.size))
+    program.set("u_noise_inv_tile", tuple(local.noise_inv_tile))
     program.set("u_noise_offset", tuple(local.noise_phase))
     program.set("u_lic_steps", lic.lic_steps)
     program.set("u_lic_step", local.lic_step)

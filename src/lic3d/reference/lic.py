@@ -37,11 +37,18 @@ class Scene:
         self.spacing = local.spacing
         self.extent = local.extent
         self.opts = lic
-        noise = lic.noise.decoded(lic.noise_format, gradient=lic.gradient)
+        # the texels themselves (half floats widened exactly, which ndimage needs), one
+        # contiguous volume per channel, decoded after the blend (the decoding is affine): no
+        # float64 copy of a 256^3 template
+        texels, _ = lic.noise.texture_data(lic.noise_format, gradient=lic.gradient)
+        if texels.dtype == np.float16:
+            texels = texels.astype(np.float32)
+        self.noise = [texels] if texels.ndim == 3 else [texels[..., c].copy() for c in range(4)]
+        offset, scale = lic.noise.decoding(lic.noise_format, gradient=lic.gradient)
         if lic.gradient:  # (grad N per voxel, N) -> per local length
-            noise = noise * np.array([1.0 / local.noise_scale] * 3 + [1.0])
-        self.noise = noise
-        self.noise_phase = local.noise_phase * lic.noise.size  # in voxels
+            scale = scale * np.array([1.0 / local.noise_scale] * 3 + [1.0])
+        self.noise_decoding = offset, scale
+        self.noise_phase = local.noise_phase * np.array(lic.noise.size)  # in voxels, (x, y, z)
         self.lic_evaluations = 0
         self.lic_steps = 0
 
@@ -53,13 +60,16 @@ class Scene:
     def noise_at(self, p: np.ndarray) -> np.ndarray:
         """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4)."""
         coords = (p / self.local.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
-        if self.noise.ndim == 3:
-            return self._wrap(self.noise, coords)
-        return np.stack([self._wrap(self.noise[..., c], coords) for c in range(4)], axis=-1)
+        offset, scale = self.noise_decoding
+        blends = [self._wrap(channel, coords) for channel in self.noise]
+        values = (np.stack(blends, axis=-1) - offset) * scale
+        return values if len(blends) == 4 else values[:, 0]
 
     @staticmethod
     def _wrap(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
-        return ndimage.map_coordinates(volume, coords, order=1, mode="grid-wrap", prefilter=False)
+        return ndimage.map_coordinates(
+            volume, coords, output=np.float64, order=1, mode="grid-wrap", prefilter=False
+        )
 
     def in_domain(self, p: np.ndarray) -> np.ndarray:
         return np.all((p >= 0.0) & (p <= self.extent), axis=-1)

@@ -50,3 +50,24 @@ def test_shape_errors():
         metrics.rmse(np.zeros((4, 4, 3)), np.zeros((4, 4, 3)))
     with pytest.raises(ValueError, match="images must have the same shape"):
         metrics.ssim(np.zeros((4, 4, 4)), np.zeros((4, 5, 4)))
+
+
+def test_shift_correlation_finds_a_period():
+    """White noise tiled with period 24 in x: 1 at the period, ~0 elsewhere; pixels below
+    min_alpha are left out (here a transparent half whose colour would correlate at any
+    shift); errors name the shift."""
+    rng = np.random.default_rng(0)
+    tile = rng.random((96, 24))
+    lum = np.tile(tile, (1, 4))
+    image = np.ones((96, 96, 4))
+    image[..., :3] = lum[..., None]
+    image[:, 48:, 3] = 0.2  # translucent: left out at min_alpha = 0.5
+    image[:, 48:, :3] = 1.0
+    assert metrics.shift_correlation(image, (24, 0), min_alpha=0.1) < 0.99
+    assert metrics.shift_correlation(image, (-24, 0)) == pytest.approx(1.0)
+    assert abs(metrics.shift_correlation(image, (12, 0))) < 0.1
+    assert abs(metrics.shift_correlation(image, (0, 5))) < 0.1
+    with pytest.raises(ValueError, match="shift must be smaller than the image 96 x 96"):
+        metrics.shift_correlation(image, (0, 100))
+    with pytest.raises(ValueError, match="fewer than 2 opaque pixel pairs"):
+        metrics.shift_correlation(image, (60, 0))

@@ -33,6 +33,74 @@ def test_dense_statistics_and_shape():
     assert not tpl.data.flags.writeable
 
 
+def test_box_shaped_dense_template():
+    """Edges (nx, ny, nz) = (40, 24, 16): array (16, 24, 40); the spectrum inside the band of
+    each axis' own frequencies; zero mean, unit variance; one period along every axis."""
+    tpl = noise.dense((40, 24, 16), rng=3)
+    assert tpl.data.shape == (16, 24, 40) and tpl.size == (40, 24, 16)
+    assert abs(float(tpl.data.mean())) < 1e-6
+    assert float(tpl.data.std()) == pytest.approx(1.0, abs=1e-5)
+    power = np.abs(np.fft.fftn(tpl.data.astype(np.float64))) ** 2
+    fz, fy, fx = np.meshgrid(*(np.fft.fftfreq(n) for n in (16, 24, 40)), indexing="ij")
+    f = np.sqrt(fx**2 + fy**2 + fz**2)
+    inside = (f >= 0.125) & (f < 0.25)
+    assert power[~inside].sum() < 1e-10 * power.sum()
+    assert np.count_nonzero(power[inside] > 1e-6 * power.max()) > 0.99 * inside.sum()
+
+
+def test_dense_spectrum_is_white_inside_the_band():
+    """The modes with f_x = 0 (where irfftn keeps only the Hermitian part of what it is given)
+    have the power of the others: without the sqrt(2) of the construction they had half."""
+    tpl = noise.dense(64, rng=1)
+    power = np.abs(np.fft.rfftn(tpl.data.astype(np.float64))) ** 2
+    mask = noise._band_mask((64, 64, 64), 0.125, 0.25)
+    plane, rest = power[..., 0][mask[..., 0]], power[..., 1:][mask[..., 1:]]
+    assert plane.size > 500
+    assert 0.8 < plane.mean() / rest.mean() < 1.25  # measured 1.02; a bin's power is chi^2_2
+
+
+def test_domain_size_covers_the_box():
+    """Every period is at least the box along its axis (no two points of the box see the same
+    noise), edges are multiples of 8 and at least 32, and the default budget holds."""
+    for extent, scale in [
+        ((3.0, 3.0, 0.04), 3 / 256),
+        ((1.0, 1.0, 1.0), 1 / 256),
+        ((2.0, 1.0, 0.5), 2 / 256),
+        ((1.0, 0.3, 0.2), 1 / 300),
+        ((5.0, 1e-3, 0.0), 5 / 200),
+    ]:
+        edges = np.array(noise.domain_size(extent, scale))
+        assert np.all(edges * scale >= np.array(extent) * (1 - 1e-9)), (extent, edges)
+        assert np.all(edges % 8 == 0) and np.all(edges >= noise.DOMAIN_MIN_EDGE)
+        assert np.prod(edges) <= noise.DOMAIN_VOXELS
+        assert np.all(edges < np.maximum(np.array(extent) / scale, 32) + 8)  # no larger
+    assert noise.domain_size((1, 1, 1), 1 / 256) == (256, 256, 256)
+    assert noise.domain_size((3, 3, 0.04), 3 / 256) == (256, 256, 32)
+    assert noise.domain_size((0, 0, 0), 1.0) == (32, 32, 32)
+
+
+def test_domain_size_beyond_the_budget_scales_every_edge_alike():
+    """Noise finer than max(extent) / 256 on a cube: the budget caps the template, which then
+    repeats (the same number of times along each axis); edges stop at 512."""
+    edges = noise.domain_size((1.0, 1.0, 1.0), 1 / 1024)
+    assert edges == (256, 256, 256)
+    edges = noise.domain_size((1.0, 0.5, 0.5), 1 / 1024)
+    assert np.prod(edges) <= noise.DOMAIN_VOXELS and edges[1] == edges[2]
+    assert abs(edges[0] - 2 * edges[1]) <= 8  # the ratio of the box, up to the rounding to 8
+    assert noise.domain_size((1.0, 0.01, 0.01), 1 / 4096)[0] == 512
+
+
+def test_for_domain_makes_the_named_kind():
+    dense = noise.for_domain((1.0, 0.5, 0.25), 1 / 128)
+    assert dense.kind == "dense" and dense.size == (128, 64, 32) and dense.band == (0.125, 0.25)
+    assert noise.for_domain((1.0, 0.5, 0.25), 1 / 128) is dense  # cached: one texture
+    sparse = noise.for_domain((1.0, 0.5, 0.25), 1 / 128, kind="sparse")
+    assert sparse.kind == "sparse" and sparse.size == (128, 64, 32)
+    assert sparse.params["points"] == noise.default_points((128, 64, 32)) == 64
+    with pytest.raises(ValueError, match="noise must be one of 'dense', 'sparse'"):
+        noise.for_domain((1, 1, 1), 0.1, kind="white")
+
+
 def test_dense_is_periodic():
     """The jump across the tile seam is as large as any jump between neighbours, no larger."""
     data = noise.dense(32, rng=5).data.astype(np.float64)
@@ -198,20 +266,23 @@ def test_sparse_errors(kwargs, match):
 
 
 # -- gradients and quantisation -------------------------------------------------------------
-def sine_template(n=16, freq=(2, 1, 3)):
-    """N = sin(2 pi (a x + b y + c z) / n) at voxel indices: one Fourier mode."""
-    k, j, i = np.meshgrid(*(np.arange(n),) * 3, indexing="ij")
-    phase = 2 * np.pi * (freq[0] * i + freq[1] * j + freq[2] * k) / n
+def sine_template(n=(16, 16, 16), freq=(2, 1, 3)):
+    """N = sin(2 pi (a x / nx + b y / ny + c z / nz)) at voxel indices: one Fourier mode of an
+    (nz, ny, nx) template."""
+    nx, ny, nz = n
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    phase = 2 * np.pi * (freq[0] * i / nx + freq[1] * j / ny + freq[2] * k / nz)
     return noise.NoiseTemplate(np.sin(phase)), phase
 
 
-def test_spectral_gradient_matches_analytic_sine():
-    tpl, phase = sine_template()
+@pytest.mark.parametrize("n", [(16, 16, 16), (12, 20, 8)], ids=["cube", "box"])
+def test_spectral_gradient_matches_analytic_sine(n):
+    tpl, phase = sine_template(n)
     freq = np.array([2, 1, 3])
     for scale in (1.0, 0.25):
         grad = tpl.gradient(noise_scale=scale)
-        expected = np.cos(phase)[..., None] * (2 * np.pi * freq / 16) / scale
-        assert grad.shape == (16, 16, 16, 3) and grad.dtype == np.float32
+        expected = np.cos(phase)[..., None] * (2 * np.pi * freq / np.array(n)) / scale
+        assert grad.shape == (n[2], n[1], n[0], 3) and grad.dtype == np.float32
         np.testing.assert_allclose(grad, expected, atol=2e-6 / scale)
     # central differences are off by sin(kh)/(kh): the spectral gradient is the exact one
     central = (np.roll(tpl.data, -1, axis=2) - np.roll(tpl.data, 1, axis=2)) / 2

@@ -1,6 +1,7 @@
-"""Image error metrics for comparing renders (used by ``benchmarks/time_vs_error.py``).
+"""Image metrics for comparing renders (``benchmarks/time_vs_error.py``) and for finding a
+repeating pattern in one (``benchmarks/noise_tiling.py``).
 
-Both take :class:`~lic3d.Frame` objects or float RGBA arrays of shape (H, W, 4) in [0, 1] with
+All take :class:`~lic3d.Frame` objects or float RGBA arrays of shape (H, W, 4) in [0, 1] with
 straight alpha (``Frame.pixels``) and compare them *premultiplied* (over black), so the colour of
 an invisible pixel does not count.
 """
@@ -52,3 +53,36 @@ def ssim(a, b, *, sigma: float = 1.5) -> float:
         (mu_a**2 + mu_b**2 + c1) * (var_a + var_b + c2)
     )
     return float(s.mean())
+
+
+def shift_correlation(image, shift, *, min_alpha: float = 0.5) -> float:
+    """Correlation of the image's luminance with itself moved by ``shift`` pixels.
+
+    Pearson correlation of the premultiplied luminance at pixel ``p`` and at ``p + shift``
+    over every pair whose two pixels have alpha >= ``min_alpha``. A pattern that repeats with
+    that shift scores near 1, unrelated noise near 0: the test of a periodic noise template.
+
+    Parameters
+    ----------
+    image : Frame or ndarray, shape (H, W, 4)
+    shift : (float, float)
+        ``(dx, dy)`` in pixels, x to the right, y down (row order); rounded to whole pixels.
+    min_alpha : float, default 0.5
+        Pixels less opaque than this are left out (the background is not a pattern).
+    """
+    px = _premultiplied(image)
+    dx, dy = (round(float(s)) for s in shift)
+    h, w = px.shape[:2]
+    if abs(dx) >= w or abs(dy) >= h:
+        raise ValueError(f"shift must be smaller than the image {w} x {h}; got ({dx}, {dy})")
+    lum = px[..., :3] @ LUMA
+    ok = px[..., 3] >= min_alpha
+    rows = slice(max(0, -dy), h - max(0, dy)), slice(max(0, dy), h - max(0, -dy))
+    cols = slice(max(0, -dx), w - max(0, dx)), slice(max(0, dx), w - max(0, -dx))
+    a, b = lum[rows[0], cols[0]], lum[rows[1], cols[1]]
+    both = ok[rows[0], cols[0]] & ok[rows[1], cols[1]]
+    if np.count_nonzero(both) < 2:
+        raise ValueError(f"the image has fewer than 2 opaque pixel pairs {shift} apart")
+    x, y = a[both] - a[both].mean(), b[both] - b[both].mean()
+    denom = float(np.sqrt(np.dot(x, x) * np.dot(y, y)))
+    return float(np.dot(x, y) / denom) if denom > 0 else 0.0

@@ -502,12 +502,10 @@ def dense(
         draws = gen.standard_normal((2, count), dtype=np.float32)
         spec = np.zeros(mask.shape, dtype=np.complex64)
         spec[mask] = draws[0] + 1j * draws[1]
-        # The planes f_x = 0 and (even nx) f_x = 1/2 hold both halves of the full spectrum, and
-        # irfftn keeps only their Hermitian part, which halves the variance of their modes:
-        # sqrt(2) restores it (then every mode has the variance of white noise's).
+        # The plane f_x = 0 holds both halves of the full spectrum, and irfftn keeps only its
+        # Hermitian part, which halves the variance of its modes: sqrt(2) restores it (then
+        # every mode has the variance of white noise's). The plane f_x = 1/2 is outside any band.
         spec[..., 0] *= np.float32(math.sqrt(2.0))
-        if shape[2] % 2 == 0:
-            spec[..., -1] *= np.float32(math.sqrt(2.0))
         return _normalise(_irfftn(spec, shape)), (lo, hi)
 
     params = {"size": shape[::-1], "band": (lo, hi)}

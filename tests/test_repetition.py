@@ -55,10 +55,11 @@ def pixel_shift(camera: Camera, world: np.ndarray, size: int = SIZE) -> tuple[fl
 
 
 def correlations(frame: lic3d.Frame, camera: Camera) -> dict[str, float]:
+    """Luminance correlation at 1 and 2 former tiles across (y) and along (x) the streaks."""
     out = {}
     for axis, unit in (("across", (0.0, 1.0, 0.0)), ("along", (1.0, 0.0, 0.0))):
         for periods in (1, 2):
-            shift = pixel_shift(camera, periods * TILE * np.array(unit))
+            shift = pixel_shift(camera, periods * TILE * np.array(unit), frame.size[1])
             out[f"{axis} x{periods}"] = shift_correlation(frame, shift)
     return out
 

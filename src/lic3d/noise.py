@@ -304,8 +304,13 @@ def _band_mask(shape: tuple[int, int, int], lo: float, hi: float) -> np.ndarray:
     """Boolean mask on the ``rfftn`` grid of an (nz, ny, nx) array: lo <= |f| < hi
     (cycles/voxel)."""
     fx, fy, fz = _wavenumbers(shape)
-    radius = np.sqrt(fx**2 + fy**2 + fz**2)
-    return (radius >= lo) & (radius < hi)
+    yz = fy**2 + fz**2  # (nz, ny, 1)
+    mask = np.empty(np.broadcast_shapes(yz.shape, fx.shape), dtype=bool)
+    step = max(1, (1 << 16) // mask[0].size)  # a few layers at a time: temporaries stay in cache
+    for k0 in range(0, mask.shape[0], step):
+        radius = np.sqrt(yz[k0 : k0 + step] + fx**2)
+        mask[k0 : k0 + step] = (radius >= lo) & (radius < hi)
+    return mask
 
 
 def _edges(size) -> tuple[int, int, int]:

@@ -34,13 +34,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 from _report import ROOT, Report
 
 import lic3d
 
 sys.path.insert(0, str(ROOT / "tests"))
-from test_repetition import correlations, oblique_camera, slab, top_camera  # noqa: E402
+from test_repetition import correlations, oblique_camera, slab, top_camera
 
 BEFORE = 64
 
@@ -149,7 +148,8 @@ def main() -> int:
 
 
 def picture(frames) -> None:
-    """docs/noise_tiling.png: the slab from above over black, before (left) and now (right), 256 px each."""
+    """docs/noise_tiling.png: the slab from above over black, before (left) and now (right),
+    256 px each."""
     from PIL import Image
 
     width, height = 256, 256

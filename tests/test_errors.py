@@ -98,6 +98,14 @@ CASES = {
     ),
     "noise size": (lambda: noise.dense(2), r"size must be an integer in \[4, 512\]; got 2"),
     "noise size type": (lambda: noise.dense(8.5), r"size must be an integer; got 8.5"),
+    "noise edges": (
+        lambda: noise.dense((8, 8)),
+        r"size must be an integer or \(nx, ny, nz\); got \(8, 8\)",
+    ),
+    "domain extent": (
+        lambda: noise.domain_size((1.0, -1.0, 1.0), 0.1),
+        r"extent must be >= 0 along every axis; got \[1.0, -1.0, 1.0\]",
+    ),
     "rng negative": (
         lambda: noise.dense(8, rng=np.int8(-1)),
         r"rng must be a non-negative integer seed; got -1",

@@ -139,7 +139,7 @@ def test_dense_band_errors(band, match):
         noise.dense(8, band=band)
 
 
-@pytest.mark.parametrize("size", [3, 1000, 16.5, True])
+@pytest.mark.parametrize("size", [3, 1000, 16.5, True, (8, 8), (8, 8, 600), (8, 2, 8), "64"])
 def test_dense_size_errors(size):
     with pytest.raises(ValueError, match="size"):
         noise.dense(size)

@@ -38,10 +38,9 @@ NoiseFormat = Literal["unorm8", "float16", "float32"]
 NOISE_FORMATS: tuple[str, ...] = ("unorm8", "float16", "float32")
 #: moderngl dtype per noise format ("nu1": normalised bytes, not the integer "u1").
 NOISE_GL_DTYPES = {"unorm8": "nu1", "float16": "f2", "float32": "f4"}
-#: Edge lengths a template may have along each axis, in voxels.
+#: Edge lengths a generated template may have along each axis, in voxels (512^3: 512 MiB of
+#: float32 noise).
 EDGE_RANGE = (4, 512)
-#: Most voxels a template may hold (512^3: 512 MiB of float32 noise).
-MAX_VOXELS = 512**3
 #: Most voxels of a template made to cover a field's box (:func:`for_domain`): 256^3, 64 MiB of
 #: float32 noise, the box of the default ``noise_scale`` (``max(extent) / 256``) for a cube.
 DOMAIN_VOXELS = 256**3
@@ -321,11 +320,6 @@ def _edges(size) -> tuple[int, int, int]:
         edges = [_validate.integer("size", n, low=EDGE_RANGE[0], high=EDGE_RANGE[1]) for n in size]
     else:
         edges = [_validate.integer("size", size, low=EDGE_RANGE[0], high=EDGE_RANGE[1])] * 3
-    if math.prod(edges) > MAX_VOXELS:
-        raise ValueError(
-            f"size must hold at most {MAX_VOXELS} voxels (512^3); got {tuple(edges)}, "
-            f"{math.prod(edges)} voxels"
-        )
     nx, ny, nz = edges
     return nz, ny, nx
 
@@ -468,8 +462,8 @@ def dense(
     Parameters
     ----------
     size : int or (int, int, int), default 64
-        Edge length of the cube, or edges ``(nx, ny, nz)``, in voxels: 4..512 each, at most
-        512^3 voxels in all. :func:`for_domain` chooses the edges that cover a field's box.
+        Edge length of the cube, or edges ``(nx, ny, nz)``, in voxels: 4..512 each.
+        :func:`for_domain` chooses the edges that cover a field's box.
     band : (float, float), default (0.125, 0.25)
         Pass band in cycles per voxel, ``0 < lo < hi < 0.5``. The default octave keeps the
         trilinear reconstruction loss small (sinc^2(1/4) = 0.81 at the top of the band) and lets
@@ -585,9 +579,11 @@ def sparse(
         ijk = np.mod(np.floor(p * edges).astype(np.int64), edges)
         grid = np.zeros(shape, dtype=np.float32)
         np.add.at(grid, (ijk[:, 2], ijk[:, 1], ijk[:, 0]), 1.0)
-        k2 = sum((2.0 * np.pi * f) ** 2 for f in _wavenumbers(shape))
-        blur = np.exp(-0.5 * sigma**2 * k2).astype(np.float32)
-        data = _irfftn(_rfftn(grid) * blur, shape)
+        spec = _rfftn(grid)
+        fx, fy, fz = (np.exp(-0.5 * (sigma * 2.0 * np.pi * f) ** 2) for f in _wavenumbers(shape))
+        spec *= (fy * fz).astype(np.float32)  # the Gaussian is separable: no 3D temporaries
+        spec *= fx.astype(np.float32)
+        data = _irfftn(spec, shape)
         if np.ptp(data) == 0:  # every voxel holds a point: constant, no texture to show
             raise ValueError(
                 f"points={points} fill every voxel of a {voxels}-voxel template evenly; use fewer"

@@ -33,6 +33,75 @@ TINY_DIRECTION = 1e-20
 #: Brick skipping lands on the first sample at or past a brick's exit, biased low by this
 #: fraction of a step so that a sample in the next brick is never skipped (shaders/ray.glsl).
 SKIP_BIAS = 1e-3
+#: Octave levels of ``noise_mode="adaptive"``: level l is the template scaled by 2**l, up to
+#: footprints 2**(NOISE_LEVELS - 1) noise voxels wide.
+NOISE_LEVELS = 24
+#: Entries of the table of Var(rho) over the blend fraction phi in [0, 1].
+PHI_TABLE = 33
+
+
+@dataclass(frozen=True, eq=False)
+class NoiseLevels:
+    """The octave levels of ``noise_mode="adaptive"`` (``docs/math.md`` section 3).
+
+    Level ``l`` reads ``N_l(r) = N(2^-l (r + dr_l))``; an evaluation with footprint ratio
+    ``s = 2^(i + phi)`` (``i`` whole, ``0 <= phi < 1``; ``s >= 1``) blends levels ``i`` and
+    ``i + 1`` with weights ``cos(pi phi / 2)`` and ``sin(pi phi / 2)`` and takes LIC steps
+    ``s`` times as long (shaders/lic.glsl ``set_levels``).
+
+    Attributes
+    ----------
+    phase : ndarray (NOISE_LEVELS, 3)
+        Per level, ``2^-l (origin + dr_l) / tile`` modulo 1 along x, y, z: where the level's
+        tiling starts at the local origin, in tiles of the level. ``dr_l`` is a fixed random
+        fraction of the level's tile, zero at level 0 (so that ``s = 1`` is the fixed noise).
+    rho_var : ndarray (PHI_TABLE,)
+        ``Var(rho)`` at ``phi = k / (PHI_TABLE - 1)``: ``cos^2 sigma(2^phi h)^2 + sin^2
+        sigma(2^(phi - 1) h)^2`` with ``sigma`` the :func:`lic3d.noise.lic_std` of a step of
+        ``h`` base noise voxels, interpolated linearly in between.
+    """
+
+    phase: np.ndarray
+    rho_var: np.ndarray
+
+    @staticmethod
+    def shifts() -> np.ndarray:
+        """``dr_l`` of every level as fractions of its tile, (NOISE_LEVELS, 3), seeded."""
+        shifts = np.random.default_rng(0x1EE7).random((NOISE_LEVELS, 3))
+        shifts[0] = 0.0
+        return shifts
+
+    @classmethod
+    def of(cls, field: VectorField, lic: LicOptions) -> NoiseLevels:
+        from .noise import lic_std
+
+        tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
+        scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
+        phase = np.mod(scale * (field.origin / tile) + cls.shifts(), 1.0)
+        h = lic.lic_step / lic.noise_scale
+        phi = np.linspace(0.0, 1.0, PHI_TABLE)
+        var = [
+            np.cos(0.5 * np.pi * f) ** 2 * lic_std(lic.noise, lic.weights, 2.0**f * h) ** 2
+            + np.sin(0.5 * np.pi * f) ** 2
+            * lic_std(lic.noise, lic.weights, 2.0 ** (f - 1) * h) ** 2
+            for f in phi
+        ]
+        return cls(phase=phase, rho_var=np.array(var))
+
+    @staticmethod
+    def blend(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Level ``i`` (int) and blend fraction ``phi`` of footprint ratios ``s`` (as
+        ``set_levels``; ``s`` below 1 counts as 1)."""
+        level = np.log2(np.maximum(np.asarray(s, dtype=np.float64), 1.0))
+        i = np.minimum(np.floor(level), NOISE_LEVELS - 2).astype(np.int64)
+        return i, np.clip(level - i, 0.0, 1.0)
+
+    def rho_std(self, phi: np.ndarray) -> np.ndarray:
+        """Standard deviation of rho at blend fractions ``phi`` (``rho_std_here``)."""
+        x = np.asarray(phi) * (PHI_TABLE - 1)
+        k = np.minimum(x.astype(np.int64), PHI_TABLE - 2)
+        f = x - k
+        return np.sqrt(self.rho_var[k] * (1.0 - f) + self.rho_var[k + 1] * f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +129,8 @@ class LocalLic:
         Gradient texel -> gradient per local length (``s_g / noise_scale``).
     gradient_eps : float
         ``|LIC(grad N)|`` (per local length) at or below this is zero: the sample stays unlit.
+    levels : NoiseLevels or None
+        The octave levels of ``noise_mode="adaptive"`` (None for ``"fixed"``).
     """
 
     unit: float
@@ -73,6 +144,7 @@ class LocalLic:
     noise_scales: tuple[float, float]
     gradient_decode: float
     gradient_eps: float
+    levels: NoiseLevels | None = None
 
     @classmethod
     def of(cls, field: VectorField, lic: LicOptions) -> LocalLic:
@@ -92,6 +164,7 @@ class LocalLic:
             noise_scales=(s_n, s_g),
             gradient_decode=decode,
             gradient_eps=GRADIENT_EPS * decode,
+            levels=NoiseLevels.of(field, lic) if lic.noise_mode == "adaptive" else None,
         )
 
     def to_local(self, points: np.ndarray) -> np.ndarray:
@@ -151,6 +224,10 @@ class LocalView:
     half_up`` on the focal plane and the direction ``d = normalize(q - eye)`` (perspective, with
     ``q - eye = eye_distance forward + ndc_x half_right + ndc_y half_up``) or ``forward``; its
     ray is ``q + t d`` for ``t >= t_eye`` (the eye), clipped to the box.
+
+    ``level_scale`` gives ``noise_mode="adaptive"`` its footprint ratio (:meth:`s_depth`): the
+    pixel footprint over the noise voxel, per local eye depth (perspective) or everywhere
+    (orthographic).
     """
 
     focal: np.ndarray
@@ -161,6 +238,7 @@ class LocalView:
     perspective: bool
     extent: np.ndarray
     schedule: RaySchedule
+    level_scale: float = 1.0
 
     @classmethod
     def of(cls, field: VectorField, opts: RenderOptions, size: tuple[int, int]) -> LocalView:
@@ -177,7 +255,22 @@ class LocalView:
             perspective=cam.projection == "perspective",
             extent=field.extent / unit,
             schedule=RaySchedule.of(field, opts),
+            # pixel footprint in the focal plane over the noise voxel, per eye depth when the
+            # footprint grows with depth (perspective)
+            level_scale=2.0
+            * half_h
+            / height
+            / opts.lic.noise_scale
+            / (cam.distance / unit if cam.projection == "perspective" else 1.0),
         )
+
+    def s_depth(self, points: np.ndarray) -> np.ndarray:
+        """Footprint ratios ``s`` (>= 1) at local points (M, 3), as the ray caster (raycast.frag
+        with ``NOISE_ADAPTIVE``) computes them; the level scale is in local units."""
+        if not self.perspective:
+            return np.full(len(points), max(self.level_scale, 1.0))
+        depth = (np.asarray(points) - self.focal) @ self.forward + self.eye_distance
+        return np.maximum(self.level_scale * depth, 1.0)
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:
         """``(q, d, t_eye)`` of every pixel, flattened bottom row first (GL order): shapes

@@ -31,6 +31,8 @@ Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
 Interpolation = Literal["hardware", "exact"]
 INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
+NoiseMode = Literal["fixed", "adaptive"]
+NOISE_MODES: tuple[str, ...] = ("fixed", "adaptive")
 
 #: Default streak half-length in integration steps (the paper used 20 in all).
 DEFAULT_LIC_STEPS = 30
@@ -99,6 +101,7 @@ class LicOptions:
     texture_format: str
     interpolation: str = "hardware"
     noise_format: str = "float32"
+    noise_mode: str = "fixed"
     #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
@@ -137,6 +140,7 @@ def resolve_lic(
     texture_format: str = "rgba16f",
     interpolation: str = "hardware",
     noise_format: str = "float32",
+    noise_mode: str = "fixed",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -172,6 +176,15 @@ def resolve_lic(
         Storage of the noise texture, one global scale per quantity
         (:meth:`lic3d.noise.NoiseTemplate.texture_data`): ``"unorm8"`` is the paper's 8-bit
         noise (a quarter of the memory traffic, error 3.9e-3 of max |N|).
+    noise_mode : {"fixed", "adaptive"}, default "fixed"
+        ``"fixed"``: the noise and the LIC step are fixed in world units. ``"adaptive"``
+        (paper sec. 4.2, 4.5; ``docs/math.md`` section 3): each LIC evaluation reads the
+        octave level of the template that matches the pixel footprint at its depth, ``s =
+        max(1, footprint / noise_scale)``, blending two levels, and takes steps ``s`` times
+        ``lic_step``: streaks keep their width and length on screen at any zoom, and far
+        views do not alias. Below one noise voxel per pixel the base level is used (``s = 1``:
+        the noise is magnified rather than repeated; pass a smaller ``noise_scale`` for close
+        views). The ray step is not adapted yet.
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -191,10 +204,20 @@ def resolve_lic(
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
     _validate.choice("interpolation", interpolation, INTERPOLATIONS)
     _validate.choice("noise_format", noise_format, NOISE_FORMATS)
+    _validate.choice("noise_mode", noise_mode, NOISE_MODES)
     if isinstance(noise, str):  # made last: every other option is valid
         noise = noise_module.for_domain(field.extent, scale, noise)
     return LicOptions(
-        noise, scale, n, h, kernel, integrator, texture_format, interpolation, noise_format
+        noise,
+        scale,
+        n,
+        h,
+        kernel,
+        integrator,
+        texture_format,
+        interpolation,
+        noise_format,
+        noise_mode,
     )
 
 
@@ -228,6 +251,27 @@ def check_lic_volume(lic_volume, field: VectorField, lighting: str) -> np.ndarra
             f"lic_volume must be finite with the field's shape {field.shape}; got shape {rho.shape}"
         )
     return rho
+
+
+def check_s_depth(s_depth, count: int, noise_mode: str) -> np.ndarray | None:
+    """Validate ``s_depth=`` of a probe: None, or one footprint ratio (> 0, finite) or one per
+    point, for ``noise_mode="adaptive"``; returned as float64 (count,)."""
+    if s_depth is None:
+        return None
+    if noise_mode != "adaptive":
+        raise ValueError(
+            f"s_depth sets the noise level of noise_mode='adaptive'; got noise_mode="
+            f"{noise_mode!r}: pass noise_mode='adaptive' or no s_depth"
+        )
+    try:
+        s = np.broadcast_to(np.asarray(s_depth, dtype=np.float64), (count,))
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"s_depth must be a number or one per point ({count}); got {_validate._show(s_depth)}"
+        ) from None
+    if not np.all(np.isfinite(s) & (s > 0)):
+        raise ValueError(f"s_depth must be finite and > 0; got {_validate._show(s_depth)}")
+    return s.copy()
 
 
 def check_points(points, field: VectorField) -> np.ndarray:

@@ -26,6 +26,7 @@ from .options import (
     check_keywords,
     check_lic_volume,
     check_points,
+    check_s_depth,
     resolve_lic,
     resolve_render,
 )
@@ -227,8 +228,8 @@ class Renderer:
             ``early_termination``, ``counters``, ``culling``, ``empty_space``, ``importance``,
             ``lighting``, ``light`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
-            ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``
-            (:func:`lic3d.options.resolve_lic`).
+            ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
+            ``noise_mode`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -245,7 +246,7 @@ class Renderer:
 
     @exclusive
     def probe(
-        self, field: VectorField, points, *, gradient: bool = False, **lic_options
+        self, field: VectorField, points, *, gradient: bool = False, s_depth=None, **lic_options
     ) -> np.ndarray:
         """Evaluate the LIC value rho at world points with the ray caster's GLSL code.
 
@@ -258,9 +259,14 @@ class Renderer:
             Also integrate the precomputed noise gradient along the same streamline, as
             ``lighting="gradient"`` does: ``LIC(grad N)``, per world length, which is
             ``grad rho`` for straight streamlines.
+        s_depth : float or array_like, shape (N,), optional
+            With ``noise_mode="adaptive"``: the footprint ratio ``s`` of each point (the pixel
+            footprint there over the noise voxel, as the ray caster computes it from the
+            camera; below 1 counts as 1, the default). It picks the noise levels and scales
+            the LIC step by ``s``.
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
-            ``texture_format``, ``interpolation``, ``noise_format``
+            ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns
@@ -281,7 +287,8 @@ class Renderer:
         lic = resolve_lic(field, **lic_options)
         if gradient:
             lic = lic.with_gradient()
-        values = self._at_points(field, lic, points, trace=False).astype(np.float64)
+        values = self._at_points(field, lic, points, trace=False, s_depth=s_depth)
+        values = values.astype(np.float64)
         if not gradient:
             return values[:, 0]
         values[:, :3] /= LocalLic.of(field, lic).unit  # per local length -> per world length
@@ -328,13 +335,20 @@ class Renderer:
         end = LocalLic.of(field, lic).to_world(out[:, :3])
         return end, np.rint(out[:, 3]).astype(np.int64)
 
-    def _at_points(self, field: VectorField, lic, points, *, trace: bool) -> np.ndarray:
-        """The probe pass at world ``points`` (N, 3): float32 (N, 1 or 4), box-local units."""
+    def _at_points(
+        self, field: VectorField, lic, points, *, trace: bool, s_depth=None
+    ) -> np.ndarray:
+        """The probe pass at world ``points`` (N, 3), with footprint ratios ``s_depth`` (N,)
+        or None: float32 (N, 1 or 4), box-local units."""
         pts = check_points(points, field)
+        s = check_s_depth(s_depth, len(pts), lic.noise_mode)
         local = LocalLic.of(field, lic)
-        return evaluate(
-            self.gpu, field, lic, len(pts), lambda a, b: local.to_local(pts[a:b]), trace=trace
-        )
+
+        def chunk(a: int, b: int) -> np.ndarray:
+            p = local.to_local(pts[a:b])
+            return p if s is None else np.column_stack([p, s[a:b]])
+
+        return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:

@@ -25,7 +25,7 @@ from typing import ClassVar
 
 import moderngl
 
-from ..derived import SKIP_BIAS, TINY_DIRECTION
+from ..derived import NOISE_LEVELS, PHI_TABLE, SKIP_BIAS, TINY_DIRECTION
 from ..options import BRICK_CELLS, LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
 from ..transfer import LUT_SIZE, Z_RANGE
 
@@ -169,6 +169,7 @@ class LicVariant(Variant):
     gradient: bool
     kernel_texture: bool  # the kernel is longer than its uniform block
     counters: bool
+    adaptive: bool  # noise_mode="adaptive": octave levels and scaled steps
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -181,6 +182,7 @@ class LicVariant(Variant):
             gradient=lic.gradient,
             kernel_texture=not kernel_in_block(lic.lic_steps),
             counters=counters,
+            adaptive=lic.noise_mode == "adaptive",
         )
 
     def defines(self) -> dict[str, object]:
@@ -192,6 +194,9 @@ class LicVariant(Variant):
             f"INTEGRATOR_{self.integrator.upper()}": True,
             "NOISE_UNORM8": self.noise_format == "unorm8",
             "NOISE_GRADIENT": self.gradient,
+            "NOISE_ADAPTIVE": self.adaptive,
+            "NOISE_LEVELS": NOISE_LEVELS,
+            "PHI_TABLE": PHI_TABLE,
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
             "COUNTERS": self.counters,
         }

@@ -35,7 +35,9 @@ def evaluate(
     trace: bool,
 ) -> np.ndarray:
     """Run the probe shader on ``count`` points; ``local_points(start, stop)`` gives the
-    box-local positions (stop - start, 3) of a chunk. Returns float32 (count, 1 or 4): rho,
+    box-local positions (stop - start, 3) of a chunk, or (stop - start, 4) with the footprint
+    ratio ``s`` of ``noise_mode="adaptive"`` (0, the default, counts as 1). Returns float32
+    (count, 1 or 4): rho,
     ``(LIC(grad N) per local length, rho)`` with ``lic.gradient``, or with ``trace`` the local
     end point of the forward trace and its steps."""
     session, resources, programs = gpu.session, gpu.resources, gpu.programs
@@ -65,7 +67,8 @@ def evaluate(
         for start in range(0, count, chunk):
             n = min(chunk, count - start)
             target = resources.probe_target(width, -(-n // width), comps)
-            staged[:n, :3] = local_points(start, start + n)
+            chunk_points = local_points(start, start + n)
+            staged[:n, : chunk_points.shape[1]] = chunk_points
             buffer.write(memoryview(staged[:n]).cast("B"))
             program.set("u_count", n)
             target.use()

@@ -4,6 +4,8 @@ probe and the trace (the counterparts of ``shaders/lic.glsl`` and :meth:`lic3d.R
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
+
 import numpy as np
 from scipy import ndimage
 
@@ -15,6 +17,7 @@ from ..options import (
     LicOptions,
     check_keywords,
     check_points,
+    check_s_depth,
     resolve_lic,
 )
 
@@ -57,13 +60,45 @@ class Scene:
         index = p / self.spacing
         return np.stack([interpolate(self.texels[..., c], index) for c in range(4)], axis=-1)
 
-    def noise_at(self, p: np.ndarray) -> np.ndarray:
-        """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4)."""
-        coords = (p / self.local.noise_scale + self.noise_phase - 0.5)[:, ::-1].T
+    def noise_at(self, p: np.ndarray, blend: Blend | None = None) -> np.ndarray:
+        """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4); with a
+        ``blend`` (of these M points) the two noise levels of ``noise_mode="adaptive"``."""
+        if blend is None:
+            return self._texel(p / self.local.noise_scale + self.noise_phase, 1.0)
+        voxels = p / self.local.noise_scale
+        a = self._texel(voxels * blend.scale[:, None] + blend.phase_a, blend.scale)
+        b = self._texel(voxels * (0.5 * blend.scale[:, None]) + blend.phase_b, 0.5 * blend.scale)
+        wa, wb = blend.wa, blend.wb
+        if a.ndim == 2:
+            wa, wb = wa[:, None], wb[:, None]
+        return wa * a + np.where(wb > 0.0, wb * b, 0.0)
+
+    def _texel(self, voxels: np.ndarray, gradient_scale) -> np.ndarray:
+        """The decoded noise at voxel coordinates (M, 3) (voxel i centred at i + 1/2), its
+        gradient times ``gradient_scale`` (2^-l at level l)."""
+        coords = (voxels - 0.5)[:, ::-1].T
         offset, scale = self.noise_decoding
         blends = [self._wrap(channel, coords) for channel in self.noise]
         values = (np.stack(blends, axis=-1) - offset) * scale
-        return values if len(blends) == 4 else values[:, 0]
+        if len(blends) == 1:
+            return values[:, 0]
+        values[:, :3] *= np.reshape(gradient_scale, (-1, 1))
+        return values
+
+    def blend(self, s: np.ndarray) -> Blend:
+        """The levels, weights and LIC steps of footprint ratios ``s`` (M,) (``set_levels``)."""
+        levels = self.local.levels
+        i, phi = levels.blend(s)
+        size = np.array(self.opts.noise.size, dtype=np.float64)
+        return Blend(
+            step=self.local.lic_step * np.maximum(s, 1.0),
+            scale=2.0 ** -i.astype(np.float64),
+            phase_a=levels.phase[i] * size,
+            phase_b=levels.phase[i + 1] * size,
+            wa=np.cos(0.5 * np.pi * phi),
+            wb=np.sin(0.5 * np.pi * phi),
+            phi=phi,
+        )
 
     @staticmethod
     def _wrap(volume: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -100,8 +135,9 @@ class Scene:
     def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
         return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
 
-    def side(self, r, k0, sign, acc, wsum) -> tuple[np.ndarray, np.ndarray]:
-        """One side of the streamline through r: adds to acc, wsum; returns (end, steps)."""
+    def side(self, r, k0, sign, acc, wsum, blend=None) -> tuple[np.ndarray, np.ndarray]:
+        """One side of the streamline through r: adds to acc, wsum; returns (end, steps). With
+        a ``blend`` of the points (adaptive noise), its levels and steps."""
         n = self.opts.lic_steps
         w = self.opts.weights
         p = r.copy()
@@ -113,12 +149,14 @@ class Scene:
             idx = np.flatnonzero(alive)
             if idx.size == 0:
                 break
-            moved, ok = self.integrate(p[idx], sign * self.local.lic_step, k[idx])
+            h = self.local.lic_step if blend is None else blend.step[idx, None]
+            moved, ok = self.integrate(p[idx], sign * h, k[idx])
             inside = ok & self.in_domain(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], moved[inside]
             p[idx] = moved
-            acc[idx] += w[n + sign * j] * self.noise_at(moved)
+            here = None if blend is None else blend.take(idx)
+            acc[idx] += w[n + sign * j] * self.noise_at(moved, here)
             wsum[idx] += w[n + sign * j]
             steps[idx] += 1
             if j < n:
@@ -126,16 +164,34 @@ class Scene:
         self.lic_steps += int(steps.sum())
         return p, steps
 
-    def lic(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
-        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there."""
+    def lic(self, r: np.ndarray, v_r: np.ndarray, blend: Blend | None = None) -> np.ndarray:
+        """rho at local points r (M, 3), with the field vectors v_r (M, 3) there; with a
+        ``blend`` (:meth:`blend`, adaptive noise) at its levels and steps."""
         w0 = self.opts.weights[self.opts.lic_steps]
-        acc = w0 * self.noise_at(r)
+        acc = w0 * self.noise_at(r, blend)
         wsum = np.full(len(r), w0)
         k0 = self.start_direction(r, v_r)
         self.lic_evaluations += len(r)
-        self.side(r, k0, 1, acc, wsum)
-        self.side(r, k0, -1, acc, wsum)
+        self.side(r, k0, 1, acc, wsum, blend)
+        self.side(r, k0, -1, acc, wsum, blend)
         return acc / (wsum if acc.ndim == 1 else wsum[:, None])
+
+
+@dataclass(frozen=True)
+class Blend:
+    """Per point of a batch: the LIC step, the scale 2^-i of level i, the level phases in
+    voxels, the weights of levels i and i + 1 and the blend fraction (adaptive noise)."""
+
+    step: np.ndarray
+    scale: np.ndarray
+    phase_a: np.ndarray
+    phase_b: np.ndarray
+    wa: np.ndarray
+    wb: np.ndarray
+    phi: np.ndarray
+
+    def take(self, idx: np.ndarray) -> Blend:
+        return Blend(*(getattr(self, f.name)[idx] for f in fields(self)))
 
 
 def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool = False):
@@ -147,18 +203,23 @@ def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool 
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 
-def probe(field: VectorField, points, *, gradient: bool = False, **lic_options) -> np.ndarray:
+def probe(
+    field: VectorField, points, *, gradient: bool = False, s_depth=None, **lic_options
+) -> np.ndarray:
     """rho at world ``points`` (N, 3), the float64 counterpart of :meth:`lic3d.Renderer.probe`.
 
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
-    ``kernel``, ``integrator``, ``texture_format``, ``noise_format``); returns shape (N,), or
-    with ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
+    ``kernel``, ``integrator``, ``texture_format``, ``noise_format``, ``noise_mode``) and
+    ``s_depth``; returns shape (N,), or with ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
     """
     check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
     scene, local, v = _scene_points(field, points, lic_options, gradient)
+    s = check_s_depth(s_depth, len(local), scene.opts.noise_mode)
     if not len(local):
         return np.zeros((0, 4) if gradient else 0)
-    rho = scene.lic(local, v)
+    if s is None and scene.local.levels is not None:
+        s = np.ones(len(local))
+    rho = scene.lic(local, v, None if s is None else scene.blend(s))
     if gradient:
         rho[:, :3] /= scene.local.unit  # per local length -> per world length
     return rho
@@ -169,5 +230,6 @@ def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.nda
     check_keywords("lic3d.reference.trace", lic_options, LIC_KEYWORDS)
     scene, local, v = _scene_points(field, points, lic_options)
     zeros = np.zeros(len(local))
-    end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy())
+    blend = scene.blend(np.ones(len(local))) if scene.local.levels is not None else None
+    end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy(), blend)
     return scene.local.to_world(end), steps

@@ -63,8 +63,13 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
         if idx.size == 0:
             continue
-        rho = scene.lic(p, f[:, :3])
-        z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
+        if scene.local.levels is None:
+            rho = scene.lic(p, f[:, :3])
+            z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
+        else:  # adaptive noise: the levels of each sample's footprint
+            blend = scene.blend(view.s_depth(p))
+            rho = scene.lic(p, f[:, :3], blend)
+            z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** schedule.exponent
         c = sample_lut(tables["colors"], t) * lum_op[:, :1]

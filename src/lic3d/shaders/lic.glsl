@@ -20,6 +20,38 @@ layout(std140) uniform Kernel { vec4 u_kernel_weights[KERNEL_VEC4]; };
 uniform int u_lic_steps;     // n, steps per direction
 uniform float u_lic_step;    // h, local units
 
+#ifdef NOISE_ADAPTIVE
+// The evaluation's footprint ratio s >= 1 scales the step (streaks of constant length on
+// screen) and picks the noise levels; its blend fraction phi picks Var(rho) (u_rho_var, a
+// table over phi in [0, 1], lic3d/derived.py NoiseLevels).
+uniform float u_rho_var[PHI_TABLE];
+float g_lic_step = 0.0;
+float g_phi = 0.0;
+#define LIC_STEP g_lic_step
+
+void set_levels(float s) {
+    float level = log2(max(s, 1.0));
+    int i = min(int(floor(level)), NOISE_LEVELS - 2);
+    float phi = clamp(level - float(i), 0.0, 1.0);
+    g_level_scale = exp2(-float(i));
+    g_phase_a = u_level_phase[i];
+    g_phase_b = u_level_phase[i + 1];
+    g_wa = cos(1.5707963 * phi);
+    g_wb = sin(1.5707963 * phi);
+    g_phi = phi;
+    g_lic_step = u_lic_step * max(s, 1.0);
+}
+
+// Standard deviation of rho for the current levels (straight streamlines).
+float rho_std_here() {
+    float x = g_phi * float(PHI_TABLE - 1);
+    int k = min(int(x), PHI_TABLE - 2);
+    return sqrt(mix(u_rho_var[k], u_rho_var[k + 1], x - float(k)));
+}
+#else
+#define LIC_STEP u_lic_step
+#endif
+
 #ifndef MIN_SPEED
 #error "MIN_SPEED is injected by the renderer"
 #endif
@@ -67,7 +99,7 @@ float kernel_weight(int j) {
 // (with NOISE_GRADIENT, N is the vec4 (grad N, N): the same weights integrate both).
 // Returns the last point reached; `taken` counts the steps taken.
 vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, inout int taken) {
-    float h = float(sgn) * u_lic_step;
+    float h = float(sgn) * LIC_STEP;
     vec3 p = r;
     vec3 k = k0;
     for (int j = 1; j <= u_lic_steps; ++j) {

@@ -19,19 +19,55 @@ uniform vec3 u_noise_size;      // template edges in voxels (interpolation="exac
 #define NOISE_VALUE(x) (x)
 #endif
 
-NOISE_T noise_at(vec3 p) {
+// The texel at c (in tiles), filtered and widened from 8 bits: x / s_N (and grad N / s_g).
+vec4 noise_fetch(vec3 c) {
 #ifdef INTERP_EXACT
-    vec3 x = (p * u_noise_inv_tile + u_noise_offset) * u_noise_size - 0.5;
-    vec4 t = trilinear_exact(u_noise, x, true);
+    vec4 t = trilinear_exact(u_noise, c * u_noise_size - 0.5, true);
 #else
-    vec4 t = textureLod(u_noise, p * u_noise_inv_tile + u_noise_offset, 0.0);
+    vec4 t = textureLod(u_noise, c, 0.0);
 #endif
 #ifdef NOISE_UNORM8
     t = t * (255.0 / 127.0) - (128.0 / 127.0);
 #endif
+    return t;
+}
+
+#ifdef NOISE_ADAPTIVE
+// noise_mode="adaptive" (docs/math.md section 3): octave levels of the one template,
+// N_l(r) = N(2^-l (r + dr_l)), the shift dr_l fixed per absolute level l (u_level_phase[l]:
+// 2^-l (origin + dr_l) / tile modulo 1). A LIC evaluation whose footprint ratio is
+// s = 2^(i + phi) blends levels i and i + 1 with weights cos and sin of pi phi / 2: the bands
+// are disjoint, hence uncorrelated, and the blend keeps unit variance. set_levels (lic.glsl)
+// chooses them for each evaluation.
+uniform vec3 u_level_phase[NOISE_LEVELS];
+float g_level_scale = 1.0;  // 2^-i
+vec3 g_phase_a = vec3(0.0);
+vec3 g_phase_b = vec3(0.0);
+float g_wa = 1.0;           // cos(pi phi / 2)
+float g_wb = 0.0;           // sin(pi phi / 2)
+
+NOISE_T level_noise(vec3 c, float scale, vec3 phase) {
+    vec4 t = noise_fetch(c * scale + phase);
+#ifdef NOISE_GRADIENT
+    return t * u_noise_decode * vec4(vec3(scale), 1.0);  // grad N_l = 2^-l (grad N)(...)
+#else
+    return t.r * u_noise_decode.w;
+#endif
+}
+
+NOISE_T noise_at(vec3 p) {
+    vec3 c = p * u_noise_inv_tile;
+    NOISE_T n = g_wa * level_noise(c, g_level_scale, g_phase_a);
+    if (g_wb > 0.0) n += g_wb * level_noise(c, 0.5 * g_level_scale, g_phase_b);
+    return n;
+}
+#else
+NOISE_T noise_at(vec3 p) {
+    vec4 t = noise_fetch(p * u_noise_inv_tile + u_noise_offset);
 #ifdef NOISE_GRADIENT
     return t * u_noise_decode;
 #else
     return t.r * u_noise_decode.w;
 #endif
 }
+#endif

@@ -3,7 +3,7 @@
 // fragment (x, y) handles point y * u_width + x.
 #include "lic.glsl"
 
-layout(std430, binding = 1) readonly buffer Points { vec4 points[]; };
+layout(std430, binding = 1) readonly buffer Points { vec4 points[]; };  // (local p, s)
 uniform int u_count;
 uniform int u_width;
 #if defined(TRACE) || defined(NOISE_GRADIENT)
@@ -15,8 +15,12 @@ out float frag_out;  // rho
 
 void main() {
     int i = int(gl_FragCoord.y) * u_width + int(gl_FragCoord.x);
-    vec3 r = points[min(i, u_count - 1)].xyz;
+    vec4 point = points[min(i, u_count - 1)];
+    vec3 r = point.xyz;
     vec3 v_r = field_texel(r).xyz;
+#ifdef NOISE_ADAPTIVE
+    set_levels(point.w);  // the footprint ratio s of the point
+#endif
 #ifdef TRACE
     NOISE_T acc = NOISE_T(0.0);
     float wsum = 0.0;

@@ -19,6 +19,11 @@
 uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
 uniform float u_inv_rho_std;  // z = rho / rho_std
+#ifdef NOISE_ADAPTIVE
+// Footprint ratio s = max(1, pixel footprint at the sample / noise voxel): perspective
+// u_level_scale * eye depth, orthographic u_level_scale (lic3d/derived.py LocalView).
+uniform float u_level_scale;
+#endif
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
 uniform int u_first_sample;   // this pass takes samples [u_first_sample, + u_pass_samples)
 uniform int u_pass_samples;
@@ -82,8 +87,18 @@ void main() {
 #endif
         float z = rho_p * u_inv_rho_std;
 #else
+#ifdef NOISE_ADAPTIVE
+#ifdef PERSPECTIVE
+        set_levels(u_level_scale * (dot(p - u_focal, u_forward) + u_eye_distance));
+#else
+        set_levels(u_level_scale);
+#endif
+        NOISE_T rho = lic(p, f.xyz);
+        float z = NOISE_VALUE(rho) / rho_std_here();
+#else
         NOISE_T rho = lic(p, f.xyz);
         float z = NOISE_VALUE(rho) * u_inv_rho_std;
+#endif
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);

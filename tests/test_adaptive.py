@@ -7,6 +7,7 @@ levels i and i + 1 with weights cos and sin of pi phi / 2 and takes LIC steps s 
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -105,3 +106,159 @@ def test_errors_of_s_depth(renderer):
         renderer.probe(FIELD, POINTS, s_depth=np.nan, noise_mode="adaptive")
     with pytest.raises(ValueError, match=r"s_depth must be a number or one per point \(300\)"):
         renderer.probe(FIELD, POINTS, s_depth=[1.0, 2.0], noise_mode="adaptive")
+
+
+# -- the view: a large thin slab of uniform +x flow seen from above ------------------------------
+#: Noise voxel of the slab scenes (a 3-unit box's default), world units.
+VOXEL = 3.0 / 256
+
+
+def big_slab() -> lic3d.VectorField:
+    """12 x 12 x 0.04 world units: it fills the view at every distance used here."""
+    data = np.zeros((8, 64, 64, 3), dtype=np.float32)
+    data[..., 0] = 1.0
+    return lic3d.VectorField(data, spacing=(12.0 / 63, 12.0 / 63, 0.04 / 7))
+
+
+def from_above(field, k: float, **kwargs) -> Camera:
+    """Looking straight down from k times the distance at which 2.78 units fill the view."""
+    c = field.center
+    return Camera(c + (0.0, 0.0, k * 1.39 / math.tan(math.radians(15.0))), c, (0, 1, 0), **kwargs)
+
+
+def luminance(frame) -> np.ndarray:
+    px = frame.pixels.astype(np.float64)
+    return (px[..., :3] * px[..., 3:]) @ [0.2126, 0.7152, 0.0722]
+
+
+def centre(image: np.ndarray, n: int = 48) -> np.ndarray:
+    h, w = image.shape
+    return image[h // 2 - n : h // 2 + n, w // 2 - n : w // 2 + n]
+
+
+def spectrum(image: np.ndarray):
+    """(radial frequency in cycles per sample, power) of a Hann-windowed image, DC left out."""
+    image = image - image.mean()
+    h, w = image.shape
+    power = np.abs(np.fft.fft2(image * np.outer(np.hanning(h), np.hanning(w)))) ** 2
+    fy, fx = np.meshgrid(np.fft.fftfreq(h), np.fft.fftfreq(w), indexing="ij")
+    f = np.hypot(fx, fy)
+    keep = f > 0.02
+    return f[keep], power[keep]
+
+
+def dominant_frequency(image: np.ndarray) -> float:
+    """Power-weighted mean of the radially averaged spectrum, cycles per pixel."""
+    f, power = spectrum(image)
+    return float((f * power).sum() / power.sum())
+
+
+@pytest.fixture(scope="module")
+def slab_renderer():
+    with lic3d.Renderer(size=256) as r:
+        yield r
+
+
+def test_screen_frequency_is_invariant_under_dolly(slab_renderer):
+    """At distances d, 2d, 4d (footprint ratios 1.1, 2.2, 4.5) the pattern keeps its screen
+    frequency with adaptive noise (measured 0.160, 0.165, 0.172 cycles per pixel); fixed noise
+    gets finer with distance until it aliases (0.170, 0.302, 0.277)."""
+    field = big_slab()
+    found = {}
+    for mode in ("adaptive", "fixed"):
+        for k in (1.2, 2.4, 4.8):
+            frame = slab_renderer.render(
+                field, camera=from_above(field, k), noise_mode=mode, noise_scale=VOXEL
+            )
+            found[mode, k] = dominant_frequency(centre(luminance(frame)))
+    adaptive = [found["adaptive", k] for k in (1.2, 2.4, 4.8)]
+    assert max(adaptive) < 1.15 * min(adaptive), found
+    assert found["fixed", 2.4] > 1.5 * found["fixed", 1.2], found
+
+
+def test_no_aliasing_far_away(renderer):
+    """The LIC pattern of a far view (footprint 4.5 noise voxels), sampled 4 times finer than
+    the pixels: with fixed noise most of its energy lies above the pixel Nyquist frequency
+    (measured 0.61: it aliases), with adaptive noise almost none (measured 0.003)."""
+    field = big_slab()
+    s = 4.45
+    pixel = s * VOXEL  # world length of a pixel at the slab
+    n = 256  # samples, 4 per pixel: 64 pixels square
+    x = field.center[0] + (np.arange(n) - n / 2) * pixel / 4
+    y = field.center[1] + (np.arange(n) - n / 2) * pixel / 4
+    gx, gy = np.meshgrid(x, y)
+    points = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, 0.02)])
+    above = {}
+    for mode, extra in (("fixed", {}), ("adaptive", {"s_depth": s})):
+        rho = renderer.probe(field, points, noise_scale=VOXEL, noise_mode=mode, **extra)
+        f, power = spectrum(rho.reshape(n, n))
+        above[mode] = float(power[f * 4 > 0.5].sum() / power.sum())  # f * 4: cycles per pixel
+    assert above["fixed"] > 0.5 and above["adaptive"] < 0.1, above
+
+
+def test_a_dolly_has_no_jump_where_the_level_changes():
+    """60 frames from distance 1.2 to 4.8 (footprint ratios 2.2 to 9 at 128 px: levels 1, 2
+    and 3): the largest change between consecutive frames is within 2x the median (measured
+    1.25); fixed noise flickers (every change as large as between unrelated images)."""
+    field = big_slab()
+    frames = []
+    with lic3d.Renderer(size=128) as r:
+        for k in np.geomspace(1.2, 4.8, 60):
+            frame = r.render(
+                field, camera=from_above(field, k), noise_mode="adaptive", noise_scale=VOXEL
+            )
+            frames.append(luminance(frame))
+    steps = np.array([np.abs(a - b).mean() for a, b in itertools.pairwise(frames)])
+    assert steps.max() < 2.0 * np.median(steps), steps
+
+
+def project(camera: Camera, point: np.ndarray, size: int) -> np.ndarray:
+    """Pixel (column, row from the top) of a world point for a perspective camera."""
+    v = point - camera.position
+    depth = v @ camera.forward
+    scale = size / 2 / math.tan(math.radians(camera.fov) / 2)
+    return np.array([size / 2 + scale * (v @ camera.right) / depth - 0.5,
+                     size / 2 - scale * (v @ camera.up) / depth - 0.5])  # fmt: skip
+
+
+def patch_shift(a: np.ndarray, b: np.ndarray, at: np.ndarray, half: int = 20, search: int = 8):
+    """Where the patch of ``a`` around pixel ``at`` went in ``b``: (dx, dy), to a tenth of a
+    pixel (normalised cross-correlation, parabolic peak)."""
+    col, row = np.rint(at).astype(int)
+    patch = a[row - half : row + half, col - half : col + half]
+    patch = (patch - patch.mean()) / patch.std()
+    score = np.zeros((2 * search + 1, 2 * search + 1))
+    for dy in range(-search, search + 1):
+        for dx in range(-search, search + 1):
+            other = b[row + dy - half : row + dy + half, col + dx - half : col + dx + half]
+            score[dy + search, dx + search] = np.mean(patch * (other - other.mean()) / other.std())
+    iy, ix = np.unravel_index(np.argmax(score), score.shape)
+
+    def peak(m, c, p):
+        return 0.5 * (m - p) / (m - 2 * c + p)
+
+    fx = peak(score[iy, ix - 1], score[iy, ix], score[iy, ix + 1])
+    fy = peak(score[iy - 1, ix], score[iy, ix], score[iy + 1, ix])
+    return np.array([ix - search + fx, iy - search + fy])
+
+
+def test_the_pattern_moves_with_the_object(slab_renderer):
+    """Turning the camera by 5 degrees about the vertical moves a patch of the image as far as
+    the slab point under it moves in projection (4 to 4.5 pixels), within a pixel (measured
+    0.3): the noise is attached to the object, its levels too (footprint ratio 2.2: levels 1
+    and 2 blended). Short streaks (2 steps each way), so that the shift along them is
+    measurable too."""
+    field = big_slab()
+    distance = from_above(field, 2.4).distance
+    before = Camera.orbit(field, azimuth=0.0, elevation=90.0, distance=distance)
+    centre_point = field.center
+    tilted = Camera.orbit(field, azimuth=5.0, elevation=90.0, distance=distance)
+    opts = dict(noise_mode="adaptive", noise_scale=VOXEL, lic_steps=2)
+    a = luminance(slab_renderer.render(field, camera=before, **opts))
+    b = luminance(slab_renderer.render(field, camera=tilted, **opts))
+    for offset in ((-1.0, 0.8), (1.2, -0.6), (0.9, 0.9)):
+        point = centre_point + np.array([offset[0], offset[1], 0.0])
+        at = project(before, point, 256)
+        moved = project(tilted, point, 256) - at
+        assert np.hypot(*moved) > 3.0
+        assert np.abs(patch_shift(a, b, at) - moved).max() < 1.0, (offset, moved)

@@ -113,6 +113,12 @@ def test_errors_of_s_depth(renderer):
 VOXEL = 3.0 / 256
 
 
+#: Base ray step of the slab scenes: adaptive ray steps grow with the footprint (4.5 times at
+#: the farthest view here), and the slab is 0.04 thick; at the default step (one noise voxel)
+#: far rays would hit it with 0 or 1 sample, a jitter pattern finer than the noise.
+RAY_STEP = 0.005
+
+
 def big_slab() -> lic3d.VectorField:
     """12 x 12 x 0.04 world units: it fills the view at every distance used here."""
     data = np.zeros((8, 64, 64, 3), dtype=np.float32)
@@ -161,14 +167,18 @@ def slab_renderer():
 
 def test_screen_frequency_is_invariant_under_dolly(slab_renderer):
     """At distances d, 2d, 4d (footprint ratios 1.1, 2.2, 4.5) the pattern keeps its screen
-    frequency with adaptive noise (measured 0.160, 0.165, 0.172 cycles per pixel); fixed noise
-    gets finer with distance until it aliases (0.170, 0.302, 0.277)."""
+    frequency with adaptive noise (measured 0.157, 0.164, 0.175 cycles per pixel); fixed noise
+    gets finer with distance until it aliases (0.168, 0.300, 0.271)."""
     field = big_slab()
     found = {}
     for mode in ("adaptive", "fixed"):
         for k in (1.2, 2.4, 4.8):
             frame = slab_renderer.render(
-                field, camera=from_above(field, k), noise_mode=mode, noise_scale=VOXEL
+                field,
+                camera=from_above(field, k),
+                noise_mode=mode,
+                noise_scale=VOXEL,
+                ray_step=RAY_STEP,
             )
             found[mode, k] = dominant_frequency(centre(luminance(frame)))
     adaptive = [found["adaptive", k] for k in (1.2, 2.4, 4.8)]
@@ -205,7 +215,11 @@ def test_a_dolly_has_no_jump_where_the_level_changes():
     with lic3d.Renderer(size=128) as r:
         for k in np.geomspace(1.2, 4.8, 60):
             frame = r.render(
-                field, camera=from_above(field, k), noise_mode="adaptive", noise_scale=VOXEL
+                field,
+                camera=from_above(field, k),
+                noise_mode="adaptive",
+                noise_scale=VOXEL,
+                ray_step=RAY_STEP,
             )
             frames.append(luminance(frame))
     steps = np.array([np.abs(a - b).mean() for a, b in itertools.pairwise(frames)])
@@ -253,7 +267,7 @@ def test_the_pattern_moves_with_the_object(slab_renderer):
     before = Camera.orbit(field, azimuth=0.0, elevation=90.0, distance=distance)
     centre_point = field.center
     tilted = Camera.orbit(field, azimuth=5.0, elevation=90.0, distance=distance)
-    opts = dict(noise_mode="adaptive", noise_scale=VOXEL, lic_steps=2)
+    opts = dict(noise_mode="adaptive", noise_scale=VOXEL, lic_steps=2, ray_step=RAY_STEP)
     a = luminance(slab_renderer.render(field, camera=before, **opts))
     b = luminance(slab_renderer.render(field, camera=tilted, **opts))
     for offset in ((-1.0, 0.8), (1.2, -0.6), (0.9, 0.9)):

@@ -184,36 +184,107 @@ class RaySchedule:
     and stands for a length ``dt_i`` of the ray; its opacity is corrected by ``dt_i`` over the
     reference length (the noise voxel), its ``exponent``. The ray loop, brick skipping, the
     layer slabs and the passes of a split ray all go through the schedule (``ray_sample``,
-    the sample count of ``make_ray`` and ``first_sample_at`` in shaders/ray.glsl). This schedule
-    has one constant step: ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the jitter ``u``.
+    the sample count of ``make_ray`` and ``first_sample_at`` in shaders/ray.glsl).
+
+    Fixed noise: one constant step, ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the
+    jitter ``u``. Adaptive noise (``rate`` or ``ratio`` given): the step is ``step * s(t)``
+    with the footprint ratio ``s(t) = max(1, a (t - t_eye))``, ``a = rate (d . forward)``
+    (perspective), or ``s = max(1, ratio)`` everywhere (orthographic); the samples sit at
+    equal steps of ``x(t) = integral dt / (step s)``: constant up to where ``s`` reaches 1,
+    then in geometric progression; ``dt_i = step s(t_i)``. Every step is at least ``step``,
+    so ``max_samples`` bounds both.
     """
 
     step: float
     exponent: float
     max_samples: int
+    adaptive: bool = False
+    rate: float = 0.0  # perspective: footprint ratio per local eye depth
+    ratio: float = 0.0  # orthographic: the footprint ratio
+    forward: np.ndarray | None = None  # the view direction (perspective rates)
 
-    def t(self, t0, u, i):
-        """Distance of sample ``i`` (elementwise)."""
-        return t0 + (i + u) * self.step
+    def along(self, d: np.ndarray, t_eye: np.ndarray, t0: np.ndarray) -> RayShape | None:
+        """What the adaptive schedule needs of rays ``d`` (M, 3) with eyes at ``t_eye`` entering
+        at ``t0`` (``make_ray``), or None for the constant schedule."""
+        if not self.adaptive:
+            return None
+        if self.rate == 0.0:  # orthographic: a constant ratio, folded into the step
+            step = np.full(len(t0), self.step * max(self.ratio, 1.0))
+            never = np.full(len(t0), np.inf)  # s never changes: the constant part only
+            return RayShape(step, np.zeros(len(t0)), t_eye, never, never)
+        a = self.rate * (d @ self.forward)
+        with np.errstate(divide="ignore"):
+            tau_b = np.where(a > 0.0, 1.0 / a, np.inf)
+        step = np.full(len(t0), self.step)
+        kb = np.maximum(tau_b - (t0 - t_eye), 0.0) / step
+        return RayShape(step, a, t_eye, kb, np.maximum(t0 - t_eye, tau_b))
 
-    def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def t(self, t0, u, i, ray: RayShape | None = None):
+        """Distance of sample ``i`` (elementwise; ``ray`` from :meth:`along`)."""
+        if ray is None:
+            return t0 + (i + u) * self.step
+        x = i + u
+        with np.errstate(over="ignore", invalid="ignore"):
+            far = ray.t_eye + ray.tau_s * np.exp((x - ray.kb) * ray.a * ray.step)
+        return np.where(x <= ray.kb, t0 + x * ray.step, far)
+
+    def s(self, t: np.ndarray, ray: RayShape | None) -> np.ndarray:
+        """Footprint ratios at distances ``t`` (1 for the constant schedule)."""
+        if ray is None:
+            return np.ones(np.shape(t))
+        if self.rate == 0.0:
+            return np.full(np.shape(t), max(self.ratio, 1.0))
+        return np.maximum(ray.a * (t - ray.t_eye), 1.0)
+
+    def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray, ray=None) -> np.ndarray:
         """Samples of rays entering at ``t0`` and leaving at ``t1`` (0 where ``t0 > t1``)."""
-        with np.errstate(invalid="ignore"):
-            n = np.where(t0 <= t1, np.floor((t1 - t0) / self.step - u) + 1.0, 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            if ray is None:
+                x1 = (t1 - t0) / self.step
+            else:
+                tau = t1 - ray.t_eye
+                x1 = np.where(
+                    tau <= ray.tau_s,
+                    (t1 - t0) / ray.step,
+                    ray.kb + np.log(tau / ray.tau_s) / (ray.a * ray.step),
+                )
+            n = np.where(t0 <= t1, np.floor(x1 - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
 
     @classmethod
-    def of(cls, field: VectorField, opts: RenderOptions) -> RaySchedule:
-        """The constant-step schedule of ``opts.ray_step``; ``max_samples`` bounds the samples of
-        any ray through the box (the layer slabs and the passes of a split ray are sized by
-        it)."""
+    def of(cls, field: VectorField, opts: RenderOptions, level_scale: float = 0.0) -> RaySchedule:
+        """The schedule of ``opts.ray_step`` (adaptive with ``noise_mode="adaptive"``, from the
+        view's ``level_scale``); ``max_samples`` bounds the samples of any ray through the box
+        (the layer slabs and the passes of a split ray are sized by it)."""
         unit = field.length_unit
         step = opts.ray_step / unit
+        adaptive = opts.lic.noise_mode == "adaptive"
+        perspective = opts.camera.projection == "perspective"
         return cls(
             step=step,
             exponent=opts.ray_step / opts.lic.noise_scale,
             max_samples=math.ceil(_validate.norm(field.extent) / opts.ray_step) + 2,
+            adaptive=adaptive,
+            rate=level_scale if adaptive and perspective else 0.0,
+            ratio=level_scale if adaptive and not perspective else 0.0,
+            forward=opts.camera.forward,
         )
+
+
+@dataclass(frozen=True)
+class RayShape:
+    """Per ray, what the adaptive schedule needs (``make_ray`` with ``ADAPTIVE_STEPS``): the
+    step before the footprint ratio, ``a = ds/dt``, the eye's distance, the continuous sample
+    index ``kb`` where ``s`` reaches 1 and ``t - t_eye`` there (or at ``t0``)."""
+
+    step: np.ndarray
+    a: np.ndarray
+    t_eye: np.ndarray
+    kb: np.ndarray
+    tau_s: np.ndarray
+
+    def take(self, idx: np.ndarray) -> RayShape:
+        return RayShape(self.step[idx], self.a[idx], self.t_eye[idx], self.kb[idx], self.tau_s[idx])
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,8 +296,8 @@ class LocalView:
     ``q - eye = eye_distance forward + ndc_x half_right + ndc_y half_up``) or ``forward``; its
     ray is ``q + t d`` for ``t >= t_eye`` (the eye), clipped to the box.
 
-    ``level_scale`` gives ``noise_mode="adaptive"`` its footprint ratio (:meth:`s_depth`): the
-    pixel footprint over the noise voxel, per local eye depth (perspective) or everywhere
+    ``level_scale`` gives ``noise_mode="adaptive"`` its footprint ratio (:class:`RaySchedule`):
+    the pixel footprint over the noise voxel, per local eye depth (perspective) or everywhere
     (orthographic).
     """
 
@@ -246,6 +317,11 @@ class LocalView:
         cam = opts.camera
         half_w, half_h = cam.half_extent(width / height)
         origin, unit = field.origin, field.length_unit
+        # pixel footprint in the focal plane over the noise voxel, per local eye depth when the
+        # footprint grows with depth (perspective)
+        level_scale = 2.0 * half_h / height / opts.lic.noise_scale
+        if cam.projection == "perspective":
+            level_scale /= cam.distance / unit
         return cls(
             focal=(cam.focal_point - origin) / unit,
             half_right=cam.right * (half_w / unit),
@@ -254,23 +330,9 @@ class LocalView:
             eye_distance=cam.distance / unit,
             perspective=cam.projection == "perspective",
             extent=field.extent / unit,
-            schedule=RaySchedule.of(field, opts),
-            # pixel footprint in the focal plane over the noise voxel, per eye depth when the
-            # footprint grows with depth (perspective)
-            level_scale=2.0
-            * half_h
-            / height
-            / opts.lic.noise_scale
-            / (cam.distance / unit if cam.projection == "perspective" else 1.0),
+            schedule=RaySchedule.of(field, opts, level_scale),
+            level_scale=level_scale,
         )
-
-    def s_depth(self, points: np.ndarray) -> np.ndarray:
-        """Footprint ratios ``s`` (>= 1) at local points (M, 3), as the ray caster (raycast.frag
-        with ``NOISE_ADAPTIVE``) computes them; the level scale is in local units."""
-        if not self.perspective:
-            return np.full(len(points), max(self.level_scale, 1.0))
-        depth = (np.asarray(points) - self.focal) @ self.forward + self.eye_distance
-        return np.maximum(self.level_scale * depth, 1.0)
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:
         """``(q, d, t_eye)`` of every pixel, flattened bottom row first (GL order): shapes

@@ -212,6 +212,7 @@ class RayVariant(Variant):
     jitter: bool
     counters: bool
     importance_volume: bool
+    adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -223,6 +224,7 @@ class RayVariant(Variant):
             jitter=opts.jitter,
             counters=opts.counters,
             importance_volume=opts.importance.is_volume,
+            adaptive_steps=opts.lic.noise_mode == "adaptive",
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -236,6 +238,7 @@ class RayVariant(Variant):
             "SKIP_BIAS": f"{SKIP_BIAS:g}",
             "TINY_DIRECTION": f"{TINY_DIRECTION:g}",
             "IMPORTANCE_VOLUME": self.importance_volume,
+            "ADAPTIVE_STEPS": self.adaptive_steps,
             "COUNTERS": self.counters,
         }
 

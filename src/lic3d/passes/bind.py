@@ -65,6 +65,7 @@ def ray_uniforms(
     program.set("u_half_up", tuple(view.half_up))
     program.set("u_forward", tuple(view.forward))
     program.set("u_eye_distance", view.eye_distance)
+    program.set("u_level_scale", view.level_scale)
     schedule = view.schedule
     program.set("u_ray_step", schedule.step)
     program.set("u_opacity_exponent", schedule.exponent)

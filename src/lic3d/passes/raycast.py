@@ -86,7 +86,6 @@ def raycast(
         bind.lic_uniforms(program, resources, opts.lic, local)
     bind.ray_uniforms(program, resources, opts, view, size)
     bind.shading_uniforms(program, resources, opts, local)
-    program.set("u_level_scale", view.level_scale)
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if bricks is not None:

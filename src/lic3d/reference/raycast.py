@@ -39,7 +39,8 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         u = jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
     else:
         u = np.zeros(width * height)
-    count = schedule.count(t0, t1, u)
+    shape = schedule.along(d, t_eye, t0)  # None for fixed noise: the constant step
+    count = schedule.count(t0, t1, u, shape)
     tables = opts.transfer.tables()
     importance = opts.importance
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
@@ -53,25 +54,28 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         if idx.size == 0:
             break
         ray_samples += idx.size
-        p = q[idx] + schedule.t(t0[idx], u[idx], i)[:, None] * d[idx]
+        ray = None if shape is None else shape.take(idx)
+        t_i = schedule.t(t0[idx], u[idx], i, ray)
+        s_i = schedule.s(t_i, ray)
+        p = q[idx] + t_i[:, None] * d[idx]
         f = scene.field_at(p)
         s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
         t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
         a_imp = sample_lut(tables["opacity"], t)
         if opts.cull_importance:  # transparent samples cost no LIC (and add nothing)
             lit = a_imp > 0.0
-            idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
+            idx, p, f, t, a_imp, s_i = idx[lit], p[lit], f[lit], t[lit], a_imp[lit], s_i[lit]
         if idx.size == 0:
             continue
         if scene.local.levels is None:
             rho = scene.lic(p, f[:, :3])
             z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
         else:  # adaptive noise: the levels of each sample's footprint
-            blend = scene.blend(view.s_depth(p))
+            blend = scene.blend(s_i)
             rho = scene.lic(p, f[:, :3], blend)
             z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
-        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** schedule.exponent
+        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * s_i)
         c = sample_lut(tables["colors"], t) * lum_op[:, :1]
         if opts.lighting == "gradient":
             c = shade(c, rho[:, :3], -d[idx], opts.light, scene.local.gradient_eps)

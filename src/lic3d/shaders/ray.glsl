@@ -6,8 +6,12 @@
 // dt_i of it; its opacity is corrected by dt_i over the reference length (the sample's
 // `exponent`). Everything that walks a ray (the ray loop, brick skipping, the layer slabs, the
 // passes of a split ray) goes through ray_sample, first_sample_at and the count in make_ray.
-// This schedule has a constant step: t_i = t0 + (i + u) * step, dt_i = step, with the pixel's
-// jitter u, for i = 0 .. n - 1 between the box entry t0 and exit t1.
+// Fixed noise: a constant step, t_i = t0 + (i + u) * step, dt_i = step, with the pixel's jitter
+// u, for i = 0 .. n - 1 between the box entry t0 and exit t1. ADAPTIVE_STEPS (noise_mode=
+// "adaptive", lic3d/derived.py RaySchedule): the step is step * s(t), s the footprint ratio,
+// s(t) = max(1, a (t - t_eye)) with a = u_level_scale * (d . forward) (perspective; a constant
+// s orthographic). Samples sit at equal steps of x(t) = integral dt / (step s): constant up to
+// where s reaches 1 (kb samples past t0), then geometric, tau = tau_s exp((x - kb) a step).
 #include "field.glsl"
 
 uniform vec2 u_viewport;      // image size in pixels
@@ -22,6 +26,11 @@ uniform int u_max_samples;    // guard against runaway loops
 uniform sampler2D u_jitter;   // per-pixel start offsets in [0, 1), tiled
 uniform sampler2D u_opacity;  // 256 x 1 importance opacity over t
 uniform vec2 u_mag_map;       // t = clamp(a * m + b)
+#ifdef ADAPTIVE_STEPS
+// Footprint ratio (pixel footprint over noise voxel) per local eye depth (perspective), or
+// everywhere (orthographic): lic3d/derived.py LocalView.level_scale.
+uniform float u_level_scale;
+#endif
 
 struct Ray {
     vec3 q;      // point on the focal plane
@@ -30,13 +39,33 @@ struct Ray {
     float t0;    // where the ray enters the box (or the eye, if inside)
     float u;     // jitter in [0, 1)
     int n;       // number of samples
+#ifdef ADAPTIVE_STEPS
+    float step;  // the base step times the orthographic footprint ratio (perspective: 1)
+    float a;     // d(s)/dt beyond s = 1 (perspective; 0 orthographic)
+    float t_eye; // where the eye is
+    float kb;    // continuous sample index (from t0) where s reaches 1
+    float tau_s; // t - t_eye there (or at t0, if s >= 1 already)
+#endif
 };
 
 struct Sample {
     int i;           // index along the ray
     float t;         // distance along the ray from q
     float exponent;  // its length over the reference length: opacity correction exponent
+    float s;         // footprint ratio there (1 without ADAPTIVE_STEPS)
 };
+
+#ifdef ADAPTIVE_STEPS
+// Continuous sample index of distance t, counted from t0 (x(t) - x(t0)), and its inverse.
+float ray_index(Ray r, float t) {
+    float tau = t - r.t_eye;
+    return tau <= r.tau_s ? (t - r.t0) / r.step : r.kb + log(tau / r.tau_s) / (r.a * r.step);
+}
+
+float ray_distance(Ray r, float x) {
+    return x <= r.kb ? r.t0 + x * r.step : r.t_eye + r.tau_s * exp((x - r.kb) * r.a * r.step);
+}
+#endif
 
 Ray make_ray() {
     Ray r;
@@ -64,24 +93,56 @@ Ray make_ray() {
 #else
     r.u = 0.0;
 #endif
+#ifdef ADAPTIVE_STEPS
+#ifdef PERSPECTIVE
+    r.step = u_ray_step;
+    r.a = u_level_scale * dot(r.d, u_forward);
+#else
+    r.step = u_ray_step * max(u_level_scale, 1.0);
+    r.a = 0.0;
+#endif
+    r.t_eye = t_eye;
+    float tau_b = r.a > 0.0 ? 1.0 / r.a : 3.0e38;  // where s = 1
+    r.tau_s = max(r.t0 - t_eye, tau_b);
+    r.kb = max(tau_b - (r.t0 - t_eye), 0.0) / r.step;
+    r.n = r.t0 <= t1
+        ? int(min(floor(ray_index(r, t1) - r.u) + 1.0, float(u_max_samples)))
+        : 0;
+#else
     r.n = r.t0 <= t1
         ? int(min(floor((t1 - r.t0) / u_ray_step - r.u) + 1.0, float(u_max_samples)))
         : 0;
+#endif
     return r;
 }
 
 Sample ray_sample(Ray r, int i) {
     Sample s;
     s.i = i;
+#ifdef ADAPTIVE_STEPS
+    s.t = ray_distance(r, float(i) + r.u);
+#ifdef PERSPECTIVE
+    s.s = max(r.a * (s.t - r.t_eye), 1.0);
+#else
+    s.s = max(u_level_scale, 1.0);
+#endif
+    s.exponent = u_opacity_exponent * s.s;  // the sample stands for a step s times as long
+#else
     s.t = r.t0 + (float(i) + r.u) * u_ray_step;
     s.exponent = u_opacity_exponent;
+    s.s = 1.0;
+#endif
     return s;
 }
 
 // Index of the first sample at or past distance t, biased low by SKIP_BIAS of a step so that a
 // sample at t itself is never skipped.
 int first_sample_at(Ray r, float t) {
+#ifdef ADAPTIVE_STEPS
+    return int(ceil(ray_index(r, t) - r.u - SKIP_BIAS));
+#else
     return int(ceil((t - r.t0) / u_ray_step - r.u - SKIP_BIAS));
+#endif
 }
 
 vec3 sample_point(Ray r, Sample s) {

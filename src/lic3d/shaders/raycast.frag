@@ -19,11 +19,7 @@
 uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
 uniform float u_inv_rho_std;  // z = rho / rho_std
-#ifdef NOISE_ADAPTIVE
-// Footprint ratio s = max(1, pixel footprint at the sample / noise voxel): perspective
-// u_level_scale * eye depth, orthographic u_level_scale (lic3d/derived.py LocalView).
-uniform float u_level_scale;
-#endif
+
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
 uniform int u_first_sample;   // this pass takes samples [u_first_sample, + u_pass_samples)
 uniform int u_pass_samples;
@@ -88,11 +84,7 @@ void main() {
         float z = rho_p * u_inv_rho_std;
 #else
 #ifdef NOISE_ADAPTIVE
-#ifdef PERSPECTIVE
-        set_levels(u_level_scale * (dot(p - u_focal, u_forward) + u_eye_distance));
-#else
-        set_levels(u_level_scale);
-#endif
+        set_levels(s.s);  // the footprint ratio of the sample (ray.glsl)
         NOISE_T rho = lic(p, f.xyz);
         float z = NOISE_VALUE(rho) / rho_std_here();
 #else

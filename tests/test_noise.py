@@ -90,6 +90,16 @@ def test_domain_size_beyond_the_budget_scales_every_edge_alike():
     assert noise.domain_size((1.0, 0.01, 0.01), 1 / 4096)[0] == 512
 
 
+def test_domain_size_of_extreme_ratios():
+    """A box of 1e600 noise voxels (the ratio overflows float64) gets the budget's template,
+    as any box far finer than the budget; a voxel larger than the box the smallest one."""
+    assert noise.domain_size((1e300, 1e300, 1e300), 1e-300) == (256, 256, 256)
+    edges = noise.domain_size((1e300, 1.0, 1e-300), 1e-300)
+    assert np.prod(edges) <= noise.DOMAIN_VOXELS and edges[2] == noise.DOMAIN_MIN_EDGE
+    assert edges[0] == edges[1]  # both beyond any edge: scaled alike
+    assert noise.domain_size((1.0, 1.0, 1.0), 1e300) == (32, 32, 32)
+
+
 def test_for_domain_makes_the_named_kind():
     dense = noise.for_domain((1.0, 0.5, 0.25), 1 / 128)
     assert dense.kind == "dense" and dense.size == (128, 64, 32) and dense.band == (0.125, 0.25)

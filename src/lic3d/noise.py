@@ -612,12 +612,14 @@ def domain_size(extent, noise_scale: float) -> tuple[int, int, int]:
         World length of one noise voxel (> 0).
     """
     scale = _validate.positive("noise_scale", noise_scale)
-    cover = _validate.vector3("extent", extent) / scale
-    if np.any(cover < 0):
+    box = _validate.vector3("extent", extent)
+    if np.any(box < 0):
         raise ValueError(f"extent must be >= 0 along every axis; got {list(extent)!r}")
+    with np.errstate(over="ignore"):  # 1e300 / 1e-300: far beyond any edge, as 1e9 is
+        cover = np.minimum(box / scale, 1e9)
 
     def edges(factor: float) -> np.ndarray:
-        n = 8.0 * np.ceil(np.minimum(cover * factor, 1e9) / 8.0 - 1e-6)
+        n = 8.0 * np.ceil(cover * factor / 8.0 - 1e-6)
         return np.clip(n, DOMAIN_MIN_EDGE, EDGE_RANGE[1]).astype(np.int64)
 
     def fits(factor: float) -> bool:

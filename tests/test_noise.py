@@ -307,6 +307,18 @@ def test_spectral_gradient_drops_the_nyquist_mode():
     np.testing.assert_allclose(grad, 0.0, atol=1e-6)
 
 
+def test_spectral_gradient_drops_the_nyquist_mode_of_every_even_axis():
+    """(-1)^j along y (or z) times a smooth mode along x: the Nyquist factor has no derivative,
+    the smooth one its exact one, on a box with odd and even edges (nx, ny, nz) = (5, 4, 6)."""
+    nx, ny, nz = 5, 4, 6
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    smooth = 2 * np.pi * i / nx
+    for axis, sign in ((1, (-1.0) ** j), (2, (-1.0) ** k)):
+        grad = noise.NoiseTemplate(sign * np.cos(smooth)).gradient()
+        np.testing.assert_allclose(grad[..., 0], -sign * np.sin(smooth) * 2 * np.pi / nx, atol=1e-5)
+        np.testing.assert_allclose(grad[..., axis], 0.0, atol=1e-5)
+
+
 def test_dense_gradient_is_consistent_with_the_noise_spectrum():
     """Parseval: mean |grad N|^2 = sum |k|^2 |N^|^2 / n^6, for a band-limited template."""
     tpl = noise.dense(32, rng=2)
@@ -348,9 +360,21 @@ def test_gradient_quantisation_uses_one_global_scale():
 
 
 # -- caching ---------------------------------------------------------------------------------
-def test_disk_cache_round_trip(tmp_path, monkeypatch):
-    a = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
-    files = list(tmp_path.glob("lic3d-noise-sparse-16x16x16-*.npy"))
+@pytest.mark.parametrize(
+    ("make", "edges"),
+    [
+        (lambda d: noise.sparse(16, points=30, rng=11, cache_dir=d), "16x16x16"),
+        (lambda d: noise.dense((8, 12, 16), rng=11, cache_dir=d), "8x12x16"),
+    ],
+    ids=["cube", "box"],
+)
+def test_disk_cache_round_trip(tmp_path, monkeypatch, make, edges):
+    """The file is named by the edges (nx, ny, nz) and read back, not made again, for a box
+    too (its array is (nz, ny, nx))."""
+    noise._MEMORY.clear()
+    a = make(tmp_path)
+    assert a.params["size"] == tuple(int(n) for n in edges.split("x")) == a.size
+    files = list(tmp_path.glob(f"lic3d-noise-{a.kind}-{edges}-*.npy"))
     assert len(files) == 1
     noise._MEMORY.clear()  # a new process: only the disk cache remains
 
@@ -358,7 +382,7 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
         raise AssertionError("the FFT ran although the template was on disk")
 
     monkeypatch.setattr(noise, "_irfftn", fail)
-    b = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
+    b = make(tmp_path)
     np.testing.assert_array_equal(a.data, b.data)
     assert b.seed == 11 and b.params == a.params
 

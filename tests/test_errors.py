@@ -541,6 +541,24 @@ def test_texture_larger_than_the_driver_allows(monkeypatch):
             r.render(FIELD)
 
 
+def test_noise_template_larger_than_the_driver_allows(monkeypatch):
+    """GL 3.3 guarantees 3D textures of 256 per axis only; a template with a longer edge (the
+    default one of an elongated box with a fine noise_scale) is refused before the upload,
+    with what to change, the template or probe alike."""
+    with lic3d.Renderer(size=4) as r:
+        monkeypatch.setitem(r.session.info, "GL_MAX_3D_TEXTURE_SIZE", 6)
+        with pytest.raises(
+            ValueError,
+            match=r"noise template has 8 x 4 x 4 voxels \(x, y, z\); this GL driver allows at "
+            r"most 6 per axis of a 3D texture: use a larger noise_scale",
+        ):
+            r.render(FIELD, noise=noise.dense((8, 4, 4)))
+        monkeypatch.setitem(r.session.info, "GL_MAX_3D_TEXTURE_SIZE", 31)
+        with pytest.raises(ValueError, match=r"noise template has 32 x 32 x 32 voxels"):
+            # the default template of a box 16 noise voxels wide: 32 voxels at least
+            r.probe(FIELD, np.zeros((1, 3)), noise_scale=float(FIELD.extent.max()) / 16)
+
+
 def test_image_larger_than_the_driver_allows(monkeypatch):
     real = lic3d.gpu.session.describe
 

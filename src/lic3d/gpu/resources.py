@@ -324,6 +324,14 @@ class Resources:
         """The noise texture: one channel, or (grad N, N) when the scene needs gradients
         (decoded with :attr:`lic3d.derived.LocalLic.noise_scales`)."""
         noise = lic.noise
+        limit = self.session.limit("GL_MAX_3D_TEXTURE_SIZE", 2048)
+        if max(noise.size) > limit:  # GL 3.3 guarantees 256; GL_INVALID_VALUE otherwise
+            raise ValueError(
+                f"the noise template has {' x '.join(map(str, noise.size))} voxels (x, y, z); "
+                f"this GL driver allows at most {limit} per axis of a 3D texture: use a larger "
+                f"noise_scale (the default template spans the box in noise voxels) or a smaller "
+                f"template"
+            )
 
         @self.timed("noise")
         def make() -> moderngl.Texture:

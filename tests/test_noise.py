@@ -163,6 +163,43 @@ def test_template_validation():
         lic3d.NoiseTemplate(np.full((4, 4, 4), np.nan))
 
 
+@pytest.mark.parametrize("shape", [(3, 4, 5), (6, 2, 3), (2, 5, 7)])
+def test_autocorrelation_is_the_mean_product_of_the_trilinear_noise(shape):
+    """R~(d) = mean over positions a of N~(a) N~(a + d e_x), by exact quadrature: on each piece
+    where both factors are linear (cells split at the lag's fraction along x) the product is
+    quadratic per axis, integrated exactly by 2 Gauss points; boxes of odd and even edges."""
+    from scipy import ndimage
+
+    tpl = noise.NoiseTemplate(np.random.default_rng(5).standard_normal(shape))
+    data = tpl.data.astype(np.float64)
+    nz, ny, nx = shape
+    gauss = np.array([0.5 - 0.5 / np.sqrt(3), 0.5 + 0.5 / np.sqrt(3)])
+    lags = np.array([0.0, 0.3, 1.0, 1.7, -1.2, nx + 0.4])
+    got = tpl.autocorrelation(lags)
+    for d, value in zip(lags, got, strict=True):
+        cut = 1.0 - (d - np.floor(d))  # the second factor's kink inside each cell
+        pieces = [(0.0, cut), (cut, 1.0)] if 0 < cut < 1 else [(0.0, 1.0)]
+        x = np.concatenate(
+            [np.arange(nx)[:, None] + a + (b - a) * gauss[None, :] for a, b in pieces], axis=1
+        )
+        wx = np.concatenate([np.full(2, (b - a) / 2) for a, b in pieces])
+        k, j, i = np.meshgrid(
+            (np.arange(nz)[:, None] + gauss).ravel(),
+            (np.arange(ny)[:, None] + gauss).ravel(),
+            x.ravel(),
+            indexing="ij",
+        )
+        weight = np.tile(wx, nx) / (4 * nx * ny * nz)  # mean over the tile
+
+        def recon(shift, k=k, j=j, i=i):
+            coords = np.stack([k.ravel(), j.ravel(), i.ravel() + shift])
+            values = ndimage.map_coordinates(data, coords, order=1, mode="grid-wrap")
+            return values.reshape(k.shape)
+
+        brute = float(np.sum(recon(0.0) * recon(d) * weight))
+        assert value == pytest.approx(brute, abs=1e-6), (d, value, brute)
+
+
 def test_lic_std_predicts_uniform_flow_lic():
     """The predicted std of rho matches the std of the reference LIC along straight lines."""
     field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0))

@@ -90,6 +90,16 @@ def test_domain_size_beyond_the_budget_scales_every_edge_alike():
     assert noise.domain_size((1.0, 0.01, 0.01), 1 / 4096)[0] == 512
 
 
+def test_domain_size_of_extreme_ratios():
+    """A box of 1e600 noise voxels (the ratio overflows float64) gets the budget's template,
+    as any box far finer than the budget; a voxel larger than the box the smallest one."""
+    assert noise.domain_size((1e300, 1e300, 1e300), 1e-300) == (256, 256, 256)
+    edges = noise.domain_size((1e300, 1.0, 1e-300), 1e-300)
+    assert np.prod(edges) <= noise.DOMAIN_VOXELS and edges[2] == noise.DOMAIN_MIN_EDGE
+    assert edges[0] == edges[1]  # both beyond any edge: scaled alike
+    assert noise.domain_size((1.0, 1.0, 1.0), 1e300) == (32, 32, 32)
+
+
 def test_for_domain_makes_the_named_kind():
     dense = noise.for_domain((1.0, 0.5, 0.25), 1 / 128)
     assert dense.kind == "dense" and dense.size == (128, 64, 32) and dense.band == (0.125, 0.25)
@@ -151,6 +161,43 @@ def test_template_validation():
     assert lic3d.NoiseTemplate(np.zeros((4, 3, 5))).size == (5, 3, 4)  # (nx, ny, nz)
     with pytest.raises(ValueError, match="finite"):
         lic3d.NoiseTemplate(np.full((4, 4, 4), np.nan))
+
+
+@pytest.mark.parametrize("shape", [(3, 4, 5), (6, 2, 3), (2, 5, 7)])
+def test_autocorrelation_is_the_mean_product_of_the_trilinear_noise(shape):
+    """R~(d) = mean over positions a of N~(a) N~(a + d e_x), by exact quadrature: on each piece
+    where both factors are linear (cells split at the lag's fraction along x) the product is
+    quadratic per axis, integrated exactly by 2 Gauss points; boxes of odd and even edges."""
+    from scipy import ndimage
+
+    tpl = noise.NoiseTemplate(np.random.default_rng(5).standard_normal(shape))
+    data = tpl.data.astype(np.float64)
+    nz, ny, nx = shape
+    gauss = np.array([0.5 - 0.5 / np.sqrt(3), 0.5 + 0.5 / np.sqrt(3)])
+    lags = np.array([0.0, 0.3, 1.0, 1.7, -1.2, nx + 0.4])
+    got = tpl.autocorrelation(lags)
+    for d, value in zip(lags, got, strict=True):
+        cut = 1.0 - (d - np.floor(d))  # the second factor's kink inside each cell
+        pieces = [(0.0, cut), (cut, 1.0)] if 0 < cut < 1 else [(0.0, 1.0)]
+        x = np.concatenate(
+            [np.arange(nx)[:, None] + a + (b - a) * gauss[None, :] for a, b in pieces], axis=1
+        )
+        wx = np.concatenate([np.full(2, (b - a) / 2) for a, b in pieces])
+        k, j, i = np.meshgrid(
+            (np.arange(nz)[:, None] + gauss).ravel(),
+            (np.arange(ny)[:, None] + gauss).ravel(),
+            x.ravel(),
+            indexing="ij",
+        )
+        weight = np.tile(wx, nx) / (4 * nx * ny * nz)  # mean over the tile
+
+        def recon(shift, k=k, j=j, i=i):
+            coords = np.stack([k.ravel(), j.ravel(), i.ravel() + shift])
+            values = ndimage.map_coordinates(data, coords, order=1, mode="grid-wrap")
+            return values.reshape(k.shape)
+
+        brute = float(np.sum(recon(0.0) * recon(d) * weight))
+        assert value == pytest.approx(brute, abs=1e-6), (d, value, brute)
 
 
 def test_lic_std_predicts_uniform_flow_lic():
@@ -297,6 +344,18 @@ def test_spectral_gradient_drops_the_nyquist_mode():
     np.testing.assert_allclose(grad, 0.0, atol=1e-6)
 
 
+def test_spectral_gradient_drops_the_nyquist_mode_of_every_even_axis():
+    """(-1)^j along y (or z) times a smooth mode along x: the Nyquist factor has no derivative,
+    the smooth one its exact one, on a box with odd and even edges (nx, ny, nz) = (5, 4, 6)."""
+    nx, ny, nz = 5, 4, 6
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    smooth = 2 * np.pi * i / nx
+    for axis, sign in ((1, (-1.0) ** j), (2, (-1.0) ** k)):
+        grad = noise.NoiseTemplate(sign * np.cos(smooth)).gradient()
+        np.testing.assert_allclose(grad[..., 0], -sign * np.sin(smooth) * 2 * np.pi / nx, atol=1e-5)
+        np.testing.assert_allclose(grad[..., axis], 0.0, atol=1e-5)
+
+
 def test_dense_gradient_is_consistent_with_the_noise_spectrum():
     """Parseval: mean |grad N|^2 = sum |k|^2 |N^|^2 / n^6, for a band-limited template."""
     tpl = noise.dense(32, rng=2)
@@ -338,9 +397,21 @@ def test_gradient_quantisation_uses_one_global_scale():
 
 
 # -- caching ---------------------------------------------------------------------------------
-def test_disk_cache_round_trip(tmp_path, monkeypatch):
-    a = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
-    files = list(tmp_path.glob("lic3d-noise-sparse-16x16x16-*.npy"))
+@pytest.mark.parametrize(
+    ("make", "edges"),
+    [
+        (lambda d: noise.sparse(16, points=30, rng=11, cache_dir=d), "16x16x16"),
+        (lambda d: noise.dense((8, 12, 16), rng=11, cache_dir=d), "8x12x16"),
+    ],
+    ids=["cube", "box"],
+)
+def test_disk_cache_round_trip(tmp_path, monkeypatch, make, edges):
+    """The file is named by the edges (nx, ny, nz) and read back, not made again, for a box
+    too (its array is (nz, ny, nx))."""
+    noise._MEMORY.clear()
+    a = make(tmp_path)
+    assert a.params["size"] == tuple(int(n) for n in edges.split("x")) == a.size
+    files = list(tmp_path.glob(f"lic3d-noise-{a.kind}-{edges}-*.npy"))
     assert len(files) == 1
     noise._MEMORY.clear()  # a new process: only the disk cache remains
 
@@ -348,7 +419,7 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
         raise AssertionError("the FFT ran although the template was on disk")
 
     monkeypatch.setattr(noise, "_irfftn", fail)
-    b = noise.sparse(16, points=30, rng=11, cache_dir=tmp_path)
+    b = make(tmp_path)
     np.testing.assert_array_equal(a.data, b.data)
     assert b.seed == 11 and b.params == a.params
 

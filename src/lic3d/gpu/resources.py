@@ -341,7 +341,7 @@ class Resources:
                 NOISE_GL_DTYPES[lic.noise_format],
                 repeat=True,
                 what=f"the noise texture (noise_format={lic.noise_format!r})",
-                hint="use a smaller noise template, or noise_format='unorm8'",
+                hint="use a larger noise_scale, a smaller noise template or noise_format='unorm8'",
             )
 
         tex, made = self._noises.fetch((noise.uid, lic.noise_format, lic.gradient), make)

@@ -390,14 +390,21 @@ class Program:
         self.vao = None if variant.COMPUTE else ctx.vertex_array(gl, [])
 
     def set(self, name: str, value) -> None:
-        """Set a uniform if this variant uses it (the compiler drops unused ones)."""
+        """Set a uniform if this variant uses it (the compiler drops unused ones). An array
+        (a list) is cut to the elements the variant uses: a compiler that sees only the first
+        entries indexed reports a shorter array."""
         if STRICT and name not in self.declared:
             raise KeyError(
                 f"{self.variant.FRAGMENT} declares no uniform {name!r} in any variant: a typo, or "
                 f"a uniform set by the bind function of another program's concern"
             )
         if name in self.gl:
-            self.gl[name].value = value
+            uniform = self.gl[name]
+            if isinstance(value, list):
+                value = value[: uniform.array_length]
+                uniform.value = value if uniform.array_length > 1 else value[0]
+            else:
+                uniform.value = value
             self._set.add(name)
 
     def texture(self, name: str, texture) -> None:

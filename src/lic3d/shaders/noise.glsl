@@ -40,25 +40,29 @@ vec4 noise_fetch(vec3 c) {
 // are disjoint, hence uncorrelated, and the blend keeps unit variance. set_levels (lic.glsl)
 // chooses them for each evaluation.
 uniform vec3 u_level_phase[NOISE_LEVELS];
-float g_level_scale = 1.0;  // 2^-i
+// Per evaluation (set_levels): local length -> tiles of levels i and i + 1, their phases, and
+// decode factors that include the weights cos and sin of pi phi / 2 and, for the gradient, the
+// factor 2^-l of level l. One level costs what the fixed noise costs: an FMA, a fetch, a scale.
+vec3 g_inv_tile_a = vec3(0.0);
+vec3 g_inv_tile_b = vec3(0.0);
 vec3 g_phase_a = vec3(0.0);
 vec3 g_phase_b = vec3(0.0);
-float g_wa = 1.0;           // cos(pi phi / 2)
-float g_wb = 0.0;           // sin(pi phi / 2)
+vec4 g_decode_a = vec4(0.0);
+vec4 g_decode_b = vec4(0.0);    // zero when phi = 0: level i alone
+bool g_two = false;
 
-NOISE_T level_noise(vec3 c, float scale, vec3 phase) {
-    vec4 t = noise_fetch(c * scale + phase);
+NOISE_T level_noise(vec3 c, vec4 decode) {
+    vec4 t = noise_fetch(c);
 #ifdef NOISE_GRADIENT
-    return t * u_noise_decode * vec4(vec3(scale), 1.0);  // grad N_l = 2^-l (grad N)(...)
+    return t * decode;
 #else
-    return t.r * u_noise_decode.w;
+    return t.r * decode.w;
 #endif
 }
 
 NOISE_T noise_at(vec3 p) {
-    vec3 c = p * u_noise_inv_tile;
-    NOISE_T n = g_wa * level_noise(c, g_level_scale, g_phase_a);
-    if (g_wb > 0.0) n += g_wb * level_noise(c, 0.5 * g_level_scale, g_phase_b);
+    NOISE_T n = level_noise(p * g_inv_tile_a + g_phase_a, g_decode_a);
+    if (g_two) n += level_noise(p * g_inv_tile_b + g_phase_b, g_decode_b);
     return n;
 }
 #else

@@ -11,18 +11,15 @@ script prints the times.
 import sys
 
 import lic3d
-from lic3d import noise
 
 
 def main(path: str = "lighting.png") -> None:
     field = lic3d.datasets.tornado((128, 128, 128))
     frames, labels = [], []
     with lic3d.Renderer(size=(320, 320)) as renderer:
-        for name, template in (("dense", noise.dense()), ("sparse", noise.sparse())):
+        for name in ("dense", "sparse"):
             for lighting in ("none", "gradient"):
-                frame = renderer.render(
-                    field, noise=template, lighting=lighting, background="black"
-                )
+                frame = renderer.render(field, noise=name, lighting=lighting, background="black")
                 label = f"{name} noise, lighting={lighting!r}"
                 print(f"{label:<36} {frame.stats['render_ms']:6.0f} ms")
                 frames.append(frame)

@@ -301,3 +301,34 @@ def test_a_far_view_takes_fewer_samples(renderer):
     adaptive = renderer.render(FIELD, camera=camera, counters=True, noise_mode="adaptive").stats
     assert adaptive["ray_samples"] < 0.5 * fixed["ray_samples"]
     assert adaptive["lic_steps"] < 0.5 * fixed["lic_steps"]
+
+
+def test_opacity_follows_the_step_under_dolly():
+    """Each sample's opacity is corrected for its own (longer) step: the opacity summed over
+    the image stays within 20% of fixed noise's at 2, 6 and 16 box sizes away (128 px;
+    measured 0.99, 0.87, 0.85). It is not equal: a coarser level varies less along a ray, so
+    its transmittance averages higher (docs/math.md section 3; 0.74 at footprint ratios near
+    30). Without the correction a far view, whose steps are 8 to 16 times longer, would keep
+    a small fraction of its opacity."""
+    field = lic3d.datasets.tornado(48)
+    with lic3d.Renderer(size=128) as r:
+        for distance in (2.0, 6.0, 16.0):
+            camera = Camera.orbit(field, distance=distance)
+            fixed = r.render(field, camera=camera).pixels[..., 3].sum()
+            adaptive = r.render(field, camera=camera, noise_mode="adaptive").pixels[..., 3].sum()
+            assert 0.8 < adaptive / fixed < 1.05, (distance, adaptive / fixed)
+
+
+def test_debug_levels_colour_the_samples_by_level(renderer):
+    """debug="levels": the GPU and the reference colour samples alike; a view whose footprint
+    spans levels 1 to 3 shows more than one palette colour; fixed noise refuses it."""
+    camera = Camera.orbit(FIELD, distance=5.0)
+    opts = dict(noise_mode="adaptive", debug="levels", lic_steps=8)
+    gpu = renderer.render(FIELD, camera=camera, **opts)
+    ref = lic3d.reference.render(FIELD, camera=camera, size=(48, 48), **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
+    rgb = gpu.pixels[gpu.pixels[..., 3] > 0.3][:, :3]
+    hue = rgb / rgb.sum(axis=1, keepdims=True)
+    assert np.ptp(hue, axis=0).max() > 0.08  # several colours, not one (measured 0.14)
+    with pytest.raises(ValueError, match="debug='levels' shows the levels of noise_mode"):
+        renderer.render(FIELD, debug="levels")

@@ -33,6 +33,16 @@ Interpolation = Literal["hardware", "exact"]
 INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
 NoiseMode = Literal["fixed", "adaptive"]
 NOISE_MODES: tuple[str, ...] = ("fixed", "adaptive")
+DEBUGS: tuple[str, ...] = ("none", "levels")
+#: Colours of the noise levels 0, 1, 2, ... for ``debug="levels"`` (repeating every 6 levels).
+LEVEL_COLORS = (
+    (0.95, 0.95, 0.95),
+    (0.95, 0.25, 0.2),
+    (0.2, 0.8, 0.3),
+    (0.25, 0.45, 0.95),
+    (0.95, 0.8, 0.15),
+    (0.75, 0.3, 0.9),
+)
 
 #: Default streak half-length in integration steps (the paper used 20 in all).
 DEFAULT_LIC_STEPS = 30
@@ -349,6 +359,7 @@ class RenderOptions:
     importance: Importance | None = None
     lighting: str = "none"
     light: Light = field(default_factory=Light)
+    debug: str = "none"
 
     @property
     def cull_ert(self) -> bool:
@@ -389,6 +400,7 @@ def resolve_render(
     importance="magnitude",
     lighting: str = "none",
     light: Light | None = None,
+    debug: str = "none",
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -435,6 +447,10 @@ def resolve_render(
         gradients (:mod:`lic3d.lighting`); the noise texture then holds ``(grad N, N)``.
     light : Light, optional
         Light and material for ``lighting="gradient"``; default ``Light()`` (a headlight).
+    debug : {"none", "levels"}, default "none"
+        ``"levels"`` (with ``noise_mode="adaptive"``): each sample's colour shows its noise
+        level instead of the transfer function's (:data:`LEVEL_COLORS`, level ``i`` blended
+        into ``i + 1`` by the fraction ``phi``; paper fig. 5), times the LIC luminance.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -485,6 +501,12 @@ def resolve_render(
         raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
     if lighting == "gradient":
         lic = lic.with_gradient()
+    _validate.choice("debug", debug, DEBUGS)
+    if debug == "levels" and lic.noise_mode != "adaptive":
+        raise ValueError(
+            f"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode="
+            f"{lic.noise_mode!r}"
+        )
     return RenderOptions(
         lic,
         camera,
@@ -499,6 +521,7 @@ def resolve_render(
         resolve_importance(field, importance),
         lighting,
         light,
+        debug,
     )
 
 

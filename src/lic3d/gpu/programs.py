@@ -26,7 +26,14 @@ from typing import ClassVar
 import moderngl
 
 from ..derived import NOISE_LEVELS, PHI_TABLE, SKIP_BIAS, TINY_DIRECTION
-from ..options import BRICK_CELLS, LAYER_SAMPLES, MIN_SPEED, LicOptions, RenderOptions
+from ..options import (
+    BRICK_CELLS,
+    LAYER_SAMPLES,
+    LEVEL_COLORS,
+    MIN_SPEED,
+    LicOptions,
+    RenderOptions,
+)
 from ..transfer import LUT_SIZE, Z_RANGE
 
 #: Uniform blocks, by binding point.
@@ -283,6 +290,7 @@ class RaycastVariant(LicVariant, RayVariant):
     empty_space: str
     lic_volume: bool
     lighting: str
+    debug_levels: bool
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
@@ -293,6 +301,7 @@ class RaycastVariant(LicVariant, RayVariant):
             empty_space=opts.empty_space,
             lic_volume=lic_volume,
             lighting=opts.lighting,
+            debug_levels=opts.debug == "levels" and not lic_volume,
         )
 
     def defines(self) -> dict[str, object]:
@@ -306,6 +315,9 @@ class RaycastVariant(LicVariant, RayVariant):
             "ESS_LAYERS": self.empty_space == "layers",
             "LIC_VOLUME": self.lic_volume,
             "LIGHTING_GRADIENT": self.lighting == "gradient",
+            "DEBUG_LEVELS": self.debug_levels,
+            "LEVEL_COLORS": len(LEVEL_COLORS),
+            "LEVEL_PALETTE": ", ".join(f"vec3({r:g}, {g:g}, {b:g})" for r, g, b in LEVEL_COLORS),
         }
 
 

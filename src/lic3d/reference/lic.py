@@ -98,6 +98,7 @@ class Scene:
             wa=np.cos(0.5 * np.pi * phi),
             wb=np.sin(0.5 * np.pi * phi),
             phi=phi,
+            level=i,
         )
 
     @staticmethod
@@ -189,6 +190,7 @@ class Blend:
     wa: np.ndarray
     wb: np.ndarray
     phi: np.ndarray
+    level: np.ndarray
 
     def take(self, idx: np.ndarray) -> Blend:
         return Blend(*(getattr(self, f.name)[idx] for f in fields(self)))

@@ -9,7 +9,13 @@ from ..derived import LocalView
 from ..field import VectorField
 from ..frame import Frame, composite
 from ..lighting import shade
-from ..options import RENDER_KEYWORDS, check_keywords, jitter_offsets, resolve_render
+from ..options import (
+    LEVEL_COLORS,
+    RENDER_KEYWORDS,
+    check_keywords,
+    jitter_offsets,
+    resolve_render,
+)
 from ..transfer import Z_RANGE, sample_lut
 from .lic import Scene, interpolate
 
@@ -77,6 +83,13 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * s_i)
         c = sample_lut(tables["colors"], t) * lum_op[:, :1]
+        if opts.debug == "levels":  # the colour of the sample's level, as DEBUG_LEVELS
+            palette = np.array(LEVEL_COLORS)
+            level, phi = blend.level, blend.phi[:, None]
+            mixed = (1.0 - phi) * palette[level % len(palette)] + phi * palette[
+                (level + 1) % len(palette)
+            ]
+            c = mixed * lum_op[:, :1]
         if opts.lighting == "gradient":
             c = shade(c, rho[:, :3], -d[idx], opts.light, scene.local.gradient_eps)
         front = 1.0 - acc[idx, 3:4]

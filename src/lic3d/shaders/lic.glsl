@@ -27,6 +27,7 @@ uniform float u_lic_step;    // h, local units
 uniform float u_rho_var[PHI_TABLE];
 float g_lic_step = 0.0;
 float g_phi = 0.0;
+int g_level = 0;
 #define LIC_STEP g_lic_step
 
 void set_levels(float s) {
@@ -43,6 +44,7 @@ void set_levels(float s) {
     g_decode_b = u_noise_decode * vec4(vec3(0.5 * scale), 1.0) * wb;
     g_two = wb > 0.0;
     g_phi = phi;
+    g_level = i;
     g_lic_step = u_lic_step * max(s, 1.0);
 }
 

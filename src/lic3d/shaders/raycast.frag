@@ -95,6 +95,12 @@ void main() {
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);
         vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;
+#ifdef DEBUG_LEVELS
+        // debug="levels": the colour of the sample's noise level (level i blended into i + 1)
+        const vec3 palette[LEVEL_COLORS] = vec3[](LEVEL_PALETTE);
+        c = mix(palette[g_level % LEVEL_COLORS], palette[(g_level + 1) % LEVEL_COLORS], g_phi)
+            * lum_op.x;
+#endif
 #ifdef LIGHTING_GRADIENT
         c = shade_gradient(c, rho.xyz, -r.d);
 #endif

@@ -273,3 +273,16 @@ def test_strict_mode_refuses_to_draw_with_a_uniform_never_set(renderer, tornado_
         with pytest.raises(KeyError, match=r"probe\.frag: uniforms used but never set: .*u_count"):
             program.draw()
         program.release()
+
+
+def test_cli_noise_mode_adaptive(tmp_path):
+    """--noise-mode adaptive reaches the renderer: the same image as the library's."""
+    out = tmp_path / "adaptive.png"
+    common = ["render", "tornado", "--shape", "12", "--size", "24", "--lic-steps", "4"]
+    assert cli.main([*common, "--noise-mode", "adaptive", "--out", str(out), "-q"]) == 0
+    field = lic3d.datasets.tornado((12, 12, 12))
+    opts = dict(size=24, lic_steps=4, background="black")
+    frame = lic3d.render(field, noise_mode="adaptive", **opts)
+    np.testing.assert_array_equal(np.asarray(Image.open(out).convert("RGB")), frame.rgba[..., :3])
+    fixed = lic3d.render(field, **opts)
+    assert np.abs(fixed.rgba.astype(int) - frame.rgba).max() > 10

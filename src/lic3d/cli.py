@@ -31,7 +31,13 @@ from .gpu import ShaderCompileError
 from .importance import IMPORTANCES, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
-from .options import INTEGRATORS, MAX_LIC_STEPS, resolve_background, resolve_render
+from .options import (
+    INTEGRATORS,
+    MAX_LIC_STEPS,
+    NOISE_MODES,
+    resolve_background,
+    resolve_render,
+)
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
@@ -151,6 +157,12 @@ def _parser() -> _Parser:
         choices=("dense", "sparse"),
         default="dense",
         help="band-pass white noise (dense) or Halton blobs (sparse: separate streaks)",
+    )
+    r.add_argument(
+        "--noise-mode",
+        choices=NOISE_MODES,
+        default="fixed",
+        help="fixed noise, or adaptive: levels and steps that follow the pixel footprint",
     )
     r.add_argument(
         "--importance",
@@ -330,6 +342,7 @@ def _lic(args) -> dict:
         "lic_steps": args.lic_steps,
         "lic_step": args.lic_step,
         "noise_scale": args.noise_scale,
+        "noise_mode": args.noise_mode,
     }
     return {k: v for k, v in options.items() if v is not None}
 

@@ -332,3 +332,19 @@ def test_debug_levels_colour_the_samples_by_level(renderer):
     assert np.ptp(hue, axis=0).max() > 0.08  # several colours, not one (measured 0.14)
     with pytest.raises(ValueError, match="debug='levels' shows the levels of noise_mode"):
         renderer.render(FIELD, debug="levels")
+
+
+@pytest.mark.parametrize("empty_space", ["none", "bricks"])
+def test_a_far_telephoto_view_matches_the_reference(renderer, empty_space):
+    """1e4 box sizes away with a 0.02 degree field of view the box fills the view as it does
+    from nearby (footprint ratio about 19). The float32 schedule must not take a sample's
+    distance as ``t_eye + tau`` (both about 1e4, their difference about 1: it kept 3 digits,
+    a tenth of a step; measured 2e-2 off the reference, fixed noise 4e-5): it goes from the
+    box entry (``expm1``, ``log1p``)."""
+    camera = Camera.orbit(FIELD, distance=1e4, fov=0.02)
+    opts = dict(noise_mode="adaptive", lic_steps=8, counters=True, empty_space=empty_space)
+    gpu = renderer.render(FIELD, camera=camera, **opts)
+    ref = lic3d.reference.render(FIELD, camera=camera, size=(48, 48), **opts)
+    assert gpu.rgba[..., 3].any()
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
+    assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]

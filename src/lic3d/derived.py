@@ -211,13 +211,15 @@ class RaySchedule:
         if self.rate == 0.0:  # orthographic: a constant ratio, folded into the step
             step = np.full(len(t0), self.step * max(self.ratio, 1.0))
             never = np.full(len(t0), np.inf)  # s never changes: the constant part only
-            return RayShape(step, np.zeros(len(t0)), t_eye, never, never)
+            return RayShape(step, np.zeros(len(t0)), t_eye, never, never, never)
         a = self.rate * (d @ self.forward)
-        with np.errstate(divide="ignore"):
-            tau_b = np.where(a > 0.0, 1.0 / a, np.inf)
         step = np.full(len(t0), self.step)
-        kb = np.maximum(tau_b - (t0 - t_eye), 0.0) / step
-        return RayShape(step, a, t_eye, kb, np.maximum(t0 - t_eye, tau_b))
+        tau0 = t0 - t_eye
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kb = np.where(a * step > 1e-30, np.maximum(1.0 - a * tau0, 0.0) / (a * step), np.inf)
+            t_s = np.where(kb > 0.0, t0 + kb * step, t0)
+            tau_s = np.where(kb > 0.0, 1.0 / np.maximum(a, 1e-30), tau0)
+        return RayShape(step, a, t_eye, kb, t_s, tau_s)
 
     def t(self, t0, u, i, ray: RayShape | None = None):
         """Distance of sample ``i`` (elementwise; ``ray`` from :meth:`along`)."""
@@ -225,7 +227,7 @@ class RaySchedule:
             return t0 + (i + u) * self.step
         x = i + u
         with np.errstate(over="ignore", invalid="ignore"):
-            far = ray.t_eye + ray.tau_s * np.exp((x - ray.kb) * ray.a * ray.step)
+            far = ray.t_s + ray.tau_s * np.expm1((x - ray.kb) * (ray.a * ray.step))
         return np.where(x <= ray.kb, t0 + x * ray.step, far)
 
     def s(self, t: np.ndarray, ray: RayShape | None) -> np.ndarray:
@@ -242,11 +244,10 @@ class RaySchedule:
             if ray is None:
                 x1 = (t1 - t0) / self.step
             else:
-                tau = t1 - ray.t_eye
                 x1 = np.where(
-                    tau <= ray.tau_s,
+                    t1 <= ray.t_s,
                     (t1 - t0) / ray.step,
-                    ray.kb + np.log(tau / ray.tau_s) / (ray.a * ray.step),
+                    ray.kb + np.log1p((t1 - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
                 )
             n = np.where(t0 <= t1, np.floor(x1 - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
@@ -275,16 +276,20 @@ class RaySchedule:
 class RayShape:
     """Per ray, what the adaptive schedule needs (``make_ray`` with ``ADAPTIVE_STEPS``): the
     step before the footprint ratio, ``a = ds/dt``, the eye's distance, the continuous sample
-    index ``kb`` where ``s`` reaches 1 and ``t - t_eye`` there (or at ``t0``)."""
+    index ``kb`` where ``s`` reaches 1, the distance ``t_s`` there (or ``t0``) and ``t_s -
+    t_eye``. Distances past ``t_s`` are ``t_s + tau_s expm1(...)``, not ``t_eye + tau_s
+    exp(...)``: both terms of the latter are about the camera's distance, and float32 (the
+    shader) would lose the difference on a far view."""
 
     step: np.ndarray
     a: np.ndarray
     t_eye: np.ndarray
     kb: np.ndarray
+    t_s: np.ndarray
     tau_s: np.ndarray
 
     def take(self, idx: np.ndarray) -> RayShape:
-        return RayShape(self.step[idx], self.a[idx], self.t_eye[idx], self.kb[idx], self.tau_s[idx])
+        return RayShape(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,9 @@
 // "adaptive", lic3d/derived.py RaySchedule): the step is step * s(t), s the footprint ratio,
 // s(t) = max(1, a (t - t_eye)) with a = u_level_scale * (d . forward) (perspective; a constant
 // s orthographic). Samples sit at equal steps of x(t) = integral dt / (step s): constant up to
-// where s reaches 1 (kb samples past t0), then geometric, tau = tau_s exp((x - kb) a step).
+// where s reaches 1 (kb samples past t0, at t_s), then geometric, t - t_eye = tau_s exp((x - kb)
+// a step). Distances are taken from t_s (t = t_s + tau_s expm1(...)), never from the eye: t_eye
+// and tau are about the camera's distance, which float32 would subtract away on a far view.
 #include "field.glsl"
 
 uniform vec2 u_viewport;      // image size in pixels
@@ -44,7 +46,8 @@ struct Ray {
     float a;     // d(s)/dt beyond s = 1 (perspective; 0 orthographic)
     float t_eye; // where the eye is
     float kb;    // continuous sample index (from t0) where s reaches 1
-    float tau_s; // t - t_eye there (or at t0, if s >= 1 already)
+    float t_s;   // the distance there, t0 + kb * step (or t0, if s >= 1 already)
+    float tau_s; // t_s - t_eye
 #endif
 };
 
@@ -56,14 +59,47 @@ struct Sample {
 };
 
 #ifdef ADAPTIVE_STEPS
+// exp(y) - 1 and log(1 + z) for y, z >= 0, to float32's relative precision near 0 (where
+// exp and log are 1 + y and a difference of numbers near 1; GLSL's log has an absolute error
+// bound of 2^-21 there): series below y = log 2 and z = 1, the built-ins above.
+float expm1_pos(float y) {
+    if (y >= 0.69314718) return exp(y) - 1.0;
+    // Horner, written out: loops here would count against a driver's loop budget per sample
+    float e = 1.0 + y * (1.0 / 10.0);
+    e = 1.0 + y * (1.0 / 9.0) * e;
+    e = 1.0 + y * (1.0 / 8.0) * e;
+    e = 1.0 + y * (1.0 / 7.0) * e;
+    e = 1.0 + y * (1.0 / 6.0) * e;
+    e = 1.0 + y * (1.0 / 5.0) * e;
+    e = 1.0 + y * (1.0 / 4.0) * e;
+    e = 1.0 + y * (1.0 / 3.0) * e;
+    e = 1.0 + y * (1.0 / 2.0) * e;
+    return y * e;
+}
+
+float log1p_pos(float z) {
+    if (z >= 1.0) return log(1.0 + z);
+    float w = z / (2.0 + z);  // log(1 + z) = 2 atanh(w), w < 1/3
+    float w2 = w * w;
+    float e = 1.0 / 13.0 + w2 * (1.0 / 15.0);
+    e = 1.0 / 11.0 + w2 * e;
+    e = 1.0 / 9.0 + w2 * e;
+    e = 1.0 / 7.0 + w2 * e;
+    e = 1.0 / 5.0 + w2 * e;
+    e = 1.0 / 3.0 + w2 * e;
+    e = 1.0 + w2 * e;
+    return 2.0 * w * e;
+}
+
 // Continuous sample index of distance t, counted from t0 (x(t) - x(t0)), and its inverse.
 float ray_index(Ray r, float t) {
-    float tau = t - r.t_eye;
-    return tau <= r.tau_s ? (t - r.t0) / r.step : r.kb + log(tau / r.tau_s) / (r.a * r.step);
+    return t <= r.t_s ? (t - r.t0) / r.step
+                      : r.kb + log1p_pos((t - r.t_s) / r.tau_s) / (r.a * r.step);
 }
 
 float ray_distance(Ray r, float x) {
-    return x <= r.kb ? r.t0 + x * r.step : r.t_eye + r.tau_s * exp((x - r.kb) * r.a * r.step);
+    return x <= r.kb ? r.t0 + x * r.step
+                     : r.t_s + r.tau_s * expm1_pos((x - r.kb) * (r.a * r.step));
 }
 #endif
 
@@ -102,9 +138,13 @@ Ray make_ray() {
     r.a = 0.0;
 #endif
     r.t_eye = t_eye;
-    float tau_b = r.a > 0.0 ? 1.0 / r.a : 3.0e38;  // where s = 1
-    r.tau_s = max(r.t0 - t_eye, tau_b);
-    r.kb = max(tau_b - (r.t0 - t_eye), 0.0) / r.step;
+    // s = 1 at t - t_eye = 1 / a: kb samples of the constant step past t0 (never, orthographic
+    // or where a underflows)
+    float tau0 = r.t0 - t_eye;
+    float a_step = r.a * r.step;
+    r.kb = a_step > 1.0e-30 ? max(1.0 - r.a * tau0, 0.0) / a_step : 1.0e30;
+    r.t_s = r.kb > 0.0 ? r.t0 + r.kb * r.step : r.t0;
+    r.tau_s = r.kb > 0.0 ? 1.0 / max(r.a, 1.0e-30) : tau0;  // unused where a = 0
     r.n = r.t0 <= t1
         ? int(min(floor(ray_index(r, t1) - r.u) + 1.0, float(u_max_samples)))
         : 0;

@@ -348,3 +348,127 @@ def test_a_far_telephoto_view_matches_the_reference(renderer, empty_space):
     assert gpu.rgba[..., 3].any()
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
     assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]
+
+
+@pytest.mark.parametrize(("i", "phi"), [(2, 0.5), (9, 0.25)])
+def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
+    """The oracle of the definition (docs/math.md section 3), for straight flow: LIC is linear
+    in the noise and shift-invariant, so at ``s = 2^(i + phi)``
+
+        rho(r) = cos(pi phi / 2) rho_0(m_i(r), 2^phi h) + sin(pi phi / 2) rho_0(m_i+1(r),
+        2^(phi - 1) h),   m_l(r) = 2^-l (r + dr_l)   (world, modulo the tile)
+
+    with ``rho_0(r, h)`` the fixed noise's rho at step ``h`` and ``dr_l`` level l's seeded
+    fraction of its tile (2^l tiles); the gradient of level l carries 2^-l. Checked on the GPU
+    and in the reference, in a box away from the origin (the phases include it) tiled by a
+    1-unit template: every mapped point has a copy well inside the box. The box is 8 streak
+    half-lengths wide (400 units at level 9)."""
+    half = 5 * 2.0 ** (i + phi) / 32  # streak half-length, world units
+    size = max(8.0, 8 * half)
+    data = np.asarray(lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0)).data)
+    field = lic3d.VectorField(data, spacing=size / 7, origin=(0.3, -2.7, 5.1))
+    tile = 1.0
+    base = dict(noise=lic3d.noise.dense(32), noise_scale=tile / 32, lic_steps=5)
+    shifts = NoiseLevels.shifts()
+    r = field.origin + size / 8 + 0.75 * size * np.random.default_rng(3).random((500, 3))
+    weights = (math.cos(math.pi * phi / 2), math.sin(math.pi * phi / 2))
+    steps = (2.0**phi * tile / 32, 2.0 ** (phi - 1) * tile / 32)
+    for probe in (renderer.probe, lic3d.reference.probe):
+        got = probe(
+            field, r, s_depth=2.0 ** (i + phi), gradient=True, noise_mode="adaptive", **base
+        )
+        want = 0.0
+        for w, h, level in zip(weights, steps, (i, i + 1), strict=True):
+            m = 2.0**-level * (r + shifts[level] * 2.0**level * tile)
+            m = field.origin + 3.0 + np.mod(m - field.origin, tile)  # the same noise
+            rho = probe(field, m, gradient=True, **{**base, "lic_step": h})
+            want = want + w * rho * [2.0**-level, 2.0**-level, 2.0**-level, 1.0]
+        assert np.abs(got[:, 3] - want[:, 3]).max() < 1e-4
+        scale = np.abs(want[:, :3]).max()
+        assert np.abs(got[:, :3] - want[:, :3]).max() < 1e-3 * scale
+
+
+def test_z_has_unit_spread_at_every_blend_fraction():
+    """The table Var(rho)(phi) normalises z at every phi, not only where the two levels weigh
+    alike: with a step of one noise voxel (the step in level i + 1's voxels is half the step
+    in level i's, so their rho spreads differ) z's spread is within 10% of 1 at phi = 0, 1/4,
+    1/2, 3/4 (measured 0.97 to 1.06; a table that took level i + 1's step as level i's gives
+    1.32 at 3/4)."""
+    field = lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0))
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([0.45 + 0.1 * rng.random(6000), rng.random(6000), rng.random(6000)])
+    opts = dict(noise_mode="adaptive", noise_scale=1 / 64, lic_steps=6, lic_step=1 / 64)
+    levels = NoiseLevels.of(field, lic3d.options.resolve_lic(field, **opts))
+    for phi in (0.0, 0.25, 0.5, 0.75):
+        rho = lic3d.reference.probe(field, pts, s_depth=2.0 ** (1.0 + phi), **opts)
+        spread = float(np.std(rho) / levels.rho_std(np.array([phi]))[0])
+        assert spread == pytest.approx(1.0, abs=0.1), (phi, spread)
+
+
+@pytest.mark.parametrize("noise_scale", [1 / 24, 1 / 48])
+def test_the_schedule_steps_follow_the_footprint(noise_scale):
+    """Along perspective rays on which s reaches 1 inside the box (noise voxel 1/24) or before
+    it (1/48), consecutive samples of the reference schedule are ray_step * s apart (s between
+    its values at the two samples; s = 1 before it reaches 1), never closer than ray_step; the
+    count is the samples before the exit."""
+    field = lic3d.datasets.tornado(8)
+    camera = Camera.orbit(field, distance=1.5)
+    opts = lic3d.options.resolve_render(
+        field, camera=camera, noise_mode="adaptive", noise_scale=noise_scale
+    )
+    view = lic3d.derived.LocalView.of(field, opts, (16, 16))
+    schedule = view.schedule
+    q, d, t_eye = view.rays(16, 16)
+    t0, t1 = view.interval(q, d, t_eye)
+    hit = t0 < t1
+    q, d, t_eye, t0, t1 = q[hit], d[hit], t_eye[hit], t0[hit], t1[hit]
+    u = np.random.default_rng(0).random(len(t0))
+    shape = schedule.along(d, t_eye, t0)
+    raw_in, raw_out = shape.a * (t0 - t_eye), shape.a * (t1 - t_eye)  # s before the max(1, .)
+    if noise_scale == 1 / 24:
+        assert raw_in.max() < 1.0 and raw_out.min() > 1.2  # s = 1 inside the box
+    else:
+        assert raw_in.min() > 1.1
+    count = schedule.count(t0, t1, u, shape)
+    t = np.stack([schedule.t(t0, u, i, shape) for i in range(count.max() + 1)], axis=1)
+    last = t[np.arange(len(t)), count - 1]
+    assert np.all(last <= t1 + 1e-12) and np.all(t[np.arange(len(t)), count] > t1)
+    dt = np.diff(t, axis=1) / schedule.step
+    s_at = np.stack([schedule.s(column, shape) for column in t.T], axis=1)
+    assert np.all(t[:, 0] >= t0) and np.all(t[:, 0] - t0 <= schedule.step * s_at[:, 0])
+    assert np.all(dt >= 1.0 - 1e-9)
+    assert np.all(dt >= s_at[:, :-1] * (1 - 1e-9)) and np.all(dt <= s_at[:, 1:] * (1 + 1e-9))
+
+
+def test_a_close_view_is_the_fixed_noise(renderer):
+    """Where every sample's footprint ratio is below 1 (noise voxels 1/24 of the box, 48
+    pixels, the camera 2 boxes away: s <= 0.8) adaptive noise is the fixed noise: the same
+    samples, level 0, the same opacity (the exponent is not scaled by an s below 1)."""
+    camera = Camera.orbit(FIELD, distance=2.0)
+    opts = dict(camera=camera, lic_steps=8, noise_scale=1 / 24)
+    fixed = renderer.render(FIELD, **opts)
+    adaptive = renderer.render(FIELD, noise_mode="adaptive", **opts)
+    assert fixed.rgba[..., 3].any()
+    assert np.abs(adaptive.pixels - fixed.pixels).max() < 1e-4
+    ref = dict(size=(48, 48), **opts)
+    np.testing.assert_allclose(
+        lic3d.reference.render(FIELD, noise_mode="adaptive", **ref).pixels,
+        lic3d.reference.render(FIELD, **ref).pixels,
+        atol=1e-6,
+    )
+
+
+def test_orthographic_steps_are_scaled_by_the_one_footprint(renderer):
+    """An orthographic view has one footprint ratio (here 3): its ray steps are 3 times
+    longer than fixed noise's, so it takes a third of the samples."""
+    base = Camera.orbit(FIELD, distance=3.0)
+    ratio = 3.0
+    scale = ratio * 48 * (1 / 256) / 2  # footprint 2 scale / 48 = 3 noise voxels
+    camera = Camera(
+        base.position, base.focal_point, base.view_up, projection="orthographic",
+        parallel_scale=scale,
+    )  # fmt: skip
+    opts = dict(camera=camera, lic_steps=4, counters=True, culling="none")
+    fixed = renderer.render(FIELD, **opts).stats["ray_samples"]
+    adaptive = renderer.render(FIELD, noise_mode="adaptive", **opts).stats["ray_samples"]
+    assert adaptive == pytest.approx(fixed / ratio, rel=0.05), (fixed, adaptive)

@@ -404,6 +404,35 @@ CASES = {
         lambda: resolve_lic(FIELD, noise_format="u8"),
         r"noise_format must be one of 'unorm8', 'float16', 'float32'; got 'u8'",
     ),
+    "noise_mode": (
+        lambda: resolve_lic(FIELD, noise_mode="auto"),
+        r"noise_mode must be one of 'fixed', 'adaptive'; got 'auto'",
+    ),
+    "s_depth with fixed noise": (
+        lambda: lic3d.reference.probe(FIELD, np.zeros((2, 3)), s_depth=2.0, noise_scale=0.25),
+        r"s_depth sets the noise level of noise_mode='adaptive'; got noise_mode='fixed': pass "
+        r"noise_mode='adaptive' or no s_depth",
+    ),
+    "s_depth count": (
+        lambda: lic3d.reference.probe(
+            FIELD, np.zeros((2, 3)), s_depth=[1, 2, 3], noise_mode="adaptive", noise_scale=0.25
+        ),
+        r"s_depth must be a number or one per point \(2\); got \[1, 2, 3\]",
+    ),
+    "s_depth value": (
+        lambda: lic3d.reference.probe(
+            FIELD, np.zeros((2, 3)), s_depth=[1, -2], noise_mode="adaptive", noise_scale=0.25
+        ),
+        r"s_depth must be finite and > 0; got \[1, -2\]",
+    ),
+    "debug": (
+        lambda: resolve_render(FIELD, debug="lod"),
+        r"debug must be one of 'none', 'levels'; got 'lod'",
+    ),
+    "debug levels with fixed noise": (
+        lambda: resolve_render(FIELD, debug="levels"),
+        r"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode='fixed'",
+    ),
     # importance, lighting
     "importance name": (
         lambda: resolve_render(FIELD, importance="vorticity"),

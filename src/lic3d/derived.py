@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from ._identity import frozen_array
 from .camera import pixel_rays
 from .field import VectorField
 from .lighting import GRADIENT_EPS
@@ -78,15 +79,17 @@ class NoiseLevels:
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
         phase = np.mod(scale * (field.origin / tile) + cls.shifts(), 1.0)
-        h = lic.lic_step / lic.noise_scale
-        phi = np.linspace(0.0, 1.0, PHI_TABLE)
-        var = [
-            np.cos(0.5 * np.pi * f) ** 2 * lic_std(lic.noise, lic.weights, 2.0**f * h) ** 2
-            + np.sin(0.5 * np.pi * f) ** 2
-            * lic_std(lic.noise, lic.weights, 2.0 ** (f - 1) * h) ** 2
-            for f in phi
-        ]
-        return cls(phase=phase, rho_var=np.array(var))
+        if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
+            h = lic.lic_step / lic.noise_scale
+            phi = np.linspace(0.0, 1.0, PHI_TABLE)
+            var = [
+                np.cos(0.5 * np.pi * f) ** 2 * lic_std(lic.noise, lic.weights, 2.0**f * h) ** 2
+                + np.sin(0.5 * np.pi * f) ** 2
+                * lic_std(lic.noise, lic.weights, 2.0 ** (f - 1) * h) ** 2
+                for f in phi
+            ]
+            lic._cache["rho_var"] = frozen_array(np.array(var))
+        return cls(phase=phase, rho_var=lic._cache["rho_var"])
 
     @staticmethod
     def blend(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from ._identity import frozen_array
 from .camera import pixel_rays
 from .field import VectorField
 from .lighting import GRADIENT_EPS
@@ -78,15 +79,17 @@ class NoiseLevels:
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
         phase = np.mod(scale * (field.origin / tile) + cls.shifts(), 1.0)
-        h = lic.lic_step / lic.noise_scale
-        phi = np.linspace(0.0, 1.0, PHI_TABLE)
-        var = [
-            np.cos(0.5 * np.pi * f) ** 2 * lic_std(lic.noise, lic.weights, 2.0**f * h) ** 2
-            + np.sin(0.5 * np.pi * f) ** 2
-            * lic_std(lic.noise, lic.weights, 2.0 ** (f - 1) * h) ** 2
-            for f in phi
-        ]
-        return cls(phase=phase, rho_var=np.array(var))
+        if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
+            h = lic.lic_step / lic.noise_scale
+            phi = np.linspace(0.0, 1.0, PHI_TABLE)
+            var = [
+                np.cos(0.5 * np.pi * f) ** 2 * lic_std(lic.noise, lic.weights, 2.0**f * h) ** 2
+                + np.sin(0.5 * np.pi * f) ** 2
+                * lic_std(lic.noise, lic.weights, 2.0 ** (f - 1) * h) ** 2
+                for f in phi
+            ]
+            lic._cache["rho_var"] = frozen_array(np.array(var))
+        return cls(phase=phase, rho_var=lic._cache["rho_var"])
 
     @staticmethod
     def blend(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -211,13 +214,15 @@ class RaySchedule:
         if self.rate == 0.0:  # orthographic: a constant ratio, folded into the step
             step = np.full(len(t0), self.step * max(self.ratio, 1.0))
             never = np.full(len(t0), np.inf)  # s never changes: the constant part only
-            return RayShape(step, np.zeros(len(t0)), t_eye, never, never)
+            return RayShape(step, np.zeros(len(t0)), t_eye, never, never, never)
         a = self.rate * (d @ self.forward)
-        with np.errstate(divide="ignore"):
-            tau_b = np.where(a > 0.0, 1.0 / a, np.inf)
         step = np.full(len(t0), self.step)
-        kb = np.maximum(tau_b - (t0 - t_eye), 0.0) / step
-        return RayShape(step, a, t_eye, kb, np.maximum(t0 - t_eye, tau_b))
+        tau0 = t0 - t_eye
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kb = np.where(a * step > 1e-30, np.maximum(1.0 - a * tau0, 0.0) / (a * step), np.inf)
+            t_s = np.where(kb > 0.0, t0 + kb * step, t0)
+            tau_s = np.where(kb > 0.0, 1.0 / np.maximum(a, 1e-30), tau0)
+        return RayShape(step, a, t_eye, kb, t_s, tau_s)
 
     def t(self, t0, u, i, ray: RayShape | None = None):
         """Distance of sample ``i`` (elementwise; ``ray`` from :meth:`along`)."""
@@ -225,7 +230,7 @@ class RaySchedule:
             return t0 + (i + u) * self.step
         x = i + u
         with np.errstate(over="ignore", invalid="ignore"):
-            far = ray.t_eye + ray.tau_s * np.exp((x - ray.kb) * ray.a * ray.step)
+            far = ray.t_s + ray.tau_s * np.expm1((x - ray.kb) * (ray.a * ray.step))
         return np.where(x <= ray.kb, t0 + x * ray.step, far)
 
     def s(self, t: np.ndarray, ray: RayShape | None) -> np.ndarray:
@@ -242,11 +247,10 @@ class RaySchedule:
             if ray is None:
                 x1 = (t1 - t0) / self.step
             else:
-                tau = t1 - ray.t_eye
                 x1 = np.where(
-                    tau <= ray.tau_s,
+                    t1 <= ray.t_s,
                     (t1 - t0) / ray.step,
-                    ray.kb + np.log(tau / ray.tau_s) / (ray.a * ray.step),
+                    ray.kb + np.log1p((t1 - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
                 )
             n = np.where(t0 <= t1, np.floor(x1 - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
@@ -275,16 +279,20 @@ class RaySchedule:
 class RayShape:
     """Per ray, what the adaptive schedule needs (``make_ray`` with ``ADAPTIVE_STEPS``): the
     step before the footprint ratio, ``a = ds/dt``, the eye's distance, the continuous sample
-    index ``kb`` where ``s`` reaches 1 and ``t - t_eye`` there (or at ``t0``)."""
+    index ``kb`` where ``s`` reaches 1, the distance ``t_s`` there (or ``t0``) and ``t_s -
+    t_eye``. Distances past ``t_s`` are ``t_s + tau_s expm1(...)``, not ``t_eye + tau_s
+    exp(...)``: both terms of the latter are about the camera's distance, and float32 (the
+    shader) would lose the difference on a far view."""
 
     step: np.ndarray
     a: np.ndarray
     t_eye: np.ndarray
     kb: np.ndarray
+    t_s: np.ndarray
     tau_s: np.ndarray
 
     def take(self, idx: np.ndarray) -> RayShape:
-        return RayShape(self.step[idx], self.a[idx], self.t_eye[idx], self.kb[idx], self.tau_s[idx])
+        return RayShape(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
 
 
 @dataclass(frozen=True, eq=False)

@@ -472,3 +472,11 @@ def test_orthographic_steps_are_scaled_by_the_one_footprint(renderer):
     fixed = renderer.render(FIELD, **opts).stats["ray_samples"]
     adaptive = renderer.render(FIELD, noise_mode="adaptive", **opts).stats["ray_samples"]
     assert adaptive == pytest.approx(fixed / ratio, rel=0.05), (fixed, adaptive)
+
+
+def test_a_lic_volume_refuses_the_level_colours(renderer):
+    """A precomputed LIC volume holds rho at the base level only: debug="levels" would colour
+    levels it never read, so it is refused."""
+    volume = np.zeros(FIELD.shape)
+    with pytest.raises(ValueError, match="a lic_volume holds rho at the base level only"):
+        renderer.render(FIELD, lic_volume=volume, noise_mode="adaptive", debug="levels")

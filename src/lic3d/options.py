@@ -245,11 +245,19 @@ def field_length(name: str, value, field: VectorField) -> float:
     return value
 
 
-def check_lic_volume(lic_volume, field: VectorField, lighting: str) -> np.ndarray | None:
+def check_lic_volume(
+    lic_volume, field: VectorField, lighting: str, debug: str = "none"
+) -> np.ndarray | None:
     """Validate ``lic_volume=`` of a render: None, or finite values of the field's shape
-    (returned as float32); lighting needs the inline LIC, which a LIC volume replaces."""
+    (returned as float32); lighting and the level colours need the inline LIC, which a LIC
+    volume replaces."""
     if lic_volume is None:
         return None
+    if debug != "none":
+        raise ValueError(
+            f"debug={debug!r} shows the noise levels of the inline LIC; a lic_volume holds rho "
+            f"at the base level only: use debug='none' with it"
+        )
     if lighting != "none":
         raise ValueError(
             f"lighting={lighting!r} needs the inline LIC of the noise gradients; a lic_volume "

@@ -238,7 +238,7 @@ class Renderer:
         start = time.perf_counter()
         check_keywords("Renderer.render", options, _RENDER_CALL)
         opts = resolve_render(field, camera=camera, **options)
-        rho = check_lic_volume(lic_volume, field, opts.lighting)
+        rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
         options_ms = (time.perf_counter() - start) * 1e3
         frame = raycast(self.gpu, field, opts, lic_volume=rho, progress=progress, start=start)
         frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}

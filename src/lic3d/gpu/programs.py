@@ -301,7 +301,7 @@ class RaycastVariant(LicVariant, RayVariant):
             empty_space=opts.empty_space,
             lic_volume=lic_volume,
             lighting=opts.lighting,
-            debug_levels=opts.debug == "levels" and not lic_volume,
+            debug_levels=opts.debug == "levels",
         )
 
     def defines(self) -> dict[str, object]:

@@ -472,3 +472,41 @@ def test_constant_importance_array_and_sparse_noise(renderer, tornado_small):
     sane(renderer.render(tornado_small, importance=flat, transfer=tf), "covered")
     one_blob = lic3d.noise.sparse(16, points=1, sigma=4.0)
     sane(renderer.render(tornado_small, noise=one_blob, lighting="gradient"))
+
+
+# -- adaptive noise under the same stresses ------------------------------------------------------
+def _adaptive_cases():
+    base = lic3d.datasets.tornado((16, 16, 16))
+    c = base.center
+    zero = VectorField(np.zeros((6, 6, 6, 3)))
+    return {
+        "zero field": (zero, {}),
+        "2-node grid": (VectorField(np.ones((2, 2, 2, 3))), {}),
+        "needle 256x4x4": (VectorField(np.ones((4, 4, 256, 3))), {}),
+        "spacing 1e-30": (VectorField(base.data, spacing=1e-30), {}),
+        "spacing 1e30": (VectorField(base.data, spacing=1e30), {}),
+        "camera 1e6 away": (base, {"camera": Camera(c + (0, -1e6, 0), c)}),
+        "camera 1e-6 from the focus": (base, {"camera": Camera(c + (0, -1e-6, 0), c)}),
+        "camera inside, fov 179": (base, {"camera": Camera(c, c + (0, 1, 0), fov=179.0)}),
+        "fov 1e-4": (base, {"camera": Camera.orbit(base, fov=1e-4)}),
+        "orthographic, far": (
+            base,
+            {"camera": Camera.orbit(base, projection="orthographic", distance=1e4)},
+        ),
+        "1000 LIC steps": (base, {"lic_steps": 1000}),
+        "lit, lambda2": (base, {"lighting": "gradient", "importance": "lambda2"}),
+    }
+
+
+@pytest.mark.parametrize("case", list(_adaptive_cases()))
+def test_adaptive_noise_stays_finite(renderer, case):
+    """noise_mode="adaptive" (levels, scaled LIC and ray steps) under the stresses above:
+    finite pixels in [0, 1], no GL error, whatever the footprint ratio (1 to far beyond the
+    level cap)."""
+    field, options = _adaptive_cases()[case]
+    frame = renderer.render(field, noise_mode="adaptive", **options)
+    sane(frame)
+    points = field.origin + np.random.default_rng(0).random((50, 3)) * field.extent
+    for s in (1.0, 3.3, 1e9):
+        rho = renderer.probe(field, points, noise_mode="adaptive", s_depth=s)
+        assert np.all(np.isfinite(rho)), (case, s)

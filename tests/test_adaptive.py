@@ -15,7 +15,7 @@ import pytest
 
 import lic3d
 from lic3d import Camera
-from lic3d.derived import NoiseLevels
+from lic3d.derived import LEVEL_SHIFTS, NoiseLevels
 
 FIELD = lic3d.datasets.tornado(24)
 POINTS = np.random.default_rng(1).random((300, 3)) * 0.9 + 0.05
@@ -369,7 +369,7 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
     field = lic3d.VectorField(data, spacing=size / 7, origin=(0.3, -2.7, 5.1))
     tile = 1.0
     base = dict(noise=lic3d.noise.dense(32), noise_scale=tile / 32, lic_steps=5)
-    shifts = NoiseLevels.shifts()
+    shifts = LEVEL_SHIFTS
     r = field.origin + size / 8 + 0.75 * size * np.random.default_rng(3).random((500, 3))
     weights = (math.cos(math.pi * phi / 2), math.sin(math.pi * phi / 2))
     steps = (2.0**phi * tile / 32, 2.0 ** (phi - 1) * tile / 32)

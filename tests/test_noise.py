@@ -541,3 +541,19 @@ def test_copies_and_unpickled_templates_get_a_new_uid():
     for other in (copy.copy(tpl), pickle.loads(pickle.dumps(tpl))):
         assert other.uid != tpl.uid
         np.testing.assert_array_equal(other.data, tpl.data)
+
+
+def test_render_options_are_checked_before_the_template_is_made(monkeypatch):
+    """The box-sized template costs 0.4 s at 256^3: a render option that is wrong whatever
+    the noise is refused before it is made."""
+    from lic3d.options import resolve_render
+
+    def made(*args, **kwargs):
+        raise AssertionError("the noise template was made before the options were checked")
+
+    monkeypatch.setattr(noise, "for_domain", made)
+    field = lic3d.datasets.tornado(8)
+    for bad in (dict(early_termination=5), dict(culling="most"), dict(camera="front"),
+                dict(debug="levels"), dict(ray_step=-1.0), dict(background="nope")):  # fmt: skip
+        with pytest.raises(ValueError):
+            resolve_render(field, **bad)

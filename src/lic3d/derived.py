@@ -39,6 +39,11 @@ SKIP_BIAS = 1e-3
 NOISE_LEVELS = 24
 #: Entries of the table of Var(rho) over the blend fraction phi in [0, 1].
 PHI_TABLE = 33
+#: ``dr_l`` of every level as fractions of its tile, (NOISE_LEVELS, 3): seeded, zero at level 0
+#: (so that a footprint ratio of 1 reads the fixed noise).
+LEVEL_SHIFTS = frozen_array(
+    np.vstack([np.zeros(3), np.random.default_rng(0x1EE7).random((NOISE_LEVELS, 3))[1:]])
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,20 +70,13 @@ class NoiseLevels:
     phase: np.ndarray
     rho_var: np.ndarray
 
-    @staticmethod
-    def shifts() -> np.ndarray:
-        """``dr_l`` of every level as fractions of its tile, (NOISE_LEVELS, 3), seeded."""
-        shifts = np.random.default_rng(0x1EE7).random((NOISE_LEVELS, 3))
-        shifts[0] = 0.0
-        return shifts
-
     @classmethod
     def of(cls, field: VectorField, lic: LicOptions) -> NoiseLevels:
         from .noise import lic_std
 
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
-        phase = np.mod(scale * (field.origin / tile) + cls.shifts(), 1.0)
+        phase = np.mod(scale * (field.origin / tile) + LEVEL_SHIFTS, 1.0)
         if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
             h = lic.lic_step / lic.noise_scale
             phi = np.linspace(0.0, 1.0, PHI_TABLE)

@@ -31,7 +31,6 @@ Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
 Interpolation = Literal["hardware", "exact"]
 INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
-NoiseMode = Literal["fixed", "adaptive"]
 NOISE_MODES: tuple[str, ...] = ("fixed", "adaptive")
 DEBUGS: tuple[str, ...] = ("none", "levels")
 #: Colours of the noise levels 0, 1, 2, ... for ``debug="levels"`` (repeating every 6 levels).
@@ -194,7 +193,7 @@ def resolve_lic(
         ``lic_step``: streaks keep their width and length on screen at any zoom, and far
         views do not alias. Below one noise voxel per pixel the base level is used (``s = 1``:
         the noise is magnified rather than repeated; pass a smaller ``noise_scale`` for close
-        views). The ray step is not adapted yet.
+        views). The ray step follows the same ratio (:class:`lic3d.derived.RaySchedule`).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -463,22 +462,12 @@ def resolve_render(
         The LIC keywords of :func:`resolve_lic`.
     """
     check_keywords("lic3d.options.resolve_render", lic_options, RENDER_KEYWORDS)
-    lic = resolve_lic(field, **lic_options)
+    # everything that does not need the LIC options first: resolve_lic makes the noise
+    # template (0.4 s for the default 256^3 one), which a bad option should not cost
     if camera is None:
         camera = Camera.orbit(field)
     elif not isinstance(camera, Camera):
         raise ValueError(f"camera must be a lic3d.Camera; got {type(camera).__name__}")
-    step = lic.noise_scale if ray_step is None else _validate.positive("ray_step", ray_step)
-    diagonal = _validate.norm(field.extent)
-    if diagonal / step > MAX_RAY_SAMPLES:
-        hint = "" if ray_step is not None else " (noise_scale, the default: pass a larger one)"
-        raise ValueError(
-            f"ray_step must be >= {diagonal / MAX_RAY_SAMPLES:.3g} for this field (at most "
-            f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got "
-            f"{step:.3g}{hint}"
-        )
-    if ray_step is not None:
-        field_length("ray_step", step, field)  # the upper bound (the lower one is above)
     if transfer is None:
         transfer = _default_transfer(colormap)
     elif not isinstance(transfer, TransferFunction):
@@ -487,6 +476,7 @@ def resolve_render(
         )
     elif colormap is not None:
         raise ValueError("give either transfer or colormap, not both (colormap is a shortcut)")
+    background = resolve_background(background)
     ert = _validate.real(
         "early_termination", early_termination, low=MIN_EARLY_TERMINATION, high=1.0
     )
@@ -507,20 +497,34 @@ def resolve_render(
         light = Light()
     elif not isinstance(light, Light):
         raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
-    if lighting == "gradient":
-        lic = lic.with_gradient()
     _validate.choice("debug", debug, DEBUGS)
-    if debug == "levels" and lic.noise_mode != "adaptive":
+    if debug == "levels" and lic_options.get("noise_mode", "fixed") != "adaptive":
         raise ValueError(
             f"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode="
-            f"{lic.noise_mode!r}"
+            f"{lic_options.get('noise_mode', 'fixed')!r}"
         )
+    if ray_step is not None:
+        ray_step = _validate.positive("ray_step", ray_step)
+    lic = resolve_lic(field, **lic_options)
+    if lighting == "gradient":
+        lic = lic.with_gradient()
+    step = lic.noise_scale if ray_step is None else ray_step
+    diagonal = _validate.norm(field.extent)
+    if diagonal / step > MAX_RAY_SAMPLES:
+        hint = "" if ray_step is not None else " (noise_scale, the default: pass a larger one)"
+        raise ValueError(
+            f"ray_step must be >= {diagonal / MAX_RAY_SAMPLES:.3g} for this field (at most "
+            f"{MAX_RAY_SAMPLES} samples along its diagonal of {diagonal:.3g}); got "
+            f"{step:.3g}{hint}"
+        )
+    if ray_step is not None:
+        field_length("ray_step", step, field)  # the upper bound (the lower one is above)
     return RenderOptions(
         lic,
         camera,
         step,
         transfer,
-        resolve_background(background),
+        background,
         jitter,
         ert,
         counters,

@@ -92,7 +92,6 @@ class Scene:
         size = np.array(self.opts.noise.size, dtype=np.float64)
         return Blend(
             step=self.local.lic_step * np.maximum(s, 1.0),
-            scale=2.0 ** -i.astype(np.float64),
             phase_a=levels.phase[i] * size,
             phase_b=levels.phase[i + 1] * size,
             wa=np.cos(0.5 * np.pi * phi),
@@ -180,17 +179,21 @@ class Scene:
 
 @dataclass(frozen=True)
 class Blend:
-    """Per point of a batch: the LIC step, the scale 2^-i of level i, the level phases in
-    voxels, the weights of levels i and i + 1 and the blend fraction (adaptive noise)."""
+    """Per point of a batch: the LIC step, the level phases in voxels, the weights of levels i
+    and i + 1, the blend fraction and the level i (adaptive noise)."""
 
     step: np.ndarray
-    scale: np.ndarray
     phase_a: np.ndarray
     phase_b: np.ndarray
     wa: np.ndarray
     wb: np.ndarray
     phi: np.ndarray
     level: np.ndarray
+
+    @property
+    def scale(self) -> np.ndarray:
+        """2^-i: local coordinates of level i are the base level's times this."""
+        return 2.0 ** -self.level.astype(np.float64)
 
     def take(self, idx: np.ndarray) -> Blend:
         return Blend(*(getattr(self, f.name)[idx] for f in fields(self)))

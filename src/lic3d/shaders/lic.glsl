@@ -34,15 +34,7 @@ void set_levels(float s) {
     float level = log2(max(s, 1.0));
     int i = min(int(floor(level)), NOISE_LEVELS - 2);
     float phi = clamp(level - float(i), 0.0, 1.0);
-    float scale = exp2(-float(i));  // 2^-i
-    g_inv_tile_a = u_noise_inv_tile * scale;
-    g_inv_tile_b = u_noise_inv_tile * (0.5 * scale);
-    g_phase_a = u_level_phase[i];
-    g_phase_b = u_level_phase[i + 1];
-    float wb = sin(1.5707963 * phi);
-    g_decode_a = u_noise_decode * vec4(vec3(scale), 1.0) * cos(1.5707963 * phi);
-    g_decode_b = u_noise_decode * vec4(vec3(0.5 * scale), 1.0) * wb;
-    g_two = wb > 0.0;
+    set_noise_levels(i, phi);
     g_phi = phi;
     g_level = i;
     g_lic_step = u_lic_step * max(s, 1.0);

@@ -38,7 +38,7 @@ vec4 noise_fetch(vec3 c) {
 // 2^-l (origin + dr_l) / tile modulo 1). A LIC evaluation whose footprint ratio is
 // s = 2^(i + phi) blends levels i and i + 1 with weights cos and sin of pi phi / 2: the bands
 // are disjoint, hence uncorrelated, and the blend keeps unit variance. set_levels (lic.glsl)
-// chooses them for each evaluation.
+// chooses them for each evaluation through set_noise_levels.
 uniform vec3 u_level_phase[NOISE_LEVELS];
 // Per evaluation (set_levels): local length -> tiles of levels i and i + 1, their phases, and
 // decode factors that include the weights cos and sin of pi phi / 2 and, for the gradient, the
@@ -50,6 +50,19 @@ vec3 g_phase_b = vec3(0.0);
 vec4 g_decode_a = vec4(0.0);
 vec4 g_decode_b = vec4(0.0);    // zero when phi = 0: level i alone
 bool g_two = false;
+
+// Levels i and i + 1, blend fraction phi, for the next noise_at calls.
+void set_noise_levels(int i, float phi) {
+    float scale = exp2(-float(i));  // 2^-i
+    g_inv_tile_a = u_noise_inv_tile * scale;
+    g_inv_tile_b = u_noise_inv_tile * (0.5 * scale);
+    g_phase_a = u_level_phase[i];
+    g_phase_b = u_level_phase[i + 1];
+    float wb = sin(1.5707963 * phi);
+    g_decode_a = u_noise_decode * vec4(vec3(scale), 1.0) * cos(1.5707963 * phi);
+    g_decode_b = u_noise_decode * vec4(vec3(0.5 * scale), 1.0) * wb;
+    g_two = wb > 0.0;
+}
 
 NOISE_T level_noise(vec3 c, vec4 decode) {
     vec4 t = noise_fetch(c);

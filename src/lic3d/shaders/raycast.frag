@@ -19,7 +19,6 @@
 uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
 uniform float u_inv_rho_std;  // z = rho / rho_std
-
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
 uniform int u_first_sample;   // this pass takes samples [u_first_sample, + u_pass_samples)
 uniform int u_pass_samples;
@@ -85,12 +84,12 @@ void main() {
 #else
 #ifdef NOISE_ADAPTIVE
         set_levels(s.s);  // the footprint ratio of the sample (ray.glsl)
-        NOISE_T rho = lic(p, f.xyz);
-        float z = NOISE_VALUE(rho) / rho_std_here();
+        float inv_rho_std = 1.0 / rho_std_here();
 #else
-        NOISE_T rho = lic(p, f.xyz);
-        float z = NOISE_VALUE(rho) * u_inv_rho_std;
+        float inv_rho_std = u_inv_rho_std;
 #endif
+        NOISE_T rho = lic(p, f.xyz);
+        float z = NOISE_VALUE(rho) * inv_rho_std;
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);

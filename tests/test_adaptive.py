@@ -15,7 +15,7 @@ import pytest
 
 import lic3d
 from lic3d import Camera
-from lic3d.derived import LEVEL_SHIFTS, NoiseLevels
+from lic3d.derived import LEVEL_SHIFTS, Coverage, NoiseLevels
 
 FIELD = lic3d.datasets.tornado(24)
 POINTS = np.random.default_rng(1).random((300, 3)) * 0.9 + 0.05
@@ -66,16 +66,19 @@ def test_lic_step_scales_with_s(renderer):
     assert steps[0] == 4 and end[0, 0] == pytest.approx(0.1 + 4 * 3 * 0.02)
 
 
-@pytest.mark.parametrize("projection", ["perspective", "orthographic"])
-def test_render_matches_the_reference(renderer, projection):
-    camera = Camera.orbit(FIELD, projection=projection, distance=6.0)  # far: s about 3..5
-    gpu = renderer.render(FIELD, camera=camera, noise_mode="adaptive", lic_steps=10)
-    ref = lic3d.reference.render(
-        FIELD, camera=camera, size=(48, 48), noise_mode="adaptive", lic_steps=10
-    )
+@pytest.mark.parametrize(
+    ("projection", "lighting"),
+    [("perspective", "none"), ("orthographic", "none"), ("perspective", "gradient")],
+)
+def test_render_matches_the_reference(renderer, projection, lighting):
+    """Far (s about 3 to 5): levels, scaled steps and the unresolved layers, lit or not."""
+    camera = Camera.orbit(FIELD, projection=projection, distance=6.0)
+    opts = dict(noise_mode="adaptive", lic_steps=10, lighting=lighting)
+    gpu = renderer.render(FIELD, camera=camera, **opts)
+    ref = lic3d.reference.render(FIELD, camera=camera, size=(48, 48), **opts)
     assert gpu.rgba[..., 3].any()
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3  # measured 2e-5
-    fixed = renderer.render(FIELD, camera=camera, lic_steps=10)
+    fixed = renderer.render(FIELD, camera=camera, lic_steps=10, lighting=lighting)
     assert np.abs(gpu.pixels - fixed.pixels).max() > 0.1
 
 
@@ -303,20 +306,80 @@ def test_a_far_view_takes_fewer_samples(renderer):
     assert adaptive["lic_steps"] < 0.5 * fixed["lic_steps"]
 
 
-def test_opacity_follows_the_step_under_dolly():
-    """Each sample's opacity is corrected for its own (longer) step: the opacity summed over
-    the image stays within 20% of fixed noise's at 2, 6 and 16 box sizes away (128 px;
-    measured 0.99, 0.87, 0.85). It is not equal: a coarser level varies less along a ray, so
-    its transmittance averages higher (docs/math.md section 3; 0.74 at footprint ratios near
-    30). Without the correction a far view, whose steps are 8 to 16 times longer, would keep
-    a small fraction of its opacity."""
+def test_opacity_and_colour_hold_under_dolly():
+    """The summed opacity and colour of the image stay within 5% of fixed noise's at 2, 6, 16
+    and 30 box sizes away (128 px; measured opacity 1.00, 1.00, 1.02, 1.03 and colour 1.00,
+    1.00, 0.98, 0.93 at 30). Each sample's opacity is corrected for its own (longer) step, and
+    the unresolved layers make up for a coarse level's higher mean transmittance: without
+    them the opacity was 0.99, 0.87, 0.85 and 0.74 of fixed noise's (docs/math.md section 3)."""
     field = lic3d.datasets.tornado(48)
     with lic3d.Renderer(size=128) as r:
-        for distance in (2.0, 6.0, 16.0):
+        for distance, colour_tol in ((2.0, 0.05), (6.0, 0.05), (16.0, 0.05), (30.0, 0.1)):
             camera = Camera.orbit(field, distance=distance)
-            fixed = r.render(field, camera=camera).pixels[..., 3].sum()
-            adaptive = r.render(field, camera=camera, noise_mode="adaptive").pixels[..., 3].sum()
-            assert 0.8 < adaptive / fixed < 1.05, (distance, adaptive / fixed)
+            fixed = r.render(field, camera=camera).pixels
+            adaptive = r.render(field, camera=camera, noise_mode="adaptive").pixels
+            alpha = adaptive[..., 3].sum() / fixed[..., 3].sum()
+            colour = adaptive[..., :3].sum() / fixed[..., :3].sum()
+            assert abs(alpha - 1.0) < 0.05, (distance, alpha)
+            assert abs(colour - 1.0) < colour_tol, (distance, colour)
+
+
+def _slab(thickness_voxels: int, noise_scale: float) -> lic3d.VectorField:
+    """Uniform flow along x in a box 1 x 1 x thickness (noise voxels)."""
+    nz = 8
+    data = np.zeros((nz, 16, 16, 3), np.float32)
+    data[..., 0] = 1.0
+    return lic3d.VectorField(
+        data, spacing=(1 / 15, 1 / 15, thickness_voxels * noise_scale / (nz - 1))
+    )
+
+
+@pytest.mark.parametrize("a", [1.0, 0.4])
+def test_unresolved_rate_is_the_rendered_base_level_rate(a):
+    """The table's rate at exponent 1 across the flow (class q = 0) is how fast the mean
+    transmittance of fixed noise falls with depth: rendered through slabs of uniform flow 6
+    and 18 noise voxels thick, viewed across the flow, with a constant importance opacity a
+    (measured -0.181 and -0.087 per voxel; the table has -0.175 and -0.086)."""
+    noise_scale = 1 / 128
+    opts = dict(noise_scale=noise_scale, transfer=lic3d.TransferFunction(opacity=[a, a]))
+    transmittance = []
+    with lic3d.Renderer(size=192) as r:
+        for voxels in (6, 18):
+            field = _slab(voxels, noise_scale)
+            camera = Camera(
+                position=(0.5, 0.5, 5.0),
+                focal_point=(0.5, 0.5, 0.0),
+                view_up=(0, 1, 0),
+                projection="orthographic",
+                parallel_scale=0.45,
+            )
+            alpha = r.render(field, camera=camera, jitter=False, **opts).pixels[..., 3]
+            transmittance.append(1.0 - alpha.mean())
+    measured = math.log(transmittance[1] / transmittance[0]) / 12
+    resolved = lic3d.options.resolve_render(_slab(12, noise_scale), noise_mode="adaptive", **opts)
+    coverage = Coverage.of(resolved.lic, resolved.transfer)
+    predicted = coverage.rate(np.array([a]), np.array([1.0]), np.array([0.0]))[0]
+    assert predicted == pytest.approx(measured, rel=0.15), (predicted, measured, transmittance)
+
+
+def test_unresolved_layer_is_empty_at_the_base_level_and_grows_with_s():
+    field = lic3d.datasets.tornado(16)
+    for noise in ("dense", "sparse"):
+        opts = lic3d.options.resolve_render(field, noise=noise, noise_mode="adaptive")
+        coverage = Coverage.of(opts.lic, opts.transfer)
+        assert np.all(np.isfinite(coverage.table)) and np.all(coverage.table <= 0.0)
+        a = np.repeat([0.0, 0.3, 1.0], 3)
+        cos = np.tile([0.0, 0.7, 1.0], 3)
+        assert np.all(coverage.layer(a, cos, np.ones(9), 1.0) == 0.0)  # s = 1: nothing
+        layers = [coverage.layer(a, cos, np.full(9, s), 1.0) for s in (1.5, 4.0, 64.0, 1e9)]
+        assert np.all(layers[0][:3] == 0.0)  # a = 0: clear at every s
+        assert np.all(np.diff(layers, axis=0)[:, 3:] >= -1e-6)  # more layers further away
+        assert np.all((layers[-1] >= 0.0) & (layers[-1] <= 1.0))
+        assert layers[1][3] > 0.05  # a real layer where a > 0 (measured 0.12 dense)
+    for flat in (0.5, 1.0):  # opacity independent of the noise: no layer is missing
+        coverage = Coverage.of(opts.lic, lic3d.TransferFunction(density_opacity=[flat, flat]))
+        assert np.all(np.isfinite(coverage.table))
+        assert np.abs(coverage.layer(a, cos, np.full(9, 4.0), 1.0)).max() < 1e-3
 
 
 def test_debug_levels_colour_the_samples_by_level(renderer):

@@ -16,6 +16,7 @@ same objects, and its NumPy code mirrors the GLSL functions named in each docstr
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -103,6 +104,259 @@ class NoiseLevels:
         k = np.minimum(x.astype(np.int64), PHI_TABLE - 2)
         f = x - k
         return np.sqrt(self.rho_var[k] * (1.0 - f) + self.rho_var[k + 1] * f)
+
+
+#: The table of unresolved layers (:class:`Coverage`): importance opacities ``a = i /
+#: (COVER_ROWS - 1)``, opacity exponents ``k = 2^(j COVER_LOG2_STEP)`` (1 to 2^23, the largest
+#: footprint ratio) and ray-flow angle classes ``q = c / (COVER_CLASSES - 1)``.
+COVER_ROWS = 33
+COVER_COLS = 24
+COVER_LOG2_STEP = 1.0
+COVER_CLASSES = 5
+#: Simulated rays per angle class (fewer for long rays: at most _COVER_READS reads in all).
+_COVER_RAYS = 2048
+_COVER_READS = 1 << 21
+_COVERAGE_CACHE: dict = {}  # (noise uid, kernel, steps, h[, transfer uid]) -> ...; 32 at most
+
+
+def _cached(key, make):
+    if key not in _COVERAGE_CACHE:
+        if len(_COVERAGE_CACHE) >= 32:
+            _COVERAGE_CACHE.pop(next(iter(_COVERAGE_CACHE)))
+        _COVERAGE_CACHE[key] = make()
+    return _COVERAGE_CACHE[key]
+
+
+def _correlation_lengths(lic: LicOptions) -> tuple[float, float]:
+    """``(tau_par, tau_perp)``: integrated autocorrelation lengths of the base-level rho along
+    straight streamlines and across them, in noise voxels (from :meth:`NoiseTemplate.
+    autocorrelation`, the noise taken as isotropic)."""
+    noise, w = lic.noise, lic.weights
+    h = lic.lic_step / lic.noise_scale
+    n = (w.size - 1) // 2
+    step = 0.25
+    d = np.arange(0.0, 0.5 * noise.size[0] + step / 2, step)  # to half the (periodic) tile
+    r_line = noise.autocorrelation(d)
+    # up to where |R~| stays below 2% of R~(0): beyond lies the tile's finite-sample tail (a
+    # sparse template's mean, removed over one tile, leaves about -1% everywhere), which summed
+    # along a line would outweigh the correlation itself
+    core = np.flatnonzero(np.abs(r_line) >= 0.02 * r_line[0])
+    d, r_line = d[: core[-1] + 2], r_line[: core[-1] + 2].copy()
+    r_line[-1] = 0.0
+    var = lic.rho_std**2
+    tau_par = w.sum() ** 2 * 2.0 * np.trapezoid(r_line, d) / var
+    lags = np.arange(-2 * n, 2 * n + 1) * h
+    c = np.correlate(w, w, mode="full")  # c[k + 2n] = sum_i w_i w_{i+k}
+    r_perp = np.interp(np.hypot(d[:, None], lags[None, :]), d, r_line, right=0.0) @ c
+    tau_perp = 2.0 * np.trapezoid(r_perp, d) / var
+    return max(float(tau_par), 0.5), max(float(tau_perp), 0.5)
+
+
+def _class_lengths(tau: tuple[float, float]) -> np.ndarray:
+    """``u`` of the angle classes: ``tau_perp (tau_par / tau_perp)^q``, q = 0 .. 1."""
+    par, perp = tau
+    q = np.linspace(0.0, 1.0, COVER_CLASSES)
+    return perp * (max(par, perp) / perp) ** q
+
+
+def _ray_z(lic: LicOptions, tau: tuple[float, float]) -> list[np.ndarray]:
+    """Per angle class, z = rho / rho_std along seeded straight rays through the base level of
+    uniform flow (along x), one noise voxel apart: (rays, samples) arrays, ``2 u + 4 u`` voxels
+    long (u of the class, at least 12 samples).
+
+    rho is the LIC of the template along x with linear interpolation there, ``sum_j w_j N(x +
+    j h)``: one periodic convolution along x (its kernel spread over whole-voxel shifts), on a
+    slab of the template wide enough in y and z for the rays; the rays read it trilinearly."""
+    from scipy import ndimage
+
+    noise, w = lic.noise, lic.weights
+    h = lic.lic_step / lic.noise_scale
+    n = (w.size - 1) // 2
+    par, perp = tau
+    u = _class_lengths(tau)
+    inv = (1.0 / u**2 - 1.0 / par**2) / max(1.0 / perp**2 - 1.0 / par**2, 1e-300)
+    sin = np.sqrt(np.clip(inv, 0.0, 1.0))  # the angle of each class in the ellipse model
+    sin[0] = 1.0
+    length = np.maximum(np.ceil(6.0 * u), 12).astype(np.int64)
+    rays = int(np.clip(_COVER_READS // length.sum(), 128, _COVER_RAYS))
+    nz, ny, nx = noise.data.shape
+    reach = float((length * sin).max()) + 2.0
+    cz, cy = (min(e, max(32, int(np.ceil(reach)) + 2)) for e in (nz, ny))
+    # the kernel over whole-voxel shifts along x (linear interpolation between them)
+    offsets = np.arange(-n, n + 1) * h
+    k0 = np.floor(offsets).astype(np.int64)
+    frac = offsets - k0
+    g = np.zeros(nx)
+    np.add.at(g, np.mod(k0, nx), w * (1.0 - frac))
+    np.add.at(g, np.mod(k0 + 1, nx), w * frac)
+    slab = np.asarray(noise.data[:cz, :cy], dtype=np.float64)
+    # rho[x] = sum_k g[k] N[x + k]: a circular correlation along x
+    rho = np.fft.irfft(np.fft.rfft(slab, axis=2) * np.conj(np.fft.rfft(g)), n=nx, axis=2)
+    rho /= lic.rho_std
+    rng = np.random.default_rng(0xC0E7)
+    out = []
+    for length_c, sin_c in zip(length, sin, strict=True):
+        cos_c = np.sqrt(max(1.0 - sin_c * sin_c, 0.0))
+        phi = rng.random(rays) * 2.0 * np.pi
+        e = np.stack([np.full(rays, cos_c), sin_c * np.cos(phi), sin_c * np.sin(phi)], axis=1)
+        span = np.abs(e[:, 1:]) * (length_c - 1)  # y, z extent of each ray
+        lo = np.where(e[:, 1:] < 0, span, 0.0)
+        room = np.array([cy, cz]) - 1.0 - span
+        if cy == ny and cz == nz:  # the whole period: rays wrap
+            room = np.full_like(room, float(max(ny, nz)))
+        start = np.column_stack([rng.random(rays) * nx, lo + rng.random((rays, 2)) * room])
+        t = np.arange(length_c, dtype=np.float64)
+        p = start[:, None, :] + t[None, :, None] * e[:, None, :]  # (x, y, z)
+        coords = p.reshape(-1, 3)[:, ::-1].T
+        z = ndimage.map_coordinates(rho, coords, order=1, mode="grid-wrap")
+        out.append(z.reshape(rays, length_c))
+    return out
+
+
+#: z bins of the ray samples (their centres), over the density tables' range
+_Z_BINS = np.linspace(-4.0, 4.0, 1025)[:-1] + 4.0 / 1024
+
+
+def _histograms(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per ray, how many of its samples fall in each z bin: over its first third, over all
+    of it; and the ray length. Shapes (rays, bins)."""
+    rays, length = z.shape
+    bins = _Z_BINS.size
+    idx = np.clip(((z + 4.0) / 8.0 * bins).astype(np.int64), 0, bins - 1)
+    idx += np.arange(rays)[:, None] * bins
+    head = np.bincount(idx[:, : length // 3].ravel(), minlength=rays * bins)
+    whole = np.bincount(idx.ravel(), minlength=rays * bins)
+    return head.reshape(rays, bins).astype(np.float64), whole.reshape(rays, bins), length
+
+
+def _log_mean_exp(v: np.ndarray, axis: int) -> np.ndarray:
+    top = v.max(axis=axis, keepdims=True)
+    mean = np.mean(np.exp(v - top), axis=axis, keepdims=True, dtype=np.float64)
+    return (top + np.log(mean)).squeeze(axis)
+
+
+@dataclass(frozen=True, eq=False)
+class Coverage:
+    """The layers of base-level noise that a coarse level does not resolve (``noise_mode=
+    "adaptive"``, ``docs/math.md`` section 3, "Unresolved layers").
+
+    A sample of footprint ratio ``s`` stands for a stretch of ray ``s`` times as long as a
+    base-level sample, through features ``s`` times as large: per unit length it meets ``s``
+    times fewer independent features, each ``s`` times as opaque, and its mean transmittance
+    is higher than the base level's (a few dark blobs let more light through than many pale
+    ones of the same mean density). The missing opacity is composited behind the sample as a
+    uniform layer of log-transmittance
+
+        fog = e (s L(a, 1) - L(a, s)) <= 0
+
+    with ``e`` the sample's base exponent (ray step over noise voxel), ``a`` its importance
+    opacity and ``L(a, k)`` the rate, per noise voxel, at which the mean of ``prod_i (1 - a
+    op(z_i))^k`` falls along base-level rays (``op`` the density opacity table; ``k = s`` is
+    the coarse level, which is the base level scaled by ``s`` with exponents ``s`` times as
+    large). ``L`` depends on the angle between the ray and the flow; it is measured on seeded
+    straight rays through the LIC of uniform flow in the template, in angle classes ``q``
+    (:func:`lic3d.derived.Coverage.angle_class`). The layer's luminance is the density
+    luminance averaged with the density opacity as weight. At ``s = 1`` the layer is empty.
+
+    Attributes
+    ----------
+    table : ndarray (COVER_CLASSES, COVER_COLS, COVER_ROWS) float32
+        ``L`` at angle class ``q = c / (COVER_CLASSES - 1)``, ``log2 k = j COVER_LOG2_STEP``
+        and ``a = i / (COVER_ROWS - 1)``, per noise voxel (<= 0).
+    tau : (float, float)
+        ``(tau_par, tau_perp)``: correlation lengths of rho along and across the flow, noise
+        voxels (the angle classes run from across, q = 0, to along, q = 1).
+    luminance : float
+        The layer's luminance factor.
+    key : tuple
+        What the table depends on (the renderer caches its texture by it).
+    """
+
+    table: np.ndarray
+    tau: tuple[float, float]
+    luminance: float
+    key: tuple
+
+    @classmethod
+    def of(cls, lic: LicOptions, transfer) -> Coverage:
+        base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
+
+        def measure():
+            tau = _correlation_lengths(lic)
+            return tau, [_histograms(z) for z in _ray_z(lic, tau)]
+
+        tau, counts = _cached(base, measure)
+
+        def make():
+            from .transfer import Z_RANGE, sample_lut
+
+            density = transfer.tables()["density"].astype(np.float64)
+            lum, op = sample_lut(density, _Z_BINS / (2.0 * Z_RANGE) + 0.5).T
+            a = np.linspace(0.0, 1.0, COVER_ROWS)
+            k = 2.0 ** (COVER_LOG2_STEP * np.arange(COVER_COLS))
+            # per-sample log-transmittance; an opaque sample counts as -1e4 (exp: 0)
+            with np.errstate(divide="ignore"):
+                log_clear = np.maximum(np.log1p(-op[:, None] * a[None, :]), -1e4)
+            table = np.zeros((COVER_CLASSES, COVER_COLS, COVER_ROWS))
+            lum_sum = op_sum = 0.0
+            for c, (head, whole, length) in enumerate(counts):
+                lum_sum += whole.sum(axis=0) @ (lum * op)
+                op_sum += whole.sum(axis=0) @ op
+                first = length // 3  # the rate from a third of the way on: past the start
+                logs = []
+                for hist in (head, whole):
+                    x = (hist @ log_clear).T.astype(np.float32)  # (rows, rays)
+                    kx = k.astype(np.float32)[:, None, None] * x[None]  # (cols, rows, rays)
+                    logs.append(_log_mean_exp(kx, 2))
+                table[c] = np.minimum((logs[1] - logs[0]) / (length - first), 0.0)
+            table[:, :, 0] = 0.0  # a = 0: clear
+            luminance = lum_sum / op_sum if op_sum > 0 else 1.0
+            return frozen_array(np.maximum(table, -1e30).astype(np.float32)), float(luminance)
+
+        key = base + (transfer.uid,)
+        table, luminance = _cached(key, make)
+        return cls(table=table, tau=tau, luminance=luminance, key=key)
+
+    def angle_class(self, cos: np.ndarray) -> np.ndarray:
+        """``q`` in [0, 1] at ``cos`` = cosine of the angle between the ray and the flow: the
+        correlation length along the ray ``u = 1 / sqrt((cos / tau_par)^2 + (sin /
+        tau_perp)^2)`` on the log scale from ``tau_perp`` (q = 0) to ``tau_par`` (q = 1)."""
+        par, perp = self.tau
+        c2 = np.minimum(np.asarray(cos, dtype=np.float64) ** 2, 1.0)
+        u = 1.0 / np.sqrt(c2 / par**2 + (1.0 - c2) / perp**2)
+        span = math.log2(max(par, perp) / perp)
+        return np.clip(np.log2(u / perp) / span, 0.0, 1.0) if span > 0 else np.zeros_like(u)
+
+    def rate(self, a: np.ndarray, k: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Trilinear ``L`` at importance opacities ``a``, exponents ``k`` and angle classes
+        ``q`` (shape (N,)), as the shader's linearly filtered 3D texture reads it."""
+        coords = [
+            np.clip(np.asarray(q, dtype=np.float64), 0.0, 1.0) * (COVER_CLASSES - 1),
+            np.clip(np.log2(np.maximum(k, 1.0)) / COVER_LOG2_STEP, 0.0, COVER_COLS - 1),
+            np.clip(np.asarray(a, dtype=np.float64), 0.0, 1.0) * (COVER_ROWS - 1),
+        ]
+        out = np.zeros(np.shape(coords[0]))
+        lows, fracs = [], []
+        for x, size in zip(coords, self.table.shape, strict=True):
+            lo = np.minimum(np.floor(x).astype(np.int64), size - 2)
+            lows.append(lo)
+            fracs.append(x - lo)
+        table = self.table.astype(np.float64)
+        for corner in itertools.product((0, 1), repeat=3):
+            weight = np.ones_like(out)
+            for axis, bit in enumerate(corner):
+                weight = weight * (fracs[axis] if bit else 1.0 - fracs[axis])
+            out += weight * table[lows[0] + corner[0], lows[1] + corner[1], lows[2] + corner[2]]
+        return out
+
+    def layer(self, a, cos, s, exponent) -> np.ndarray:
+        """Opacity of the unresolved layer of samples with importance opacity ``a``, ray-flow
+        cosine ``cos``, footprint ratio ``s`` (>= 1) and base ``exponent`` (``unresolved`` in
+        shaders/raycast.frag). Shapes (N,)."""
+        q = self.angle_class(cos)
+        s = np.asarray(s, dtype=np.float64)
+        fog = exponent * (s * self.rate(a, np.ones_like(s), q) - self.rate(a, s, q))
+        return -np.expm1(np.minimum(fog, 0.0))
 
 
 @dataclass(frozen=True, eq=False)

@@ -25,7 +25,16 @@ from typing import ClassVar
 
 import moderngl
 
-from ..derived import NOISE_LEVELS, PHI_TABLE, SKIP_BIAS, TINY_DIRECTION
+from ..derived import (
+    COVER_CLASSES,
+    COVER_COLS,
+    COVER_LOG2_STEP,
+    COVER_ROWS,
+    NOISE_LEVELS,
+    PHI_TABLE,
+    SKIP_BIAS,
+    TINY_DIRECTION,
+)
 from ..options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -284,6 +293,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_layers",
         "u_lic_volume",
         "u_importance",
+        "u_cover",
     )
     cull_ert: bool
     cull_importance: bool
@@ -318,6 +328,10 @@ class RaycastVariant(LicVariant, RayVariant):
             "DEBUG_LEVELS": self.debug_levels,
             "LEVEL_COLORS": len(LEVEL_COLORS),
             "LEVEL_PALETTE": ", ".join(f"vec3({r:g}, {g:g}, {b:g})" for r, g, b in LEVEL_COLORS),
+            "COVER_ROWS": COVER_ROWS,
+            "COVER_COLS": COVER_COLS,
+            "COVER_CLASSES": COVER_CLASSES,
+            "COVER_LOG2_STEP": f"{COVER_LOG2_STEP:.1f}",
         }
 
 

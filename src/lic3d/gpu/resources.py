@@ -105,6 +105,7 @@ class Resources:
         self._importances = LRU(2)
         self._kernels = LRU(4)
         self._transfers = LRU(4)
+        self._coverages = LRU(4)
         self._lic_volumes = LRU(1)
         self._probe_targets = LRU(2)
         self._passes: dict[str, LRU] = {}  # what passes derive and cache (bricks, layers)
@@ -142,6 +143,7 @@ class Resources:
             self._importances,
             self._kernels,
             self._transfers,
+            self._coverages,
             self._probe_targets,
         ):
             cache.clear()
@@ -415,6 +417,21 @@ class Resources:
         textures, made = self._transfers.fetch(transfer.uid, make)
         self.uploads["transfer"] += made
         return textures
+
+    def coverage(self, coverage) -> moderngl.Texture:
+        """The rate table of :class:`lic3d.derived.Coverage` as a linearly filtered 3D texture:
+        x along the importance opacity, y along log2 k, z along the angle class."""
+
+        def make() -> moderngl.Texture:
+            table = np.ascontiguousarray(coverage.table, dtype=np.float32)
+            tex = self.session.ctx.texture3d(table.shape[::-1], 1, table.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+            return tex
+
+        tex, made = self._coverages.fetch(coverage.key, make)
+        self.uploads["transfer"] += made
+        return tex
 
     def probe_target(self, width: int, height: int, comps: int) -> moderngl.Framebuffer:
         """A float32 framebuffer of ``comps`` channels for the probe pass."""

@@ -10,9 +10,11 @@ typo or a uniform bound for the wrong concern cannot hide.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..derived import LocalLic, LocalView
+from ..derived import Coverage, LocalLic, LocalView
 from ..field import VectorField
 from ..gpu.programs import Program
 from ..gpu.resources import Resources
@@ -96,3 +98,11 @@ def shading_uniforms(
     program.set("u_gradient_eps", local.gradient_eps)
     program.set("u_inv_rho_std", 1.0 / opts.lic.rho_std)
     program.set("u_ert", opts.early_termination)
+    if local.levels is not None and not program.variant.lic_volume:  # UNRESOLVED_LAYERS
+        coverage = Coverage.of(opts.lic, opts.transfer)
+        program.texture("u_cover", resources.coverage(coverage))
+        par, perp = coverage.tau
+        span = math.log2(max(par, perp) / perp)
+        program.set("u_cover_tau", (par**-2, perp**-2, 1.0 / span if span > 0 else 0.0))
+        program.set("u_cover_perp", math.log2(perp))
+        program.set("u_cover_luminance", coverage.luminance)

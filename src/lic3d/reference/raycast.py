@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _validate
-from ..derived import LocalView
+from ..derived import Coverage, LocalView
 from ..field import VectorField
 from ..frame import Frame, composite
 from ..lighting import shade
@@ -52,6 +52,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
     stored = importance.values.astype(np.float64) if importance.is_volume else None
     inv_std = 1.0 / opts.lic.rho_std
+    coverage = None if scene.local.levels is None else Coverage.of(opts.lic, opts.transfer)
     acc = np.zeros((width * height, 4))
     alive = count > 0
     ray_samples = 0
@@ -82,19 +83,31 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * s_i)
-        c = sample_lut(tables["colors"], t) * lum_op[:, :1]
         if opts.debug == "levels":  # the colour of the sample's level, as DEBUG_LEVELS
             palette = np.array(LEVEL_COLORS)
             level, phi = blend.level, blend.phi[:, None]
-            mixed = (1.0 - phi) * palette[level % len(palette)] + phi * palette[
+            base = (1.0 - phi) * palette[level % len(palette)] + phi * palette[
                 (level + 1) % len(palette)
             ]
-            c = mixed * lum_op[:, :1]
+        else:
+            base = sample_lut(tables["colors"], t)
+        c = base * lum_op[:, :1]
         if opts.lighting == "gradient":
             c = shade(c, rho[:, :3], -d[idx], opts.light, scene.local.gradient_eps)
-        front = 1.0 - acc[idx, 3:4]
-        acc[idx, :3] += front * a[:, None] * c
-        acc[idx, 3:4] += front * a[:, None]
+        add = np.concatenate([a[:, None] * c, a[:, None]], axis=1)
+        if coverage is not None:  # the layers a coarse level leaves unresolved (UNRESOLVED_LAYERS)
+            far = s_i > 1.0
+            flow = f[far, :3]
+            norm = np.linalg.norm(flow, axis=1)
+            cos = np.where(norm > 0, (flow * d[idx[far]]).sum(axis=1) / np.maximum(norm, 1e-300), 0)
+            fog_c = base[far] * coverage.luminance
+            if opts.lighting == "gradient":  # lit like the sample
+                eps = scene.local.gradient_eps
+                fog_c = shade(fog_c, rho[far, :3], -d[idx[far]], opts.light, eps)
+            w = (1.0 - a[far]) * coverage.layer(a_imp[far], cos, s_i[far], schedule.exponent)
+            add[far, :3] += w[:, None] * fog_c
+            add[far, 3] += w
+        acc[idx] += (1.0 - acc[idx, 3:4]) * add
         if opts.cull_ert:
             alive[idx[acc[idx, 3] >= opts.early_termination]] = False
     pixels = composite(acc.reshape(height, width, 4)[::-1], opts.background)

@@ -30,6 +30,37 @@ uniform usampler2DArray u_layers;  // leading empty samples per slab (empty.frag
 uniform sampler3D u_lic_volume;    // rho precomputed at the field's nodes (two-step pipeline)
 #endif
 
+#if defined(NOISE_ADAPTIVE) && !defined(LIC_VOLUME)
+#define UNRESOLVED_LAYERS
+// The layers of base-level noise that a sample of footprint ratio s > 1 does not resolve
+// (lic3d.derived.Coverage, docs/math.md section 3): a uniform layer behind the sample whose
+// opacity makes the mean transmittance that of the base level.
+uniform sampler3D u_cover;    // rate L per noise voxel over (a, log2 k, angle class q)
+uniform vec3 u_cover_tau;     // (1 / tau_par^2, 1 / tau_perp^2, 1 / log2(tau_par / tau_perp))
+uniform float u_cover_perp;   // log2 tau_perp
+uniform float u_cover_luminance;
+
+float cover_rate(float a, float k, float q) {
+    vec3 x = vec3(a * float(COVER_ROWS - 1), log2(k) / COVER_LOG2_STEP, q * float(COVER_CLASSES - 1));
+    vec3 size = vec3(float(COVER_ROWS), float(COVER_COLS), float(COVER_CLASSES));
+    return textureLod(u_cover, (clamp(x, vec3(0.0), size - 1.0) + 0.5) / size, 0.0).r;
+}
+
+// Opacity of the unresolved layer of a sample with importance opacity a, flow direction flow
+// (any length), unit ray direction dir, footprint ratio s > 1 and base exponent e.
+float unresolved(float a, vec3 flow, vec3 dir, float s, float e) {
+    vec3 g = flow / max(max(abs(flow.x), abs(flow.y)), max(abs(flow.z), 1e-30));
+    float len2 = dot(g, g);
+    float c = dot(g, dir);
+    float c2 = len2 > 0.0 ? min(c * c / len2, 1.0) : 0.0;  // cos^2 of the ray-flow angle
+    // the correlation length along the ray, on the log scale from tau_perp to tau_par
+    float log_u = -0.5 * log2(c2 * u_cover_tau.x + (1.0 - c2) * u_cover_tau.y);
+    float q = clamp((log_u - u_cover_perp) * u_cover_tau.z, 0.0, 1.0);
+    float fog = e * (s * cover_rate(a, 1.0, q) - cover_rate(a, s, q));
+    return 1.0 - exp(min(fog, 0.0));
+}
+#endif
+
 out vec4 frag_color;          // premultiplied RGBA accumulated so far (background: lic3d/frame.py)
 
 void main() {
@@ -93,17 +124,30 @@ void main() {
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);
-        vec3 c = textureLod(u_colors, lut_coord(t), 0.0).rgb * lum_op.x;
 #ifdef DEBUG_LEVELS
         // debug="levels": the colour of the sample's noise level (level i blended into i + 1)
         const vec3 palette[LEVEL_COLORS] = vec3[](LEVEL_PALETTE);
-        c = mix(palette[g_level % LEVEL_COLORS], palette[(g_level + 1) % LEVEL_COLORS], g_phi)
-            * lum_op.x;
+        vec3 base = mix(palette[g_level % LEVEL_COLORS], palette[(g_level + 1) % LEVEL_COLORS],
+                        g_phi);
+#else
+        vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
 #endif
+        vec3 c = base * lum_op.x;
 #ifdef LIGHTING_GRADIENT
         c = shade_gradient(c, rho.xyz, -r.d);
 #endif
-        acc += (1.0 - acc.a) * vec4(a * c, a);
+        vec4 add = vec4(a * c, a);
+#ifdef UNRESOLVED_LAYERS
+        if (s.s > 1.0) {
+            vec3 fog_c = base * u_cover_luminance;
+#ifdef LIGHTING_GRADIENT
+            fog_c = shade_gradient(fog_c, rho.xyz, -r.d);  // lit like the sample
+#endif
+            add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, u_opacity_exponent)
+                * vec4(fog_c, 1.0);
+        }
+#endif
+        acc += (1.0 - acc.a) * add;
 #ifdef CULL_ERT
         if (acc.a >= u_ert) break;
 #endif

@@ -11,7 +11,8 @@ ray steps with it, so a far view, whose streaks are short on screen, takes fewer
 fewer LIC steps; a near view where the footprint is about one noise voxel blends two levels
 (two noise fetches per LIC step) for the same samples. Rows: render time (best of N, the two
 modes alternating in one Renderer), the counters (``counters=True``: ray samples, LIC
-evaluations, LIC steps) and the mean footprint ratio of the view centre.
+evaluations, LIC steps), the footprint ratio of the view centre and the image's summed opacity
+(adaptive over fixed: the unresolved layers keep it, docs/math.md section 3).
 """
 
 from __future__ import annotations
@@ -55,8 +56,11 @@ def main() -> int:
                 for mode in ("fixed", "adaptive"):
                     frame = r.render(field, camera=camera, noise_mode=mode)
                     times[mode].append(frame.stats["render_ms"])
+            opacity = {}
             for mode in ("fixed", "adaptive"):
-                stats = r.render(field, camera=camera, noise_mode=mode, counters=True).stats
+                frame = r.render(field, camera=camera, noise_mode=mode, counters=True)
+                stats = frame.stats
+                opacity[mode] = float(frame.pixels[..., 3].sum())
                 rows[mode] = (min(times[mode]), stats)
                 out(
                     f"{distance:8.1f} {s_centre:11.2f} {mode:>9s} {min(times[mode]):10.1f} "
@@ -68,7 +72,8 @@ def main() -> int:
                 f"{'':8s} adaptive/fixed: time {ta / tf:.2f}x, ray samples "
                 f"{sa['ray_samples'] / sf['ray_samples']:.2f}x, LIC evaluations "
                 f"{sa['lic_evaluations'] / max(sf['lic_evaluations'], 1):.2f}x, LIC steps "
-                f"{sa['lic_steps'] / max(sf['lic_steps'], 1):.2f}x"
+                f"{sa['lic_steps'] / max(sf['lic_steps'], 1):.2f}x, summed opacity "
+                f"{opacity['adaptive'] / max(opacity['fixed'], 1e-30):.3f}x"
             )
     path = out.save("adaptive_noise.txt")
     print(f"wrote {path}")

@@ -2,11 +2,12 @@
 
 Run: ``python benchmarks/image_battery.py write [FILE]`` before a change that must not change any
 image, then ``python benchmarks/image_battery.py compare [FILE]`` after it (``FILE`` defaults to
-``benchmarks/results/image_battery.json``). The 35 scenes cover every culling mode, empty-space
-structure, integrator, texture and noise format, exact interpolation, lighting, importance
-volumes, sparse noise, both kernels, orthographic and inside cameras, explicit steps, no jitter,
-low early termination, a wall right past an empty brick, a precomputed LIC volume, a ray split
-into passes, probes, gradient probes, traces and the reference. Hashes are of the float32
+``benchmarks/results/image_battery.json``). The 38 scenes (fixed noise, unless named adaptive)
+cover every culling mode, empty-space structure, integrator, texture and noise format, exact
+interpolation, lighting, importance volumes, sparse noise, both kernels, orthographic and inside
+cameras, explicit steps, no jitter, low early termination, a wall right past an empty brick, a
+precomputed LIC volume, a ray split into passes, probes, gradient probes, traces, the reference
+and adaptive noise (far, lit, orthographic). Hashes are of the float32
 pixels, so they hold for one driver build only (the file records the GL renderer); ``compare``
 names every scene that differs.
 """
@@ -74,6 +75,11 @@ def scenes():
             ),
         )
     yield "lic-volume", t, dict(lic_volume="compute")
+    far = Camera.orbit(t, distance=5.0)
+    flat = Camera.orbit(t, distance=5.0, projection="orthographic")
+    yield "adaptive", t, dict(noise_mode="adaptive", camera=far, counters=True)
+    yield "adaptive-lit", t, dict(noise_mode="adaptive", camera=far, lighting="gradient")
+    yield "adaptive-ortho", t, dict(noise_mode="adaptive", camera=flat)
 
 
 def run() -> dict:
@@ -81,7 +87,7 @@ def run() -> dict:
     with lic3d.Renderer(size=(40, 32)) as r:
         out["gl_renderer"] = r.info["GL_RENDERER"]
         for name, field, opts in scenes():
-            opts = dict(opts)
+            opts = {"noise_mode": "fixed", **opts}  # the fixed noise stays bit for bit
             if opts.get("lic_volume") == "compute":
                 opts["lic_volume"] = r.lic_volume(field, lic_steps=5)
             f = r.render(field, **opts)
@@ -95,21 +101,29 @@ def run() -> dict:
         # multi-pass
         budget = r.loop_budget
         r.loop_budget = 21 * 7
-        f = r.render(lic3d.datasets.tornado((24, 24, 24)), lic_steps=10, counters=True)
+        f = r.render(
+            lic3d.datasets.tornado((24, 24, 24)), lic_steps=10, counters=True, noise_mode="fixed"
+        )
         out["multipass"] = [hashlib.sha1(f.pixels.tobytes()).hexdigest(), f.stats["passes"]]
         r.loop_budget = budget
         pts = np.random.default_rng(0).random((500, 3))
         t = lic3d.datasets.tornado((24, 24, 24))
-        out["probe"] = hashlib.sha1(r.probe(t, pts).tobytes()).hexdigest()
-        out["probe-grad"] = hashlib.sha1(r.probe(t, pts, gradient=True).tobytes()).hexdigest()
-        e, s = r.trace(t, pts, integrator="rk4")
+        fixed = dict(noise_mode="fixed")
+        out["probe"] = hashlib.sha1(r.probe(t, pts, **fixed).tobytes()).hexdigest()
+        out["probe-grad"] = hashlib.sha1(
+            r.probe(t, pts, gradient=True, **fixed).tobytes()
+        ).hexdigest()
+        e, s = r.trace(t, pts, integrator="rk4", **fixed)
         out["trace"] = hashlib.sha1(e.tobytes() + s.tobytes()).hexdigest()
     ref = lic3d.reference.render(
-        t, size=(12, 10), transfer=TransferFunction(opacity=piecewise([(0, 0), (0.3, 0), (1, 0.7)]))
+        t,
+        size=(12, 10),
+        transfer=TransferFunction(opacity=piecewise([(0, 0), (0.3, 0), (1, 0.7)])),
+        noise_mode="fixed",
     )
     out["reference"] = hashlib.sha1(ref.pixels.tobytes()).hexdigest()
     out["reference-probe"] = hashlib.sha1(
-        lic3d.reference.probe(t, pts, gradient=True).tobytes()
+        lic3d.reference.probe(t, pts, gradient=True, noise_mode="fixed").tobytes()
     ).hexdigest()
     return out
 

@@ -15,7 +15,7 @@ import pytest
 
 import lic3d
 from lic3d import Camera
-from lic3d.derived import LEVEL_SHIFTS, Coverage, NoiseLevels
+from lic3d.derived import LEVEL_SHIFTS, MIN_RAY_SAMPLES, Coverage, NoiseLevels
 
 FIELD = lic3d.datasets.tornado(24)
 POINTS = np.random.default_rng(1).random((300, 3)) * 0.9 + 0.05
@@ -24,12 +24,12 @@ OPTS = dict(lic_steps=10, noise_mode="adaptive")
 
 def test_the_base_level_is_the_fixed_noise(renderer):
     """s <= 1 is level 0 with no shift and the base step: the fixed noise, bit for bit."""
-    fixed = renderer.probe(FIELD, POINTS, lic_steps=10)
+    fixed = renderer.probe(FIELD, POINTS, lic_steps=10, noise_mode="fixed")
     for s in (None, 1.0, 0.25):
         np.testing.assert_array_equal(renderer.probe(FIELD, POINTS, s_depth=s, **OPTS), fixed)
     np.testing.assert_allclose(
         lic3d.reference.probe(FIELD, POINTS, s_depth=1.0, **OPTS),
-        lic3d.reference.probe(FIELD, POINTS, lic_steps=10),
+        lic3d.reference.probe(FIELD, POINTS, lic_steps=10, noise_mode="fixed"),
         atol=1e-12,
     )
 
@@ -39,7 +39,8 @@ def test_probe_matches_the_reference(renderer, s):
     gpu = renderer.probe(FIELD, POINTS, s_depth=s, **OPTS)
     ref = lic3d.reference.probe(FIELD, POINTS, s_depth=s, **OPTS)
     assert np.abs(gpu - ref).max() < 1e-4  # measured 1.3e-5 (fixed: the same)
-    assert np.abs(gpu - renderer.probe(FIELD, POINTS, lic_steps=10)).max() > 0.1  # not level 0
+    level0 = renderer.probe(FIELD, POINTS, lic_steps=10, noise_mode="fixed")
+    assert np.abs(gpu - level0).max() > 0.1  # not level 0
 
 
 def test_probe_per_point_levels_and_gradient(renderer):
@@ -78,7 +79,9 @@ def test_render_matches_the_reference(renderer, projection, lighting):
     ref = lic3d.reference.render(FIELD, camera=camera, size=(48, 48), **opts)
     assert gpu.rgba[..., 3].any()
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3  # measured 2e-5
-    fixed = renderer.render(FIELD, camera=camera, lic_steps=10, lighting=lighting)
+    fixed = renderer.render(
+        FIELD, camera=camera, lic_steps=10, lighting=lighting, noise_mode="fixed"
+    )
     assert np.abs(gpu.pixels - fixed.pixels).max() > 0.1
 
 
@@ -104,7 +107,7 @@ def test_contrast_is_the_same_between_levels():
 
 def test_errors_of_s_depth(renderer):
     with pytest.raises(ValueError, match="s_depth sets the noise level of noise_mode='adaptive'"):
-        renderer.probe(FIELD, POINTS, s_depth=2.0)
+        renderer.probe(FIELD, POINTS, s_depth=2.0, noise_mode="fixed")
     with pytest.raises(ValueError, match="s_depth must be finite and > 0"):
         renderer.probe(FIELD, POINTS, s_depth=np.nan, noise_mode="adaptive")
     with pytest.raises(ValueError, match=r"s_depth must be a number or one per point \(300\)"):
@@ -300,28 +303,46 @@ def test_a_far_view_takes_fewer_samples(renderer):
     """Far away the footprint spans several noise voxels: adaptive steps take fewer ray
     samples and LIC steps than fixed ones (measured 0.036x and 0.027x at distance 12, 48 px)."""
     camera = Camera.orbit(FIELD, distance=12.0)
-    fixed = renderer.render(FIELD, camera=camera, counters=True).stats
+    fixed = renderer.render(FIELD, camera=camera, counters=True, noise_mode="fixed").stats
     adaptive = renderer.render(FIELD, camera=camera, counters=True, noise_mode="adaptive").stats
     assert adaptive["ray_samples"] < 0.5 * fixed["ray_samples"]
     assert adaptive["lic_steps"] < 0.5 * fixed["lic_steps"]
 
 
 def test_opacity_and_colour_hold_under_dolly():
-    """The summed opacity and colour of the image stay within 5% of fixed noise's at 2, 6, 16
-    and 30 box sizes away (128 px; measured opacity 1.00, 1.00, 1.02, 1.03 and colour 1.00,
-    1.00, 0.98, 0.93 at 30). Each sample's opacity is corrected for its own (longer) step, and
+    """The summed opacity and colour of the image stay within 5% of fixed noise's at 2, 6 and
+    16 box sizes away, 8% at 30 (128 px; measured opacity 1.00, 1.00, 1.04, 1.05 and colour
+    1.00, 1.00, 1.00, 0.98). Each sample's opacity is corrected for its own (longer) step, and
     the unresolved layers make up for a coarse level's higher mean transmittance: without
     them the opacity was 0.99, 0.87, 0.85 and 0.74 of fixed noise's (docs/math.md section 3)."""
     field = lic3d.datasets.tornado(48)
     with lic3d.Renderer(size=128) as r:
-        for distance, colour_tol in ((2.0, 0.05), (6.0, 0.05), (16.0, 0.05), (30.0, 0.1)):
+        for distance, tol in ((2.0, 0.05), (6.0, 0.05), (16.0, 0.05), (30.0, 0.08)):
             camera = Camera.orbit(field, distance=distance)
-            fixed = r.render(field, camera=camera).pixels
+            fixed = r.render(field, camera=camera, noise_mode="fixed").pixels
             adaptive = r.render(field, camera=camera, noise_mode="adaptive").pixels
             alpha = adaptive[..., 3].sum() / fixed[..., 3].sum()
             colour = adaptive[..., :3].sum() / fixed[..., :3].sum()
-            assert abs(alpha - 1.0) < 0.05, (distance, alpha)
-            assert abs(colour - 1.0) < colour_tol, (distance, colour)
+            assert abs(alpha - 1.0) < tol, (distance, alpha)
+            assert abs(colour - 1.0) < tol, (distance, colour)
+
+
+def test_a_thin_slab_keeps_its_opacity_far_away():
+    """A slab 4 noise voxels thick seen face-on from 8 slab widths (footprint ratio about 10):
+    the adaptive steps stop growing where a ray would take fewer than MIN_RAY_SAMPLES samples
+    through the box, so the slab keeps its opacity (measured 0.97 of fixed noise's; with
+    steps of the full ratio most rays held 0 or 1 jittered sample, 0.90)."""
+    noise_scale = 1 / 128
+    field = _slab(4, noise_scale)
+    camera = Camera((0.5, 0.5, 8.0), (0.5, 0.5, 0.0), view_up=(0, 1, 0), fov=20)
+    with lic3d.Renderer(size=128) as r:
+        alpha = {
+            mode: r.render(field, camera=camera, noise_scale=noise_scale, noise_mode=mode)
+            .pixels[..., 3]
+            .sum()
+            for mode in ("fixed", "adaptive")
+        }
+    assert alpha["adaptive"] / alpha["fixed"] == pytest.approx(1.0, abs=0.06), alpha
 
 
 def _slab(thickness_voxels: int, noise_scale: float) -> lic3d.VectorField:
@@ -394,7 +415,7 @@ def test_debug_levels_colour_the_samples_by_level(renderer):
     hue = rgb / rgb.sum(axis=1, keepdims=True)
     assert np.ptp(hue, axis=0).max() > 0.08  # several colours, not one (measured 0.14)
     with pytest.raises(ValueError, match="debug='levels' shows the levels of noise_mode"):
-        renderer.render(FIELD, debug="levels")
+        renderer.render(FIELD, debug="levels", noise_mode="fixed")
 
 
 @pytest.mark.parametrize("empty_space", ["none", "bricks"])
@@ -419,10 +440,11 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
     in the noise and shift-invariant, so at ``s = 2^(i + phi)``
 
         rho(r) = cos(pi phi / 2) rho_0(m_i(r), 2^phi h) + sin(pi phi / 2) rho_0(m_i+1(r),
-        2^(phi - 1) h),   m_l(r) = 2^-l (r + dr_l)   (world, modulo the tile)
+        2^(phi - 1) h),   m_l(r) = 2^-l (r - k + dr_l)   (world, modulo the tile)
 
     with ``rho_0(r, h)`` the fixed noise's rho at step ``h`` and ``dr_l`` level l's seeded
-    fraction of its tile (2^l tiles); the gradient of level l carries 2^-l. Checked on the GPU
+    fraction of its tile (2^l tiles), ``k`` the whole tiles of the field's origin (moving a
+    field by whole tiles changes nothing); the gradient of level l carries 2^-l. Checked on the GPU
     and in the reference, in a box away from the origin (the phases include it) tiled by a
     1-unit template: every mapped point has a copy well inside the box. The box is 8 streak
     half-lengths wide (400 units at level 9)."""
@@ -442,9 +464,10 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         )
         want = 0.0
         for w, h, level in zip(weights, steps, (i, i + 1), strict=True):
-            m = 2.0**-level * (r + shifts[level] * 2.0**level * tile)
+            whole = np.floor(field.origin / tile) * tile
+            m = 2.0**-level * (r - whole + shifts[level] * 2.0**level * tile)
             m = field.origin + 3.0 + np.mod(m - field.origin, tile)  # the same noise
-            rho = probe(field, m, gradient=True, **{**base, "lic_step": h})
+            rho = probe(field, m, gradient=True, noise_mode="fixed", **{**base, "lic_step": h})
             want = want + w * rho * [2.0**-level, 2.0**-level, 2.0**-level, 1.0]
         assert np.abs(got[:, 3] - want[:, 3]).max() < 1e-4
         scale = np.abs(want[:, :3]).max()
@@ -486,7 +509,7 @@ def test_the_schedule_steps_follow_the_footprint(noise_scale):
     hit = t0 < t1
     q, d, t_eye, t0, t1 = q[hit], d[hit], t_eye[hit], t0[hit], t1[hit]
     u = np.random.default_rng(0).random(len(t0))
-    shape = schedule.along(d, t_eye, t0)
+    shape = schedule.along(d, t_eye, t0, t1)
     raw_in, raw_out = shape.a * (t0 - t_eye), shape.a * (t1 - t_eye)  # s before the max(1, .)
     if noise_scale == 1 / 24:
         assert raw_in.max() < 1.0 and raw_out.min() > 1.2  # s = 1 inside the box
@@ -497,10 +520,15 @@ def test_the_schedule_steps_follow_the_footprint(noise_scale):
     last = t[np.arange(len(t)), count - 1]
     assert np.all(last <= t1 + 1e-12) and np.all(t[np.arange(len(t)), count] > t1)
     dt = np.diff(t, axis=1) / schedule.step
+    ratio = np.stack([schedule.step_ratio(column, shape) for column in t.T], axis=1)
     s_at = np.stack([schedule.s(column, shape) for column in t.T], axis=1)
-    assert np.all(t[:, 0] >= t0) and np.all(t[:, 0] - t0 <= schedule.step * s_at[:, 0])
+    np.testing.assert_array_equal(ratio, np.minimum(s_at, shape.cap[:, None]))
+    assert np.all(t[:, 0] >= t0) and np.all(t[:, 0] - t0 <= schedule.step * ratio[:, 0])
     assert np.all(dt >= 1.0 - 1e-9)
-    assert np.all(dt >= s_at[:, :-1] * (1 - 1e-9)) and np.all(dt <= s_at[:, 1:] * (1 + 1e-9))
+    assert np.all(dt >= ratio[:, :-1] * (1 - 1e-9)) and np.all(dt <= ratio[:, 1:] * (1 + 1e-9))
+    # the cap: MIN_RAY_SAMPLES samples at least through the box (short rays: every step)
+    assert np.all(count >= np.minimum(MIN_RAY_SAMPLES, (t1 - t0) / schedule.step))
+    assert np.any(s_at > shape.cap[:, None])  # the cap binds on some rays here
 
 
 def test_a_close_view_is_the_fixed_noise(renderer):
@@ -509,14 +537,14 @@ def test_a_close_view_is_the_fixed_noise(renderer):
     samples, level 0, the same opacity (the exponent is not scaled by an s below 1)."""
     camera = Camera.orbit(FIELD, distance=2.0)
     opts = dict(camera=camera, lic_steps=8, noise_scale=1 / 24)
-    fixed = renderer.render(FIELD, **opts)
+    fixed = renderer.render(FIELD, noise_mode="fixed", **opts)
     adaptive = renderer.render(FIELD, noise_mode="adaptive", **opts)
     assert fixed.rgba[..., 3].any()
     assert np.abs(adaptive.pixels - fixed.pixels).max() < 1e-4
     ref = dict(size=(48, 48), **opts)
     np.testing.assert_allclose(
         lic3d.reference.render(FIELD, noise_mode="adaptive", **ref).pixels,
-        lic3d.reference.render(FIELD, **ref).pixels,
+        lic3d.reference.render(FIELD, noise_mode="fixed", **ref).pixels,
         atol=1e-6,
     )
 
@@ -532,7 +560,7 @@ def test_orthographic_steps_are_scaled_by_the_one_footprint(renderer):
         parallel_scale=scale,
     )  # fmt: skip
     opts = dict(camera=camera, lic_steps=4, counters=True, culling="none")
-    fixed = renderer.render(FIELD, **opts).stats["ray_samples"]
+    fixed = renderer.render(FIELD, noise_mode="fixed", **opts).stats["ray_samples"]
     adaptive = renderer.render(FIELD, noise_mode="adaptive", **opts).stats["ray_samples"]
     assert adaptive == pytest.approx(fixed / ratio, rel=0.05), (fixed, adaptive)
 

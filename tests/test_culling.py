@@ -33,7 +33,9 @@ def hand_scene():
 
     Each ray enters at z = 1 and leaves at z = 0: with a ray step of 0.3 it has samples at
     t = 0, 0.3, 0.6, 0.9 (4 of them). The LIC (5 steps of 0.01 along x from x in
-    [0.125, 0.875]) never leaves the domain, so every LIC takes exactly 2 * 5 steps.
+    [0.125, 0.875]) never leaves the domain, so every LIC takes exactly 2 * 5 steps. Fixed
+    noise: the footprint (a quarter of the box per pixel) would make adaptive steps 5 times
+    as long.
     """
     field = lic3d.datasets.uniform((5, 5, 5), direction=(1, 0, 0))
     cam = Camera(
@@ -51,6 +53,7 @@ def hand_scene():
         jitter=False,
         counters=True,
         noise_scale=0.05,
+        noise_mode="fixed",
     )
     with lic3d.Renderer(size=(4, 4)) as r:
         yield r, field, opts

@@ -406,10 +406,12 @@ CASES = {
     ),
     "noise_mode": (
         lambda: resolve_lic(FIELD, noise_mode="auto"),
-        r"noise_mode must be one of 'fixed', 'adaptive'; got 'auto'",
+        r"noise_mode must be one of 'adaptive', 'fixed'; got 'auto'",
     ),
     "s_depth with fixed noise": (
-        lambda: lic3d.reference.probe(FIELD, np.zeros((2, 3)), s_depth=2.0, noise_scale=0.25),
+        lambda: lic3d.reference.probe(
+            FIELD, np.zeros((2, 3)), s_depth=2.0, noise_scale=0.25, noise_mode="fixed"
+        ),
         r"s_depth sets the noise level of noise_mode='adaptive'; got noise_mode='fixed': pass "
         r"noise_mode='adaptive' or no s_depth",
     ),
@@ -430,7 +432,7 @@ CASES = {
         r"debug must be one of 'none', 'levels'; got 'lod'",
     ),
     "debug levels with fixed noise": (
-        lambda: resolve_render(FIELD, debug="levels"),
+        lambda: resolve_render(FIELD, debug="levels", noise_mode="fixed"),
         r"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode='fixed'",
     ),
     # importance, lighting

@@ -554,6 +554,7 @@ def test_render_options_are_checked_before_the_template_is_made(monkeypatch):
     monkeypatch.setattr(noise, "for_domain", made)
     field = lic3d.datasets.tornado(8)
     for bad in (dict(early_termination=5), dict(culling="most"), dict(camera="front"),
-                dict(debug="levels"), dict(ray_step=-1.0), dict(background="nope")):  # fmt: skip
+                dict(debug="levels", noise_mode="fixed"), dict(ray_step=-1.0),
+                dict(background="nope")):  # fmt: skip
         with pytest.raises(ValueError):
             resolve_render(field, **bad)

@@ -66,7 +66,14 @@ def test_long_rays_with_long_streaks_are_not_truncated(renderer):
     faint = TransferFunction(opacity=[1e-3, 1e-3], density_opacity=[1.0, 1.0])
     cam = Camera((0.5, 0.5, 3.0), (0.5, 0.5, 0.0), view_up=(0, 1, 0), fov=12)
     # the shortest lic_step allowed: 1000 steps stay within the pixels' part of the domain
-    opts = dict(camera=cam, transfer=faint, ray_step=0.002, lic_step=1e-6, noise_scale=0.05)
+    opts = dict(
+        camera=cam,
+        transfer=faint,
+        ray_step=0.002,
+        lic_step=1e-6,
+        noise_scale=0.05,
+        noise_mode="fixed",  # the fixed step: every ray takes its ~1000 samples
+    )
     with lic3d.Renderer(size=(4, 4)) as r:
         frame = r.render(field, lic_steps=1000, counters=True, **opts)
     expected = lic3d.reference.render(field, size=(4, 4), lic_steps=0, **opts).stats
@@ -138,7 +145,9 @@ def test_uploads_only_when_data_changed(renderer):
     other = lic3d.datasets.uniform((6, 6, 6))
     assert renderer.render(other).stats["uploads"] == ["bricks", "field"]  # new occupancy too
     tf = TransferFunction(opacity=[0.2, 0.2])
-    assert renderer.render(other, transfer=tf).stats["uploads"] == ["bricks", "transfer"]
+    # a new transfer function: its tables, and the unresolved layers' table of adaptive noise
+    uploads = renderer.render(other, transfer=tf).stats["uploads"]
+    assert uploads == ["bricks", "coverage", "transfer"]
     assert renderer.render(other, transfer=tf).stats["uploads"] == []
 
 

@@ -275,14 +275,20 @@ def test_strict_mode_refuses_to_draw_with_a_uniform_never_set(renderer, tornado_
         program.release()
 
 
-def test_cli_noise_mode_adaptive(tmp_path):
-    """--noise-mode adaptive reaches the renderer: the same image as the library's."""
-    out = tmp_path / "adaptive.png"
+@pytest.mark.parametrize("mode", ["adaptive", "fixed"])
+def test_cli_noise_mode(tmp_path, mode):
+    """--noise-mode reaches the renderer: the same image as the library's (adaptive is the
+    default of both), and the two modes differ in a view whose footprint spans several noise
+    voxels."""
+    out = tmp_path / f"{mode}.png"
     common = ["render", "tornado", "--shape", "12", "--size", "24", "--lic-steps", "4"]
-    assert cli.main([*common, "--noise-mode", "adaptive", "--out", str(out), "-q"]) == 0
+    assert cli.main([*common, "--noise-mode", mode, "--out", str(out), "-q"]) == 0
     field = lic3d.datasets.tornado((12, 12, 12))
     opts = dict(size=24, lic_steps=4, background="black")
-    frame = lic3d.render(field, noise_mode="adaptive", **opts)
+    frame = lic3d.render(field, noise_mode=mode, **opts)
     np.testing.assert_array_equal(np.asarray(Image.open(out).convert("RGB")), frame.rgba[..., :3])
-    fixed = lic3d.render(field, **opts)
-    assert np.abs(fixed.rgba.astype(int) - frame.rgba).max() > 10
+    default = tmp_path / "default.png"
+    assert cli.main([*common, "--out", str(default), "-q"]) == 0
+    by_default = np.asarray(Image.open(default).convert("RGB"))
+    same = np.array_equal(by_default, frame.rgba[..., :3])
+    assert same == (mode == "adaptive")

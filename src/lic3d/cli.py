@@ -161,8 +161,8 @@ def _parser() -> _Parser:
     r.add_argument(
         "--noise-mode",
         choices=NOISE_MODES,
-        default="fixed",
-        help="fixed noise, or adaptive: levels and steps that follow the pixel footprint",
+        default="adaptive",
+        help="adaptive: noise levels and steps follow the pixel footprint; fixed: world units",
     )
     r.add_argument(
         "--importance",

@@ -38,6 +38,9 @@ SKIP_BIAS = 1e-3
 #: Octave levels of ``noise_mode="adaptive"``: level l is the template scaled by 2**l, up to
 #: footprints 2**(NOISE_LEVELS - 1) noise voxels wide.
 NOISE_LEVELS = 24
+#: Adaptive ray steps grow at most to where a ray takes this many samples through the box
+#: (a thin slab seen face-on keeps its samples).
+MIN_RAY_SAMPLES = 8
 #: Entries of the table of Var(rho) over the blend fraction phi in [0, 1].
 PHI_TABLE = 33
 #: ``dr_l`` of every level as fractions of its tile, (NOISE_LEVELS, 3): seeded, zero at level 0
@@ -59,9 +62,11 @@ class NoiseLevels:
     Attributes
     ----------
     phase : ndarray (NOISE_LEVELS, 3)
-        Per level, ``2^-l (origin + dr_l) / tile`` modulo 1 along x, y, z: where the level's
-        tiling starts at the local origin, in tiles of the level. ``dr_l`` is a fixed random
-        fraction of the level's tile, zero at level 0 (so that ``s = 1`` is the fixed noise).
+        Per level, ``2^-l (o + dr_l) / tile`` modulo 1 along x, y, z, with ``o`` the field's
+        origin less its whole base-level tiles (``origin mod tile``): where the level's tiling
+        starts at the local origin, in tiles of the level. ``dr_l`` is a fixed random fraction
+        of the level's tile, zero at level 0 (so that ``s = 1`` is the fixed noise). Moving a
+        field by whole tiles changes no level, as it changes nothing with fixed noise.
     rho_var : ndarray (PHI_TABLE,)
         ``Var(rho)`` at ``phi = k / (PHI_TABLE - 1)``: ``cos^2 sigma(2^phi h)^2 + sin^2
         sigma(2^(phi - 1) h)^2`` with ``sigma`` the :func:`lic3d.noise.lic_std` of a step of
@@ -77,7 +82,9 @@ class NoiseLevels:
 
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
-        phase = np.mod(scale * (field.origin / tile) + LEVEL_SHIFTS, 1.0)
+        # the origin's whole tiles dropped first: a field moved by whole tiles of the base
+        # level renders the same at every level, as with fixed noise
+        phase = np.mod(scale * np.mod(field.origin / tile, 1.0) + LEVEL_SHIFTS, 1.0)
         if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
             h = lic.lic_step / lic.noise_scale
             phi = np.linspace(0.0, 1.0, PHI_TABLE)
@@ -249,13 +256,14 @@ class Coverage:
 
         fog = e (s L(a, 1) - L(a, s)) <= 0
 
-    with ``e`` the sample's base exponent (ray step over noise voxel), ``a`` its importance
-    opacity and ``L(a, k)`` the rate, per noise voxel, at which the mean of ``prod_i (1 - a
-    op(z_i))^k`` falls along base-level rays (``op`` the density opacity table; ``k = s`` is
-    the coarse level, which is the base level scaled by ``s`` with exponents ``s`` times as
-    large). ``L`` depends on the angle between the ray and the flow; it is measured on seeded
-    straight rays through the LIC of uniform flow in the template, in angle classes ``q``
-    (:func:`lic3d.derived.Coverage.angle_class`). The layer's luminance is the density
+    with ``e`` the sample's length in noise voxels over ``s`` (its exponent over ``s``: the
+    base exponent where the step is ``s`` base steps, less where the step is capped), ``a``
+    its importance opacity and ``L(a, k)`` the rate, per noise voxel, at which the mean of
+    ``prod_i (1 - a op(z_i))^k`` falls along base-level rays (``op`` the density opacity
+    table; ``k = s`` is the coarse level, which is the base level scaled by ``s`` with
+    exponents ``s`` times as large). ``L`` depends on the angle between the ray and the flow;
+    it is measured on seeded straight rays through the LIC of uniform flow in the template,
+    in angle classes ``q`` (:meth:`angle_class`). The layer's luminance is the density
     luminance averaged with the density opacity as weight. At ``s = 1`` the layer is empty.
 
     Attributes
@@ -351,7 +359,7 @@ class Coverage:
 
     def layer(self, a, cos, s, exponent) -> np.ndarray:
         """Opacity of the unresolved layer of samples with importance opacity ``a``, ray-flow
-        cosine ``cos``, footprint ratio ``s`` (>= 1) and base ``exponent`` (``unresolved`` in
+        cosine ``cos``, footprint ratio ``s`` (>= 1) and ``exponent`` over ``s`` (``unresolved`` in
         shaders/raycast.frag). Shapes (N,)."""
         q = self.angle_class(cos)
         s = np.asarray(s, dtype=np.float64)
@@ -444,10 +452,12 @@ class RaySchedule:
     Fixed noise: one constant step, ``t_i = t0 + (i + u) step``, ``dt_i = step``, with the
     jitter ``u``. Adaptive noise (``rate`` or ``ratio`` given): the step is ``step * s(t)``
     with the footprint ratio ``s(t) = max(1, a (t - t_eye))``, ``a = rate (d . forward)``
-    (perspective), or ``s = max(1, ratio)`` everywhere (orthographic); the samples sit at
-    equal steps of ``x(t) = integral dt / (step s)``: constant up to where ``s`` reaches 1,
-    then in geometric progression; ``dt_i = step s(t_i)``. Every step is at least ``step``,
-    so ``max_samples`` bounds both.
+    (perspective), or ``s = max(1, ratio)`` everywhere (orthographic), capped per ray at
+    ``max(1, (t1 - t0) / (MIN_RAY_SAMPLES step))`` (a thin slab seen face-on keeps
+    MIN_RAY_SAMPLES samples); the samples sit at equal steps of ``x(t) = integral dt / (step
+    min(s, cap))``: constant up to where ``s`` reaches 1, then in geometric progression up to
+    where it reaches the cap, then constant; ``dt_i = step min(s(t_i), cap)``. Every step is
+    at least ``step``, so ``max_samples`` bounds both.
     """
 
     step: float
@@ -458,15 +468,19 @@ class RaySchedule:
     ratio: float = 0.0  # orthographic: the footprint ratio
     forward: np.ndarray | None = None  # the view direction (perspective rates)
 
-    def along(self, d: np.ndarray, t_eye: np.ndarray, t0: np.ndarray) -> RayShape | None:
-        """What the adaptive schedule needs of rays ``d`` (M, 3) with eyes at ``t_eye`` entering
-        at ``t0`` (``make_ray``), or None for the constant schedule."""
+    def along(self, d, t_eye, t0, t1) -> RayShape | None:
+        """What the adaptive schedule needs of rays ``d`` (M, 3) with eyes at ``t_eye``
+        entering the box at ``t0`` and leaving at ``t1`` (``make_ray``), or None for the
+        constant schedule."""
         if not self.adaptive:
             return None
+        with np.errstate(invalid="ignore", over="ignore"):
+            cap = np.maximum((t1 - t0) / (MIN_RAY_SAMPLES * self.step), 1.0)
+        cap = np.where(np.isfinite(cap), cap, 1.0)
+        never = np.full(len(t0), np.inf)
         if self.rate == 0.0:  # orthographic: a constant ratio, folded into the step
-            step = np.full(len(t0), self.step * max(self.ratio, 1.0))
-            never = np.full(len(t0), np.inf)  # s never changes: the constant part only
-            return RayShape(step, np.zeros(len(t0)), t_eye, never, never, never)
+            step = self.step * np.minimum(max(self.ratio, 1.0), cap)
+            return RayShape(step, np.zeros(len(t0)), t_eye, never, never, never, cap, never, never)
         a = self.rate * (d @ self.forward)
         step = np.full(len(t0), self.step)
         tau0 = t0 - t_eye
@@ -474,7 +488,11 @@ class RaySchedule:
             kb = np.where(a * step > 1e-30, np.maximum(1.0 - a * tau0, 0.0) / (a * step), np.inf)
             t_s = np.where(kb > 0.0, t0 + kb * step, t0)
             tau_s = np.where(kb > 0.0, 1.0 / np.maximum(a, 1e-30), tau0)
-        return RayShape(step, a, t_eye, kb, t_s, tau_s)
+            s_s = np.where(kb > 0.0, 1.0, a * tau0)
+            capped = np.isfinite(kb) & (s_s < cap)
+            kc = np.where(capped, kb + np.log(cap / s_s) / (a * step), kb)
+            t_c = np.where(capped, t_s + tau_s * (cap / s_s - 1.0), t_s)
+        return RayShape(step, a, t_eye, kb, t_s, tau_s, cap, kc, t_c)
 
     def t(self, t0, u, i, ray: RayShape | None = None):
         """Distance of sample ``i`` (elementwise; ``ray`` from :meth:`along`)."""
@@ -482,8 +500,9 @@ class RaySchedule:
             return t0 + (i + u) * self.step
         x = i + u
         with np.errstate(over="ignore", invalid="ignore"):
-            far = ray.t_s + ray.tau_s * np.expm1((x - ray.kb) * (ray.a * ray.step))
-        return np.where(x <= ray.kb, t0 + x * ray.step, far)
+            middle = ray.t_s + ray.tau_s * np.expm1((x - ray.kb) * (ray.a * ray.step))
+            last = ray.t_c + (x - ray.kc) * (ray.step * ray.cap)
+        return np.where(x <= ray.kb, t0 + x * ray.step, np.where(x <= ray.kc, middle, last))
 
     def s(self, t: np.ndarray, ray: RayShape | None) -> np.ndarray:
         """Footprint ratios at distances ``t`` (1 for the constant schedule)."""
@@ -493,16 +512,25 @@ class RaySchedule:
             return np.full(np.shape(t), max(self.ratio, 1.0))
         return np.maximum(ray.a * (t - ray.t_eye), 1.0)
 
+    def step_ratio(self, t: np.ndarray, ray: RayShape | None) -> np.ndarray:
+        """Step over the base step at distances ``t``: ``min(s, cap)`` (``Sample.ratio``)."""
+        s = self.s(t, ray)
+        return s if ray is None else np.minimum(s, ray.cap)
+
     def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray, ray=None) -> np.ndarray:
         """Samples of rays entering at ``t0`` and leaving at ``t1`` (0 where ``t0 > t1``)."""
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             if ray is None:
                 x1 = (t1 - t0) / self.step
             else:
                 x1 = np.where(
                     t1 <= ray.t_s,
                     (t1 - t0) / ray.step,
-                    ray.kb + np.log1p((t1 - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
+                    np.where(
+                        t1 <= ray.t_c,
+                        ray.kb + np.log1p((t1 - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
+                        ray.kc + (t1 - ray.t_c) / (ray.step * ray.cap),
+                    ),
                 )
             n = np.where(t0 <= t1, np.floor(x1 - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
@@ -532,9 +560,11 @@ class RayShape:
     """Per ray, what the adaptive schedule needs (``make_ray`` with ``ADAPTIVE_STEPS``): the
     step before the footprint ratio, ``a = ds/dt``, the eye's distance, the continuous sample
     index ``kb`` where ``s`` reaches 1, the distance ``t_s`` there (or ``t0``) and ``t_s -
-    t_eye``. Distances past ``t_s`` are ``t_s + tau_s expm1(...)``, not ``t_eye + tau_s
-    exp(...)``: both terms of the latter are about the camera's distance, and float32 (the
-    shader) would lose the difference on a far view."""
+    t_eye``; the step ratio's cap ``max(1, (t1 - t0) / (MIN_RAY_SAMPLES step))``, the index
+    ``kc`` where ``s`` reaches it and the distance ``t_c`` there. Distances past ``t_s`` are
+    ``t_s + tau_s expm1(...)``, not ``t_eye + tau_s exp(...)``: both terms of the latter are
+    about the camera's distance, and float32 (the shader) would lose the difference on a far
+    view."""
 
     step: np.ndarray
     a: np.ndarray
@@ -542,6 +572,9 @@ class RayShape:
     kb: np.ndarray
     t_s: np.ndarray
     tau_s: np.ndarray
+    cap: np.ndarray
+    kc: np.ndarray
+    t_c: np.ndarray
 
     def take(self, idx: np.ndarray) -> RayShape:
         return RayShape(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))

@@ -31,7 +31,9 @@ Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
 Interpolation = Literal["hardware", "exact"]
 INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
-NOISE_MODES: tuple[str, ...] = ("fixed", "adaptive")
+NOISE_MODES: tuple[str, ...] = ("adaptive", "fixed")
+#: The default noise_mode (``resolve_lic``).
+DEFAULT_NOISE_MODE = "adaptive"
 DEBUGS: tuple[str, ...] = ("none", "levels")
 #: Colours of the noise levels 0, 1, 2, ... for ``debug="levels"`` (repeating every 6 levels).
 LEVEL_COLORS = (
@@ -110,7 +112,7 @@ class LicOptions:
     texture_format: str
     interpolation: str = "hardware"
     noise_format: str = "float32"
-    noise_mode: str = "fixed"
+    noise_mode: str = DEFAULT_NOISE_MODE
     #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
@@ -149,7 +151,7 @@ def resolve_lic(
     texture_format: str = "rgba16f",
     interpolation: str = "hardware",
     noise_format: str = "float32",
-    noise_mode: str = "fixed",
+    noise_mode: str = DEFAULT_NOISE_MODE,
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -185,15 +187,19 @@ def resolve_lic(
         Storage of the noise texture, one global scale per quantity
         (:meth:`lic3d.noise.NoiseTemplate.texture_data`): ``"unorm8"`` is the paper's 8-bit
         noise (a quarter of the memory traffic, error 3.9e-3 of max |N|).
-    noise_mode : {"fixed", "adaptive"}, default "fixed"
-        ``"fixed"``: the noise and the LIC step are fixed in world units. ``"adaptive"``
-        (paper sec. 4.2, 4.5; ``docs/math.md`` section 3): each LIC evaluation reads the
-        octave level of the template that matches the pixel footprint at its depth, ``s =
-        max(1, footprint / noise_scale)``, blending two levels, and takes steps ``s`` times
-        ``lic_step``: streaks keep their width and length on screen at any zoom, and far
-        views do not alias. Below one noise voxel per pixel the base level is used (``s = 1``:
-        the noise is magnified rather than repeated; pass a smaller ``noise_scale`` for close
-        views). The ray step follows the same ratio (:class:`lic3d.derived.RaySchedule`).
+    noise_mode : {"adaptive", "fixed"}, default "adaptive"
+        ``"adaptive"`` (paper sec. 4.2, 4.5; ``docs/math.md`` section 3): each LIC evaluation
+        reads the octave level of the template that matches the pixel footprint at its depth,
+        ``s = max(1, footprint / noise_scale)``, blending two levels, and takes steps ``s``
+        times ``lic_step``: streaks keep their width and length on screen at any zoom, and far
+        views do not alias. The ray step follows the same ratio
+        (:class:`lic3d.derived.RaySchedule`), and each sample past the base level adds the
+        opacity of the finer layers it does not resolve (:class:`lic3d.derived.Coverage`), so
+        the image keeps its opacity as the camera dollies. Below one noise voxel per pixel the
+        base level is used (``s = 1``: the noise is magnified rather than repeated; pass a
+        smaller ``noise_scale`` for close views); there the image is the fixed noise's.
+        ``"fixed"``: the noise and the LIC step are fixed in world units, as lic3d rendered
+        before adaptive noise (bit for bit).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -498,10 +504,10 @@ def resolve_render(
     elif not isinstance(light, Light):
         raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
     _validate.choice("debug", debug, DEBUGS)
-    if debug == "levels" and lic_options.get("noise_mode", "fixed") != "adaptive":
+    mode = lic_options.get("noise_mode", DEFAULT_NOISE_MODE)
+    if debug == "levels" and mode != "adaptive":
         raise ValueError(
-            f"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode="
-            f"{lic_options.get('noise_mode', 'fixed')!r}"
+            f"debug='levels' shows the levels of noise_mode='adaptive'; got noise_mode={mode!r}"
         )
     if ray_step is not None:
         ray_step = _validate.positive("ray_step", ray_step)

@@ -30,6 +30,7 @@ from ..derived import (
     COVER_COLS,
     COVER_LOG2_STEP,
     COVER_ROWS,
+    MIN_RAY_SAMPLES,
     NOISE_LEVELS,
     PHI_TABLE,
     SKIP_BIAS,
@@ -255,6 +256,7 @@ class RayVariant(Variant):
             "TINY_DIRECTION": f"{TINY_DIRECTION:g}",
             "IMPORTANCE_VOLUME": self.importance_volume,
             "ADAPTIVE_STEPS": self.adaptive_steps,
+            "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "COUNTERS": self.counters,
         }
 

@@ -430,7 +430,7 @@ class Resources:
             return tex
 
         tex, made = self._coverages.fetch(coverage.key, make)
-        self.uploads["transfer"] += made
+        self.uploads["coverage"] += made
         return tex
 
     def probe_target(self, width: int, height: int, comps: int) -> moderngl.Framebuffer:

@@ -45,7 +45,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         u = jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
     else:
         u = np.zeros(width * height)
-    shape = schedule.along(d, t_eye, t0)  # None for fixed noise: the constant step
+    shape = schedule.along(d, t_eye, t0, t1)  # None for fixed noise: the constant step
     count = schedule.count(t0, t1, u, shape)
     tables = opts.transfer.tables()
     importance = opts.importance
@@ -64,6 +64,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         ray = None if shape is None else shape.take(idx)
         t_i = schedule.t(t0[idx], u[idx], i, ray)
         s_i = schedule.s(t_i, ray)
+        ratio_i = schedule.step_ratio(t_i, ray)
         p = q[idx] + t_i[:, None] * d[idx]
         f = scene.field_at(p)
         s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
@@ -71,7 +72,8 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         a_imp = sample_lut(tables["opacity"], t)
         if opts.cull_importance:  # transparent samples cost no LIC (and add nothing)
             lit = a_imp > 0.0
-            idx, p, f, t, a_imp, s_i = idx[lit], p[lit], f[lit], t[lit], a_imp[lit], s_i[lit]
+            idx, p, f, t, a_imp = idx[lit], p[lit], f[lit], t[lit], a_imp[lit]
+            s_i, ratio_i = s_i[lit], ratio_i[lit]
         if idx.size == 0:
             continue
         if scene.local.levels is None:
@@ -82,7 +84,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             rho = scene.lic(p, f[:, :3], blend)
             z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
-        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * s_i)
+        a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * ratio_i)
         if opts.debug == "levels":  # the colour of the sample's level, as DEBUG_LEVELS
             palette = np.array(LEVEL_COLORS)
             level, phi = blend.level, blend.phi[:, None]
@@ -104,7 +106,8 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             if opts.lighting == "gradient":  # lit like the sample
                 eps = scene.local.gradient_eps
                 fog_c = shade(fog_c, rho[far, :3], -d[idx[far]], opts.light, eps)
-            w = (1.0 - a[far]) * coverage.layer(a_imp[far], cos, s_i[far], schedule.exponent)
+            e = schedule.exponent * ratio_i[far] / s_i[far]  # the sample's length over s
+            w = (1.0 - a[far]) * coverage.layer(a_imp[far], cos, s_i[far], e)
             add[far, :3] += w[:, None] * fog_c
             add[far, 3] += w
         acc[idx] += (1.0 - acc[idx, 3:4]) * add

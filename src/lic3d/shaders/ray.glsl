@@ -8,12 +8,15 @@
 // passes of a split ray) goes through ray_sample, first_sample_at and the count in make_ray.
 // Fixed noise: a constant step, t_i = t0 + (i + u) * step, dt_i = step, with the pixel's jitter
 // u, for i = 0 .. n - 1 between the box entry t0 and exit t1. ADAPTIVE_STEPS (noise_mode=
-// "adaptive", lic3d/derived.py RaySchedule): the step is step * s(t), s the footprint ratio,
-// s(t) = max(1, a (t - t_eye)) with a = u_level_scale * (d . forward) (perspective; a constant
-// s orthographic). Samples sit at equal steps of x(t) = integral dt / (step s): constant up to
-// where s reaches 1 (kb samples past t0, at t_s), then geometric, t - t_eye = tau_s exp((x - kb)
-// a step). Distances are taken from t_s (t = t_s + tau_s expm1(...)), never from the eye: t_eye
-// and tau are about the camera's distance, which float32 would subtract away on a far view.
+// "adaptive", lic3d/derived.py RaySchedule): the step is step * min(s(t), cap), s the
+// footprint ratio, s(t) = max(1, a (t - t_eye)) with a = u_level_scale * (d . forward)
+// (perspective; a constant s orthographic), and cap = max(1, (t1 - t0) / (MIN_RAY_SAMPLES
+// step)) per ray, so that a ray through a thin part of the box still takes MIN_RAY_SAMPLES
+// samples there. Samples sit at equal steps of x(t) = integral dt / (step min(s, cap)):
+// constant up to where s reaches 1 (kb samples past t0, at t_s), then geometric, t - t_eye =
+// tau_s exp((x - kb) a step), up to where s reaches the cap (kc, at t_c), then constant again
+// (step * cap). Distances are taken from t_s (t = t_s + tau_s expm1(...)), never from the eye:
+// t_eye and tau are about the camera's distance, which float32 would subtract away on a far view.
 #include "field.glsl"
 
 uniform vec2 u_viewport;      // image size in pixels
@@ -48,6 +51,9 @@ struct Ray {
     float kb;    // continuous sample index (from t0) where s reaches 1
     float t_s;   // the distance there, t0 + kb * step (or t0, if s >= 1 already)
     float tau_s; // t_s - t_eye
+    float cap;   // the largest step ratio of this ray
+    float kc;    // continuous sample index where s reaches the cap (perspective)
+    float t_c;   // the distance there
 #endif
 };
 
@@ -56,6 +62,7 @@ struct Sample {
     float t;         // distance along the ray from q
     float exponent;  // its length over the reference length: opacity correction exponent
     float s;         // footprint ratio there (1 without ADAPTIVE_STEPS)
+    float ratio;     // its step over the base step: min(s, cap) (1 without ADAPTIVE_STEPS)
 };
 
 #ifdef ADAPTIVE_STEPS
@@ -93,13 +100,15 @@ float log1p_pos(float z) {
 
 // Continuous sample index of distance t, counted from t0 (x(t) - x(t0)), and its inverse.
 float ray_index(Ray r, float t) {
-    return t <= r.t_s ? (t - r.t0) / r.step
-                      : r.kb + log1p_pos((t - r.t_s) / r.tau_s) / (r.a * r.step);
+    if (t <= r.t_s) return (t - r.t0) / r.step;
+    if (t <= r.t_c) return r.kb + log1p_pos((t - r.t_s) / r.tau_s) / (r.a * r.step);
+    return r.kc + (t - r.t_c) / (r.step * r.cap);
 }
 
 float ray_distance(Ray r, float x) {
-    return x <= r.kb ? r.t0 + x * r.step
-                     : r.t_s + r.tau_s * expm1_pos((x - r.kb) * (r.a * r.step));
+    if (x <= r.kb) return r.t0 + x * r.step;
+    if (x <= r.kc) return r.t_s + r.tau_s * expm1_pos((x - r.kb) * (r.a * r.step));
+    return r.t_c + (x - r.kc) * (r.step * r.cap);
 }
 #endif
 
@@ -130,11 +139,12 @@ Ray make_ray() {
     r.u = 0.0;
 #endif
 #ifdef ADAPTIVE_STEPS
+    r.cap = max((t1 - r.t0) / (float(MIN_RAY_SAMPLES) * u_ray_step), 1.0);
 #ifdef PERSPECTIVE
     r.step = u_ray_step;
     r.a = u_level_scale * dot(r.d, u_forward);
 #else
-    r.step = u_ray_step * max(u_level_scale, 1.0);
+    r.step = u_ray_step * min(max(u_level_scale, 1.0), r.cap);
     r.a = 0.0;
 #endif
     r.t_eye = t_eye;
@@ -145,6 +155,11 @@ Ray make_ray() {
     r.kb = a_step > 1.0e-30 ? max(1.0 - r.a * tau0, 0.0) / a_step : 1.0e30;
     r.t_s = r.kb > 0.0 ? r.t0 + r.kb * r.step : r.t0;
     r.tau_s = r.kb > 0.0 ? 1.0 / max(r.a, 1.0e-30) : tau0;  // unused where a = 0
+    // s reaches the cap at t_c (s at t_s is 1, or s(t0) >= 1 where kb = 0)
+    float s_s = r.kb > 0.0 ? 1.0 : r.a * tau0;
+    bool capped = r.kb < 1.0e30 && s_s < r.cap;
+    r.kc = capped ? r.kb + log(r.cap / s_s) / a_step : (r.kb < 1.0e30 ? r.kb : 1.0e30);
+    r.t_c = capped ? r.t_s + r.tau_s * (r.cap / s_s - 1.0) : r.t_s;
     r.n = r.t0 <= t1
         ? int(min(floor(ray_index(r, t1) - r.u) + 1.0, float(u_max_samples)))
         : 0;
@@ -166,11 +181,13 @@ Sample ray_sample(Ray r, int i) {
 #else
     s.s = max(u_level_scale, 1.0);
 #endif
-    s.exponent = u_opacity_exponent * s.s;  // the sample stands for a step s times as long
+    s.ratio = min(s.s, r.cap);
+    s.exponent = u_opacity_exponent * s.ratio;  // the sample stands for a step this much longer
 #else
     s.t = r.t0 + (float(i) + r.u) * u_ray_step;
     s.exponent = u_opacity_exponent;
     s.s = 1.0;
+    s.ratio = 1.0;
 #endif
     return s;
 }

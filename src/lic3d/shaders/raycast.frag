@@ -47,7 +47,7 @@ float cover_rate(float a, float k, float q) {
 }
 
 // Opacity of the unresolved layer of a sample with importance opacity a, flow direction flow
-// (any length), unit ray direction dir, footprint ratio s > 1 and base exponent e.
+// (any length), unit ray direction dir, footprint ratio s > 1 and e = its exponent over s.
 float unresolved(float a, vec3 flow, vec3 dir, float s, float e) {
     vec3 g = flow / max(max(abs(flow.x), abs(flow.y)), max(abs(flow.z), 1e-30));
     float len2 = dot(g, g);
@@ -143,8 +143,9 @@ void main() {
 #ifdef LIGHTING_GRADIENT
             fog_c = shade_gradient(fog_c, rho.xyz, -r.d);  // lit like the sample
 #endif
-            add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, u_opacity_exponent)
-                * vec4(fog_c, 1.0);
+            // the layer's rate per voxel times the sample's length (ratio base steps)
+            float e = u_opacity_exponent * s.ratio / s.s;
+            add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, e) * vec4(fog_c, 1.0);
         }
 #endif
         acc += (1.0 - acc.a) * add;

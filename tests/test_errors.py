@@ -18,7 +18,13 @@ import pytest
 import lic3d
 from _files import VECTOR_TAG, compressed_array, npy_bytes, small_vti
 from lic3d import Camera, TransferFunction, VectorField, cli, datasets, kernels, noise, transfer
-from lic3d.options import check_points, resolve_background, resolve_lic, resolve_render
+from lic3d.options import (
+    check_lic_volume,
+    check_points,
+    resolve_background,
+    resolve_lic,
+    resolve_render,
+)
 
 Z = np.zeros((3, 3, 3, 3))
 FIELD = VectorField(Z)
@@ -455,7 +461,17 @@ CASES = {
     ),
     "lighting": (
         lambda: resolve_render(FIELD, lighting="phong"),
-        r"lighting must be one of 'none', 'gradient'; got 'phong'",
+        r"lighting must be one of 'none', 'gradient', 'central', 'zoeckler', 'banks', 'mallo'; "
+        r"got 'phong'",
+    ),
+    "gradient lighting with a lic_volume": (
+        lambda: check_lic_volume(np.zeros(FIELD.shape), FIELD, "central"),
+        r"lighting='central' needs the inline LIC of the noise \(its gradient\); a lic_volume "
+        r"holds rho only: use lighting='none' or a line model \('zoeckler', 'banks', 'mallo'\)",
+    ),
+    "illumination table": (
+        lambda: TransferFunction(illumination=[0.0, 2.0]),
+        r"illumination values must be in \[0, 1\]; got values from 0 to 2",
     ),
     "light type": (
         lambda: resolve_render(FIELD, light="headlight"),

@@ -299,7 +299,7 @@ class Coverage:
             from .transfer import Z_RANGE, sample_lut
 
             density = transfer.tables()["density"].astype(np.float64)
-            lum, op = sample_lut(density, _Z_BINS / (2.0 * Z_RANGE) + 0.5).T
+            lum, op = sample_lut(density, _Z_BINS / (2.0 * Z_RANGE) + 0.5)[:, :2].T
             a = np.linspace(0.0, 1.0, COVER_ROWS)
             k = 2.0 ** (COVER_LOG2_STEP * np.arange(COVER_COLS))
             # per-sample log-transmittance; an opaque sample counts as -1e4 (exp: 0)

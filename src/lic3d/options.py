@@ -23,7 +23,7 @@ from ._identity import frozen_array
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
 from .importance import Importance, resolve_importance
-from .lighting import LIGHTINGS, Light
+from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
 from .transfer import TransferFunction
 
@@ -254,8 +254,8 @@ def check_lic_volume(
     lic_volume, field: VectorField, lighting: str, debug: str = "none"
 ) -> np.ndarray | None:
     """Validate ``lic_volume=`` of a render: None, or finite values of the field's shape
-    (returned as float32); lighting and the level colours need the inline LIC, which a LIC
-    volume replaces."""
+    (returned as float32); gradient lighting and the level colours need the inline LIC,
+    which a LIC volume replaces (line lighting needs only the field)."""
     if lic_volume is None:
         return None
     if debug != "none":
@@ -263,10 +263,11 @@ def check_lic_volume(
             f"debug={debug!r} shows the noise levels of the inline LIC; a lic_volume holds rho "
             f"at the base level only: use debug='none' with it"
         )
-    if lighting != "none":
+    if lighting in GRADIENT_LIGHTINGS:
         raise ValueError(
-            f"lighting={lighting!r} needs the inline LIC of the noise gradients; a lic_volume "
-            f"holds rho only: use lighting='none' with it"
+            f"lighting={lighting!r} needs the inline LIC of the noise (its gradient); a "
+            f"lic_volume holds rho only: use lighting='none' or a line model ('zoeckler', "
+            f"'banks', 'mallo') with it"
         )
     rho = np.asarray(lic_volume, dtype=np.float32)
     if rho.shape != field.shape or not np.all(np.isfinite(rho)):
@@ -455,11 +456,15 @@ def resolve_render(
         The scalar the transfer function's colour and opacity are indexed by
         (:func:`lic3d.importance.resolve_importance`). The speed rides in the field texture; any
         other importance is one more single-channel 3D texture.
-    lighting : {"none", "gradient"}, default "none"
-        ``"gradient"``: Blinn-Phong shading with normals from the LIC of precomputed noise
-        gradients (:mod:`lic3d.lighting`); the noise texture then holds ``(grad N, N)``.
+    lighting : {"none", "gradient", "central", "zoeckler", "banks", "mallo"}, default "none"
+        The illumination model (:mod:`lic3d.lighting`). ``"gradient"``: Blinn-Phong shading
+        with normals from the LIC of precomputed noise gradients (the noise texture then
+        holds ``(grad N, N)``); ``"central"``: the same with normals from central differences
+        of rho (six more LIC integrals per sample: the accuracy reference); ``"zoeckler"``,
+        ``"banks"``, ``"mallo"``: line lighting along the field's direction, no extra fetch,
+        with the specular weight of the transfer function's ``illumination`` table.
     light : Light, optional
-        Light and material for ``lighting="gradient"``; default ``Light()`` (a headlight).
+        Light and material of the lit models; default ``Light()`` (a headlight).
     debug : {"none", "levels"}, default "none"
         ``"levels"`` (with ``noise_mode="adaptive"``): each sample's colour shows its noise
         level instead of the transfer function's (:data:`LEVEL_COLORS`, level ``i`` blended

@@ -174,6 +174,10 @@ def _default_density_luminance() -> np.ndarray:
     return z_table([(-1.0, 0.3), (2.0, 1.0)])
 
 
+def _default_illumination() -> np.ndarray:
+    return z_table([(0.6, 0.0), (1.5, 1.0)])
+
+
 @dataclass(frozen=True, eq=False)
 class TransferFunction(Identified):
     """The three lookup tables that turn a ray sample into colour and opacity.
@@ -196,6 +200,11 @@ class TransferFunction(Identified):
         first few visible samples of a ray decide its pixel: crisp streaks, not a fog.
     density_luminance : array_like (m,), default: ramp from 0.3 at z = -1 to 1 at z = 2
         Brightness factor as a function of z.
+    illumination : array_like (m,), default: ramp from 0 at z = 0.6 to 1 at z = 1.5
+        The illumination transfer function of line lighting (``lighting="zoeckler"``,
+        ``"banks"``, ``"mallo"``; paper sec. 5.3): the weight of the specular highlight as a
+        function of z. The default keeps highlights to the dense core of each streak, where
+        the thin-line model fits, and darkens them toward the streak's edge.
 
     Attributes
     ----------
@@ -215,6 +224,7 @@ class TransferFunction(Identified):
     value_range: tuple[float, float] | None = None
     density_opacity: np.ndarray = field(default_factory=_default_density_opacity)
     density_luminance: np.ndarray = field(default_factory=_default_density_luminance)
+    illumination: np.ndarray = field(default_factory=_default_illumination)
 
     def __post_init__(self) -> None:
         self._new_uid()
@@ -228,6 +238,7 @@ class TransferFunction(Identified):
         object.__setattr__(
             self, "density_luminance", _unit_table("density_luminance", self.density_luminance)
         )
+        object.__setattr__(self, "illumination", _unit_table("illumination", self.illumination))
         if self.value_range is not None:
             try:
                 lo, hi = (float(x) for x in self.value_range)
@@ -245,15 +256,19 @@ class TransferFunction(Identified):
     def tables(self) -> dict[str, np.ndarray]:
         """The tables as the renderer uploads them, each resampled to :data:`LUT_SIZE` rows.
 
-        Keys ``"colors"`` (256, 3), ``"opacity"`` (256,), ``"density"`` (256, 2) with columns
-        (luminance, opacity).
+        Keys ``"colors"`` (256, 3), ``"opacity"`` (256,), ``"density"`` (256, 3) with columns
+        (luminance, opacity, illumination).
         """
         u = np.linspace(0.0, 1.0, LUT_SIZE)
         return {
             "colors": sample_lut(self.colors, u).astype(np.float32),
             "opacity": sample_lut(self.opacity, u).astype(np.float32),
             "density": np.stack(
-                [sample_lut(self.density_luminance, u), sample_lut(self.density_opacity, u)],
+                [
+                    sample_lut(self.density_luminance, u),
+                    sample_lut(self.density_opacity, u),
+                    sample_lut(self.illumination, u),
+                ],
                 axis=-1,
             ).astype(np.float32),
         }

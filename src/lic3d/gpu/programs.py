@@ -36,6 +36,7 @@ from ..derived import (
     SKIP_BIAS,
     TINY_DIRECTION,
 )
+from ..lighting import BANKS_EXPONENT, LINE_LIGHTINGS, MALLO_TABLE
 from ..options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -296,6 +297,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_lic_volume",
         "u_importance",
         "u_cover",
+        "u_mallo",
     )
     cull_ert: bool
     cull_importance: bool
@@ -327,6 +329,13 @@ class RaycastVariant(LicVariant, RayVariant):
             "ESS_LAYERS": self.empty_space == "layers",
             "LIC_VOLUME": self.lic_volume,
             "LIGHTING_GRADIENT": self.lighting == "gradient",
+            "LIGHTING_CENTRAL": self.lighting == "central",
+            "LIGHTING_LINE": self.lighting in LINE_LIGHTINGS,
+            "LINE_ZOECKLER": self.lighting == "zoeckler",
+            "LINE_BANKS": self.lighting == "banks",
+            "LINE_MALLO": self.lighting == "mallo",
+            "BANKS_EXPONENT": f"{BANKS_EXPONENT:.1f}",
+            "MALLO_TABLE": MALLO_TABLE,
             "DEBUG_LEVELS": self.debug_levels,
             "LEVEL_COLORS": len(LEVEL_COLORS),
             "LEVEL_PALETTE": ", ".join(f"vec3({r:g}, {g:g}, {b:g})" for r, g, b in LEVEL_COLORS),

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..field import GL_DTYPES, VectorField
 from ..importance import Importance
+from ..lighting import mallo_table
 from ..noise import NOISE_GL_DTYPES
 from ..options import LicOptions, jitter_offsets
 from ..transfer import TransferFunction
@@ -106,6 +107,7 @@ class Resources:
         self._kernels = LRU(4)
         self._transfers = LRU(4)
         self._coverages = LRU(4)
+        self._mallos = LRU(2)
         self._lic_volumes = LRU(1)
         self._probe_targets = LRU(2)
         self._passes: dict[str, LRU] = {}  # what passes derive and cache (bricks, layers)
@@ -144,6 +146,7 @@ class Resources:
             self._kernels,
             self._transfers,
             self._coverages,
+            self._mallos,
             self._probe_targets,
         ):
             cache.clear()
@@ -431,6 +434,21 @@ class Resources:
 
         tex, made = self._coverages.fetch(coverage.key, make)
         self.uploads["coverage"] += made
+        return tex
+
+    def mallo(self, shininess: float) -> moderngl.Texture:
+        """:func:`lic3d.lighting.mallo_table` of ``shininess`` as a linearly filtered 2D
+        texture (x: cos alpha, y: cos beta)."""
+
+        def make() -> moderngl.Texture:
+            table = mallo_table(shininess)
+            tex = self.session.ctx.texture(table.shape[::-1], 1, table.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            return tex
+
+        tex, made = self._mallos.fetch(float(shininess), make)
+        self.uploads["lighting"] += made
         return tex
 
     def probe_target(self, width: int, height: int, comps: int) -> moderngl.Framebuffer:

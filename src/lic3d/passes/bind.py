@@ -18,6 +18,7 @@ from ..derived import Coverage, LocalLic, LocalView
 from ..field import VectorField
 from ..gpu.programs import Program
 from ..gpu.resources import Resources
+from ..lighting import CENTRAL_DELTA
 from ..options import BRICK_CELLS, LicOptions, RenderOptions
 
 
@@ -96,6 +97,10 @@ def shading_uniforms(
     program.set("u_light", light.coefficients)
     program.set("u_light_dir", light.direction or (0.0, 0.0, 0.0))
     program.set("u_gradient_eps", local.gradient_eps)
+    if opts.lighting == "central":
+        program.set("u_central_delta", CENTRAL_DELTA * local.noise_scale)
+    if opts.lighting == "mallo":
+        program.texture("u_mallo", resources.mallo(light.shininess))
     program.set("u_inv_rho_std", 1.0 / opts.lic.rho_std)
     program.set("u_ert", opts.early_termination)
     if local.levels is not None and not program.variant.lic_volume:  # UNRESOLVED_LAYERS

@@ -28,15 +28,18 @@ from .empty_space import brick_texture, layer_pass
 PROGRESS_ROWS = 64
 
 
-def samples_per_pass(loop_budget: int | None, lic_steps: int, max_samples: int) -> int:
+def samples_per_pass(
+    loop_budget: int | None, lic_steps: int, max_samples: int, lics: int = 1
+) -> int:
     """Ray samples per draw: all of them, unless the driver caps loop iterations.
 
-    A sample costs at most 1 + 2 ``lic_steps`` loop iterations (the ray loop and both LIC
-    directions), so a draw of ``loop_budget // (1 + 2 lic_steps)`` samples cannot hit the cap.
+    A sample costs at most 1 + 2 ``lics lic_steps`` loop iterations (the ray loop and both LIC
+    directions of its ``lics`` LIC integrals: 7 with ``lighting="central"``), so a draw of
+    ``loop_budget // (1 + 2 lics lic_steps)`` samples cannot hit the cap.
     """
     if loop_budget is None:
         return max(1, max_samples)
-    return max(1, min(max_samples, loop_budget // (1 + 2 * lic_steps)))
+    return max(1, min(max_samples, loop_budget // (1 + 2 * lics * lic_steps)))
 
 
 def _prepared(made: dict[str, float], compile_ms: float) -> dict[str, float]:
@@ -95,7 +98,8 @@ def raycast(
     max_samples = view.schedule.max_samples
     # a LIC volume runs no LIC loop: only the ray loop counts against the budget
     loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
-    per_pass = samples_per_pass(session.loop_budget, loop_steps, max_samples)
+    lics = 7 if opts.lighting == "central" else 1  # the sample's LIC and six differences
+    per_pass = samples_per_pass(session.loop_budget, loop_steps, max_samples, lics)
     passes = -(-max_samples // per_pass)
     program.set("u_pass_samples", per_pass)
     band = PROGRESS_ROWS if progress is not None else height

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import _validate
 from ..derived import Coverage, LocalView
 from ..field import VectorField
 from ..frame import Frame, composite
-from ..lighting import shade
+from ..lighting import (
+    CENTRAL_DELTA,
+    GRADIENT_LIGHTINGS,
+    LINE_LIGHTINGS,
+    shade,
+    shade_line,
+)
 from ..options import (
     LEVEL_COLORS,
     RENDER_KEYWORDS,
@@ -18,6 +26,44 @@ from ..options import (
 )
 from ..transfer import Z_RANGE, sample_lut
 from .lic import Scene, interpolate
+
+
+@dataclass(frozen=True)
+class _Lighting:
+    """``SHADE`` of raycast.frag for a batch of samples: the chosen model with the samples'
+    gradients (gradient models), field vectors and specular weights (line models)."""
+
+    opts: object
+    scene: Scene
+    grad: np.ndarray | None
+    flow: np.ndarray
+    view: np.ndarray
+    weight: np.ndarray
+
+    def shade(self, color: np.ndarray, where=slice(None)) -> np.ndarray:
+        model, light = self.opts.lighting, self.opts.light
+        if model in GRADIENT_LIGHTINGS:
+            eps = self.scene.local.gradient_eps
+            return shade(color, self.grad[where], self.view[where], light, eps)
+        if model in LINE_LIGHTINGS:
+            flow, view, weight = self.flow[where], self.view[where], self.weight[where]
+            return shade_line(color, flow, view, light, model, weight)
+        return color
+
+
+def _central_gradient(scene: Scene, p: np.ndarray, s: np.ndarray, blend) -> np.ndarray:
+    """``central_gradient`` of raycast.frag: grad rho by central differences with a step of
+    CENTRAL_DELTA noise voxels of each sample's level (the sample's blend for all six)."""
+    d = CENTRAL_DELTA * scene.local.noise_scale * s
+    grad = np.zeros((len(p), 3))
+    for k in range(3):
+        step = np.zeros((len(p), 3))
+        step[:, k] = d
+        ahead, behind = p + step, p - step
+        rho_a = scene.lic(ahead, scene.field_at(ahead)[:, :3], blend)
+        rho_b = scene.lic(behind, scene.field_at(behind)[:, :3], blend)
+        grad[:, k] = (rho_a - rho_b) / (2.0 * d)
+    return grad
 
 
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
@@ -76,6 +122,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             s_i, ratio_i = s_i[lit], ratio_i[lit]
         if idx.size == 0:
             continue
+        blend = None
         if scene.local.levels is None:
             rho = scene.lic(p, f[:, :3])
             z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
@@ -93,19 +140,21 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             ]
         else:
             base = sample_lut(tables["colors"], t)
-        c = base * lum_op[:, :1]
+        view = -d[idx]
+        grad = None
         if opts.lighting == "gradient":
-            c = shade(c, rho[:, :3], -d[idx], opts.light, scene.local.gradient_eps)
+            grad = rho[:, :3]
+        elif opts.lighting == "central":
+            grad = _central_gradient(scene, p, s_i, blend)
+        light = _Lighting(opts, scene, grad, f[:, :3], view, lum_op[:, 2])
+        c = light.shade(base * lum_op[:, :1])
         add = np.concatenate([a[:, None] * c, a[:, None]], axis=1)
         if coverage is not None:  # the layers a coarse level leaves unresolved (UNRESOLVED_LAYERS)
             far = s_i > 1.0
             flow = f[far, :3]
             norm = np.linalg.norm(flow, axis=1)
             cos = np.where(norm > 0, (flow * d[idx[far]]).sum(axis=1) / np.maximum(norm, 1e-300), 0)
-            fog_c = base[far] * coverage.luminance
-            if opts.lighting == "gradient":  # lit like the sample
-                eps = scene.local.gradient_eps
-                fog_c = shade(fog_c, rho[far, :3], -d[idx[far]], opts.light, eps)
+            fog_c = light.shade(base[far] * coverage.luminance, far)  # lit like the sample
             e = schedule.exponent * ratio_i[far] / s_i[far]  # the sample's length over s
             w = (1.0 - a[far]) * coverage.layer(a_imp[far], cos, s_i[far], e)
             add[far, :3] += w[:, None] * fog_c

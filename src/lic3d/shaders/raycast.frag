@@ -12,7 +12,7 @@
 // of u_pass_samples samples, one pass each, continuing from u_previous.
 #include "ray.glsl"
 #include "lic.glsl"
-#ifdef LIGHTING_GRADIENT
+#if defined(LIGHTING_GRADIENT) || defined(LIGHTING_CENTRAL) || defined(LIGHTING_LINE)
 #include "lighting.glsl"
 #endif
 
@@ -58,6 +58,26 @@ float unresolved(float a, vec3 flow, vec3 dir, float s, float e) {
     float q = clamp((log_u - u_cover_perp) * u_cover_tau.z, 0.0, 1.0);
     float fog = e * (s * cover_rate(a, 1.0, q) - cover_rate(a, s, q));
     return 1.0 - exp(min(fog, 0.0));
+}
+#endif
+
+#ifdef LIGHTING_CENTRAL
+// lighting="central": grad rho by central differences with a step of CENTRAL_DELTA noise
+// voxels of the sample's level, six more LIC integrals (the accuracy reference for "gradient").
+// Under adaptive noise the levels set for the sample (set_levels) serve all six.
+uniform float u_central_delta;  // CENTRAL_DELTA noise voxels, local units
+
+float rho_at(vec3 p) {
+    return NOISE_VALUE(lic(p, field_texel(p).xyz));
+}
+
+vec3 central_gradient(vec3 p, float s) {
+    float d = u_central_delta * s;
+    vec3 dx = vec3(d, 0.0, 0.0);
+    vec3 dy = vec3(0.0, d, 0.0);
+    vec3 dz = vec3(0.0, 0.0, d);
+    return vec3(rho_at(p + dx) - rho_at(p - dx), rho_at(p + dy) - rho_at(p - dy),
+                rho_at(p + dz) - rho_at(p - dz)) / (2.0 * d);
 }
 #endif
 
@@ -122,7 +142,8 @@ void main() {
         NOISE_T rho = lic(p, f.xyz);
         float z = NOISE_VALUE(rho) * inv_rho_std;
 #endif
-        vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;
+        // (luminance, opacity, specular weight of line lighting) at the density z
+        vec3 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rgb;
         float a = 1.0 - pow(1.0 - a_imp * lum_op.y, s.exponent);
 #ifdef DEBUG_LEVELS
         // debug="levels": the colour of the sample's noise level (level i blended into i + 1)
@@ -133,16 +154,23 @@ void main() {
         vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
 #endif
         vec3 c = base * lum_op.x;
-#ifdef LIGHTING_GRADIENT
-        c = shade_gradient(c, rho.xyz, -r.d);
+#if defined(LIGHTING_GRADIENT)
+        vec3 grad = rho.xyz;
+#elif defined(LIGHTING_CENTRAL)
+        vec3 grad = central_gradient(p, s.s);
 #endif
+#if defined(LIGHTING_GRADIENT) || defined(LIGHTING_CENTRAL)
+#define SHADE(color) shade_gradient(color, grad, -r.d)
+#elif defined(LIGHTING_LINE)
+#define SHADE(color) shade_line(color, f.xyz, -r.d, lum_op.z)
+#else
+#define SHADE(color) (color)
+#endif
+        c = SHADE(c);
         vec4 add = vec4(a * c, a);
 #ifdef UNRESOLVED_LAYERS
         if (s.s > 1.0) {
-            vec3 fog_c = base * u_cover_luminance;
-#ifdef LIGHTING_GRADIENT
-            fog_c = shade_gradient(fog_c, rho.xyz, -r.d);  // lit like the sample
-#endif
+            vec3 fog_c = SHADE(base * u_cover_luminance);  // lit like the sample
             // the layer's rate per voxel times the sample's length (ratio base steps)
             float e = u_opacity_exponent * s.ratio / s.s;
             add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, e) * vec4(fog_c, 1.0);

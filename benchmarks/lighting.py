@@ -71,7 +71,8 @@ def main() -> int:
     ref = frames["central"]
     lum_ref = luminance(ref)
     out("against central differences (luminance RMSE, SSIM):")
-    for name, frame in [*((f"gradient {k}", f) for k, f in stored.items()), ("none", frames["none"])]:
+    rows = [*((f"gradient {k}", f) for k, f in stored.items()), ("none", frames["none"])]
+    for name, frame in rows:
         err = float(np.sqrt(np.mean((luminance(frame) - lum_ref) ** 2)))
         out(f"  {name:>18s}: RMSE {err:.4f}, SSIM {ssim(frame, ref):.4f}")
     out("stored gradient formats against float32 (luminance RMSE, SSIM):")

@@ -469,6 +469,12 @@ CASES = {
         r"lighting='central' needs the inline LIC of the noise \(its gradient\); a lic_volume "
         r"holds rho only: use lighting='none' or a line model \('zoeckler', 'banks', 'mallo'\)",
     ),
+    "halo": (lambda: TransferFunction(halo=2), r"halo must be <= 1; got 2"),
+    "halo width": (lambda: TransferFunction(halo_width=0), r"halo_width must be > 0; got 0"),
+    "edge profile mask": (
+        lambda: lic3d.metrics.edge_profile(np.zeros((4, 4, 4)), np.zeros((3, 4), bool)),
+        r"front must have the image's shape \(4, 4\); got \(3, 4\)",
+    ),
     "illumination table": (
         lambda: TransferFunction(illumination=[0.0, 2.0]),
         r"illumination values must be in \[0, 1\]; got values from 0 to 2",

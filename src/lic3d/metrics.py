@@ -1,5 +1,6 @@
-"""Image metrics for comparing renders (``benchmarks/time_vs_error.py``) and for finding a
-repeating pattern in one (``benchmarks/noise_tiling.py``).
+"""Image metrics for comparing renders (``benchmarks/time_vs_error.py``), for finding a
+repeating pattern in one (``benchmarks/noise_tiling.py``) and for how well streaks in front
+separate from those behind (``benchmarks/halos.py``).
 
 All take :class:`~lic3d.Frame` objects or float RGBA arrays of shape (H, W, 4) in [0, 1] with
 straight alpha (``Frame.pixels``) and compare them *premultiplied* (over black), so the colour of
@@ -86,3 +87,40 @@ def shift_correlation(image, shift, *, min_alpha: float = 0.5) -> float:
     x, y = a[both] - a[both].mean(), b[both] - b[both].mean()
     denom = float(np.sqrt(np.dot(x, x) * np.dot(y, y)))
     return float(np.dot(x, y) / denom) if denom > 0 else 0.0
+
+
+def edge_profile(image, front, behind=None, *, reach: int = 4) -> np.ndarray:
+    """Mean premultiplied luminance by signed distance to the edge of a front object.
+
+    ``front`` (H, W) bool marks the pixels of the front object (e.g. ``alpha > 0.5`` in a render
+    of it alone); ``behind`` (H, W) bool, optional, keeps only pixels where something lies
+    behind (the profile then crosses from the front object onto what it occludes). Returns
+    the mean luminance at whole signed distances ``-reach .. reach`` pixels (negative
+    outside, positive inside; the edge itself, distance 0, is NaN: no pixel centre lies on
+    it), shape (2 reach + 1,).
+    """
+    px = _premultiplied(image)
+    front = np.asarray(front, dtype=bool)
+    if front.shape != px.shape[:2]:
+        raise ValueError(f"front must have the image's shape {px.shape[:2]}; got {front.shape}")
+    keep = np.ones_like(front) if behind is None else np.asarray(behind, dtype=bool)
+    dist = ndimage.distance_transform_edt(front) - ndimage.distance_transform_edt(~front)
+    lum = px[..., :3] @ LUMA
+    out = np.full(2 * reach + 1, np.nan)
+    for k in range(-reach, reach + 1):
+        sel = keep & (np.round(dist) == k)
+        if k != 0 and sel.any():
+            out[k + reach] = lum[sel].mean()
+    return out
+
+
+def edge_separation(image, front, behind=None, *, reach: int = 4) -> float:
+    """How much darker the band around the edge of a front object is than both of its sides:
+    ``1 - min(L at distances -reach + 1 .. reach - 1) / mean(L at -reach, reach)`` of
+    :func:`edge_profile`; 0 for no dip, 1 for a black outline. The measure of halos: streaks
+    in front separate from those behind by a dark line between them. ``reach`` should exceed
+    the outline's width in pixels."""
+    p = edge_profile(image, front, behind, reach=reach)
+    sides = np.nanmean([p[0], p[-1]])
+    edge = np.nanmin(p[1:-1])
+    return float(1.0 - edge / sides) if sides > 0 else 0.0

@@ -36,6 +36,7 @@ from importlib import resources
 
 import numpy as np
 
+from . import _validate
 from ._identity import Identified, frozen_array
 
 #: Density lookup tables cover z = rho / rho_std in [-Z_RANGE, Z_RANGE].
@@ -200,6 +201,15 @@ class TransferFunction(Identified):
         first few visible samples of a ray decide its pixel: crisp streaks, not a fog.
     density_luminance : array_like (m,), default: ramp from 0.3 at z = -1 to 1 at z = 2
         Brightness factor as a function of z.
+    halo : float in [0, 1], default 0 (off; 0.5 gives clear outlines)
+        Halos by limb darkening (paper sec. 5.3, fig. 7): a band of z around each streak's
+        edge (the first z where the density opacity is positive) is darkened and made opaque,
+        ``luminance * (1 - halo b(z))`` and ``max(opacity, halo b(z) max opacity)``, with
+        ``b`` 1 within ``halo_width / 2`` of the edge, falling smoothly to 0 at ``halo_width``.
+        Each streak gets a dark outline, so that streaks in front of others separate from
+        them; the image gets darker where outlines cover it.
+    halo_width : float, default 0.3
+        Width of the halo band in z (units of rho's standard deviation); > 0.
     illumination : array_like (m,), default: ramp from 0 at z = 0.6 to 1 at z = 1.5
         The illumination transfer function of line lighting (``lighting="zoeckler"``,
         ``"banks"``, ``"mallo"``; paper sec. 5.3): the weight of the specular highlight as a
@@ -225,6 +235,8 @@ class TransferFunction(Identified):
     density_opacity: np.ndarray = field(default_factory=_default_density_opacity)
     density_luminance: np.ndarray = field(default_factory=_default_density_luminance)
     illumination: np.ndarray = field(default_factory=_default_illumination)
+    halo: float = 0.0
+    halo_width: float = 0.3
 
     def __post_init__(self) -> None:
         self._new_uid()
@@ -239,6 +251,8 @@ class TransferFunction(Identified):
             self, "density_luminance", _unit_table("density_luminance", self.density_luminance)
         )
         object.__setattr__(self, "illumination", _unit_table("illumination", self.illumination))
+        object.__setattr__(self, "halo", _validate.real("halo", self.halo, low=0.0, high=1.0))
+        object.__setattr__(self, "halo_width", _validate.positive("halo_width", self.halo_width))
         if self.value_range is not None:
             try:
                 lo, hi = (float(x) for x in self.value_range)
@@ -253,6 +267,15 @@ class TransferFunction(Identified):
                 )
             object.__setattr__(self, "value_range", (lo, hi))
 
+    def _rim(self, u: np.ndarray, opacity: np.ndarray) -> np.ndarray:
+        """The halo band around the streak's edge (the first z where the density opacity is
+        positive): 1 from ``halo_width / 2`` below the edge to ``halo_width / 2`` above it,
+        falling smoothly to 0 at a whole ``halo_width`` from it on either side."""
+        z = (u - 0.5) * 2.0 * Z_RANGE
+        edge = z[np.argmax(opacity > 0.0)]
+        x = np.clip((self.halo_width - np.abs(z - edge)) / (0.5 * self.halo_width), 0.0, 1.0)
+        return x * x * (3.0 - 2.0 * x)
+
     def tables(self) -> dict[str, np.ndarray]:
         """The tables as the renderer uploads them, each resampled to :data:`LUT_SIZE` rows.
 
@@ -260,15 +283,17 @@ class TransferFunction(Identified):
         (luminance, opacity, illumination).
         """
         u = np.linspace(0.0, 1.0, LUT_SIZE)
+        opacity = sample_lut(self.density_opacity, u)
+        luminance = sample_lut(self.density_luminance, u)
+        if self.halo > 0.0 and opacity.max() > 0.0:  # a dark, opaque band around the edge
+            rim = self.halo * self._rim(u, opacity)
+            luminance = luminance * (1.0 - rim)
+            opacity = np.maximum(opacity, rim * opacity.max())
         return {
             "colors": sample_lut(self.colors, u).astype(np.float32),
             "opacity": sample_lut(self.opacity, u).astype(np.float32),
             "density": np.stack(
-                [
-                    sample_lut(self.density_luminance, u),
-                    sample_lut(self.density_opacity, u),
-                    sample_lut(self.illumination, u),
-                ],
+                [luminance, opacity, sample_lut(self.illumination, u)],
                 axis=-1,
             ).astype(np.float32),
         }

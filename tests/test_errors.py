@@ -473,6 +473,67 @@ CASES = {
         lambda: lic3d.Light(direction=(0, 0, 0)),
         r"direction must be a non-zero vector or None; got \[0, 0, 0\]",
     ),
+    # contrast enhancement (lic3d.contrast; render options and enhance())
+    "contrast": (
+        lambda: resolve_render(FIELD, contrast="histogram"),
+        r"contrast must be one of 'none', 'stretch', 'equalize', 'clahe'; got 'histogram'",
+    ),
+    "contrast parameter of another mode": (
+        lambda: resolve_render(FIELD, contrast="clahe", contrast_limits=(2, 98)),
+        r"contrast_limits is a parameter of contrast='stretch'; got contrast='clahe': pass "
+        r"contrast='stretch' or no contrast_limits",
+    ),
+    "contrast limits": (
+        lambda: resolve_render(FIELD, contrast="stretch", contrast_limits=(99, 1)),
+        r"contrast_limits must be two percentiles \(lo, hi\) with 0 <= lo < hi <= 100; got \(99, 1\)",
+    ),
+    "contrast limits type": (
+        lambda: resolve_render(FIELD, contrast="stretch", contrast_limits=5),
+        r"contrast_limits must be two percentiles \(lo, hi\) with 0 <= lo < hi <= 100; got 5",
+    ),
+    "contrast tiles": (
+        lambda: resolve_render(FIELD, contrast="clahe", contrast_tiles="8x8"),
+        r"contrast_tiles must be an integer or \(across, down\) integers; got '8x8'",
+    ),
+    "contrast tiles range": (
+        lambda: resolve_render(FIELD, contrast="clahe", contrast_tiles=(8, 0)),
+        r"contrast_tiles\[1\] \(down\) must be an integer in \[1, 256\]; got 0",
+    ),
+    "contrast clip": (
+        lambda: resolve_render(FIELD, contrast="clahe", contrast_clip=0.5),
+        r"contrast_clip must be a number >= 1 \(the steepest slope of a tile's luminance "
+        r"mapping; math.inf: no limit\); got 0.5",
+    ),
+    "enhance mode": (
+        lambda: lic3d.contrast.enhance(np.zeros((2, 2, 4)), "clahe", limits=(1, 99)),
+        r"limits is a parameter of mode='stretch'; got mode='clahe': pass mode='stretch' or no "
+        r"limits",
+    ),
+    "enhance image": (
+        lambda: lic3d.contrast.enhance(np.zeros((2, 2, 4), np.int16)),
+        r"image must be a lic3d.Frame or an \(H, W, 4\) or \(H, W, 3\) array of uint8 or floats "
+        r"in \[0, 1\]; got an array of shape \(2, 2, 4\) and dtype int16",
+    ),
+    "enhance finite": (
+        lambda: lic3d.contrast.enhance(np.full((2, 2, 4), np.nan)),
+        r"image must be finite; got 16 NaN or Inf values",
+    ),
+    "frame foreground": (
+        lambda: lic3d.Frame(np.zeros((2, 2, 4)), foreground=np.zeros((2, 3, 4))),
+        r"foreground must have the pixels' shape \(2, 2, 4\); got \(2, 3, 4\)",
+    ),
+    "cli contrast": (
+        lambda: cli._check_options(_cli_args("--contrast-tiles", "4")),
+        r"--contrast-tiles is a parameter of --contrast clahe; got --contrast none: pass "
+        r"--contrast clahe or no --contrast-tiles",
+    ),
+    "cli contrast limits": (
+        lambda: cli._check_options(
+            _cli_args("--contrast", "stretch", "--contrast-limits", "5,200")
+        ),
+        r"--contrast-limits must be two percentiles \(lo, hi\) with 0 <= lo < hi <= 100; got "
+        r"\(5.0, 200.0\)",
+    ),
     # contact sheets
     "montage frames": (
         lambda: lic3d.frame.montage([]),
@@ -613,6 +674,8 @@ def test_image_larger_than_the_driver_allows(monkeypatch):
         (cli._floats3, "a", r"expected 1 or 3 comma-separated numbers; got 'a'"),
         (cli._floats3, "1,inf,1", r"must be finite numbers; got '1,inf,1'"),
         (cli._spacing, "1,-1,1", r"must be > 0; got '1,-1,1'"),
+        (cli._floats2, "5", r"expected 2 comma-separated numbers LO,HI; got '5'"),
+        (cli._tiles, "8x", r"expected N or AxD tiles \(8, 16x8\); got '8x'"),
     ],
 )
 def test_cli_argument_messages(parse, text, pattern):

@@ -9,7 +9,18 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 >>> frame.save("tornado.png")                      # doctest: +SKIP
 """
 
-from . import datasets, features, importance, kernels, lighting, metrics, noise, reference, transfer
+from . import (
+    contrast,
+    datasets,
+    features,
+    importance,
+    kernels,
+    lighting,
+    metrics,
+    noise,
+    reference,
+    transfer,
+)
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
@@ -34,6 +45,7 @@ __all__ = [
     "ShaderCompileError",
     "TransferFunction",
     "VectorField",
+    "contrast",
     "datasets",
     "features",
     "importance",

@@ -25,6 +25,7 @@ import moderngl
 
 from . import _validate, datasets, io, transfer
 from .camera import Camera
+from .contrast import CONTRASTS, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
 from .gpu import ShaderCompileError
@@ -71,6 +72,26 @@ def _floats3(text: str) -> tuple[float, ...]:
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"must be finite numbers; got {text!r}")
     return values if len(values) == 3 else values * 3
+
+
+def _floats2(text: str) -> tuple[float, float]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f"expected 2 comma-separated numbers LO,HI; got {text!r}")
+    return values[0], values[1]
+
+
+def _tiles(text: str) -> int | tuple[int, int]:
+    try:
+        values = tuple(int(p) for p in text.lower().split("x"))
+    except ValueError:
+        values = ()
+    if len(values) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"expected N or AxD tiles (8, 16x8); got {text!r}")
+    return values[0] if len(values) == 1 else (values[0], values[1])
 
 
 def _spacing(text: str) -> tuple[float, ...]:
@@ -172,6 +193,32 @@ def _parser() -> _Parser:
     )
     r.add_argument("--lighting", choices=LIGHTINGS, default="none", help="gradient: shaded streaks")
     r.add_argument(
+        "--contrast",
+        choices=CONTRASTS,
+        default="none",
+        help="remap the luminance of the volume (keeping hue and alpha): stretch (percentiles), "
+        "equalize (histogram), clahe (adaptive, contrast-limited)",
+    )
+    r.add_argument(
+        "--contrast-limits",
+        type=_floats2,
+        default=None,
+        help="LO,HI percentiles that --contrast stretch maps to black and white (1,99)",
+    )
+    r.add_argument(
+        "--contrast-tiles",
+        type=_tiles,
+        default=None,
+        help="N or AxD tiles (across x down) of --contrast clahe (8)",
+    )
+    r.add_argument(
+        "--contrast-clip",
+        type=float,
+        default=None,
+        help="clip limit of --contrast clahe: steepest slope of a tile's mapping, >= 1; inf: "
+        "none (3)",
+    )
+    r.add_argument(
         "--background",
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
@@ -214,10 +261,10 @@ def _as_options(message: str) -> str:
 
 def _check_options(args) -> None:
     """Check, before anything is loaded, what does not depend on the field: types, signs and the
-    unit-free ranges (--size, --shape, --elevation, --fov, --lic-steps), the colormap and the
-    background. Lengths (--distance, --lic-step, --noise-scale, --ray-step) are only checked to
-    be finite and > 0 here: their limits are relative to the field, and :func:`_camera` and
-    :func:`_check_lengths` judge them once it is loaded.
+    unit-free ranges (--size, --shape, --elevation, --fov, --lic-steps), the colormap, the
+    contrast options and the background. Lengths (--distance, --lic-step, --noise-scale,
+    --ray-step) are only checked to be finite and > 0 here: their limits are relative to the
+    field, and :func:`_camera` and :func:`_check_lengths` judge them once it is loaded.
     """
     if args.source in DATASETS:
         _validate.integer("--shape", args.shape, low=2, high=4096)  # as lic3d.datasets
@@ -235,6 +282,7 @@ def _check_options(args) -> None:
         transfer.colormap(args.colormap)
     except ValueError as exc:
         raise ValueError(_as_options(str(exc))) from None
+    _contrast(args)
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -243,6 +291,24 @@ def _check_options(args) -> None:
                 f"--background must be 'none', a colour name such as 'black' or '#rrggbb'; "
                 f"got {args.background!r}"
             ) from None
+
+
+def _contrast(args) -> dict:
+    """The contrast keywords of the options (validated, with the options' names)."""
+    resolve_contrast(
+        args.contrast,
+        limits=args.contrast_limits,
+        tiles=args.contrast_tiles,
+        clip=args.contrast_clip,
+        names=("--contrast", "--contrast-limits", "--contrast-tiles", "--contrast-clip"),
+    )
+    options = {
+        "contrast": args.contrast,
+        "contrast_limits": args.contrast_limits,
+        "contrast_tiles": args.contrast_tiles,
+        "contrast_clip": args.contrast_clip,
+    }
+    return {k: v for k, v in options.items() if v is not None}
 
 
 def _camera(args, field: VectorField) -> Camera:
@@ -407,6 +473,7 @@ def _render(args) -> int:
                 importance=args.importance,
                 lighting=args.lighting,
                 progress=progress if show else None,
+                **_contrast(args),
                 **options,
             )
     except ValueError as exc:  # a limit of the GL driver, say (--size)

@@ -9,6 +9,7 @@ import io
 import os
 import secrets
 import stat
+import time
 from typing import Any
 
 import numpy as np
@@ -184,18 +185,70 @@ class Frame:
         ``compile`` (shader variants compiled), ``field`` (uploading and encoding the field
         texture), ``noise``, ``importance`` (uploads), ``brick_ranges`` and ``bricks``
         (empty-space skipping); shaders compiled within a step count under ``compile`` only;
-        the steps a cached render skips are absent) and, when the
+        the steps a cached render skips are absent), ``contrast_ms`` (the time a ``contrast=``
+        other than ``"none"`` took, :mod:`lic3d.contrast`) and, when the
         render asked for ``counters=True``, ``ray_samples``, ``lic_evaluations`` and
         ``lic_steps``.
+    foreground : ndarray, shape (H, W, 4), float, or None
+        Premultiplied RGBA of the volume alone, before it was put over ``background`` (after
+        any contrast enhancement): what :func:`lic3d.contrast.enhance` works on. None for a
+        frame made from pixels only.
+    background : (float, float, float, float) or None
+        The straight RGBA the foreground was put over ((0, 0, 0, 0): transparent); None
+        without a foreground.
     """
 
-    def __init__(self, pixels: np.ndarray, stats: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        pixels: np.ndarray,
+        stats: dict[str, Any] | None = None,
+        *,
+        foreground: np.ndarray | None = None,
+        background=None,
+    ) -> None:
         pixels = np.asarray(pixels, dtype=np.float32)
         if pixels.ndim != 3 or pixels.shape[2] != 4:
             raise ValueError(f"pixels must have shape (H, W, 4); got {pixels.shape}")
+        if foreground is not None:
+            foreground = np.asarray(foreground)
+            if foreground.shape != pixels.shape:
+                raise ValueError(
+                    f"foreground must have the pixels' shape {pixels.shape}; got {foreground.shape}"
+                )
+            background = (0.0, 0.0, 0.0, 0.0) if background is None else background
+            background = tuple(float(c) for c in background)
         self.pixels = pixels
         self.stats: dict[str, Any] = dict(stats or {})
+        self.foreground = foreground
+        self.background = background
         self._rgba: np.ndarray | None = None
+
+    @classmethod
+    def from_premultiplied(
+        cls, premultiplied: np.ndarray, background, stats=None, *, contrast=None
+    ) -> Frame:
+        """The frame of a volume's premultiplied RGBA put over ``background``: the last step
+        of every ray caster.
+
+        Parameters
+        ----------
+        premultiplied : ndarray, shape (H, W, 4), float
+            The volume's premultiplied colour and alpha, row 0 at the top (kept as
+            :attr:`foreground`).
+        background : 4 floats
+            Straight RGBA in [0, 1] (:func:`lic3d.options.resolve_background`).
+        stats : dict, optional
+        contrast : lic3d.contrast.Contrast, optional
+            Applied to the volume's colour before the background (:mod:`lic3d.contrast`);
+            its time goes to ``stats["contrast_ms"]``.
+        """
+        stats = dict(stats or {})
+        if contrast is not None and contrast.mode != "none":
+            start = time.perf_counter()
+            premultiplied = contrast.premultiplied(premultiplied)
+            stats["contrast_ms"] = (time.perf_counter() - start) * 1e3
+        pixels = composite(premultiplied, background)
+        return cls(pixels, stats, foreground=premultiplied, background=background)
 
     @property
     def rgba(self) -> np.ndarray:

@@ -21,6 +21,7 @@ from . import _validate, kernels
 from . import noise as noise_module
 from ._identity import frozen_array
 from .camera import Camera
+from .contrast import Contrast, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
 from .importance import Importance, resolve_importance
 from .lighting import LIGHTINGS, Light
@@ -373,6 +374,7 @@ class RenderOptions:
     lighting: str = "none"
     light: Light = field(default_factory=Light)
     debug: str = "none"
+    contrast: Contrast = field(default_factory=Contrast)
 
     @property
     def cull_ert(self) -> bool:
@@ -414,6 +416,10 @@ def resolve_render(
     lighting: str = "none",
     light: Light | None = None,
     debug: str = "none",
+    contrast: str = "none",
+    contrast_limits=None,
+    contrast_tiles=None,
+    contrast_clip=None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -464,6 +470,19 @@ def resolve_render(
         ``"levels"`` (with ``noise_mode="adaptive"``): each sample's colour shows its noise
         level instead of the transfer function's (:data:`LEVEL_COLORS`, level ``i`` blended
         into ``i + 1`` by the fraction ``phi``; paper fig. 5), times the LIC luminance.
+    contrast : {"none", "stretch", "equalize", "clahe"}, default "none"
+        Contrast enhancement of the image (:mod:`lic3d.contrast`): the luminance of the covered
+        pixels is remapped, keeping their hue and alpha, on the volume's colour before it is put
+        over the background. ``"stretch"``: the ``contrast_limits`` percentiles map to 0 and 1;
+        ``"equalize"``: global histogram equalisation; ``"clahe"``: contrast-limited adaptive
+        histogram equalisation. Its time is ``Frame.stats["contrast_ms"]``.
+    contrast_limits : (float, float), optional
+        Percentiles ``(lo, hi)`` of ``contrast="stretch"``; default (1, 99).
+    contrast_tiles : int or (int, int), optional
+        Tile grid ``(across, down)`` of ``contrast="clahe"``; default (8, 8).
+    contrast_clip : float, optional
+        Clip limit of ``contrast="clahe"``: the steepest slope of a tile's luminance mapping,
+        >= 1 (``math.inf``: no limit); default 3.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -504,6 +523,9 @@ def resolve_render(
     elif not isinstance(light, Light):
         raise ValueError(f"light must be a lic3d.Light or None; got {type(light).__name__}")
     _validate.choice("debug", debug, DEBUGS)
+    enhancement = resolve_contrast(
+        contrast, limits=contrast_limits, tiles=contrast_tiles, clip=contrast_clip
+    )
     mode = lic_options.get("noise_mode", DEFAULT_NOISE_MODE)
     if debug == "levels" and mode != "adaptive":
         raise ValueError(
@@ -540,6 +562,7 @@ def resolve_render(
         lighting,
         light,
         debug,
+        enhancement,
     )
 
 

@@ -226,7 +226,8 @@ class Renderer:
         **options
             ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
             ``early_termination``, ``counters``, ``culling``, ``empty_space``, ``importance``,
-            ``lighting``, ``light`` (:func:`lic3d.options.resolve_render`) and the
+            ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
+            ``contrast_tiles``, ``contrast_clip`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
             ``noise_mode`` (:func:`lic3d.options.resolve_lic`).

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
-from ..frame import Frame, composite
+from ..frame import Frame
 from ..gpu import Gpu
 from ..gpu.programs import RaycastVariant
 from ..options import RenderOptions
@@ -138,4 +138,6 @@ def raycast(
     }
     if opts.counters:
         stats.update(resources.read_counters())
-    return Frame(composite(acc, opts.background), stats)
+    frame = Frame.from_premultiplied(acc, opts.background, stats, contrast=opts.contrast)
+    frame.stats["wall_time_ms"] = (time.perf_counter() - start) * 1e3
+    return frame

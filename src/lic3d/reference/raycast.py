@@ -7,7 +7,7 @@ import numpy as np
 from .. import _validate
 from ..derived import Coverage, LocalView
 from ..field import VectorField
-from ..frame import Frame, composite
+from ..frame import Frame
 from ..lighting import shade
 from ..options import (
     LEVEL_COLORS,
@@ -113,11 +113,12 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         acc[idx] += (1.0 - acc[idx, 3:4]) * add
         if opts.cull_ert:
             alive[idx[acc[idx, 3] >= opts.early_termination]] = False
-    pixels = composite(acc.reshape(height, width, 4)[::-1], opts.background)
     stats = {
         "ray_samples": ray_samples,
         "lic_evaluations": scene.lic_evaluations,
         "lic_steps": scene.lic_steps,
         "size": (width, height),
     }
-    return Frame(pixels, stats)
+    return Frame.from_premultiplied(
+        acc.reshape(height, width, 4)[::-1], opts.background, stats, contrast=opts.contrast
+    )

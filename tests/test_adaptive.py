@@ -403,6 +403,27 @@ def test_unresolved_layer_is_empty_at_the_base_level_and_grows_with_s():
         assert np.abs(coverage.layer(a, cos, np.full(9, 4.0), 1.0)).max() < 1e-3
 
 
+def test_the_coverage_cache_keeps_little_memory():
+    """What Coverage.of keeps per LIC setting (for the tables of further transfer functions)
+    is the z bin of each simulated ray sample, about 1.6 MB: dense (rays, bins) histograms
+    took 160 MiB per setting, 32 settings at most (a sweep over lic_steps held gigabytes)."""
+    import tracemalloc
+
+    noise = lic3d.noise.NoiseTemplate(np.random.default_rng(7).standard_normal((16, 16, 16)))
+    field = lic3d.datasets.tornado(8)
+    opts = lic3d.options.resolve_render(field, noise=noise, noise_mode="adaptive", lic_steps=7)
+    _ = opts.lic.rho_std, noise.autocorrelation([0.0])  # the template's own caches
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        coverage = Coverage.of(opts.lic, opts.transfer)
+        kept = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert np.all(np.isfinite(coverage.table)) and coverage.table.min() < -0.01
+    assert kept < 8 * 2**20, kept / 2**20
+
+
 def test_debug_levels_colour_the_samples_by_level(renderer):
     """debug="levels": the GPU and the reference colour samples alike; a view whose footprint
     spans levels 1 to 3 shows more than one palette colour; fixed noise refuses it."""

@@ -123,7 +123,8 @@ COVER_CLASSES = 5
 #: Simulated rays per angle class (fewer for long rays: at most _COVER_READS reads in all).
 _COVER_RAYS = 2048
 _COVER_READS = 1 << 21
-_COVERAGE_CACHE: dict = {}  # (noise uid, kernel, steps, h[, transfer uid]) -> ...; 32 at most
+#: (noise uid, kernel, steps, h) -> (tau, z bins); that + (transfer uid,) -> (table, luminance)
+_COVERAGE_CACHE: dict = {}  # 32 entries at most
 
 
 def _cached(key, make):
@@ -224,13 +225,20 @@ def _ray_z(lic: LicOptions, tau: tuple[float, float]) -> list[np.ndarray]:
 _Z_BINS = np.linspace(-4.0, 4.0, 1025)[:-1] + 4.0 / 1024
 
 
-def _histograms(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Per ray, how many of its samples fall in each z bin: over its first third, over all
-    of it; and the ray length. Shapes (rays, bins)."""
-    rays, length = z.shape
+def _z_bins(z: np.ndarray) -> np.ndarray:
+    """The z bin of each ray sample, (rays, samples) uint16: what the tables of every transfer
+    function are made of (2 bytes a sample; the histograms of :func:`_histograms` take 8 kB a
+    ray)."""
     bins = _Z_BINS.size
-    idx = np.clip(((z + 4.0) / 8.0 * bins).astype(np.int64), 0, bins - 1)
-    idx += np.arange(rays)[:, None] * bins
+    return np.clip(((z + 4.0) / 8.0 * bins).astype(np.int64), 0, bins - 1).astype(np.uint16)
+
+
+def _histograms(bin_of: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per ray, how many of its samples fall in each z bin (``bin_of`` from :func:`_z_bins`):
+    over its first third, over all of it; and the ray length. Shapes (rays, bins)."""
+    rays, length = bin_of.shape
+    bins = _Z_BINS.size
+    idx = bin_of.astype(np.int64) + np.arange(rays)[:, None] * bins
     head = np.bincount(idx[:, : length // 3].ravel(), minlength=rays * bins)
     whole = np.bincount(idx.ravel(), minlength=rays * bins)
     return head.reshape(rays, bins).astype(np.float64), whole.reshape(rays, bins), length
@@ -291,9 +299,9 @@ class Coverage:
 
         def measure():
             tau = _correlation_lengths(lic)
-            return tau, [_histograms(z) for z in _ray_z(lic, tau)]
+            return tau, [_z_bins(z) for z in _ray_z(lic, tau)]
 
-        tau, counts = _cached(base, measure)
+        tau, bins = _cached(base, measure)
 
         def make():
             from .transfer import Z_RANGE, sample_lut
@@ -307,7 +315,8 @@ class Coverage:
                 log_clear = np.maximum(np.log1p(-op[:, None] * a[None, :]), -1e4)
             table = np.zeros((COVER_CLASSES, COVER_COLS, COVER_ROWS))
             lum_sum = op_sum = 0.0
-            for c, (head, whole, length) in enumerate(counts):
+            for c, bin_of in enumerate(bins):
+                head, whole, length = _histograms(bin_of)
                 lum_sum += whole.sum(axis=0) @ (lum * op)
                 op_sum += whole.sum(axis=0) @ op
                 first = length // 3  # the rate from a third of the way on: past the start

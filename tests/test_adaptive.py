@@ -455,6 +455,46 @@ def test_a_far_telephoto_view_matches_the_reference(renderer, empty_space):
     assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]
 
 
+@pytest.mark.parametrize("empty_space", ["none", "bricks"])
+def test_the_cap_binding_mid_ray_on_a_far_view_matches_the_reference(renderer, empty_space):
+    """A slab 1 x 1 x 1/6 seen face-on from 1e5 away through a telephoto lens that makes the
+    footprint ratio reach the cap (5.33: 8 samples through the slab) in the slab's mid-plane:
+    every ray switches from the geometric piece to the constant capped one inside the box,
+    where ``s`` grows by only 2e-6 relative. The switch (``kc``, ``t_c``) is taken relative to
+    the box entry, so the GPU's float32 schedule is the reference's (measured 1.3e-5 off, fixed
+    noise 1e-5; the same sample count)."""
+    noise_scale = ray_step = 1 / 256
+    thickness = 1 / 6
+    data = np.zeros((6, 16, 16, 3), np.float32)
+    data[..., 0], data[..., 1] = 1.0, 0.3
+    field = lic3d.VectorField(data, spacing=(1 / 15, 1 / 15, thickness / 5))
+    distance = 1e5
+    cap = thickness / (MIN_RAY_SAMPLES * ray_step)
+    half = cap * 48 * noise_scale / (2 * distance)  # tan(fov / 2): s = cap at the mid-plane
+    camera = Camera(
+        (0.5, 0.5, thickness / 2 + distance), (0.5, 0.5, thickness / 2), view_up=(0, 1, 0),
+        fov=2 * math.degrees(math.atan(half)),
+    )  # fmt: skip
+    opts = dict(
+        noise_mode="adaptive", noise_scale=noise_scale, ray_step=ray_step, lic_steps=8,
+        transfer=lic3d.TransferFunction(opacity=[0.1, 0.1]), counters=True,
+        empty_space=empty_space,
+    )  # fmt: skip
+    resolved = lic3d.options.resolve_render(field, camera=camera, **opts)
+    view = lic3d.derived.LocalView.of(field, resolved, (48, 48))
+    q, d, t_eye = view.rays(48, 48)
+    t0, t1 = view.interval(q, d, t_eye)
+    assert np.all(t0 < t1)  # the slab fills the view
+    shape = view.schedule.along(d, t_eye, t0, t1)
+    s_in, s_out = shape.a * (t0 - t_eye), shape.a * (t1 - t_eye)
+    assert np.all((s_in < shape.cap) & (shape.cap < s_out))  # the cap binds inside the box
+    gpu = renderer.render(field, camera=camera, **opts)
+    ref = lic3d.reference.render(field, camera=camera, size=(48, 48), **opts)
+    assert 0.3 < gpu.pixels[..., 3].mean() < 0.9
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-4
+    assert gpu.stats["ray_samples"] == ref.stats["ray_samples"] == MIN_RAY_SAMPLES * 48 * 48
+
+
 @pytest.mark.parametrize(("i", "phi"), [(2, 0.5), (9, 0.25)])
 def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
     """The oracle of the definition (docs/math.md section 3), for straight flow: LIC is linear

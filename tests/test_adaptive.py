@@ -424,6 +424,24 @@ def test_the_coverage_cache_keeps_little_memory():
     assert kept < 8 * 2**20, kept / 2**20
 
 
+def test_the_unresolved_layers_follow_the_density_tables_only(renderer):
+    """The rate table depends on the transfer function's density tables alone: a transfer
+    function that differs in its colours or importance opacity (a colormap array passed with
+    each frame makes a new one every time) reuses the table and its texture, which took 0.1 to
+    0.2 s of CPU per new TransferFunction; a new density opacity makes a new table."""
+    camera = Camera.orbit(FIELD, distance=6.0)
+    opts = dict(noise_mode="adaptive", lic_steps=4, camera=camera)
+    rng = np.random.default_rng(5)
+    density = dict(density_opacity=np.sort(rng.random(8)))
+    first = renderer.render(FIELD, transfer=lic3d.TransferFunction(**density), **opts)
+    assert "coverage" in first.stats["uploads"]
+    recoloured = lic3d.TransferFunction(colormap=rng.random((16, 3)), opacity=[0.2, 0.9], **density)
+    again = renderer.render(FIELD, transfer=recoloured, **opts)
+    assert "coverage" not in again.stats["uploads"] and "transfer" in again.stats["uploads"]
+    other = lic3d.TransferFunction(density_opacity=np.sort(rng.random(8)))
+    assert "coverage" in renderer.render(FIELD, transfer=other, **opts).stats["uploads"]
+
+
 def test_debug_levels_colour_the_samples_by_level(renderer):
     """debug="levels": the GPU and the reference colour samples alike; a view whose footprint
     spans levels 1 to 3 shows more than one palette colour; fixed noise refuses it."""

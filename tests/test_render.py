@@ -145,9 +145,10 @@ def test_uploads_only_when_data_changed(renderer):
     other = lic3d.datasets.uniform((6, 6, 6))
     assert renderer.render(other).stats["uploads"] == ["bricks", "field"]  # new occupancy too
     tf = TransferFunction(opacity=[0.2, 0.2])
-    # a new transfer function: its tables, and the unresolved layers' table of adaptive noise
+    # a new transfer function: its tables (the unresolved layers' table of adaptive noise
+    # depends on the density tables only, which tf shares with the default)
     uploads = renderer.render(other, transfer=tf).stats["uploads"]
-    assert uploads == ["bricks", "coverage", "transfer"]
+    assert uploads == ["bricks", "transfer"]
     assert renderer.render(other, transfer=tf).stats["uploads"] == []
 
 

@@ -123,7 +123,7 @@ COVER_CLASSES = 5
 #: Simulated rays per angle class (fewer for long rays: at most _COVER_READS reads in all).
 _COVER_RAYS = 2048
 _COVER_READS = 1 << 21
-#: (noise uid, kernel, steps, h) -> (tau, z bins); that + (transfer uid,) -> (table, luminance)
+#: (noise uid, kernel, steps, h) -> (tau, z bins); that + (density tables,) -> (table, luminance)
 _COVERAGE_CACHE: dict = {}  # 32 entries at most
 
 
@@ -285,7 +285,8 @@ class Coverage:
     luminance : float
         The layer's luminance factor.
     key : tuple
-        What the table depends on (the renderer caches its texture by it).
+        What the table depends on: the LIC setting and the transfer function's density tables
+        (the renderer caches its texture by it).
     """
 
     table: np.ndarray
@@ -303,10 +304,14 @@ class Coverage:
 
         tau, bins = _cached(base, measure)
 
+        # the table depends on the density tables alone: a transfer function that differs only
+        # in its colours or importance opacity (a new object for each frame) shares it
+        density32 = transfer.tables()["density"]
+
         def make():
             from .transfer import Z_RANGE, sample_lut
 
-            density = transfer.tables()["density"].astype(np.float64)
+            density = density32.astype(np.float64)
             lum, op = sample_lut(density, _Z_BINS / (2.0 * Z_RANGE) + 0.5).T
             a = np.linspace(0.0, 1.0, COVER_ROWS)
             k = 2.0 ** (COVER_LOG2_STEP * np.arange(COVER_COLS))
@@ -330,7 +335,7 @@ class Coverage:
             luminance = lum_sum / op_sum if op_sum > 0 else 1.0
             return frozen_array(np.maximum(table, -1e30).astype(np.float32)), float(luminance)
 
-        key = base + (transfer.uid,)
+        key = base + (density32.tobytes(),)
         table, luminance = _cached(key, make)
         return cls(table=table, tau=tau, luminance=luminance, key=key)
 

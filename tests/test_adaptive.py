@@ -442,6 +442,21 @@ def test_the_unresolved_layers_follow_the_density_tables_only(renderer):
     assert "coverage" in renderer.render(FIELD, transfer=other, **opts).stats["uploads"]
 
 
+def test_the_rate_table_counts_among_the_preparation_steps(renderer):
+    """The first adaptive render of a LIC setting measures the rate table (0.1 to 1 s on the
+    CPU, the largest step before its first draw): ``prepare_ms["coverage"]`` reports it, with
+    the texture's upload; a cached render and fixed noise do not have the step."""
+    noise = lic3d.noise.NoiseTemplate(np.random.default_rng(8).standard_normal((16, 16, 16)))
+    opts = dict(camera=Camera.orbit(FIELD, distance=6.0), noise=noise, lic_steps=4)
+    first = renderer.render(FIELD, noise_mode="adaptive", **opts).stats
+    assert "coverage" in first["uploads"]
+    assert first["prepare_ms"].get("coverage", 0.0) > 5.0, first["prepare_ms"]
+    cached = renderer.render(FIELD, noise_mode="adaptive", **opts).stats["prepare_ms"]
+    assert "coverage" not in cached
+    fixed = renderer.render(FIELD, noise_mode="fixed", **{**opts, "lic_steps": 3})
+    assert "coverage" not in fixed.stats["prepare_ms"]
+
+
 def test_debug_levels_colour_the_samples_by_level(renderer):
     """debug="levels": the GPU and the reference colour samples alike; a view whose footprint
     spans levels 1 to 3 shows more than one palette colour; fixed noise refuses it."""

@@ -294,9 +294,18 @@ class Coverage:
     luminance: float
     key: tuple
 
+    @staticmethod
+    def key_of(lic: LicOptions, transfer) -> tuple:
+        """The :attr:`key` of ``Coverage.of(lic, transfer)``, without making the table: the
+        LIC setting and the transfer function's density tables (a transfer function that
+        differs only in its colours or importance opacity shares the table)."""
+        base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
+        return base + (transfer.tables()["density"].tobytes(),)
+
     @classmethod
     def of(cls, lic: LicOptions, transfer) -> Coverage:
-        base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
+        key = cls.key_of(lic, transfer)
+        base = key[:-1]
 
         def measure():
             tau = _correlation_lengths(lic)
@@ -304,14 +313,10 @@ class Coverage:
 
         tau, bins = _cached(base, measure)
 
-        # the table depends on the density tables alone: a transfer function that differs only
-        # in its colours or importance opacity (a new object for each frame) shares it
-        density32 = transfer.tables()["density"]
-
         def make():
             from .transfer import Z_RANGE, sample_lut
 
-            density = density32.astype(np.float64)
+            density = transfer.tables()["density"].astype(np.float64)
             lum, op = sample_lut(density, _Z_BINS / (2.0 * Z_RANGE) + 0.5).T
             a = np.linspace(0.0, 1.0, COVER_ROWS)
             k = 2.0 ** (COVER_LOG2_STEP * np.arange(COVER_COLS))
@@ -335,7 +340,6 @@ class Coverage:
             luminance = lum_sum / op_sum if op_sum > 0 else 1.0
             return frozen_array(np.maximum(table, -1e30).astype(np.float32)), float(luminance)
 
-        key = base + (density32.tobytes(),)
         table, luminance = _cached(key, make)
         return cls(table=table, tau=tau, luminance=luminance, key=key)
 

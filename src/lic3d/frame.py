@@ -183,10 +183,11 @@ class Frame:
         the noise template and computes feature importances such as lambda2 the first time),
         ``compile`` (shader variants compiled), ``field`` (uploading and encoding the field
         texture), ``noise``, ``importance`` (uploads), ``brick_ranges`` and ``bricks``
-        (empty-space skipping); shaders compiled within a step count under ``compile`` only;
-        the steps a cached render skips are absent) and, when the
-        render asked for ``counters=True``, ``ray_samples``, ``lic_evaluations`` and
-        ``lic_steps``.
+        (empty-space skipping), ``coverage`` (measuring and uploading the rate table of
+        ``noise_mode="adaptive"``'s unresolved layers, :class:`lic3d.derived.Coverage`);
+        shaders compiled within a step count under ``compile`` only; the steps a cached render
+        skips are absent) and, when the render asked for ``counters=True``, ``ray_samples``,
+        ``lic_evaluations`` and ``lic_steps``.
     """
 
     def __init__(self, pixels: np.ndarray, stats: dict[str, Any] | None = None) -> None:

@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator
 import moderngl
 import numpy as np
 
+from ..derived import Coverage
 from ..field import GL_DTYPES, VectorField
 from ..importance import Importance
 from ..noise import NOISE_GL_DTYPES
@@ -418,20 +419,27 @@ class Resources:
         self.uploads["transfer"] += made
         return textures
 
-    def coverage(self, coverage) -> moderngl.Texture:
-        """The rate table of :class:`lic3d.derived.Coverage` as a linearly filtered 3D texture:
-        x along the importance opacity, y along log2 k, z along the angle class."""
+    def coverage(
+        self, lic: LicOptions, transfer: TransferFunction
+    ) -> tuple[Coverage, moderngl.Texture]:
+        """``Coverage.of(lic, transfer)`` (:class:`lic3d.derived.Coverage`) and its rate table
+        as a linearly filtered 3D texture: x along the importance opacity, y along log2 k, z
+        along the angle class. Measuring the table (the first time for its LIC setting and
+        density tables) and uploading it count as ``prepare_ms["coverage"]``."""
+        made_now: list[Coverage] = []
 
+        @self.timed("coverage")
         def make() -> moderngl.Texture:
-            table = np.ascontiguousarray(coverage.table, dtype=np.float32)
+            made_now.append(Coverage.of(lic, transfer))
+            table = np.ascontiguousarray(made_now[0].table, dtype=np.float32)
             tex = self.session.ctx.texture3d(table.shape[::-1], 1, table.tobytes(), dtype="f4")
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = tex.repeat_z = False
             return tex
 
-        tex, made = self._coverages.fetch(coverage.key, make)
+        tex, made = self._coverages.fetch(Coverage.key_of(lic, transfer), make)
         self.uploads["coverage"] += made
-        return tex
+        return (made_now[0] if made else Coverage.of(lic, transfer)), tex  # cached: a lookup
 
     def probe_target(self, width: int, height: int, comps: int) -> moderngl.Framebuffer:
         """A float32 framebuffer of ``comps`` channels for the probe pass."""

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..derived import Coverage, LocalLic, LocalView
+from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu.programs import Program
 from ..gpu.resources import Resources
@@ -99,8 +99,8 @@ def shading_uniforms(
     program.set("u_inv_rho_std", 1.0 / opts.lic.rho_std)
     program.set("u_ert", opts.early_termination)
     if local.levels is not None and not program.variant.lic_volume:  # UNRESOLVED_LAYERS
-        coverage = Coverage.of(opts.lic, opts.transfer)
-        program.texture("u_cover", resources.coverage(coverage))
+        coverage, table = resources.coverage(opts.lic, opts.transfer)
+        program.texture("u_cover", table)
         par, perp = coverage.tau
         span = math.log2(max(par, perp) / perp)
         program.set("u_cover_tau", (par**-2, perp**-2, 1.0 / span if span > 0 else 0.0))

@@ -9,7 +9,9 @@ the ratio new / old, and writes ``benchmarks/results/before_after.txt``. Also th
 fetch rate as a share of the driver's raw dependent-fetch rate (``render_speed.py``), for both.
 
 The child uses only the public API that both trees have (``Renderer.render`` with
-``counters=True``), so any commit since the counters were added can be compared.
+``counters=True``), so any commit since the counters were added can be compared. The scenes use
+fixed noise in both trees (``noise_mode="fixed"`` where the tree has the keyword; older trees
+know no other), so that both do the same work.
 """
 
 from __future__ import annotations
@@ -38,12 +40,15 @@ import lic3d
 shape, size, repeats = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 field = lic3d.datasets.tornado((shape,) * 3)
 semi = lic3d.TransferFunction(opacity=lic3d.transfer.piecewise([(0, 0), (0.3, 0), (1, 0.7)]))
+# fixed noise, the only noise of trees before noise_mode (the default is adaptive since)
+import lic3d.options
+fixed = {"noise_mode": "fixed"} if hasattr(lic3d.options, "NOISE_MODES") else {}
 scenes = {
-    "euler": dict(integrator="euler"),
-    "rk4": dict(integrator="rk4"),
-    "semi, bricks": dict(transfer=semi),
-    "semi, layers": dict(transfer=semi, empty_space="layers"),
-    "lit": dict(lighting="gradient"),
+    "euler": dict(integrator="euler", **fixed),
+    "rk4": dict(integrator="rk4", **fixed),
+    "semi, bricks": dict(transfer=semi, **fixed),
+    "semi, layers": dict(transfer=semi, empty_space="layers", **fixed),
+    "lit": dict(lighting="gradient", **fixed),
 }
 out = {}
 with lic3d.Renderer(size=(size, size)) as r:

@@ -35,8 +35,8 @@ edits and extra ``#define``s applied, and passes each program it compiles to the
 replaces is there, so a change of the library's shaders stops the script instead of measuring
 something else.
 
-Variants (tornado 128^3, 512^2 pixels, default settings, Euler unless said; the baseline reads
-the kernel weights from the uniform block ``Kernel``, ``vec4[KERNEL_VEC4]``):
+Variants (tornado 128^3, 512^2 pixels, default settings with fixed noise, Euler unless said; the
+baseline reads the kernel weights from the uniform block ``Kernel``, ``vec4[KERNEL_VEC4]``):
 
 ``kernel texture``   a texelFetch of the weights' one-row R32F texture per step: the library's
                      ``KERNEL_TEXTURE`` variant (used for kernels beyond the block's 4096
@@ -555,12 +555,16 @@ def make_scenes(quick: bool) -> dict[str, Scene]:
     # the noise grid on the field grid: noise voxel i centred at (i + 0.5) * noise_scale in
     # world units is field node i when the origin is spacing / 2 (lic3d.noise, noise.glsl)
     coincident = lic3d.VectorField(tornado.data, spacing=spacing, origin=spacing / 2)
+    # fixed noise: one noise fetch per LIC step, the step u_lic_step (the edits rely on both)
+    fixed = {"noise_mode": "fixed"}
     return {
-        "tornado": Scene(f"tornado {n}^3, default settings (euler unless said)", tornado, {}),
+        "tornado": Scene(
+            f"tornado {n}^3, default settings, fixed noise (euler unless said)", tornado, fixed
+        ),
         "coincident": Scene(
             f"tornado {n}^3, origin spacing/2, noise dense({n}), noise_scale = spacing",
             coincident,
-            {"noise": lic3d.noise.dense(size=n), "noise_scale": float(spacing[0])},
+            {"noise": lic3d.noise.dense(size=n), "noise_scale": float(spacing[0]), **fixed},
         ),
     }
 

@@ -6,9 +6,10 @@ Run: ``python benchmarks/render_speed.py [--quick]``. Prints a table and writes 
 measurements taken in this run on this machine; absolute times mean something only on a real GPU.
 
 1. GPU render vs ``lic3d.reference.render`` on the same small scene (tornado 32^3, 64^2 pixels).
-2. LIC steps per second of the full renderer (tornado 128^3, 512^2, default settings, counters
-   taken in a separate run so they do not slow the timed one) for each integrator, and the
-   trilinear fetches per second this implies (euler 2 per step: field + noise; midpoint 3; rk4 5).
+2. LIC steps per second of the full renderer (tornado 128^3, 512^2, default settings with fixed
+   noise, counters taken in a separate run so they do not slow the timed one) for each
+   integrator, and the trilinear fetches per second this implies (euler 2 per step: field +
+   noise; midpoint 3; rk4 5; adaptive noise fetches two levels where it blends them).
 3. Raw dependent trilinear fetch rate of the same driver: a micro-benchmark shader walks a chain
    of fetches, each coordinate depending on the previous fetch (as in LIC), alternating between
    a field-like RGBA16F 128^3 texture and a noise-like R32F 64^3 texture. The ratio of (2) to
@@ -133,14 +134,15 @@ def main() -> int:
         out()
 
         # 2. LIC inner loop
-        out(f"2. LIC inner loop (tornado 128^3, {big}x{big}, default settings)")
+        out(f"2. LIC inner loop (tornado 128^3, {big}x{big}, default settings, fixed noise)")
         out(
             "   integrator | render ms | LIC evals | LIC steps | M steps/s | M fetches/s | "
             "of raw rate"
         )
         for integrator in ("euler", "midpoint", "rk4"):
-            counted = r.render(field, integrator=integrator, counters=True).stats
-            seconds = median_time(lambda i=integrator: r.render(field, integrator=i), repeats)
+            opts = dict(integrator=integrator, noise_mode="fixed")  # one noise fetch a step
+            counted = r.render(field, counters=True, **opts).stats
+            seconds = median_time(lambda o=opts: r.render(field, **o), repeats)
             steps = counted["lic_steps"]
             # ray samples also fetch the field once each; count them as fetches too
             fetches = steps * FETCHES_PER_STEP[integrator] + counted["ray_samples"]

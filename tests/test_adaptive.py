@@ -15,7 +15,7 @@ import pytest
 
 import lic3d
 from lic3d import Camera
-from lic3d.derived import LEVEL_SHIFTS, MIN_RAY_SAMPLES, Coverage, NoiseLevels
+from lic3d.derived import LEVEL_SHIFTS, LEVEL_TILE_CUT, MIN_RAY_SAMPLES, Coverage, NoiseLevels
 
 FIELD = lic3d.datasets.tornado(24)
 POINTS = np.random.default_rng(1).random((300, 3)) * 0.9 + 0.05
@@ -537,11 +537,11 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         2^(phi - 1) h),   m_l(r) = 2^-l (r - k + dr_l)   (world, modulo the tile)
 
     with ``rho_0(r, h)`` the fixed noise's rho at step ``h`` and ``dr_l`` level l's seeded
-    fraction of its tile (2^l tiles), ``k`` the whole tiles of the field's origin (moving a
-    field by whole tiles changes nothing); the gradient of level l carries 2^-l. Checked on the GPU
-    and in the reference, in a box away from the origin (the phases include it) tiled by a
-    1-unit template: every mapped point has a copy well inside the box. The box is 8 streak
-    half-lengths wide (400 units at level 9)."""
+    fraction of its tile (2^l tiles), ``k`` the whole tiles of the field's origin, counted
+    from LEVEL_TILE_CUT (moving a field by whole tiles changes nothing); the gradient of level
+    l carries 2^-l. Checked on the GPU and in the reference, in a box away from the origin (the
+    phases include it) tiled by a 1-unit template: every mapped point has a copy well inside
+    the box. The box is 8 streak half-lengths wide (400 units at level 9)."""
     half = 5 * 2.0 ** (i + phi) / 32  # streak half-length, world units
     size = max(8.0, 8 * half)
     data = np.asarray(lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0)).data)
@@ -558,7 +558,7 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         )
         want = 0.0
         for w, h, level in zip(weights, steps, (i, i + 1), strict=True):
-            whole = np.floor(field.origin / tile) * tile
+            whole = np.floor(field.origin / tile + 1.0 - LEVEL_TILE_CUT) * tile
             m = 2.0**-level * (r - whole + shifts[level] * 2.0**level * tile)
             m = field.origin + 3.0 + np.mod(m - field.origin, tile)  # the same noise
             rho = probe(field, m, gradient=True, noise_mode="fixed", **{**base, "lic_step": h})
@@ -566,6 +566,26 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         assert np.abs(got[:, 3] - want[:, 3]).max() < 1e-4
         scale = np.abs(want[:, :3]).max()
         assert np.abs(got[:, :3] - want[:, :3]).max() < 1e-3 * scale
+
+
+@pytest.mark.parametrize("origin", [0.0, 0.5, -1.0, 0.25, 3.0])
+def test_an_origin_off_by_rounding_renders_the_same_levels(renderer, origin):
+    """The levels' phases drop the origin's whole tiles, and where they are cut is a fraction
+    of the tile no usual origin is near: an origin of 0 (the default) or any whole or half
+    tile, off by float rounding (1e-12 of the tile), reads the same coarse levels (footprint
+    ratio 8). With the cut at the whole tiles, origin 0 and -1e-12 read unrelated patterns
+    (mean |rho| difference 0.72, rho's spread 0.46); fixed noise has no cut."""
+    data = np.asarray(lic3d.datasets.uniform((8, 8, 8), direction=(1, 0.2, 0.1)).data)
+    opts = dict(noise=lic3d.noise.dense(32), noise_scale=1 / 32, lic_steps=4)  # tile 1
+    points = 0.5 + 3.0 * np.random.default_rng(4).random((300, 3))
+    values = []
+    for o in (origin, origin - 1e-12):
+        field = lic3d.VectorField(data, spacing=4.0 / 7, origin=(o, o, o))
+        for probe in (renderer.probe, lic3d.reference.probe):
+            values.append(probe(field, points, s_depth=8.0, noise_mode="adaptive", **opts))
+    assert np.abs(values[0] - values[2]).max() < 1e-4  # GPU
+    assert np.abs(values[1] - values[3]).max() < 1e-6  # reference
+    assert np.abs(values[0] - values[1]).max() < 1e-4
 
 
 def test_z_has_unit_spread_at_every_blend_fraction():

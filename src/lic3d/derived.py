@@ -48,6 +48,10 @@ PHI_TABLE = 33
 LEVEL_SHIFTS = frozen_array(
     np.vstack([np.zeros(3), np.random.default_rng(0x1EE7).random((NOISE_LEVELS, 3))[1:]])
 )
+#: Where :class:`NoiseLevels` cuts the origin's whole tiles: at ``origin / tile`` = this fraction
+#: modulo 1 (the golden section), which no usual origin (whole, half or tenth tiles) is near. A
+#: cut at the whole tiles would make origin 0 and -1e-16 read unrelated coarse levels.
+LEVEL_TILE_CUT = 0.5 * (math.sqrt(5.0) - 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,10 +67,12 @@ class NoiseLevels:
     ----------
     phase : ndarray (NOISE_LEVELS, 3)
         Per level, ``2^-l (o + dr_l) / tile`` modulo 1 along x, y, z, with ``o`` the field's
-        origin less its whole base-level tiles (``origin mod tile``): where the level's tiling
-        starts at the local origin, in tiles of the level. ``dr_l`` is a fixed random fraction
-        of the level's tile, zero at level 0 (so that ``s = 1`` is the fixed noise). Moving a
-        field by whole tiles changes no level, as it changes nothing with fixed noise.
+        origin less its whole base-level tiles (``o / tile`` in ``[LEVEL_TILE_CUT - 1,
+        LEVEL_TILE_CUT)``): where the level's tiling starts at the local origin, in tiles of
+        the level. ``dr_l`` is a fixed random fraction of the level's tile, zero at level 0
+        (so that ``s = 1`` is the fixed noise). Moving a field by whole tiles changes no
+        level, as it changes nothing with fixed noise; an origin changes the coarse levels
+        continuously except where ``origin / tile`` crosses the cut.
     rho_var : ndarray (PHI_TABLE,)
         ``Var(rho)`` at ``phi = k / (PHI_TABLE - 1)``: ``cos^2 sigma(2^phi h)^2 + sin^2
         sigma(2^(phi - 1) h)^2`` with ``sigma`` the :func:`lic3d.noise.lic_std` of a step of
@@ -83,8 +89,12 @@ class NoiseLevels:
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
         # the origin's whole tiles dropped first: a field moved by whole tiles of the base
-        # level renders the same at every level, as with fixed noise
-        phase = np.mod(scale * np.mod(field.origin / tile, 1.0) + LEVEL_SHIFTS, 1.0)
+        # level renders the same at every level, as with fixed noise (cut at LEVEL_TILE_CUT,
+        # away from origin 0, so that rounding of an origin on a whole tile changes nothing)
+        x = field.origin / tile
+        reduced = x - np.floor(x + (1.0 - LEVEL_TILE_CUT))
+        phase = np.mod(scale * reduced + LEVEL_SHIFTS, 1.0)
+        phase[0] = np.mod(x, 1.0)  # level 0: the fixed noise's phase, bit for bit
         if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
             h = lic.lic_step / lic.noise_scale
             phi = np.linspace(0.0, 1.0, PHI_TABLE)

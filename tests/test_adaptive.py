@@ -15,7 +15,7 @@ import pytest
 
 import lic3d
 from lic3d import Camera
-from lic3d.derived import LEVEL_SHIFTS, MIN_RAY_SAMPLES, Coverage, NoiseLevels
+from lic3d.derived import LEVEL_SHIFTS, LEVEL_TILE_CUT, MIN_RAY_SAMPLES, Coverage, NoiseLevels
 
 FIELD = lic3d.datasets.tornado(24)
 POINTS = np.random.default_rng(1).random((300, 3)) * 0.9 + 0.05
@@ -403,6 +403,60 @@ def test_unresolved_layer_is_empty_at_the_base_level_and_grows_with_s():
         assert np.abs(coverage.layer(a, cos, np.full(9, 4.0), 1.0)).max() < 1e-3
 
 
+def test_the_coverage_cache_keeps_little_memory():
+    """What Coverage.of keeps per LIC setting (for the tables of further transfer functions)
+    is the z bin of each simulated ray sample, about 1.6 MB: dense (rays, bins) histograms
+    took 160 MiB per setting, 32 settings at most (a sweep over lic_steps held gigabytes)."""
+    import tracemalloc
+
+    noise = lic3d.noise.NoiseTemplate(np.random.default_rng(7).standard_normal((16, 16, 16)))
+    field = lic3d.datasets.tornado(8)
+    opts = lic3d.options.resolve_render(field, noise=noise, noise_mode="adaptive", lic_steps=7)
+    _ = opts.lic.rho_std, noise.autocorrelation([0.0])  # the template's own caches
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        coverage = Coverage.of(opts.lic, opts.transfer)
+        kept = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert np.all(np.isfinite(coverage.table)) and coverage.table.min() < -0.01
+    assert kept < 8 * 2**20, kept / 2**20
+
+
+def test_the_unresolved_layers_follow_the_density_tables_only(renderer):
+    """The rate table depends on the transfer function's density tables alone: a transfer
+    function that differs in its colours or importance opacity (a colormap array passed with
+    each frame makes a new one every time) reuses the table and its texture, which took 0.1 to
+    0.2 s of CPU per new TransferFunction; a new density opacity makes a new table."""
+    camera = Camera.orbit(FIELD, distance=6.0)
+    opts = dict(noise_mode="adaptive", lic_steps=4, camera=camera)
+    rng = np.random.default_rng(5)
+    density = dict(density_opacity=np.sort(rng.random(8)))
+    first = renderer.render(FIELD, transfer=lic3d.TransferFunction(**density), **opts)
+    assert "coverage" in first.stats["uploads"]
+    recoloured = lic3d.TransferFunction(colormap=rng.random((16, 3)), opacity=[0.2, 0.9], **density)
+    again = renderer.render(FIELD, transfer=recoloured, **opts)
+    assert "coverage" not in again.stats["uploads"] and "transfer" in again.stats["uploads"]
+    other = lic3d.TransferFunction(density_opacity=np.sort(rng.random(8)))
+    assert "coverage" in renderer.render(FIELD, transfer=other, **opts).stats["uploads"]
+
+
+def test_the_rate_table_counts_among_the_preparation_steps(renderer):
+    """The first adaptive render of a LIC setting measures the rate table (0.1 to 1 s on the
+    CPU, the largest step before its first draw): ``prepare_ms["coverage"]`` reports it, with
+    the texture's upload; a cached render and fixed noise do not have the step."""
+    noise = lic3d.noise.NoiseTemplate(np.random.default_rng(8).standard_normal((16, 16, 16)))
+    opts = dict(camera=Camera.orbit(FIELD, distance=6.0), noise=noise, lic_steps=4)
+    first = renderer.render(FIELD, noise_mode="adaptive", **opts).stats
+    assert "coverage" in first["uploads"]
+    assert first["prepare_ms"].get("coverage", 0.0) > 5.0, first["prepare_ms"]
+    cached = renderer.render(FIELD, noise_mode="adaptive", **opts).stats["prepare_ms"]
+    assert "coverage" not in cached
+    fixed = renderer.render(FIELD, noise_mode="fixed", **{**opts, "lic_steps": 3})
+    assert "coverage" not in fixed.stats["prepare_ms"]
+
+
 def test_debug_levels_colour_the_samples_by_level(renderer):
     """debug="levels": the GPU and the reference colour samples alike; a view whose footprint
     spans levels 1 to 3 shows more than one palette colour; fixed noise refuses it."""
@@ -434,6 +488,46 @@ def test_a_far_telephoto_view_matches_the_reference(renderer, empty_space):
     assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]
 
 
+@pytest.mark.parametrize("empty_space", ["none", "bricks"])
+def test_the_cap_binding_mid_ray_on_a_far_view_matches_the_reference(renderer, empty_space):
+    """A slab 1 x 1 x 1/6 seen face-on from 1e5 away through a telephoto lens that makes the
+    footprint ratio reach the cap (5.33: 8 samples through the slab) in the slab's mid-plane:
+    every ray switches from the geometric piece to the constant capped one inside the box,
+    where ``s`` grows by only 2e-6 relative. The switch (``kc``, ``t_c``) is taken relative to
+    the box entry, so the GPU's float32 schedule is the reference's (measured 1.3e-5 off, fixed
+    noise 1e-5; the same sample count)."""
+    noise_scale = ray_step = 1 / 256
+    thickness = 1 / 6
+    data = np.zeros((6, 16, 16, 3), np.float32)
+    data[..., 0], data[..., 1] = 1.0, 0.3
+    field = lic3d.VectorField(data, spacing=(1 / 15, 1 / 15, thickness / 5))
+    distance = 1e5
+    cap = thickness / (MIN_RAY_SAMPLES * ray_step)
+    half = cap * 48 * noise_scale / (2 * distance)  # tan(fov / 2): s = cap at the mid-plane
+    camera = Camera(
+        (0.5, 0.5, thickness / 2 + distance), (0.5, 0.5, thickness / 2), view_up=(0, 1, 0),
+        fov=2 * math.degrees(math.atan(half)),
+    )  # fmt: skip
+    opts = dict(
+        noise_mode="adaptive", noise_scale=noise_scale, ray_step=ray_step, lic_steps=8,
+        transfer=lic3d.TransferFunction(opacity=[0.1, 0.1]), counters=True,
+        empty_space=empty_space,
+    )  # fmt: skip
+    resolved = lic3d.options.resolve_render(field, camera=camera, **opts)
+    view = lic3d.derived.LocalView.of(field, resolved, (48, 48))
+    q, d, t_eye = view.rays(48, 48)
+    t0, t1 = view.interval(q, d, t_eye)
+    assert np.all(t0 < t1)  # the slab fills the view
+    shape = view.schedule.along(d, t_eye, t0, t1)
+    s_in, s_out = shape.a * (t0 - t_eye), shape.a * (t1 - t_eye)
+    assert np.all((s_in < shape.cap) & (shape.cap < s_out))  # the cap binds inside the box
+    gpu = renderer.render(field, camera=camera, **opts)
+    ref = lic3d.reference.render(field, camera=camera, size=(48, 48), **opts)
+    assert 0.3 < gpu.pixels[..., 3].mean() < 0.9
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-4
+    assert gpu.stats["ray_samples"] == ref.stats["ray_samples"] == MIN_RAY_SAMPLES * 48 * 48
+
+
 @pytest.mark.parametrize(("i", "phi"), [(2, 0.5), (9, 0.25)])
 def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
     """The oracle of the definition (docs/math.md section 3), for straight flow: LIC is linear
@@ -443,11 +537,11 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         2^(phi - 1) h),   m_l(r) = 2^-l (r - k + dr_l)   (world, modulo the tile)
 
     with ``rho_0(r, h)`` the fixed noise's rho at step ``h`` and ``dr_l`` level l's seeded
-    fraction of its tile (2^l tiles), ``k`` the whole tiles of the field's origin (moving a
-    field by whole tiles changes nothing); the gradient of level l carries 2^-l. Checked on the GPU
-    and in the reference, in a box away from the origin (the phases include it) tiled by a
-    1-unit template: every mapped point has a copy well inside the box. The box is 8 streak
-    half-lengths wide (400 units at level 9)."""
+    fraction of its tile (2^l tiles), ``k`` the whole tiles of the field's origin, counted
+    from LEVEL_TILE_CUT (moving a field by whole tiles changes nothing); the gradient of level
+    l carries 2^-l. Checked on the GPU and in the reference, in a box away from the origin (the
+    phases include it) tiled by a 1-unit template: every mapped point has a copy well inside
+    the box. The box is 8 streak half-lengths wide (400 units at level 9)."""
     half = 5 * 2.0 ** (i + phi) / 32  # streak half-length, world units
     size = max(8.0, 8 * half)
     data = np.asarray(lic3d.datasets.uniform((8, 8, 8), direction=(1, 0, 0)).data)
@@ -464,7 +558,7 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         )
         want = 0.0
         for w, h, level in zip(weights, steps, (i, i + 1), strict=True):
-            whole = np.floor(field.origin / tile) * tile
+            whole = np.floor(field.origin / tile + 1.0 - LEVEL_TILE_CUT) * tile
             m = 2.0**-level * (r - whole + shifts[level] * 2.0**level * tile)
             m = field.origin + 3.0 + np.mod(m - field.origin, tile)  # the same noise
             rho = probe(field, m, gradient=True, noise_mode="fixed", **{**base, "lic_step": h})
@@ -472,6 +566,26 @@ def test_levels_are_the_base_noise_scaled_and_shifted(renderer, i, phi):
         assert np.abs(got[:, 3] - want[:, 3]).max() < 1e-4
         scale = np.abs(want[:, :3]).max()
         assert np.abs(got[:, :3] - want[:, :3]).max() < 1e-3 * scale
+
+
+@pytest.mark.parametrize("origin", [0.0, 0.5, -1.0, 0.25, 3.0])
+def test_an_origin_off_by_rounding_renders_the_same_levels(renderer, origin):
+    """The levels' phases drop the origin's whole tiles, and where they are cut is a fraction
+    of the tile no usual origin is near: an origin of 0 (the default) or any whole or half
+    tile, off by float rounding (1e-12 of the tile), reads the same coarse levels (footprint
+    ratio 8). With the cut at the whole tiles, origin 0 and -1e-12 read unrelated patterns
+    (mean |rho| difference 0.72, rho's spread 0.46); fixed noise has no cut."""
+    data = np.asarray(lic3d.datasets.uniform((8, 8, 8), direction=(1, 0.2, 0.1)).data)
+    opts = dict(noise=lic3d.noise.dense(32), noise_scale=1 / 32, lic_steps=4)  # tile 1
+    points = 0.5 + 3.0 * np.random.default_rng(4).random((300, 3))
+    values = []
+    for o in (origin, origin - 1e-12):
+        field = lic3d.VectorField(data, spacing=4.0 / 7, origin=(o, o, o))
+        for probe in (renderer.probe, lic3d.reference.probe):
+            values.append(probe(field, points, s_depth=8.0, noise_mode="adaptive", **opts))
+    assert np.abs(values[0] - values[2]).max() < 1e-4  # GPU
+    assert np.abs(values[1] - values[3]).max() < 1e-6  # reference
+    assert np.abs(values[0] - values[1]).max() < 1e-4
 
 
 def test_z_has_unit_spread_at_every_blend_fraction():

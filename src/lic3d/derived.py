@@ -48,6 +48,10 @@ PHI_TABLE = 33
 LEVEL_SHIFTS = frozen_array(
     np.vstack([np.zeros(3), np.random.default_rng(0x1EE7).random((NOISE_LEVELS, 3))[1:]])
 )
+#: Where :class:`NoiseLevels` cuts the origin's whole tiles: at ``origin / tile`` = this fraction
+#: modulo 1 (the golden section), which no usual origin (whole, half or tenth tiles) is near. A
+#: cut at the whole tiles would make origin 0 and -1e-16 read unrelated coarse levels.
+LEVEL_TILE_CUT = 0.5 * (math.sqrt(5.0) - 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,10 +67,12 @@ class NoiseLevels:
     ----------
     phase : ndarray (NOISE_LEVELS, 3)
         Per level, ``2^-l (o + dr_l) / tile`` modulo 1 along x, y, z, with ``o`` the field's
-        origin less its whole base-level tiles (``origin mod tile``): where the level's tiling
-        starts at the local origin, in tiles of the level. ``dr_l`` is a fixed random fraction
-        of the level's tile, zero at level 0 (so that ``s = 1`` is the fixed noise). Moving a
-        field by whole tiles changes no level, as it changes nothing with fixed noise.
+        origin less its whole base-level tiles (``o / tile`` in ``[LEVEL_TILE_CUT - 1,
+        LEVEL_TILE_CUT)``): where the level's tiling starts at the local origin, in tiles of
+        the level. ``dr_l`` is a fixed random fraction of the level's tile, zero at level 0
+        (so that ``s = 1`` is the fixed noise). Moving a field by whole tiles changes no
+        level, as it changes nothing with fixed noise; an origin changes the coarse levels
+        continuously except where ``origin / tile`` crosses the cut.
     rho_var : ndarray (PHI_TABLE,)
         ``Var(rho)`` at ``phi = k / (PHI_TABLE - 1)``: ``cos^2 sigma(2^phi h)^2 + sin^2
         sigma(2^(phi - 1) h)^2`` with ``sigma`` the :func:`lic3d.noise.lic_std` of a step of
@@ -83,8 +89,12 @@ class NoiseLevels:
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)
         scale = 2.0 ** -np.arange(NOISE_LEVELS, dtype=np.float64)[:, None]
         # the origin's whole tiles dropped first: a field moved by whole tiles of the base
-        # level renders the same at every level, as with fixed noise
-        phase = np.mod(scale * np.mod(field.origin / tile, 1.0) + LEVEL_SHIFTS, 1.0)
+        # level renders the same at every level, as with fixed noise (cut at LEVEL_TILE_CUT,
+        # away from origin 0, so that rounding of an origin on a whole tile changes nothing)
+        x = field.origin / tile
+        reduced = x - np.floor(x + (1.0 - LEVEL_TILE_CUT))
+        phase = np.mod(scale * reduced + LEVEL_SHIFTS, 1.0)
+        phase[0] = np.mod(x, 1.0)  # level 0: the fixed noise's phase, bit for bit
         if "rho_var" not in lic._cache:  # 66 lic_std, 4 ms: once per LicOptions
             h = lic.lic_step / lic.noise_scale
             phi = np.linspace(0.0, 1.0, PHI_TABLE)
@@ -123,7 +133,8 @@ COVER_CLASSES = 5
 #: Simulated rays per angle class (fewer for long rays: at most _COVER_READS reads in all).
 _COVER_RAYS = 2048
 _COVER_READS = 1 << 21
-_COVERAGE_CACHE: dict = {}  # (noise uid, kernel, steps, h[, transfer uid]) -> ...; 32 at most
+#: (noise uid, kernel, steps, h) -> (tau, z bins); that + (density tables,) -> (table, luminance)
+_COVERAGE_CACHE: dict = {}  # 32 entries at most
 
 
 def _cached(key, make):
@@ -224,13 +235,20 @@ def _ray_z(lic: LicOptions, tau: tuple[float, float]) -> list[np.ndarray]:
 _Z_BINS = np.linspace(-4.0, 4.0, 1025)[:-1] + 4.0 / 1024
 
 
-def _histograms(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Per ray, how many of its samples fall in each z bin: over its first third, over all
-    of it; and the ray length. Shapes (rays, bins)."""
-    rays, length = z.shape
+def _z_bins(z: np.ndarray) -> np.ndarray:
+    """The z bin of each ray sample, (rays, samples) uint16: what the tables of every transfer
+    function are made of (2 bytes a sample; the histograms of :func:`_histograms` take 8 kB a
+    ray)."""
     bins = _Z_BINS.size
-    idx = np.clip(((z + 4.0) / 8.0 * bins).astype(np.int64), 0, bins - 1)
-    idx += np.arange(rays)[:, None] * bins
+    return np.clip(((z + 4.0) / 8.0 * bins).astype(np.int64), 0, bins - 1).astype(np.uint16)
+
+
+def _histograms(bin_of: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per ray, how many of its samples fall in each z bin (``bin_of`` from :func:`_z_bins`):
+    over its first third, over all of it; and the ray length. Shapes (rays, bins)."""
+    rays, length = bin_of.shape
+    bins = _Z_BINS.size
+    idx = bin_of.astype(np.int64) + np.arange(rays)[:, None] * bins
     head = np.bincount(idx[:, : length // 3].ravel(), minlength=rays * bins)
     whole = np.bincount(idx.ravel(), minlength=rays * bins)
     return head.reshape(rays, bins).astype(np.float64), whole.reshape(rays, bins), length
@@ -277,7 +295,8 @@ class Coverage:
     luminance : float
         The layer's luminance factor.
     key : tuple
-        What the table depends on (the renderer caches its texture by it).
+        What the table depends on: the LIC setting and the transfer function's density tables
+        (the renderer caches its texture by it).
     """
 
     table: np.ndarray
@@ -285,15 +304,24 @@ class Coverage:
     luminance: float
     key: tuple
 
+    @staticmethod
+    def key_of(lic: LicOptions, transfer) -> tuple:
+        """The :attr:`key` of ``Coverage.of(lic, transfer)``, without making the table: the
+        LIC setting and the transfer function's density tables (a transfer function that
+        differs only in its colours or importance opacity shares the table)."""
+        base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
+        return base + (transfer.tables()["density"].tobytes(),)
+
     @classmethod
     def of(cls, lic: LicOptions, transfer) -> Coverage:
-        base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
+        key = cls.key_of(lic, transfer)
+        base = key[:-1]
 
         def measure():
             tau = _correlation_lengths(lic)
-            return tau, [_histograms(z) for z in _ray_z(lic, tau)]
+            return tau, [_z_bins(z) for z in _ray_z(lic, tau)]
 
-        tau, counts = _cached(base, measure)
+        tau, bins = _cached(base, measure)
 
         def make():
             from .transfer import Z_RANGE, sample_lut
@@ -307,7 +335,8 @@ class Coverage:
                 log_clear = np.maximum(np.log1p(-op[:, None] * a[None, :]), -1e4)
             table = np.zeros((COVER_CLASSES, COVER_COLS, COVER_ROWS))
             lum_sum = op_sum = 0.0
-            for c, (head, whole, length) in enumerate(counts):
+            for c, bin_of in enumerate(bins):
+                head, whole, length = _histograms(bin_of)
                 lum_sum += whole.sum(axis=0) @ (lum * op)
                 op_sum += whole.sum(axis=0) @ op
                 first = length // 3  # the rate from a third of the way on: past the start
@@ -321,7 +350,6 @@ class Coverage:
             luminance = lum_sum / op_sum if op_sum > 0 else 1.0
             return frozen_array(np.maximum(table, -1e30).astype(np.float32)), float(luminance)
 
-        key = base + (transfer.uid,)
         table, luminance = _cached(key, make)
         return cls(table=table, tau=tau, luminance=luminance, key=key)
 

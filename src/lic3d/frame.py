@@ -184,11 +184,12 @@ class Frame:
         the noise template and computes feature importances such as lambda2 the first time),
         ``compile`` (shader variants compiled), ``field`` (uploading and encoding the field
         texture), ``noise``, ``importance`` (uploads), ``brick_ranges`` and ``bricks``
-        (empty-space skipping); shaders compiled within a step count under ``compile`` only;
-        the steps a cached render skips are absent), ``contrast_ms`` (the time a ``contrast=``
-        other than ``"none"`` took, :mod:`lic3d.contrast`) and, when the
-        render asked for ``counters=True``, ``ray_samples``, ``lic_evaluations`` and
-        ``lic_steps``.
+        (empty-space skipping), ``coverage`` (measuring and uploading the rate table of
+        ``noise_mode="adaptive"``'s unresolved layers, :class:`lic3d.derived.Coverage`);
+        shaders compiled within a step count under ``compile`` only; the steps a cached render
+        skips are absent), ``contrast_ms`` (the time a ``contrast=`` other than ``"none"``
+        took, :mod:`lic3d.contrast`) and, when the render asked for ``counters=True``,
+        ``ray_samples``, ``lic_evaluations`` and ``lic_steps``.
     foreground : ndarray, shape (H, W, 4), float, or None
         Premultiplied RGBA of the volume alone, before it was put over ``background`` (after
         any contrast enhancement): what :func:`lic3d.contrast.enhance` works on. None for a

@@ -128,12 +128,47 @@ CASES = {
     ),
     # kernels
     "kernel": (
-        lambda: kernels.weights("tent", 2),
-        r"kernel must be one of 'gaussian', 'box'; got 'tent'",
+        lambda: kernels.weights("triangle", 2),
+        r"kernel must be one of 'gaussian', 'box', 'tent'; got 'triangle'",
     ),
     "kernel steps": (
         lambda: kernels.weights("box", -1),
         r"lic_steps must be an integer >= 0; got -1",
+    ),
+    "kernel type": (
+        lambda: resolve_lic(FIELD, kernel=3),
+        r"kernel must be one of 'gaussian', 'box', 'tent', lic3d.kernels.asymmetric\(forward=, "
+        r"backward=\) or an array of 2 \* lic_steps \+ 1 weights; got 3",
+    ),
+    "kernel weights real": (
+        lambda: kernels.weights(["a", "b", "c"], 1),
+        r"kernel weights must be real numbers; got \['a', 'b', 'c'\]",
+    ),
+    "kernel array shape": (
+        lambda: kernels.weights(np.ones((3, 3)), 1),
+        r"kernel must be a 1-D array of an odd number \(2 \* lic_steps \+ 1\) of weights; got "
+        r"shape \(3, 3\)",
+    ),
+    "kernel weights finite": (
+        lambda: resolve_lic(FIELD, lic_steps=1, kernel=[1.0, np.nan, 1.0]),
+        r"kernel weights must be finite; got nan at index 1",
+    ),
+    "kernel weights zero": (
+        lambda: resolve_lic(FIELD, lic_steps=1, kernel=np.zeros(3)),
+        r"kernel weights must not all be zero; got 3 zeros",
+    ),
+    "kernel length": (
+        lambda: resolve_lic(FIELD, kernel=np.ones(11)),
+        r"kernel has 11 weights; lic_steps=30 needs 2 \* 30 \+ 1 = 61 \(pass lic_steps=5 for "
+        r"these\)",
+    ),
+    "asymmetric forward": (
+        lambda: kernels.asymmetric(forward=-0.1),
+        r"forward must be >= 0; got -0.1",
+    ),
+    "asymmetric backward": (
+        lambda: kernels.asymmetric(backward=np.inf),
+        r"backward must be finite; got inf",
     ),
     # camera
     "camera same point": (
@@ -407,6 +442,14 @@ CASES = {
     "noise_mode": (
         lambda: resolve_lic(FIELD, noise_mode="auto"),
         r"noise_mode must be one of 'adaptive', 'fixed'; got 'auto'",
+    ),
+    "normalize": (
+        lambda: resolve_lic(FIELD, normalize="no"),
+        r"normalize must be True or False; got 'no'",
+    ),
+    "orientation": (
+        lambda: resolve_lic(FIELD, orientation="director"),
+        r"orientation must be one of 'vector', 'line'; got 'director'",
     ),
     "s_depth with fixed noise": (
         lambda: lic3d.reference.probe(

@@ -252,7 +252,7 @@ def test_montage_lays_out_frames():
         ({"camera": (0, 0, 1)}, "camera must be a lic3d.Camera"),
         ({"jitter": 1}, "jitter must be True or False"),
         ({"counters": "yes"}, "counters must be True or False"),
-        ({"kernel": "tent"}, "kernel must be one of 'gaussian', 'box'"),
+        ({"kernel": "triangle"}, "kernel must be one of 'gaussian', 'box', 'tent'"),
         ({"texture_format": "u1"}, "texture_format must be one of 'rgba8', 'rgba16f', 'rgba32f'"),
     ],
 )

@@ -32,6 +32,8 @@ INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
 Interpolation = Literal["hardware", "exact"]
 INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
 NOISE_MODES: tuple[str, ...] = ("adaptive", "fixed")
+Orientation = Literal["vector", "line"]
+ORIENTATIONS: tuple[str, ...] = ("vector", "line")
 #: The default noise_mode (``resolve_lic``).
 DEFAULT_NOISE_MODE = "adaptive"
 DEBUGS: tuple[str, ...] = ("none", "levels")
@@ -54,6 +56,12 @@ MAX_RAY_SAMPLES = 100_000
 MAX_LIC_STEPS = 4096
 #: Speeds at or below this fraction of vmax count as zero: the LIC trace stops there.
 MIN_SPEED = 1e-6
+#: The table of Var(rho) over the step factor ``x`` in [0, 2] of ``normalize=False``
+#: (:attr:`LicOptions.speed_var`) has entries at ``x_k = (k / SPEED_TABLE_SCALE)^2``, k = 0 ..
+#: SPEED_TABLE - 1: spaced quadratically (the variance changes fastest at small steps), with
+#: x = 1 (the reference speed, ``rho_std``) on entry 64 and x = 2 inside the last interval.
+SPEED_TABLE_SCALE = 64
+SPEED_TABLE = 92
 #: Smallest ``early_termination`` (smaller thresholds are the same image and would be float32
 #: denormals on the GPU, which flush to zero).
 MIN_EARLY_TERMINATION = 1e-6
@@ -107,12 +115,14 @@ class LicOptions:
     noise_scale: float
     lic_steps: int
     lic_step: float
-    kernel: str
+    kernel: kernels.Kernel  # a name, kernels.Asymmetric or kernels.Weights: hashable
     integrator: str
     texture_format: str
     interpolation: str = "hardware"
     noise_format: str = "float32"
     noise_mode: str = DEFAULT_NOISE_MODE
+    normalize: bool = True
+    orientation: str = "vector"
     #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
@@ -125,9 +135,56 @@ class LicOptions:
     @property
     def weights(self) -> np.ndarray:
         """Kernel weights of samples j = -n..n, shape (2n + 1,)."""
-        if "w" not in self._cache:  # read-only: the renderer caches its texture by name
+        if "w" not in self._cache:  # read-only: the renderer caches its texture by the kernel
             self._cache["w"] = frozen_array(kernels.weights(self.kernel, self.lic_steps))
         return self._cache["w"]
+
+    @property
+    def signed(self) -> bool:
+        """Truncated streaks renormalise by ``sum |w| / sum_taken |w|`` (a kernel with negative
+        weights or a centre weight <= 0, :func:`lic3d.kernels.is_signed`), not by the sum of
+        the weights taken."""
+        return kernels.is_signed(self.weights)
+
+    @property
+    def kernel_abs_sum(self) -> float:
+        """``sum |w|`` of the normalised weights (the factor of signed kernels)."""
+        return float(np.abs(self.weights).sum())
+
+    @property
+    def speed_var(self) -> np.ndarray:
+        """``Var(rho)`` of straight streaks with steps of ``x lic_step``, at ``x_k = (k /
+        SPEED_TABLE_SCALE)^2``, k = 0 .. SPEED_TABLE - 1, shape (SPEED_TABLE,): with
+        ``normalize=False`` a sample of speed ``c = |v| / vmax`` has steps ``c lic_step`` (``2^phi
+        c`` and ``2^(phi - 1) c`` in the two levels of adaptive noise, hence x up to 2)."""
+        if "speed_var" not in self._cache:
+            h = self.lic_step / self.noise_scale
+            x = (np.arange(SPEED_TABLE, dtype=np.float64) / SPEED_TABLE_SCALE) ** 2
+            var = [noise_module.lic_std(self.noise, self.weights, xk * h) ** 2 for xk in x]
+            self._cache["speed_var"] = frozen_array(np.array(var))
+        return self._cache["speed_var"]
+
+    def speed_rho_std(self, speed: np.ndarray, phi: np.ndarray | None = None) -> np.ndarray:
+        """Predicted std of rho (straight streaks) at speeds ``c = |v| / vmax`` (M,), for
+        ``normalize=False``, the table :attr:`speed_var` interpolated linearly in its index as
+        the shader does (``speed_rho_std`` of shaders/lic.glsl); with the blend fractions
+        ``phi`` (M,) of adaptive noise, ``sqrt(cos^2(pi phi / 2) V(2^phi c) + sin^2(pi phi / 2)
+        V(2^(phi - 1) c))``."""
+        c = np.asarray(speed, dtype=np.float64)
+        if phi is None:
+            return np.sqrt(self._speed_var_at(c))
+        phi = np.asarray(phi, dtype=np.float64)
+        a, b = np.cos(0.5 * np.pi * phi), np.sin(0.5 * np.pi * phi)
+        return np.sqrt(
+            a * a * self._speed_var_at(2.0**phi * c)
+            + b * b * self._speed_var_at(2.0 ** (phi - 1) * c)
+        )
+
+    def _speed_var_at(self, x: np.ndarray) -> np.ndarray:
+        t = np.sqrt(np.clip(x, 0.0, 2.0)) * SPEED_TABLE_SCALE
+        k = np.minimum(t.astype(np.int64), SPEED_TABLE - 2)
+        table = self.speed_var
+        return table[k] + (table[k + 1] - table[k]) * (t - k)
 
     @property
     def rho_std(self) -> float:
@@ -146,12 +203,14 @@ def resolve_lic(
     noise_scale: float | None = None,
     lic_steps: int = DEFAULT_LIC_STEPS,
     lic_step: float | None = None,
-    kernel: str = "gaussian",
+    kernel="gaussian",
     integrator: str = "euler",
     texture_format: str = "rgba16f",
     interpolation: str = "hardware",
     noise_format: str = "float32",
     noise_mode: str = DEFAULT_NOISE_MODE,
+    normalize: bool = True,
+    orientation: str = "vector",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -171,7 +230,12 @@ def resolve_lic(
     lic_step : float, optional
         Step h in world units along the streamline (both for tracing and for the quadrature);
         default ``noise_scale``, i.e. 4 samples per shortest noise wavelength of the default band.
-    kernel : {"gaussian", "box"}
+    kernel : {"gaussian", "box", "tent"}, lic3d.kernels.asymmetric(...) or array, default "gaussian"
+        The LIC filter over the 2 n + 1 samples (:func:`lic3d.kernels.weights`): a name, an
+        asymmetric piecewise Gaussian (:func:`lic3d.kernels.asymmetric`: OLIC streaks whose
+        heads point downstream), or an array of ``2 * lic_steps + 1`` weights (entry
+        ``lic_steps + j`` for sample j, j > 0 along +v; negative values allowed), normalised by
+        their sum, or by the sum of their magnitudes where the sum nearly cancels.
     integrator : {"euler", "midpoint", "rk4"}
         Euler is the paper's; midpoint (2 field fetches per step) and RK4 (4) are more accurate
         on curved streamlines.
@@ -200,6 +264,22 @@ def resolve_lic(
         smaller ``noise_scale`` for close views); there the image is the fixed noise's.
         ``"fixed"``: the noise and the LIC step are fixed in world units, as lic3d rendered
         before adaptive noise (bit for bit).
+    normalize : bool, default True
+        True: the streamline is traced at unit speed, every step ``lic_step`` long (streaks of
+        one length). False (paper fig. 12b): steps of ``lic_step * |v| / vmax``, proportional
+        to the local speed, ``vmax`` being the field's largest node speed (the reference
+        speed: steps never exceed ``lic_step``), so streak length shows speed; the trace stops
+        where the speed is at most ``MIN_SPEED * vmax``, as with normalised steps. The render
+        divides rho by its predicted std at each sample's speed (``docs/math.md`` section 1).
+    orientation : {"vector", "line"}, default "vector"
+        ``"line"``: the field's sign is arbitrary (eigenvector, director or polarisation
+        fields). The interpolation turns the eight grid vectors around a point to agree with a
+        reference before blending them (the previous step's direction; at the streak's start
+        the corner of largest weighted length), and every step continues in the direction of
+        the previous one. The field's vector is then always read with 8 ``texelFetch``, as
+        ``interpolation="exact"`` does (a texture unit blends the corners before they could be
+        turned); ``interpolation`` still chooses how the noise is read. With an asymmetric
+        kernel the head of each streak points along the arbitrary sign found at its start.
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -214,12 +294,16 @@ def resolve_lic(
     scale = field_length("noise_scale", scale, field)
     n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
     h = scale if lic_step is None else field_length("lic_step", lic_step, field)
-    _validate.choice("kernel", kernel, kernels.KERNELS)
+    kernel = kernels.as_kernel(kernel)
+    w = frozen_array(kernels.weights(kernel, n))  # checks an array's length against n
     _validate.choice("integrator", integrator, INTEGRATORS)
     _validate.choice("texture_format", texture_format, TEXTURE_FORMATS)
     _validate.choice("interpolation", interpolation, INTERPOLATIONS)
     _validate.choice("noise_format", noise_format, NOISE_FORMATS)
     _validate.choice("noise_mode", noise_mode, NOISE_MODES)
+    if not isinstance(normalize, (bool, np.bool_)):
+        raise ValueError(f"normalize must be True or False; got {_validate._show(normalize)}")
+    _validate.choice("orientation", orientation, ORIENTATIONS)
     if isinstance(noise, str):  # made last: every other option is valid
         noise = noise_module.for_domain(field.extent, scale, noise)
     return LicOptions(
@@ -233,6 +317,9 @@ def resolve_lic(
         interpolation,
         noise_format,
         noise_mode,
+        bool(normalize),
+        orientation,
+        _cache={"w": w},
     )
 
 

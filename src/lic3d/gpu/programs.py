@@ -41,6 +41,8 @@ from ..options import (
     LAYER_SAMPLES,
     LEVEL_COLORS,
     MIN_SPEED,
+    SPEED_TABLE,
+    SPEED_TABLE_SCALE,
     LicOptions,
     RenderOptions,
 )
@@ -187,6 +189,9 @@ class LicVariant(Variant):
     kernel_texture: bool  # the kernel is longer than its uniform block
     counters: bool
     adaptive: bool  # noise_mode="adaptive": octave levels and scaled steps
+    kernel_signed: bool  # negative weights or a centre <= 0 (kernels.is_signed)
+    speed_steps: bool  # normalize=False: steps proportional to the speed
+    orientation_line: bool  # orientation="line": node signs aligned before blending
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -200,6 +205,9 @@ class LicVariant(Variant):
             kernel_texture=not kernel_in_block(lic.lic_steps),
             counters=counters,
             adaptive=lic.noise_mode == "adaptive",
+            kernel_signed=lic.signed,
+            speed_steps=not lic.normalize,
+            orientation_line=lic.orientation == "line",
         )
 
     def defines(self) -> dict[str, object]:
@@ -216,6 +224,11 @@ class LicVariant(Variant):
             "PHI_TABLE": PHI_TABLE,
             "MIN_SPEED": f"{MIN_SPEED:.1e}",
             "COUNTERS": self.counters,
+            "KERNEL_SIGNED": self.kernel_signed,
+            "SPEED_STEPS": self.speed_steps,
+            "SPEED_TABLE": SPEED_TABLE,
+            "SPEED_TABLE_SCALE": SPEED_TABLE_SCALE,
+            "ORIENT_LINE": self.orientation_line,
         }
 
 

@@ -48,6 +48,10 @@ def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local:
     program.set("u_noise_offset", tuple(local.noise_phase))
     program.set("u_lic_steps", lic.lic_steps)
     program.set("u_lic_step", local.lic_step)
+    if program.variant.kernel_signed:
+        program.set("u_kernel_abs_sum", lic.kernel_abs_sum)
+    if program.variant.speed_steps:
+        program.set("u_speed_var", [float(v) for v in lic.speed_var])
     if local.levels is not None:
         program.set("u_level_phase", [tuple(p) for p in local.levels.phase])
         program.set("u_rho_var", [float(v) for v in local.levels.rho_var])

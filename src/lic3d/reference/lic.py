@@ -54,6 +54,7 @@ class Scene:
         self.noise_phase = local.noise_phase * np.array(lic.noise.size)  # in voxels, (x, y, z)
         self.lic_evaluations = 0
         self.lic_steps = 0
+        self.last_speed = np.zeros(0)  # |v| / vmax where each point of the last lic() started
 
     def field_at(self, p: np.ndarray) -> np.ndarray:
         """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
@@ -109,14 +110,46 @@ class Scene:
     def in_domain(self, p: np.ndarray) -> np.ndarray:
         return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
 
-    @staticmethod
-    def unit(v: np.ndarray) -> np.ndarray:
+    def unit(self, v: np.ndarray) -> np.ndarray:
+        """The step direction of texel vectors v (M, 3): ``v / |v|``, or with
+        ``normalize=False`` v itself; zero where ``|v| <= MIN_SPEED``."""
         speed = np.linalg.norm(v, axis=-1, keepdims=True)
         ok = speed > MIN_SPEED
+        if not self.opts.normalize:
+            return np.where(ok, v, 0.0)
         return np.where(ok, v / np.where(ok, speed, 1.0), 0.0)
 
-    def direction(self, p: np.ndarray) -> np.ndarray:
+    def direction(self, p: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """The step direction at p (M, 3); with ``orientation="line"`` the one that agrees with
+        the non-zero directions ``ref`` (M, 3)."""
+        if self.opts.orientation == "line":
+            return self.unit(self.field_line(p, ref))
         return self.unit(self.field_at(p)[:, :3])
+
+    def field_line(self, p: np.ndarray, ref: np.ndarray | None) -> np.ndarray:
+        """``orientation="line"``: the texel vector at p (M, 3) blended from its 8 nodes
+        (clamped at the edges) after turning each node with ``node . ref < 0`` around; with
+        ``ref`` None, ref is the node of largest weight times length (the first of equals, in
+        the order dx + 2 dy + 4 dz). As ``field_line`` of shaders/field.glsl."""
+        index = p / self.spacing
+        base = np.floor(index)
+        f = index - base
+        top = np.array(self.texels.shape[2::-1]) - 1  # (nx, ny, nz) - 1
+        lo = np.clip(base.astype(np.int64), 0, top)
+        hi = np.clip(base.astype(np.int64) + 1, 0, top)
+        corners, weights = [], []
+        for k in range(8):
+            d = np.array([k & 1, (k >> 1) & 1, k >> 2], dtype=bool)
+            i = np.where(d, hi, lo)
+            corners.append(self.texels[i[:, 2], i[:, 1], i[:, 0], :3])
+            weights.append(np.prod(np.where(d, f, 1.0 - f), axis=1))
+        c = np.stack(corners, axis=1).astype(np.float64)  # (M, 8, 3)
+        w = np.stack(weights, axis=1)  # (M, 8)
+        if ref is None:
+            best = np.argmax(w * np.linalg.norm(c, axis=2), axis=1)
+            ref = c[np.arange(len(p)), best]
+        turn = np.where(np.einsum("mkc,mc->mk", c, ref) < 0.0, -1.0, 1.0)
+        return np.einsum("mk,mkc->mc", w * turn, c)
 
     def integrate(self, p: np.ndarray, h: float, k1: np.ndarray):
         """One step from p (M, 3) with known non-zero directions k1: ``(next, ok)``, ok False
@@ -124,15 +157,19 @@ class Scene:
         method = self.opts.integrator
         if method == "euler":
             return p + h * k1, np.ones(len(p), dtype=bool)
-        k2 = self.direction(p + 0.5 * h * k1)
+        k2 = self.direction(p + 0.5 * h * k1, k1)
         if method == "midpoint":
             return p + h * k2, np.any(k2 != 0.0, axis=-1)
-        k3 = self.direction(p + 0.5 * h * k2)
-        k4 = self.direction(p + h * k3)
+        k3 = self.direction(p + 0.5 * h * k2, k1)
+        k4 = self.direction(p + h * k3, k1)
         ok = np.all([np.any(k != 0.0, axis=-1) for k in (k2, k3, k4)], axis=0)
         return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), ok
 
     def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        """The step direction at r (zero outside the domain); with ``orientation="line"`` from
+        the nodes turned to agree with the largest (v_r unused)."""
+        if self.opts.orientation == "line":
+            v_r = self.field_line(r, None) if len(r) else v_r
         return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
 
     def side(self, r, k0, sign, acc, wsum, blend=None) -> tuple[np.ndarray, np.ndarray]:
@@ -157,10 +194,10 @@ class Scene:
             p[idx] = moved
             here = None if blend is None else blend.take(idx)
             acc[idx] += w[n + sign * j] * self.noise_at(moved, here)
-            wsum[idx] += w[n + sign * j]
+            wsum[idx] += abs(w[n + sign * j]) if self.opts.signed else w[n + sign * j]
             steps[idx] += 1
             if j < n:
-                k[idx] = self.direction(moved)
+                k[idx] = self.direction(moved, k[idx])
         self.lic_steps += int(steps.sum())
         return p, steps
 
@@ -169,12 +206,21 @@ class Scene:
         ``blend`` (:meth:`blend`, adaptive noise) at its levels and steps."""
         w0 = self.opts.weights[self.opts.lic_steps]
         acc = w0 * self.noise_at(r, blend)
-        wsum = np.full(len(r), w0)
+        wsum = np.full(len(r), abs(w0) if self.opts.signed else w0)
         k0 = self.start_direction(r, v_r)
+        self.last_speed = np.linalg.norm(k0, axis=-1)
         self.lic_evaluations += len(r)
         self.side(r, k0, 1, acc, wsum, blend)
         self.side(r, k0, -1, acc, wsum, blend)
+        if self.opts.signed:  # sum |w| / sum_taken |w|: never a sum that cancels
+            ok = wsum > 0.0
+            wsum = np.where(ok, wsum / self.opts.kernel_abs_sum, np.inf)
         return acc / (wsum if acc.ndim == 1 else wsum[:, None])
+
+    def speed_rho_std(self, blend: Blend | None = None) -> np.ndarray:
+        """``normalize=False``: the predicted std of the last :meth:`lic`'s rho at each point's
+        speed (and blend fraction), as ``speed_rho_std`` of shaders/lic.glsl."""
+        return self.opts.speed_rho_std(self.last_speed, None if blend is None else blend.phi)
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,9 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             blend = scene.blend(s_i)
             rho = scene.lic(p, f[:, :3], blend)
             z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
+        if not opts.lic.normalize:  # the std at each sample's speed (Scene.speed_rho_std)
+            levels = None if scene.local.levels is None else blend
+            z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.speed_rho_std(levels)
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * ratio_i)
         if opts.debug == "levels":  # the colour of the sample's level, as DEBUG_LEVELS

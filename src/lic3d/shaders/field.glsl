@@ -24,3 +24,57 @@ vec4 field_texel(vec3 p) {
 bool in_domain(vec3 p) {
     return all(greaterThanEqual(p, vec3(0.0))) && all(lessThanEqual(p, u_extent));
 }
+
+#ifdef ORIENT_LINE
+// orientation="line" (lic3d/reference/lic.py Scene.field_line): the field vector (texel units)
+// at p blended from its 8 nodes (clamped at the edges, as the field) after turning each node
+// with dot(node, ref) < 0 around. A zero ref is replaced by the node of largest weight * length
+// (the first of equals, in the order below). The blend then has dot(., ref) >= 0. Unrolled: on
+// drivers that cap loop iterations (lic3d/passes/raycast.py) no loop may be added per step.
+vec3 field_node(ivec3 i) {
+    vec3 v = texelFetch(u_field, i, 0).xyz;
+#ifdef FIELD_RGBA8
+    v = v * (255.0 / 127.0) - (128.0 / 127.0);
+#endif
+    return v;
+}
+
+#define FIELD_PICK(k) { float m = w[k] * length(c[k]); if (m > best) { best = m; ref = c[k]; } }
+#define FIELD_TURNED(k) (w[k] * (dot(c[k], ref) < 0.0 ? -c[k] : c[k]))
+
+vec3 field_line(vec3 p, vec3 ref) {
+    ivec3 n = textureSize(u_field, 0);
+    vec3 x = p * u_field_inv_spacing;
+    vec3 base = floor(x);
+    vec3 f = x - base;
+    vec3 g = 1.0 - f;
+    ivec3 a = clamp(ivec3(base), ivec3(0), n - 1);
+    ivec3 b = clamp(ivec3(base) + 1, ivec3(0), n - 1);
+    vec3 c[8];  // node (i + dx, j + dy, k + dz) at index dx + 2 dy + 4 dz
+    c[0] = field_node(a);
+    c[1] = field_node(ivec3(b.x, a.y, a.z));
+    c[2] = field_node(ivec3(a.x, b.y, a.z));
+    c[3] = field_node(ivec3(b.x, b.y, a.z));
+    c[4] = field_node(ivec3(a.x, a.y, b.z));
+    c[5] = field_node(ivec3(b.x, a.y, b.z));
+    c[6] = field_node(ivec3(a.x, b.y, b.z));
+    c[7] = field_node(b);
+    float w[8];
+    w[0] = g.x * g.y * g.z;
+    w[1] = f.x * g.y * g.z;
+    w[2] = g.x * f.y * g.z;
+    w[3] = f.x * f.y * g.z;
+    w[4] = g.x * g.y * f.z;
+    w[5] = f.x * g.y * f.z;
+    w[6] = g.x * f.y * f.z;
+    w[7] = f.x * f.y * f.z;
+    if (ref == vec3(0.0)) {
+        float best = w[0] * length(c[0]);
+        ref = c[0];
+        FIELD_PICK(1) FIELD_PICK(2) FIELD_PICK(3) FIELD_PICK(4)
+        FIELD_PICK(5) FIELD_PICK(6) FIELD_PICK(7)
+    }
+    return ((FIELD_TURNED(0) + FIELD_TURNED(1)) + (FIELD_TURNED(2) + FIELD_TURNED(3)))
+         + ((FIELD_TURNED(4) + FIELD_TURNED(5)) + (FIELD_TURNED(6) + FIELD_TURNED(7)));
+}
+#endif

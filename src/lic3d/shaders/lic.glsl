@@ -3,7 +3,12 @@
 //   rho(r) = sum_{taken j} w_j N(sigma(s_j)) / sum_{taken j} w_j,   s_j = j * h,
 // sigma traced in box-local units along normalize(trilinear(v)); a direction stops where it
 // leaves the domain, where the speed is at most MIN_SPEED (relative to vmax), or before a step
-// one of whose stages (midpoint, RK4) has no flow.
+// one of whose stages (midpoint, RK4) has no flow. Variants (lic3d/gpu/programs.py):
+//   KERNEL_SIGNED  a kernel with negative weights or a centre weight <= 0: a truncated streak
+//                  is scaled by sum|w| / sum_taken|w| instead of divided by sum_taken w;
+//   SPEED_STEPS    normalize=False: steps of h v / vmax instead of h v / |v|;
+//   ORIENT_LINE    orientation="line": the field's sign is arbitrary; the 8 nodes around a
+//                  point are turned to agree with the previous direction before blending.
 #include "field.glsl"
 #include "noise.glsl"
 #include "counters.glsl"
@@ -19,6 +24,12 @@ layout(std140) uniform Kernel { vec4 u_kernel_weights[KERNEL_VEC4]; };
 #endif
 uniform int u_lic_steps;     // n, steps per direction
 uniform float u_lic_step;    // h, local units
+#ifdef KERNEL_SIGNED
+uniform float u_kernel_abs_sum;  // sum |w| over all 2n + 1 weights
+#define WEIGHT_MAGNITUDE(w) abs(w)
+#else
+#define WEIGHT_MAGNITUDE(w) (w)
+#endif
 
 #ifdef NOISE_ADAPTIVE
 // The evaluation's footprint ratio s >= 1 scales the step (streaks of constant length on
@@ -50,17 +61,53 @@ float rho_std_here() {
 #define LIC_STEP u_lic_step
 #endif
 
+#ifdef SPEED_STEPS
+// Var(rho) of straight streaks whose steps are x lic_step, at x_k = (k / SPEED_TABLE_SCALE)^2
+// (lic3d.options.LicOptions.speed_var): rho is divided by its std at the speed of its sample.
+uniform float u_speed_var[SPEED_TABLE];
+float g_speed = 0.0;  // |v| / vmax where the last lic() started (0 outside or without flow)
+
+float speed_var(float x) {
+    float t = sqrt(clamp(x, 0.0, 2.0)) * float(SPEED_TABLE_SCALE);
+    int k = min(int(t), SPEED_TABLE - 2);
+    return mix(u_speed_var[k], u_speed_var[k + 1], t - float(k));
+}
+
+// Standard deviation of the last lic()'s rho at its speed (and noise levels).
+float speed_rho_std() {
+#ifdef NOISE_ADAPTIVE
+    float a = cos(1.5707963267948966 * g_phi);
+    float b = sin(1.5707963267948966 * g_phi);
+    return sqrt(a * a * speed_var(exp2(g_phi) * g_speed)
+                + b * b * speed_var(exp2(g_phi - 1.0) * g_speed));
+#else
+    return sqrt(speed_var(g_speed));
+#endif
+}
+#endif
+
 #ifndef MIN_SPEED
 #error "MIN_SPEED is injected by the renderer"
 #endif
 
+// The step direction of a field vector v (texel units, v / vmax): v / |v|, or with SPEED_STEPS
+// v itself; zero where |v| <= MIN_SPEED (no flow).
 vec3 unit_direction(vec3 v) {
     float s = length(v);
+#ifdef SPEED_STEPS
+    return s > MIN_SPEED ? v : vec3(0.0);
+#else
     return s > MIN_SPEED ? v / s : vec3(0.0);
+#endif
 }
 
-vec3 direction(vec3 p) {
+// The step direction at p; with ORIENT_LINE the one that agrees with ref (non-zero).
+vec3 direction(vec3 p, vec3 ref) {
+#ifdef ORIENT_LINE
+    return unit_direction(field_line(p, ref));
+#else
     return unit_direction(field_texel(p).xyz);
+#endif
 }
 
 // One step of signed length h from p, whose unit direction k1 is known and non-zero, into
@@ -68,13 +115,13 @@ vec3 direction(vec3 p) {
 // is not taken and the trace ends, as Euler's would at the next point.
 bool integrate(vec3 p, float h, vec3 k1, out vec3 next) {
 #if defined(INTEGRATOR_RK4)
-    vec3 k2 = direction(p + 0.5 * h * k1);
-    vec3 k3 = direction(p + 0.5 * h * k2);
-    vec3 k4 = direction(p + h * k3);
+    vec3 k2 = direction(p + 0.5 * h * k1, k1);
+    vec3 k3 = direction(p + 0.5 * h * k2, k1);
+    vec3 k4 = direction(p + h * k3, k1);
     next = p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
     return k2 != vec3(0.0) && k3 != vec3(0.0) && k4 != vec3(0.0);
 #elif defined(INTEGRATOR_MIDPOINT)
-    vec3 k2 = direction(p + 0.5 * h * k1);
+    vec3 k2 = direction(p + 0.5 * h * k1, k1);
     next = p + h * k2;
     return k2 != vec3(0.0);
 #else
@@ -107,28 +154,48 @@ vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, ino
         p = next;
         float w = kernel_weight(sgn * j);
         acc += w * noise_at(p);
-        wsum += w;
+        wsum += WEIGHT_MAGNITUDE(w);
         ++taken;
-        if (j < u_lic_steps) k = direction(p);
+        if (j < u_lic_steps) k = direction(p, k);
     }
     return p;
 }
 
-// Unit direction at r if r is inside the domain, else zero (outside, rho is N(r)).
+// Unit direction at r if r is inside the domain, else zero (outside, rho is N(r)). With
+// ORIENT_LINE v_r (blended across opposite signs) is not used: the nodes around r are turned
+// to agree with the one of largest weighted length.
 vec3 start_direction(vec3 r, vec3 v_r) {
+#ifdef ORIENT_LINE
+    return in_domain(r) ? unit_direction(field_line(r, vec3(0.0))) : vec3(0.0);
+#else
     return in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+#endif
 }
 
 // rho at local position r, where v_r is the (already fetched) field vector at r; with
 // NOISE_GRADIENT (LIC(grad N), rho), LIC(grad N) being grad rho for straight streamlines.
 NOISE_T lic(vec3 r, vec3 v_r) {
+#ifdef KERNEL_SIGNED
+    float w0 = kernel_weight(0);
+    float wsum = abs(w0);
+    NOISE_T acc = w0 * noise_at(r);
+#else
     float wsum = kernel_weight(0);
     NOISE_T acc = wsum * noise_at(r);
+#endif
     vec3 k0 = start_direction(r, v_r);
+#ifdef SPEED_STEPS
+    g_speed = length(k0);
+#endif
     int taken = 0;
     lic_side(r, k0, 1, acc, wsum, taken);
     lic_side(r, k0, -1, acc, wsum, taken);
     COUNT(c_lic_evaluations, 1);
     COUNT(c_lic_steps, taken);
+#ifdef KERNEL_SIGNED
+    // never a division by a sum that cancels; a full streak is sum w_j N(p_j) exactly
+    return wsum > 0.0 ? acc * (u_kernel_abs_sum / wsum) : NOISE_T(0.0);
+#else
     return acc / wsum;
+#endif
 }

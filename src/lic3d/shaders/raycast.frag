@@ -120,6 +120,9 @@ void main() {
         float inv_rho_std = u_inv_rho_std;
 #endif
         NOISE_T rho = lic(p, f.xyz);
+#ifdef SPEED_STEPS
+        inv_rho_std = 1.0 / speed_rho_std();  // normalize=False: at the sample's speed (lic.glsl)
+#endif
         float z = NOISE_VALUE(rho) * inv_rho_std;
 #endif
         vec2 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rg;

@@ -728,3 +728,73 @@ def test_length_limits_follow_the_field(tmp_path, capsys):
     assert cli.main([*args, "--noise-scale", "1e25"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("lic3d: error: --noise-scale must be between 7e-06 and 7e+06"), err
+
+
+# -- kernels and stepping -----------------------------------------------------------------------
+def test_cli_kernel_normalize_orientation_reach_the_renderer(tmp_path):
+    """--kernel asymmetric:F,B, --no-normalize and --orientation line give the library's image,
+    and a .npy or text file of the Gaussian weights the default one."""
+    field = lic3d.datasets.tornado((12, 12, 12))
+    common = ["render", "tornado", "--shape", "12", "--size", "24", "--lic-steps", "4", "-q"]
+    opts = dict(size=24, lic_steps=4, background="black")
+
+    def cli_image(*extra):
+        out = tmp_path / "x.png"
+        assert cli.main([*common, *extra, "--out", str(out)]) == 0
+        return np.asarray(Image.open(out).convert("RGB"))
+
+    options = ["--kernel", "asymmetric:0.4,0.1", "--no-normalize", "--orientation", "line"]
+    frame = lic3d.render(
+        field, kernel=lic3d.kernels.asymmetric(forward=0.4, backward=0.1), normalize=False,
+        orientation="line", **opts,
+    )  # fmt: skip
+    np.testing.assert_array_equal(cli_image(*options), frame.rgba[..., :3])
+    default = lic3d.render(field, **opts).rgba[..., :3]
+    assert not np.array_equal(frame.rgba[..., :3], default)
+    w = lic3d.kernels.weights("gaussian", 4)
+    np.save(tmp_path / "w.npy", w)
+    np.savetxt(tmp_path / "w.txt", w)
+    np.savetxt(tmp_path / "w.csv", w[None], delimiter=",")
+    for name in ("w.npy", "w.txt", "w.csv"):
+        np.testing.assert_array_equal(cli_image("--kernel", str(tmp_path / name)), default)
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (
+            ["--kernel", "triangle"],
+            "argument --kernel: must be one of gaussian, box, tent, asymmetric[:FORWARD,BACKWARD] "
+            "or a .npy, .txt or .csv file of 2 * --lic-steps + 1 weights; got 'triangle'",
+        ),
+        (
+            ["--kernel", "asymmetric:0.3"],
+            "argument --kernel: asymmetric takes FORWARD,BACKWARD (fractions of the streak's "
+            "half-length, e.g. asymmetric:0.33,0.08); got 'asymmetric:0.3'",
+        ),
+        (
+            ["--kernel", "asymmetric:-1,0.1"],
+            "argument --kernel: asymmetric: forward must be >= 0; got -1",
+        ),
+        (["--kernel", "missing.npy"], "argument --kernel: cannot read kernel weights from"),
+        (["--orientation", "director"], "argument --orientation: invalid choice: 'director'"),
+    ],
+)
+def test_cli_kernel_usage_errors(capsys, args, expected):
+    assert cli.main(["render", "tornado", "-o", "x.png", *args]) == 2
+    assert expected in _one_error_line(capsys)
+
+
+def test_cli_kernel_file_of_the_wrong_length(tmp_path, capsys):
+    np.save(tmp_path / "w.npy", np.ones(11))
+    out = str(tmp_path / "x.png")
+    argv = [*TINY, "--kernel", str(tmp_path / "w.npy"), "--out", out, "-q"]
+    assert cli.main(argv) == 2
+    assert _one_error_line(capsys) == (
+        "lic3d: error: kernel has 11 weights; --lic-steps=2 needs 2 * 2 + 1 = 5 (pass "
+        "--lic-steps=5 for these)"
+    )
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 nan 1\n")
+    assert cli.main([*TINY, "--kernel", str(bad), "--out", out]) == 2
+    assert "cannot read kernel weights from" in _one_error_line(capsys)

@@ -22,8 +22,9 @@ import warnings
 from pathlib import Path
 
 import moderngl
+import numpy as np
 
-from . import _validate, datasets, io, transfer
+from . import _validate, datasets, io, kernels, transfer
 from .camera import Camera
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
@@ -35,6 +36,7 @@ from .options import (
     INTEGRATORS,
     MAX_LIC_STEPS,
     NOISE_MODES,
+    ORIENTATIONS,
     resolve_background,
     resolve_render,
 )
@@ -78,6 +80,45 @@ def _spacing(text: str) -> tuple[float, ...]:
     if min(values) <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0; got {text!r}")
     return values
+
+
+def _kernel(text: str):
+    """``--kernel``: a name, ``asymmetric`` or ``asymmetric:FORWARD,BACKWARD``, or a .npy or text
+    file of 2 lic_steps + 1 weights (its length is checked once --lic-steps is known)."""
+    if text in KERNELS:
+        return text
+    name, _, params = text.partition(":")
+    if name == "asymmetric":
+        try:
+            values = [float(p) for p in params.split(",")] if params else []
+            if len(values) not in (0, 2):
+                raise ValueError
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"asymmetric takes FORWARD,BACKWARD (fractions of the streak's half-length, e.g. "
+                f"asymmetric:0.33,0.08); got {text!r}"
+            ) from None
+        try:
+            return kernels.asymmetric(**dict(zip(("forward", "backward"), values, strict=False)))
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"asymmetric: {exc}") from None
+    path = Path(text)
+    if path.suffix.lower() not in (".npy", ".txt", ".csv"):
+        raise argparse.ArgumentTypeError(
+            f"must be one of {', '.join(KERNELS)}, asymmetric[:FORWARD,BACKWARD] or a .npy, .txt "
+            f"or .csv file of 2 * --lic-steps + 1 weights; got {text!r}"
+        )
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            weights = np.load(path, allow_pickle=False)
+        else:  # any layout of numbers: read in order
+            weights = np.ravel(np.loadtxt(path, delimiter="," if suffix == ".csv" else None))
+        return kernels.as_kernel(weights)
+    except (OSError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(
+            f"cannot read kernel weights from {text!r}: {exc}"
+        ) from None
 
 
 class UsageError(Exception):
@@ -149,7 +190,27 @@ def _parser() -> _Parser:
     r.add_argument("--noise-scale", type=float, default=None, help="noise voxel, world units")
     r.add_argument("--ray-step", type=float, default=None, help="ray step, world units")
     r.add_argument("--integrator", choices=INTEGRATORS, default="euler")
-    r.add_argument("--kernel", choices=KERNELS, default="gaussian")
+    r.add_argument(
+        "--kernel",
+        type=_kernel,
+        default="gaussian",
+        help=f"{', '.join(KERNELS)} (gaussian), asymmetric[:FORWARD,BACKWARD] (OLIC streaks, "
+        "head downstream; default 0.333,0.083) or a .npy/.txt/.csv file of 2 * --lic-steps + 1 "
+        "weights",
+    )
+    r.add_argument(
+        "--no-normalize",
+        dest="normalize",
+        action="store_false",
+        help="steps proportional to the speed (--lic-step at the field's largest speed): "
+        "streak length shows speed",
+    )
+    r.add_argument(
+        "--orientation",
+        choices=ORIENTATIONS,
+        default="vector",
+        help="line: the field's sign is arbitrary (eigenvector, director fields)",
+    )
     r.add_argument("--texture-format", choices=TEXTURE_FORMATS, default="rgba16f")
     r.add_argument("--colormap", default="magma", help="colormap name (magma)")
     r.add_argument(
@@ -343,6 +404,9 @@ def _lic(args) -> dict:
         "lic_step": args.lic_step,
         "noise_scale": args.noise_scale,
         "noise_mode": args.noise_mode,
+        "kernel": args.kernel,
+        "normalize": args.normalize,
+        "orientation": args.orientation,
     }
     return {k: v for k, v in options.items() if v is not None}
 
@@ -399,7 +463,6 @@ def _render(args) -> int:
                 field,
                 camera=camera,
                 integrator=args.integrator,
-                kernel=args.kernel,
                 texture_format=args.texture_format,
                 colormap=args.colormap,
                 background=background,

@@ -52,7 +52,7 @@ SUM_TOLERANCE = 1e-2
 
 @dataclass(frozen=True)
 class Asymmetric:
-    """A piecewise Gaussian kernel (paper sec. 6.1: "one half with short fall-off distance and
+    r"""A piecewise Gaussian kernel (paper sec. 6.1: "one half with short fall-off distance and
     the other half with long fall-off distance"), made by :func:`asymmetric`.
 
     ``k(t) = exp(-t^2 / (2 forward^2))`` for ``t >= 0`` (the forward trace, downstream) and
@@ -62,16 +62,19 @@ class Asymmetric:
     The streak a single noise blob at ``b`` draws is the kernel *mirrored*: a point ``x``
     upstream of the blob sees it through its forward samples (``x + j h v = b``, j > 0), so
     the streak's upstream part has the forward half's length and its downstream part the
-    backward half's. With a long forward half and a short backward half (the defaults)::
+    backward half's. With a long forward half and a short backward half (the defaults), the
+    brightness along the streak of one blob at ``b``::
 
-        flow  ----->
-        brightness along the streak of one blob at b:
+        flow  ------------------------------------------------------>
 
-                          ___
-                    __---/   |          forward fall-off (long): the tail, upstream of b
-              __---          |
-        ___---               |___       backward fall-off (short): the head, at and just
-        upstream            b    downstream   downstream of b, ending steeply
+                                         peak at b
+                                             |\
+                                        ..--'| \
+                               ..----''      |  \
+                ......-----''                |   \
+        ______''                             |    \________
+        upstream: the tail, the forward      b     downstream: the head, the
+        half's length (forward = 1/3)              backward half's length (1/12)
 
     so each streak is a comet whose bright, sharp head points downstream (paper fig. 12).
     """

@@ -229,7 +229,7 @@ class Renderer:
             ``lighting``, ``light`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode`` (:func:`lic3d.options.resolve_lic`).
+            ``noise_mode``, ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -266,8 +266,8 @@ class Renderer:
             the LIC step by ``s``.
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
-            ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``
-            (:func:`lic3d.options.resolve_lic`).
+            ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
+            ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------

@@ -22,6 +22,11 @@ domain; outside it rho is N(x)). The field is read as the GPU reads it (:meth:`V
 for ``texture_format``, clamped at the domain edges), and the noise is the periodic trilinear
 reconstruction of the template, scaled by ``noise_scale``. Interpolation is always exact
 (float64), so ``interpolation=`` is accepted and has no effect here.
+
+Kernels with a negative weight or a centre weight <= 0 divide by ``sum_taken |w_j| / sum |w_j|``
+instead. ``normalize=False`` steps along ``v / vmax`` itself (steps ``h |v| / vmax``), and
+``orientation="line"`` blends the 8 nodes around each point after turning those opposed to the
+previous step's direction (at the start: to the node of largest weighted length).
 """
 
 from .lic import probe, trace

@@ -314,7 +314,8 @@ CASES = {
     ),
     "transfer type": (
         lambda: resolve_render(FIELD, transfer={}),
-        r"transfer must be a lic3d.TransferFunction; got dict",
+        r"transfer must be a lic3d.TransferFunction or a preset name \('default', "
+        r"'context-focus', 'opaque', 'semi-transparent'\); got dict",
     ),
     "transfer and colormap": (
         lambda: resolve_render(FIELD, transfer=TransferFunction(), colormap="gray"),
@@ -631,6 +632,74 @@ CASES = {
         r"^--distance must be .* \(the default: the distance that frames the field in the --fov "
         r"of 1e-300 degrees\)$",
     ),
+    # colour by a scalar, blend modes, presets
+    "transfer preset": (
+        lambda: resolve_render(FIELD, transfer="glass"),
+        r"transfer must be a lic3d.TransferFunction or a preset name \('default', "
+        r"'context-focus', 'opaque', 'semi-transparent'\); got 'glass'",
+    ),
+    "preset name": (
+        lambda: TransferFunction.preset("glass"),
+        r"preset must be one of 'default', 'context-focus', 'opaque', 'semi-transparent'; got "
+        r"'glass'",
+    ),
+    "color_by name": (
+        lambda: resolve_render(FIELD, color_by="vorticity"),
+        r"color_by must be one of 'importance', 'speed', 'magnitude', 'x', 'y', 'z', 'lambda2', "
+        r"'q' or an array of the field's shape \(3, 3, 3\) \(nz, ny, nx\); got 'vorticity'",
+    ),
+    "color_by type": (
+        lambda: resolve_render(FIELD, color_by={"a": 1}),
+        r"color_by must be a name or an array of the field's shape \(3, 3, 3\); got dict",
+    ),
+    "color_by shape": (
+        lambda: resolve_render(FIELD, color_by=np.zeros((3, 3))),
+        r"color_by array must have the field's shape \(3, 3, 3\) \(nz, ny, nx\); got \(3, 3\)",
+    ),
+    "color_by finite": (
+        lambda: resolve_render(FIELD, color_by=np.full((3, 3, 3), np.nan)),
+        r"color_by array must be finite; got 27 NaN or Inf values",
+    ),
+    "color_by beyond float64": (
+        lambda: resolve_render(
+            VectorField(lic3d.datasets.tornado((6, 6, 6)).data.astype(float) * 1e300),
+            color_by="q",
+        ),
+        r"color_by='q' of this field is of order .* \* 2\*\*\d+ .*beyond the float64 range",
+    ),
+    "color_range type": (
+        lambda: resolve_render(FIELD, color_by="x", color_range="wide"),
+        r"color_range must be \(lo, hi\), two numbers in the units of color_by, or None; got "
+        r"'wide'",
+    ),
+    "color_range order": (
+        lambda: resolve_render(FIELD, color_by="x", color_range=(1, -1)),
+        r"color_range must satisfy lo < hi \(finite, hi - lo too\); got \(1, -1\)",
+    ),
+    "color_range of the importance": (
+        lambda: resolve_render(FIELD, color_range=(0, 1)),
+        r"color_range is the range of a color_by scalar; got color_by='importance', whose "
+        r"colours follow the transfer function's value_range: pass another color_by or no "
+        r"color_range",
+    ),
+    "color_mode": (
+        lambda: resolve_render(FIELD, color_mode="add"),
+        r"color_mode must be one of 'multiply', 'blend'; got 'add'",
+    ),
+    "color_weight range": (
+        lambda: resolve_render(FIELD, color_mode="blend", color_weight=1.5),
+        r"color_weight must be <= 1; got 1.5",
+    ),
+    "color_weight without blend": (
+        lambda: resolve_render(FIELD, color_weight=0.5),
+        r"color_weight is a parameter of color_mode='blend'; got color_mode='multiply': pass "
+        r"color_mode='blend' or no color_weight",
+    ),
+    "debug levels with color_by": (
+        lambda: resolve_render(FIELD, debug="levels", color_by="x"),
+        r"debug='levels' colours the samples by their noise level; got color_by='x': pass "
+        r"color_by='importance' \(the default\) with it",
+    ),
 }
 
 
@@ -716,7 +785,7 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: r.render(FIELD, colourmap="gray"),
             r"Renderer.render\(\) got an unexpected keyword argument 'colourmap'; did you mean "
-            r"'colormap'\? \(its options: .*lic_volume.*progress",
+            r"'colormap'( or '\w+')*\? \(its options: .*lic_volume.*progress",
         ),
         (
             lambda r: r.probe(FIELD, [[0, 0, 0]], ray_step=1),

@@ -1,4 +1,5 @@
-"""Importance: the scalar that the transfer function's colour and opacity are indexed by.
+"""Importance, the scalar that the transfer function's opacity is indexed by, and the colour
+scalar (``color_by=``), which by default is the importance too.
 
 Paper sec. 6.1: the opacity of a sample (and so whether its LIC is computed at all) comes from an
 importance function. By default it is the speed, which rides in the field texture's alpha
@@ -9,6 +10,11 @@ faintly in another (focus and context, paper fig. 9d).
 
 Volumes are stored divided by their largest ``|value|`` (``Importance.scale``), so any units,
 however huge or tiny, fit a float texture; ``value_range`` stays in the true units.
+
+The colour of a sample may come from another scalar than its importance
+(:func:`resolve_color`): the speed or a velocity component (both in the field texel already, no
+extra fetch), a feature volume (computed and cached as for the importance) or an array; the
+importance keeps driving the opacity and the culling.
 """
 
 from __future__ import annotations
@@ -22,10 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate
 from ._identity import frozen_array
 from .field import VectorField
 
 IMPORTANCES: tuple[str, ...] = ("magnitude", "lambda2", "q")
+#: Names ``color_by=`` accepts (besides an array); ``"magnitude"`` is the same as ``"speed"``.
+COLOR_BY: tuple[str, ...] = ("importance", "speed", "magnitude", "x", "y", "z", "lambda2", "q")
+#: The velocity components ``color_by=`` names, in the field texel's order.
+COMPONENTS: tuple[str, ...] = ("x", "y", "z")
 #: per field: its feature volumes by name, and a lock so that threads compute each once
 _FEATURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: the last importance arrays resolved, by content: a re-render skips their scaling
@@ -101,18 +112,32 @@ def _extremes(values: np.ndarray) -> tuple[float, float]:
     return lo, hi
 
 
-def _feature(field: VectorField, name: str) -> Importance:
+def _feature(field: VectorField, name: str, argument: str = "importance") -> Importance:
     """-lambda2 or Q of ``field``, computed once per field (threads asking at the same time
-    wait for the first) and kept while the field lives."""
+    wait for the first) and kept while the field lives; ``argument`` is the keyword that asked
+    for it, for the messages. Also ``"components"``: the largest ``|v_x|, |v_y|, |v_z|``."""
     with _LOCK:
         lock, cache = _FEATURES.setdefault(field, (threading.Lock(), {}))
     with lock:
         if name not in cache:
-            cache[name] = _compute_feature(field, name)
+            compute = _component_tops if name == "components" else _compute_feature
+            cache[name] = compute(field, name, argument)
         return cache[name]
 
 
-def _compute_feature(field: VectorField, name: str) -> Importance:
+def _component_tops(field: VectorField, name: str, argument: str) -> tuple[float, ...]:
+    """The largest ``|component|`` of each of x, y, z over the nodes, layer by layer (no
+    full-size temporary)."""
+    data = field.data
+    layers = max(1, CHUNK // max(1, data.shape[1] * data.shape[2]))
+    tops = np.zeros(3)
+    for k in range(0, data.shape[0], layers):
+        chunk = np.abs(data[k : k + layers]).reshape(-1, 3)
+        tops = np.maximum(tops, chunk.max(axis=0))
+    return tuple(float(t) for t in tops)
+
+
+def _compute_feature(field: VectorField, name: str, argument: str = "importance") -> Importance:
     """-lambda2 or Q, from float32 values scaled by a power of two (they go as (v / h)^2, which
     overflows or underflows for huge speeds or tiny cells), normalised in place: the only
     full-size array made is the stored volume."""
@@ -129,7 +154,7 @@ def _compute_feature(field: VectorField, name: str) -> Importance:
         finite = False
     if not finite:
         raise ValueError(
-            f"importance={name!r} of this field is of order {top:.3g} * 2**{exp} (velocity over "
+            f"{argument}={name!r} of this field is of order {top:.3g} * 2**{exp} (velocity over "
             f"length, squared, in its units), beyond the float64 range: rescale the velocities or "
             f"the spacing, or pass the feature as an array"
         )
@@ -138,7 +163,7 @@ def _compute_feature(field: VectorField, name: str) -> Importance:
     return _importance(name, values, lo, hi, exp, (name, field.uid), True)
 
 
-def _array_importance(arr: np.ndarray, key: tuple) -> Importance:
+def _array_importance(arr: np.ndarray, key: tuple, argument: str = "importance") -> Importance:
     """An importance array (C-contiguous, numeric) checked and stored divided by its largest
     ``|value|``, in two passes over chunks: ``float32(float64(arr) / top)`` element by element,
     with no full-size temporary."""
@@ -152,7 +177,7 @@ def _array_importance(arr: np.ndarray, key: tuple) -> Importance:
         elif not bad:
             lo, hi = min(lo, float(chunk.min())), max(hi, float(chunk.max()))
     if bad:
-        raise ValueError(f"importance array must be finite; got {bad} NaN or Inf values")
+        raise ValueError(f"{argument} array must be finite; got {bad} NaN or Inf values")
     top = max(-lo, hi)
     top = top if top > 0.0 else 1.0
     stored = np.empty(arr.shape, dtype=np.float32)
@@ -186,15 +211,21 @@ def resolve_importance(field: VectorField, importance) -> Importance:
                 f"{field.shape}; got {importance!r}"
             )
         return _feature(field, importance)
-    arr = np.asarray(importance)
+    return _resolve_array(field, importance, "importance")
+
+
+def _resolve_array(field: VectorField, value, argument: str) -> Importance:
+    """An array of the field's node shape as a volume (``argument`` names it in messages):
+    checked, scaled and cached by content (the last two arrays)."""
+    arr = np.asarray(value)
     if arr.dtype.kind not in "biuf":
         raise ValueError(
-            f"importance must be a name or an array of the field's shape {field.shape}; got "
-            f"{type(importance).__name__}"
+            f"{argument} must be a name or an array of the field's shape {field.shape}; got "
+            f"{type(value).__name__}"
         )
     if arr.shape != field.shape:
         raise ValueError(
-            f"importance array must have the field's shape {field.shape} (nz, ny, nx); got "
+            f"{argument} array must have the field's shape {field.shape} (nz, ny, nx); got "
             f"{arr.shape}"
         )
     arr = np.ascontiguousarray(arr)
@@ -204,7 +235,7 @@ def resolve_importance(field: VectorField, importance) -> Importance:
         if known is not None:  # the same content again (a re-render): no re-check, no re-scaling
             _ARRAYS.move_to_end(key)
             return known
-    resolved = _array_importance(arr, key)
+    resolved = _array_importance(arr, key, argument)
     with _LOCK:
         resolved = _ARRAYS.setdefault(key, resolved)  # another thread's, if it was first
         _ARRAYS.move_to_end(key)
@@ -216,3 +247,157 @@ def resolve_importance(field: VectorField, importance) -> Importance:
 def _digest(arr: np.ndarray) -> str:
     """Content hash of a C-contiguous array (about 1 GB/s)."""
     return hashlib.blake2b(memoryview(arr).cast("B"), digest_size=16).hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class ColorScalar:
+    """A resolved colour scalar (``color_by=``, :func:`resolve_color`).
+
+    Attributes
+    ----------
+    name : str
+        ``"importance"``, ``"speed"`` (also for ``"magnitude"``), ``"x"``, ``"y"``, ``"z"``,
+        ``"lambda2"``, ``"q"`` or ``"array"``.
+    source : str
+        Where a sample reads it: ``"importance"`` (its importance t, as without ``color_by``),
+        ``"speed"`` (the field texel's alpha, ``|v| / vmax``), ``"component"`` (one of the
+        texel's rgb, ``v_c / vmax``) or ``"volume"`` (:attr:`volume`).
+    component : int
+        0, 1, 2 for ``"x"``, ``"y"``, ``"z"``; -1 otherwise.
+    volume : Importance or None
+        The feature or array volume of ``source="volume"`` (stored as an importance is, and
+        shared with it when both name the same quantity).
+    scale : float
+        True value = stored value times ``scale`` (vmax for the speed and the components).
+    value_range : (float, float) or None
+        The true values mapped to the colormap's ends (None for ``"importance"``, which
+        follows the transfer function's ``value_range``).
+    """
+
+    name: str
+    source: str
+    component: int = -1
+    volume: Importance | None = None
+    scale: float = 1.0
+    value_range: tuple[float, float] | None = None
+
+    def value_map(self) -> tuple[float, float]:
+        """Coefficients ``(a, b)`` with ``t_c = clamp(a s + b, 0, 1)`` for the stored value s,
+        the colormap coordinate (not for ``"importance"``)."""
+        lo, hi = self.value_range
+        return self.scale / (hi - lo), -lo / (hi - lo)
+
+
+#: The colour scalar of ``color_by="importance"`` (the default).
+BY_IMPORTANCE = ColorScalar("importance", "importance")
+
+
+def check_range(name: str, value, of: str) -> tuple[float, float]:
+    """Validate a value range ``(lo, hi)`` of the scalar the argument ``of`` names: two finite
+    numbers, ``lo < hi``, ``hi - lo`` finite."""
+    try:
+        if isinstance(value, (str, bytes)):
+            raise TypeError(name)
+        lo, hi = (float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be (lo, hi), two numbers in the units of {of}, or None; got "
+            f"{_validate._show(value)}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and math.isfinite(hi - lo)):
+        raise ValueError(f"{name} must satisfy lo < hi (finite, hi - lo too); got ({lo:g}, {hi:g})")
+    return lo, hi
+
+
+def _by_importance(color_by) -> bool:
+    return color_by is None or (isinstance(color_by, str) and color_by == "importance")
+
+
+def _setting(name: str, value: str) -> str:
+    """``name='value'`` for a keyword, ``--name value`` for a command-line option."""
+    return f"{name} {value}" if name.startswith("--") else f"{name}={value!r}"
+
+
+def check_color_range(
+    color_by, color_range, *, names: tuple[str, str] = ("color_by", "color_range")
+) -> tuple[float, float] | None:
+    """The checks of ``color_range=`` that need no field: None, or ``(lo, hi)`` as
+    :func:`check_range` wants it, and only with a ``color_by`` other than the importance
+    (whose range is the transfer function's ``value_range``). ``names`` as in
+    :func:`resolve_color`."""
+    by_name, range_name = names
+    if color_range is None:
+        return None
+    if _by_importance(color_by):
+        raise ValueError(
+            f"{range_name} is the range of a {by_name} scalar; got "
+            f"{_setting(by_name, 'importance')}, whose colours follow the transfer function's "
+            f"value_range: pass another {by_name} or no {range_name}"
+        )
+    return check_range(range_name, color_range, by_name)
+
+
+def resolve_color(
+    field: VectorField,
+    color_by="importance",
+    color_range=None,
+    *,
+    names: tuple[str, str] = ("color_by", "color_range"),
+) -> ColorScalar:
+    """Validate ``color_by=`` and ``color_range=`` and build what the colour is read from.
+
+    Parameters
+    ----------
+    field : VectorField
+    color_by : str or ndarray (nz, ny, nx), default "importance"
+        ``"importance"`` (or None): the importance's t, as without the option
+        (``color_range`` is then not allowed: the transfer function's ``value_range`` sets
+        it). ``"speed"`` (or ``"magnitude"``): ``|v|``, default range ``(0, vmax)``. ``"x"``,
+        ``"y"``, ``"z"``: the signed velocity component, default range ``(-m, m)`` with ``m``
+        its largest ``|value|`` over the nodes (0 falls on the colormap's middle, so a
+        diverging colormap shows the sign; ``m = vmax`` for a component that is 0
+        everywhere). ``"lambda2"`` (``-lambda2``, positive in vortices), ``"q"``: the feature
+        volume of :func:`resolve_importance` (the same cache), default range ``(0, its
+        largest positive value)``. An array of the field's node shape: those values, default
+        range ``(min, max)``.
+    color_range : (lo, hi) or None
+        The values mapped to the colormap's ends, in the scalar's units (world speeds for the
+        speed and the components); None for the default range above.
+    names : 2 str
+        The names the caller's arguments have, for the messages.
+
+    Returns
+    -------
+    ColorScalar
+    """
+    by_name = names[0]
+    chosen = check_color_range(color_by, color_range, names=names)
+    if _by_importance(color_by):
+        return BY_IMPORTANCE
+    if isinstance(color_by, str) and color_by not in COLOR_BY:
+        allowed = ", ".join(repr(c) for c in COLOR_BY)
+        raise ValueError(
+            f"{by_name} must be one of {allowed} or an array of the field's shape "
+            f"{field.shape} (nz, ny, nx); got {color_by!r}"
+        )
+    if not isinstance(color_by, str):
+        volume = _resolve_array(field, color_by, by_name)
+    elif color_by in ("lambda2", "q"):
+        volume = _feature(field, color_by, by_name)
+    else:
+        vmax = field.velocity_scale
+        if color_by in ("speed", "magnitude"):
+            return ColorScalar("speed", "speed", scale=vmax, value_range=chosen or (0.0, vmax))
+        c = COMPONENTS.index(color_by)
+        if chosen is None:
+            top = _feature(field, "components")[c]
+            top = top if top > 0.0 else vmax
+            chosen = (-top, top)
+        return ColorScalar(color_by, "component", c, scale=vmax, value_range=chosen)
+    return ColorScalar(
+        volume.name,
+        "volume",
+        volume=volume,
+        scale=volume.scale,
+        value_range=chosen or volume.default_range,
+    )

@@ -23,10 +23,17 @@ from ._identity import frozen_array
 from .camera import Camera
 from .contrast import Contrast, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
-from .importance import Importance, resolve_importance
+from .importance import (
+    BY_IMPORTANCE,
+    ColorScalar,
+    Importance,
+    check_color_range,
+    resolve_color,
+    resolve_importance,
+)
 from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
-from .transfer import TransferFunction
+from .transfer import PRESETS, TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
 INTEGRATORS: tuple[str, ...] = ("euler", "midpoint", "rk4")
@@ -36,6 +43,10 @@ NOISE_MODES: tuple[str, ...] = ("adaptive", "fixed")
 #: The default noise_mode (``resolve_lic``).
 DEFAULT_NOISE_MODE = "adaptive"
 DEBUGS: tuple[str, ...] = ("none", "levels")
+#: How a sample's colour meets its LIC luminance (``color_mode=``).
+COLOR_MODES: tuple[str, ...] = ("multiply", "blend")
+#: The weight of the LIC luminance in ``color_mode="blend"`` unless told otherwise.
+DEFAULT_COLOR_WEIGHT = 0.5
 #: Colours of the noise levels 0, 1, 2, ... for ``debug="levels"`` (repeating every 6 levels).
 LEVEL_COLORS = (
     (0.95, 0.95, 0.95),
@@ -376,6 +387,9 @@ class RenderOptions:
     light: Light = field(default_factory=Light)
     debug: str = "none"
     contrast: Contrast = field(default_factory=Contrast)
+    color: ColorScalar = BY_IMPORTANCE
+    color_mode: str = "multiply"
+    color_weight: float = DEFAULT_COLOR_WEIGHT
 
     @property
     def cull_ert(self) -> bool:
@@ -386,6 +400,68 @@ class RenderOptions:
     def cull_importance(self) -> bool:
         """Samples of importance opacity 0 are skipped before any LIC work."""
         return self.culling == "full"
+
+    @property
+    def color_source(self) -> str:
+        """Where the shader reads the colour scalar: ``"importance"`` (its t), ``"speed"``,
+        ``"x"``, ``"y"``, ``"z"`` (the field texel), ``"importance-value"`` (the importance
+        volume's value, when the colour scalar is that volume: no second fetch) or
+        ``"volume"`` (a texture of its own)."""
+        color = self.color
+        if color.source == "component":
+            return color.name
+        if color.source != "volume":
+            return color.source
+        same = self.importance is not None and self.importance.key == color.volume.key
+        return "importance-value" if same else "volume"
+
+
+def _is_name(value, name: str) -> bool:
+    return isinstance(value, str) and value == name
+
+
+def resolve_color_mode(
+    color_mode: str = "multiply",
+    color_weight: float | None = None,
+    *,
+    names: tuple[str, str] = ("color_mode", "color_weight"),
+) -> tuple[str, float]:
+    """Validate ``color_mode=`` and ``color_weight=`` (see :func:`resolve_render`); returns
+    the mode and the weight (:data:`DEFAULT_COLOR_WEIGHT` unless given). ``names`` are the
+    caller's names of the two, for the messages."""
+    mode_name, weight_name = names
+    _validate.choice(mode_name, color_mode, COLOR_MODES)
+    if color_weight is None:
+        return color_mode, DEFAULT_COLOR_WEIGHT
+    if color_mode != "blend":
+        blend, given = (
+            (f"{mode_name} blend", f"{mode_name} {color_mode}")
+            if mode_name.startswith("--")
+            else (f"{mode_name}='blend'", f"{mode_name}={color_mode!r}")
+        )
+        raise ValueError(
+            f"{weight_name} is a parameter of {blend}; got {given}: pass {blend} or no "
+            f"{weight_name}"
+        )
+    return color_mode, _validate.real(weight_name, color_weight, low=0.0, high=1.0)
+
+
+def _transfer(transfer, colormap) -> TransferFunction:
+    """``transfer=`` of a render: None (the default), a TransferFunction or a preset name
+    (whose colormap ``colormap`` may replace)."""
+    if transfer is None:
+        return _default_transfer(colormap)
+    if isinstance(transfer, str) and transfer in PRESETS:
+        return TransferFunction.preset(transfer, colormap=colormap)
+    if not isinstance(transfer, TransferFunction):
+        allowed = ", ".join(repr(p) for p in PRESETS)
+        given = repr(transfer) if isinstance(transfer, str) else type(transfer).__name__
+        raise ValueError(
+            f"transfer must be a lic3d.TransferFunction or a preset name ({allowed}); got {given}"
+        )
+    if colormap is not None:
+        raise ValueError("give either transfer or colormap, not both (colormap is a shortcut)")
+    return transfer
 
 
 def _default_transfer(colormap) -> TransferFunction:
@@ -405,8 +481,12 @@ def resolve_render(
     *,
     camera: Camera | None = None,
     ray_step: float | None = None,
-    transfer: TransferFunction | None = None,
+    transfer: TransferFunction | str | None = None,
     colormap=None,
+    color_by="importance",
+    color_range=None,
+    color_mode: str = "multiply",
+    color_weight: float | None = None,
     background=None,
     jitter: bool = True,
     early_termination: float = 0.99,
@@ -433,10 +513,37 @@ def resolve_render(
     ray_step : float, optional
         Distance between ray samples in world units; default ``noise_scale`` (the noise's
         Nyquist spacing is 2 voxels for the default band).
-    transfer : TransferFunction, optional
-        Default ``TransferFunction()``.
+    transfer : TransferFunction or str, optional
+        Default ``TransferFunction()``. A name is a preset
+        (:meth:`lic3d.TransferFunction.preset`: ``"default"``, ``"context-focus"``,
+        ``"opaque"``, ``"semi-transparent"``).
     colormap : str or array, optional
-        Shortcut that replaces the transfer function's colormap.
+        Shortcut that replaces the transfer function's colormap (a preset's too; not that of a
+        TransferFunction given as ``transfer``).
+    color_by : str or ndarray (nz, ny, nx), default "importance"
+        The scalar that the colormap colours samples by; the importance keeps driving their
+        opacity and which of them are skipped (:func:`lic3d.importance.resolve_color`).
+        ``"importance"``: its t, as without this option. ``"speed"`` (or ``"magnitude"``)
+        and the velocity components ``"x"``, ``"y"``, ``"z"`` are read from the field
+        texture the sample fetches anyway; ``"lambda2"``, ``"q"`` and arrays of the field's
+        node shape are one more single-channel 3D texture (shared with the importance when
+        both are the same volume), read only at samples that get a LIC.
+    color_range : (lo, hi), optional
+        The ``color_by`` values mapped to the colormap's ends, in the scalar's units; default
+        ``(0, vmax)`` for the speed, ``(-m, m)`` for a component (``m`` its largest
+        ``|value|``: 0 in the middle), ``(0, largest positive value)`` for ``"lambda2"`` and
+        ``"q"``, ``(min, max)`` for an array. Not with ``color_by="importance"``, whose range
+        is the transfer function's ``value_range``.
+    color_mode : {"multiply", "blend"}, default "multiply"
+        How the colormap's colour ``c`` meets the LIC luminance ``l`` (the density luminance
+        of the sample's ``z``), as in VTK's surface LIC. ``"multiply"``: ``c l``, the LIC
+        texture shades the colour. ``"blend"``: ``(1 - w) c + w l`` with ``w =
+        color_weight``: ``w`` near 0 lets the colour scalar dominate (flat colours, the LIC
+        only in the opacity), near 1 the grey LIC texture. Lighting and the unresolved layers
+        of adaptive noise (whose luminance is the layer's mean) get their colour the same way.
+    color_weight : float in [0, 1], optional
+        The LIC luminance's weight ``w`` of ``color_mode="blend"``; default 0.5. Only with
+        ``color_mode="blend"``.
     background : None, colour name or RGB(A) floats
         What shows behind the volume; None is transparent.
     jitter : bool, default True
@@ -474,7 +581,8 @@ def resolve_render(
     debug : {"none", "levels"}, default "none"
         ``"levels"`` (with ``noise_mode="adaptive"``): each sample's colour shows its noise
         level instead of the transfer function's (:data:`LEVEL_COLORS`, level ``i`` blended
-        into ``i + 1`` by the fraction ``phi``; paper fig. 5), times the LIC luminance.
+        into ``i + 1`` by the fraction ``phi``; paper fig. 5), times the LIC luminance (or
+        blended with it, ``color_mode="blend"``). Not with a ``color_by``.
     contrast : {"none", "stretch", "equalize", "clahe"}, default "none"
         Contrast enhancement of the image (:mod:`lic3d.contrast`): the luminance of the covered
         pixels is remapped, keeping their hue and alpha, on the volume's colour before it is put
@@ -498,14 +606,7 @@ def resolve_render(
         camera = Camera.orbit(field)
     elif not isinstance(camera, Camera):
         raise ValueError(f"camera must be a lic3d.Camera; got {type(camera).__name__}")
-    if transfer is None:
-        transfer = _default_transfer(colormap)
-    elif not isinstance(transfer, TransferFunction):
-        raise ValueError(
-            f"transfer must be a lic3d.TransferFunction; got {type(transfer).__name__}"
-        )
-    elif colormap is not None:
-        raise ValueError("give either transfer or colormap, not both (colormap is a shortcut)")
+    transfer = _transfer(transfer, colormap)
     background = resolve_background(background)
     ert = _validate.real(
         "early_termination", early_termination, low=MIN_EARLY_TERMINATION, high=1.0
@@ -531,6 +632,13 @@ def resolve_render(
     enhancement = resolve_contrast(
         contrast, limits=contrast_limits, tiles=contrast_tiles, clip=contrast_clip
     )
+    color_mode, weight = resolve_color_mode(color_mode, color_weight)
+    check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
+    if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
+        raise ValueError(
+            f"debug='levels' colours the samples by their noise level; got color_by="
+            f"{_validate._show(color_by)}: pass color_by='importance' (the default) with it"
+        )
     mode = lic_options.get("noise_mode", DEFAULT_NOISE_MODE)
     if debug == "levels" and mode != "adaptive":
         raise ValueError(
@@ -552,6 +660,7 @@ def resolve_render(
         )
     if ray_step is not None:
         field_length("ray_step", step, field)  # the upper bound (the lower one is above)
+    importance = resolve_importance(field, importance)
     return RenderOptions(
         lic,
         camera,
@@ -563,11 +672,14 @@ def resolve_render(
         counters,
         culling,
         empty_space,
-        resolve_importance(field, importance),
+        importance,
         lighting,
         light,
         debug,
         enhancement,
+        resolve_color(field, color_by, color_range),
+        color_mode,
+        weight,
     )
 
 

@@ -7,13 +7,17 @@ Each ray sample is classified in three steps:
    ``t = (s - lo) / (hi - lo)`` clamped to [0, 1] (``value_range``, default ``(0, vmax)`` for
    the speed) and looked up in ``opacity``. A sample whose importance opacity is 0 is
    transparent: the renderer skips its LIC.
-2. **Colour**: ``t`` is looked up in the colormap.
+2. **Colour**: ``t`` is looked up in the colormap (or, with a render's ``color_by=``, another
+   scalar's own ``t_c``: :func:`lic3d.importance.resolve_color`; the importance then drives
+   the opacity only).
 3. **Density**: the LIC value ``rho`` is normalised to ``z = rho / rho_std`` (``rho_std`` is the
    predicted standard deviation of rho, so z has roughly unit variance whatever the noise, kernel
    and streak length) and looked up in ``density_opacity`` and ``density_luminance`` over
    ``z`` in ``[-Z_RANGE, Z_RANGE]``.
 
-The sample's colour is ``colormap(t) * density_luminance(z)`` and its opacity
+The sample's colour is ``colormap(t) * density_luminance(z)`` (``color_mode="multiply"``, the
+default; ``"blend"`` mixes the two instead, see :func:`lic3d.options.resolve_render`) and its
+opacity
 ``opacity(t) * density_opacity(z)``. Opacities are per *reference length*, the world length of
 one noise voxel (``noise_scale``); the renderer corrects them for its ray step with
 ``1 - (1 - a) ** (ray_step / noise_scale)`` so the image does not depend on the step.
@@ -26,10 +30,13 @@ read identical values. Both read the tables as :meth:`TransferFunction.tables` r
 :data:`LUT_SIZE` (256) entries: a table of another length is first interpolated at ``i / 255``,
 so detail finer than 1/255 of the range (a single non-zero entry of a 1000-entry table, or the
 exact corners of a 7-entry one) is smoothed or lost.
+
+:meth:`TransferFunction.preset` gives ready-made transfer functions (:data:`PRESETS`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from importlib import resources
@@ -187,7 +194,9 @@ class TransferFunction(Identified):
     ----------
     colormap : str or array_like (m, 3), default "magma"
         Colour by the normalised importance t (the speed, unless the render names another
-        ``importance``); see :func:`colormap`.
+        ``importance``), or by the render's ``color_by`` scalar when it names one: one
+        colormap per transfer function, for whichever scalar colours the samples; see
+        :func:`colormap`.
     opacity : array_like (m,), default: 0 up to t = 0.4, then rising linearly to 1 at t = 1
         Importance opacity per reference length (one noise voxel) as a function of t.
         All zeros gives an empty scene.
@@ -297,3 +306,86 @@ class TransferFunction(Identified):
                 axis=-1,
             ).astype(np.float32),
         }
+
+    @classmethod
+    def preset(cls, name: str, *, colormap=None) -> TransferFunction:
+        """A transfer function that gives a good image without tuning.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`PRESETS`:
+
+            ======================  ================================================================
+            name                    what it shows
+            ======================  ================================================================
+            ``"default"``           ``TransferFunction()``: samples clear up to 40% of the
+                                    importance range, then ever more opaque; magma colours.
+            ``"context-focus"``     Paper figs. 1 and 9d: the flow as faint context, the important
+                                    part opaque and coloured. Importance opacity 0.008 per noise
+                                    voxel for t <= 0.5 (blue; a ray through a box 256 noise voxels
+                                    deep, the default ``noise_scale``, gets an alpha of about 0.4),
+                                    rising to 1 at t = 0.67 and opaque above (yellow turning red at
+                                    t = 1). Made for a feature importance (``importance="lambda2"``)
+                                    or a speed whose interesting part is fast.
+            ``"opaque"``            Importance opacity 1 everywhere and a density opacity rising
+                                    early (from z = 0 to z = 0.6): every ray ends in the first
+                                    streaks it meets (alpha 0.99, the early termination), so the
+                                    image is the LIC of the flow's outermost layer, like a surface
+                                    LIC of the box; viridis.
+            ``"semi-transparent"``  Importance opacity 0.004 per noise voxel at t = 0 rising to 0.03
+                                    at t = 1: every part of the volume contributes, the fast flow
+                                    more; a ray through the default 256-voxel box gets an alpha of
+                                    about 0.2 at t = 0 and 0.85 at t = 1; plasma.
+            ======================  ================================================================
+
+            Each is one object per name (and colormap name): its tables upload once.
+        colormap : str or array_like (m, 3), optional
+            Replaces the preset's colormap.
+
+        Returns
+        -------
+        TransferFunction
+        """
+        _validate.choice("preset", name, PRESETS)
+        if colormap is None or isinstance(colormap, str):
+            return _preset(name, colormap)
+        return dataclasses.replace(_preset(name, None), colormap=colormap)
+
+
+def _context_focus_colors() -> np.ndarray:
+    """Blue for t < 0.5, yellow at t = 0.5 turning red at t = 1."""
+    t = np.linspace(0.0, 1.0, LUT_SIZE)
+    blue = np.array([0.3, 0.5, 0.95])
+    yellow, red = np.array([1.0, 0.88, 0.25]), np.array([0.85, 0.12, 0.05])
+    w = np.clip((t - 0.5) / 0.5, 0.0, 1.0)[:, None]
+    return np.where(t[:, None] < 0.5, blue, (1.0 - w) * yellow + w * red)
+
+
+#: The names :meth:`TransferFunction.preset` knows (its docstring tells what each shows).
+PRESETS: tuple[str, ...] = ("default", "context-focus", "opaque", "semi-transparent")
+
+
+def _preset_arguments(name: str) -> dict:
+    if name == "context-focus":
+        return dict(
+            colormap=_context_focus_colors(),
+            opacity=piecewise([(0.0, 0.008), (0.5, 0.008), (0.67, 1.0), (1.0, 1.0)]),
+        )
+    if name == "opaque":
+        return dict(
+            colormap="viridis",
+            opacity=np.ones(LUT_SIZE),
+            density_opacity=z_table([(0.0, 0.0), (0.6, 1.0)]),
+        )
+    if name == "semi-transparent":
+        return dict(colormap="plasma", opacity=piecewise([(0.0, 0.004), (1.0, 0.03)]))
+    return {}
+
+
+@functools.lru_cache(maxsize=32)
+def _preset(name: str, colormap: str | None) -> TransferFunction:
+    arguments = _preset_arguments(name)
+    if colormap is not None:
+        arguments["colormap"] = colormap
+    return TransferFunction(**arguments)

@@ -36,6 +36,7 @@ from ..derived import (
     SKIP_BIAS,
     TINY_DIRECTION,
 )
+from ..importance import COMPONENTS
 from ..lighting import BANKS_EXPONENT, LINE_LIGHTINGS, MALLO_TABLE
 from ..options import (
     BRICK_CELLS,
@@ -298,6 +299,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_importance",
         "u_cover",
         "u_mallo",
+        "u_color_volume",
     )
     cull_ert: bool
     cull_importance: bool
@@ -305,6 +307,9 @@ class RaycastVariant(LicVariant, RayVariant):
     lic_volume: bool
     lighting: str
     debug_levels: bool
+    #: where the colour scalar is read (:attr:`lic3d.options.RenderOptions.color_source`)
+    color_source: str
+    color_blend: bool  # color_mode="blend"
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
@@ -316,9 +321,13 @@ class RaycastVariant(LicVariant, RayVariant):
             lic_volume=lic_volume,
             lighting=opts.lighting,
             debug_levels=opts.debug == "levels",
+            color_source=opts.color_source,
+            color_blend=opts.color_mode == "blend",
         )
 
     def defines(self) -> dict[str, object]:
+        source = self.color_source
+        component = COMPONENTS.index(source) if source in COMPONENTS else None
         return {
             **LicVariant.defines(self),
             **self.ray_defines(),
@@ -343,6 +352,12 @@ class RaycastVariant(LicVariant, RayVariant):
             "COVER_COLS": COVER_COLS,
             "COVER_CLASSES": COVER_CLASSES,
             "COVER_LOG2_STEP": f"{COVER_LOG2_STEP:.1f}",
+            "COLOR_SCALAR": source != "importance",
+            "COLOR_SPEED": source == "speed",
+            "COLOR_COMPONENT": component,  # 0, 1 or 2 (#define COLOR_COMPONENT 0 for x)
+            "COLOR_IMPORTANCE_VALUE": source == "importance-value",
+            "COLOR_VOLUME": source == "volume",
+            "COLOR_BLEND": self.color_blend,
         }
 
 

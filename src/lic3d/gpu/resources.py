@@ -104,7 +104,7 @@ class Resources:
         self.prepare_ms: Counter[str] = Counter()
         self._fields = LRU(2)
         self._noises = LRU(2)
-        self._importances = LRU(2)
+        self._importances = LRU(3)  # an importance and a colour volume, and one more
         self._kernels = LRU(4)
         self._transfers = LRU(4)
         self._coverages = LRU(4)
@@ -354,18 +354,26 @@ class Resources:
         self.uploads["noise"] += made
         return tex
 
-    def importance(self, importance: Importance) -> moderngl.Texture:
-        @self.timed("importance")
+    def importance(self, importance: Importance, kind: str = "importance") -> moderngl.Texture:
+        """The single-channel texture of an importance volume, or of a colour scalar's volume
+        (``kind="color"``: ``color_by``): one cache for both, so a volume that is both is one
+        texture; uploads and their time count under ``kind``."""
+        hints = {
+            "importance": "importance='magnitude' (no extra texture)",
+            "color": "color_by='importance', 'speed' or a component (no extra texture)",
+        }
+
+        @self.timed(kind)
         def make() -> moderngl.Texture:
             return self.volume_texture(
                 importance.values,
                 "f4",
-                what=f"the importance texture ({importance.name})",
-                hint="use a smaller field, or importance='magnitude' (no extra texture)",
+                what=f"the {kind} texture ({importance.name})",
+                hint=f"use a smaller field, or {hints[kind]}",
             )
 
         tex, made = self._importances.fetch(importance.key, make)
-        self.uploads["importance"] += made
+        self.uploads[kind] += made
         return tex
 
     def lic_volume(self, rho: np.ndarray) -> moderngl.Texture:

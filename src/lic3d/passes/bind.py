@@ -88,11 +88,18 @@ def brick_uniforms(program: Program, bricks, local: LocalLic) -> None:
 def shading_uniforms(
     program: Program, resources: Resources, opts: RenderOptions, local: LocalLic
 ) -> None:
-    """``raycast.frag`` and ``lighting.glsl``: colour and density tables, lighting, early
-    termination."""
+    """``raycast.frag`` and ``lighting.glsl``: colour and density tables, the colour scalar
+    and blend, lighting, early termination."""
     tables = resources.transfer(opts.transfer)
     program.texture("u_colors", tables["colors"])
     program.texture("u_density", tables["density"])
+    source = opts.color_source
+    if source != "importance":  # COLOR_SCALAR
+        program.set("u_color_map", opts.color.value_map())
+    if source == "volume":
+        program.texture("u_color_volume", resources.importance(opts.color.volume, kind="color"))
+    if opts.color_mode == "blend":
+        program.set("u_color_weight", opts.color_weight)
     light = opts.light
     program.set("u_light", light.coefficients)
     program.set("u_light_dir", light.direction or (0.0, 0.0, 0.0))

@@ -66,6 +66,28 @@ def _central_gradient(scene: Scene, p: np.ndarray, s: np.ndarray, blend) -> np.n
     return grad
 
 
+def _color_t(color, color_map, f, p, scene: Scene, stored) -> np.ndarray:
+    """``t_c`` of raycast.frag's ``COLOR_SCALAR``: the colour scalar's stored value at the
+    samples (field texels ``f``, local points ``p``) mapped by ``color_map`` = (a, b)."""
+    if color.source == "speed":
+        s = f[:, 3]
+    elif color.source == "component":
+        s = f[:, color.component]
+    else:  # a volume (the importance's own, or one of its own: the same values either way)
+        s = interpolate(stored, p / scene.spacing)
+    a, b = color_map
+    return np.clip(a * s + b, 0.0, 1.0)
+
+
+def _color_at(base: np.ndarray, lum, opts) -> np.ndarray:
+    """``color_at`` of raycast.frag: colormap colour times the LIC luminance, or with
+    ``color_mode="blend"`` mixed with it, ``(1 - w) c + w lum``."""
+    if opts.color_mode == "blend":
+        w = opts.color_weight
+        return (1.0 - w) * base + w * lum
+    return base * lum
+
+
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
     """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
 
@@ -97,6 +119,9 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     importance = opts.importance
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
     stored = importance.values.astype(np.float64) if importance.is_volume else None
+    color = opts.color
+    color_map = None if color.source == "importance" else color.value_map()
+    color_stored = color.volume.values.astype(np.float64) if color.source == "volume" else None
     inv_std = 1.0 / opts.lic.rho_std
     coverage = None if scene.local.levels is None else Coverage.of(opts.lic, opts.transfer)
     acc = np.zeros((width * height, 4))
@@ -138,8 +163,12 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             base = (1.0 - phi) * palette[level % len(palette)] + phi * palette[
                 (level + 1) % len(palette)
             ]
-        else:
+        elif color_map is None:
             base = sample_lut(tables["colors"], t)
+        else:  # COLOR_SCALAR: the colour scalar's own t_c
+            base = sample_lut(
+                tables["colors"], _color_t(color, color_map, f, p, scene, color_stored)
+            )
         view = -d[idx]
         grad = None
         if opts.lighting == "gradient":
@@ -147,14 +176,14 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         elif opts.lighting == "central":
             grad = _central_gradient(scene, p, s_i, blend)
         light = _Lighting(opts, scene, grad, f[:, :3], view, lum_op[:, 2])
-        c = light.shade(base * lum_op[:, :1])
+        c = light.shade(_color_at(base, lum_op[:, :1], opts))
         add = np.concatenate([a[:, None] * c, a[:, None]], axis=1)
         if coverage is not None:  # the layers a coarse level leaves unresolved (UNRESOLVED_LAYERS)
             far = s_i > 1.0
             flow = f[far, :3]
             norm = np.linalg.norm(flow, axis=1)
             cos = np.where(norm > 0, (flow * d[idx[far]]).sum(axis=1) / np.maximum(norm, 1e-300), 0)
-            fog_c = light.shade(base[far] * coverage.luminance, far)  # lit like the sample
+            fog_c = light.shade(_color_at(base[far], coverage.luminance, opts), far)  # as it
             e = schedule.exponent * ratio_i[far] / s_i[far]  # the sample's length over s
             w = (1.0 - a[far]) * coverage.layer(a_imp[far], cos, s_i[far], e)
             add[far, :3] += w[:, None] * fog_c

@@ -206,23 +206,31 @@ vec3 sample_point(Ray r, Sample s) {
     return r.q + s.t * r.d;
 }
 
-// Normalised importance t at local point p, whose field texel f is known: the speed (the
-// texel's alpha), or with IMPORTANCE_VOLUME the importance texture (values / their max |value|,
-// interpolated like the field). Then the importance opacity of t (0: transparent).
+// Stored importance s at local point p, whose field texel f is known: the speed (the texel's
+// alpha), or with IMPORTANCE_VOLUME the importance texture (values / their max |value|,
+// interpolated like the field); its normalised value t; and the importance opacity of t
+// (0: transparent).
 #ifdef IMPORTANCE_VOLUME
 uniform sampler3D u_importance;
 #endif
-float importance_t(vec3 p, vec4 f) {
+float importance_value(vec3 p, vec4 f) {
 #ifdef IMPORTANCE_VOLUME
 #ifdef INTERP_EXACT
-    float s = trilinear_exact(u_importance, p * u_field_inv_spacing, false).r;
+    return trilinear_exact(u_importance, p * u_field_inv_spacing, false).r;
 #else
-    float s = textureLod(u_importance, p * u_field_scale + u_field_offset, 0.0).r;
+    return textureLod(u_importance, p * u_field_scale + u_field_offset, 0.0).r;
 #endif
 #else
-    float s = f.a;
+    return f.a;
 #endif
+}
+
+float importance_t_of(float s) {
     return clamp(u_mag_map.x * s + u_mag_map.y, 0.0, 1.0);
+}
+
+float importance_t(vec3 p, vec4 f) {
+    return importance_t_of(importance_value(p, f));
 }
 
 // Texture coordinate of u in [0, 1] for a LUT_SIZE-entry table whose entry i holds the value

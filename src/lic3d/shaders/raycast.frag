@@ -16,7 +16,7 @@
 #include "lighting.glsl"
 #endif
 
-uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t
+uniform sampler2D u_colors;   // 256 x 1 RGB colormap over t (COLOR_SCALAR: over t_c)
 uniform sampler2D u_density;  // 256 x 1 (luminance, opacity) over z in [-Z_RANGE, Z_RANGE]
 uniform float u_inv_rho_std;  // z = rho / rho_std
 uniform float u_ert;          // early ray termination threshold on accumulated alpha
@@ -29,6 +29,49 @@ uniform usampler2DArray u_layers;  // leading empty samples per slab (empty.frag
 #ifdef LIC_VOLUME
 uniform sampler3D u_lic_volume;    // rho precomputed at the field's nodes (two-step pipeline)
 #endif
+
+// The colour of a sample (lic3d.importance.resolve_color): the colormap at the importance's t,
+// or with COLOR_SCALAR at t_c = clamp(a s_c + b) of another scalar s_c, read from the field
+// texel (COLOR_SPEED, COLOR_COMPONENT: no extra fetch), the importance volume's value
+// (COLOR_IMPORTANCE_VALUE: the same volume) or a volume of its own (COLOR_VOLUME).
+#ifdef COLOR_SCALAR
+uniform vec2 u_color_map;     // (a, b) of t_c
+#endif
+#ifdef COLOR_VOLUME
+uniform sampler3D u_color_volume;  // values / their max |value|, interpolated like the field
+#endif
+#ifdef COLOR_BLEND
+uniform float u_color_weight; // the LIC luminance's weight w
+#endif
+
+#ifdef COLOR_SCALAR
+// Stored colour scalar at p (field texel f, stored importance s_imp).
+float color_value(vec3 p, vec4 f, float s_imp) {
+#if defined(COLOR_SPEED)
+    return f.a;
+#elif defined(COLOR_COMPONENT)
+    return f[COLOR_COMPONENT];
+#elif defined(COLOR_VOLUME)
+#ifdef INTERP_EXACT
+    return trilinear_exact(u_color_volume, p * u_field_inv_spacing, false).r;
+#else
+    return textureLod(u_color_volume, p * u_field_scale + u_field_offset, 0.0).r;
+#endif
+#else
+    return s_imp;  // COLOR_IMPORTANCE_VALUE
+#endif
+}
+#endif
+
+// Colour of colormap colour c at LIC luminance lum: c lum (color_mode="multiply"), or with
+// COLOR_BLEND (1 - w) c + w lum (the grey LIC texture with weight w).
+vec3 color_at(vec3 c, float lum) {
+#ifdef COLOR_BLEND
+    return mix(c, vec3(lum), u_color_weight);
+#else
+    return c * lum;
+#endif
+}
 
 #if defined(NOISE_ADAPTIVE) && !defined(LIC_VOLUME)
 #define UNRESOLVED_LAYERS
@@ -119,7 +162,8 @@ void main() {
 #endif
         ++samples;
         vec4 f = field_texel(p);
-        float t = importance_t(p, f);
+        float s_imp = importance_value(p, f);
+        float t = importance_t_of(s_imp);
         float a_imp = importance(t);
 #ifdef CULL_IMPORTANCE
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
@@ -150,10 +194,13 @@ void main() {
         const vec3 palette[LEVEL_COLORS] = vec3[](LEVEL_PALETTE);
         vec3 base = mix(palette[g_level % LEVEL_COLORS], palette[(g_level + 1) % LEVEL_COLORS],
                         g_phi);
+#elif defined(COLOR_SCALAR)
+        float t_c = clamp(u_color_map.x * color_value(p, f, s_imp) + u_color_map.y, 0.0, 1.0);
+        vec3 base = textureLod(u_colors, lut_coord(t_c), 0.0).rgb;
 #else
         vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
 #endif
-        vec3 c = base * lum_op.x;
+        vec3 c = color_at(base, lum_op.x);
 #if defined(LIGHTING_GRADIENT)
         vec3 grad = rho.xyz;
 #elif defined(LIGHTING_CENTRAL)
@@ -170,7 +217,7 @@ void main() {
         vec4 add = vec4(a * c, a);
 #ifdef UNRESOLVED_LAYERS
         if (s.s > 1.0) {
-            vec3 fog_c = SHADE(base * u_cover_luminance);  // lit like the sample
+            vec3 fog_c = SHADE(color_at(base, u_cover_luminance));  // coloured, lit like it
             // the layer's rate per voxel times the sample's length (ratio base steps)
             float e = u_opacity_exponent * s.ratio / s.s;
             add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, e) * vec4(fog_c, 1.0);

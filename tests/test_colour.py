@@ -7,9 +7,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import lic3d
-from lic3d import Camera, TransferFunction, datasets
+from lic3d import Camera, TransferFunction, cli, datasets
 from lic3d.gpu.programs import RaycastVariant
 from lic3d.options import resolve_render
 from lic3d.transfer import PRESETS, sample_lut
@@ -300,3 +301,42 @@ def test_preset_names_and_objects(renderer, tornado):
     arrays = TransferFunction.preset("context-focus", colormap=table)
     np.testing.assert_array_equal(arrays.colormap, table)
     assert dataclasses.replace(arrays, colormap="magma").opacity is not None
+
+
+# -- the command line ------------------------------------------------------------------------------
+def test_cli_colour_options(tmp_path, capsys):
+    out = tmp_path / "x.png"
+    command = ["render", "tornado", "--shape", "16", "--size", "24", "--lic-steps", "3"]
+    command += ["--out", str(out), "--quiet"]
+    colour = ["--color-by", "x", "--color-range=-1,1", "--color-mode", "blend"]
+    colour += ["--color-weight", "0.2", "--transfer", "context-focus"]
+    assert cli.main(command + colour) == 0, capsys.readouterr().err
+    with Image.open(out) as image:
+        assert np.asarray(image).max() > 0
+    assert cli.main(command + ["--color-range", "1,1", "--color-by", "y"]) == 2
+    assert "--color-range must satisfy lo < hi" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--color-weight", "0.5"], "--color-weight is a parameter of --color-mode blend; got "),
+        (["--color-range", "0,1"], "--color-range is the range of a --color-by scalar; got "),
+        (["--color-mode", "blend", "--color-weight", "2"], "--color-weight must be"),
+        (["--transfer", "glass"], "argument --transfer: invalid choice: 'glass'"),
+    ],
+)
+def test_cli_colour_messages(tmp_path, capsys, options, message):
+    out = str(tmp_path / "x.png")
+    status = cli.main(["render", "tornado", "--out", out, "--shape", "8", *options])
+    assert status == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_cli_help_names_the_colour_options(capsys):
+    assert cli.main(["render", "--help"]) == 0
+    text = capsys.readouterr().out
+    for option in ("--color-by SCALAR", "--color-range LO,HI", "--color-mode", "--transfer PRESET"):
+        assert option in text
+    assert "context-focus" in text and "lambda2" in text

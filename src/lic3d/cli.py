@@ -29,16 +29,19 @@ from .contrast import CONTRASTS, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
 from .gpu import ShaderCompileError
-from .importance import IMPORTANCES, resolve_importance
+from .importance import COLOR_BY, IMPORTANCES, check_color_range, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
 from .options import (
+    COLOR_MODES,
     INTEGRATORS,
     MAX_LIC_STEPS,
     NOISE_MODES,
     resolve_background,
+    resolve_color_mode,
     resolve_render,
 )
+from .transfer import PRESETS
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
@@ -172,7 +175,16 @@ def _parser() -> _Parser:
     r.add_argument("--integrator", choices=INTEGRATORS, default="euler")
     r.add_argument("--kernel", choices=KERNELS, default="gaussian")
     r.add_argument("--texture-format", choices=TEXTURE_FORMATS, default="rgba16f")
-    r.add_argument("--colormap", default="magma", help="colormap name (magma)")
+    r.add_argument(
+        "--transfer",
+        choices=PRESETS,
+        default=None,
+        metavar="PRESET",
+        help=f"transfer function preset: {', '.join(PRESETS)} (default)",
+    )
+    r.add_argument(
+        "--colormap", default=None, help="colormap name (the transfer function's: magma)"
+    )
     r.add_argument(
         "--noise",
         choices=("dense", "sparse"),
@@ -189,7 +201,36 @@ def _parser() -> _Parser:
         "--importance",
         choices=IMPORTANCES,
         default="magnitude",
-        help="what colour and opacity show: speed (magnitude), vortices (lambda2, q)",
+        help="what opacity (and colour) show: speed (magnitude), vortices (lambda2, q)",
+    )
+    r.add_argument(
+        "--color-by",
+        choices=COLOR_BY,
+        default="importance",
+        metavar="SCALAR",
+        help=f"what the colormap shows, separately from the opacity's --importance: "
+        f"{', '.join(COLOR_BY)} (importance)",
+    )
+    r.add_argument(
+        "--color-range",
+        type=_floats2,
+        default=None,
+        metavar="LO,HI",
+        help="--color-by values at the colormap's ends (x, y, z: -max,max; others: 0,max); "
+        "a negative LO as --color-range=-1,1",
+    )
+    r.add_argument(
+        "--color-mode",
+        choices=COLOR_MODES,
+        default="multiply",
+        help="colour times the LIC luminance (multiply) or mixed with it (blend)",
+    )
+    r.add_argument(
+        "--color-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="weight of the grey LIC luminance in --color-mode blend, 0 to 1 (0.5)",
     )
     r.add_argument("--lighting", choices=LIGHTINGS, default="none", help="gradient: shaded streaks")
     r.add_argument(
@@ -278,10 +319,12 @@ def _check_options(args) -> None:
     for name in ("distance", "noise_scale", "lic_step", "ray_step"):
         if getattr(args, name) is not None:
             _validate.positive("--" + name.replace("_", "-"), getattr(args, name))
-    try:
-        transfer.colormap(args.colormap)
-    except ValueError as exc:
-        raise ValueError(_as_options(str(exc))) from None
+    if args.colormap is not None:
+        try:
+            transfer.colormap(args.colormap)
+        except ValueError as exc:
+            raise ValueError(_as_options(str(exc))) from None
+    _color(args)
     _contrast(args)
     if args.background.lower() != "none":
         try:
@@ -291,6 +334,22 @@ def _check_options(args) -> None:
                 f"--background must be 'none', a colour name such as 'black' or '#rrggbb'; "
                 f"got {args.background!r}"
             ) from None
+
+
+def _color(args) -> dict:
+    """The colour keywords of the options (validated as far as they need no field, with the
+    options' names)."""
+    resolve_color_mode(args.color_mode, args.color_weight, names=("--color-mode", "--color-weight"))
+    check_color_range(args.color_by, args.color_range, names=("--color-by", "--color-range"))
+    options = {
+        "transfer": args.transfer,
+        "colormap": args.colormap,
+        "color_by": args.color_by,
+        "color_range": args.color_range,
+        "color_mode": args.color_mode,
+        "color_weight": args.color_weight,
+    }
+    return {k: v for k, v in options.items() if v is not None}
 
 
 def _contrast(args) -> dict:
@@ -455,10 +514,10 @@ def _render(args) -> int:
         _STDERR.progress(f"rendering {done * 100 // total:3d}%")
 
     start = time.perf_counter()
-    if args.importance != "magnitude":  # computed once per field; the render reuses it
-        if not args.quiet:
-            _STDERR.line(f"computing {args.importance} on {field.shape} nodes ...")
-        resolve_importance(field, args.importance)
+    for feature in sorted({args.importance, args.color_by} & {"lambda2", "q"}):
+        if not args.quiet:  # computed once per field; the render reuses it
+            _STDERR.line(f"computing {feature} on {field.shape} nodes ...")
+        resolve_importance(field, feature)
     try:
         with Renderer(size=args.size) as renderer:
             frame = renderer.render(
@@ -467,12 +526,12 @@ def _render(args) -> int:
                 integrator=args.integrator,
                 kernel=args.kernel,
                 texture_format=args.texture_format,
-                colormap=args.colormap,
                 background=background,
                 noise=args.noise,
                 importance=args.importance,
                 lighting=args.lighting,
                 progress=progress if show else None,
+                **_color(args),
                 **_contrast(args),
                 **options,
             )

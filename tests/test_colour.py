@@ -228,19 +228,43 @@ def test_colour_volume_follows_the_exact_interpolation(small, tornado):
 
 
 def test_default_colour_ranges(tornado):
+    """The speed as the importance; percentiles of the rest (99.5th of |component|, of the
+    positive feature values; 0.5th to 99.5th of an array), so one extreme node does not wash
+    the colours out."""
     resolve = lic3d.importance.resolve_color
     vmax = tornado.max_magnitude
     assert resolve(tornado, "speed").value_range == (0.0, vmax)
     assert resolve(tornado, "magnitude").value_range == (0.0, vmax)
-    top = float(np.abs(tornado.data[..., 1]).max())
+    top = np.percentile(np.abs(tornado.data[..., 1].astype(np.float64)), 99.5)
     assert resolve(tornado, "y").value_range == pytest.approx((-top, top), rel=1e-12)
     lambda2 = lic3d.importance.resolve_importance(tornado, "lambda2")
     color = resolve(tornado, "lambda2")
-    assert color.volume is lambda2 and color.value_range == lambda2.default_range
+    positive = lambda2.values[lambda2.values > 0].astype(np.float64)
+    expected = np.percentile(positive, 99.5) * lambda2.scale
+    assert color.volume is lambda2 and color.value_range == pytest.approx((0.0, expected))
+    assert expected < 0.9 * lambda2.default_range[1]  # not the maximum
     values = np.linspace(-3.0, 5.0, np.prod(tornado.shape)).reshape(tornado.shape)
-    assert resolve(tornado, values).value_range == (-3.0, 5.0)
+    values[0, 0, 0] = 1e6  # one outlier
+    lo, hi = resolve(tornado, values).value_range
+    assert lo == pytest.approx(-3.0 + 0.005 * 8, abs=1e-3) and hi == pytest.approx(4.96, abs=1e-2)
     still = datasets.uniform((4, 4, 4), direction=(1.0, 0.0, 0.0), speed=3.0)
     assert resolve(still, "z").value_range == (-3.0, 3.0)  # 0 everywhere: +-vmax
+    assert resolve(still, "x").value_range == pytest.approx((-3.0, 3.0))
+    mask = np.zeros(tornado.shape)
+    mask[0, 0, :3] = 1.0  # percentiles that meet: the extremes
+    assert resolve(tornado, mask).value_range == (0.0, 1.0)
+
+
+def test_automatic_ranges_sample_large_volumes(monkeypatch, tornado):
+    """Above RANGE_SAMPLE nodes the percentiles are those of every k-th node."""
+    monkeypatch.setattr(lic3d.importance, "RANGE_SAMPLE", 1000)
+    values = np.random.default_rng(5).random(tornado.shape)
+    k = -(-values.size // 1000)
+    expected = np.percentile(values.reshape(-1)[::k].astype(np.float32), [0.5, 99.5])
+    got = lic3d.importance.resolve_color(tornado, values).value_range
+    assert got == pytest.approx(tuple(expected), rel=1e-6)
+    everything = np.percentile(values, [0.5, 99.5])
+    assert got != pytest.approx(tuple(everything), rel=1e-6)  # a sample, not all nodes
 
 
 # -- presets ---------------------------------------------------------------------------------------

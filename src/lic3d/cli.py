@@ -216,8 +216,8 @@ def _parser() -> _Parser:
         type=_floats2,
         default=None,
         metavar="LO,HI",
-        help="--color-by values at the colormap's ends (x, y, z: -max,max; others: 0,max); "
-        "a negative LO as --color-range=-1,1",
+        help="--color-by values at the colormap's ends (default: speed 0,vmax; x, y, z -m,m; "
+        "lambda2, q 0,m; m a 99.5th percentile); a negative LO as --color-range=-1,1",
     )
     r.add_argument(
         "--color-mode",

@@ -41,7 +41,9 @@ COMPONENTS: tuple[str, ...] = ("x", "y", "z")
 _FEATURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: the last importance arrays resolved, by content: a re-render skips their scaling
 _ARRAYS: OrderedDict[tuple, Importance] = OrderedDict()
-_LOCK = threading.Lock()  # guards _FEATURES and _ARRAYS (not the computations)
+#: the automatic colour range of each volume (:func:`resolve_color`), while it lives
+_RANGES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()  # guards _FEATURES, _ARRAYS and _RANGES (not the computations)
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,15 +128,49 @@ def _feature(field: VectorField, name: str, argument: str = "importance") -> Imp
 
 
 def _component_tops(field: VectorField, name: str, argument: str) -> tuple[float, ...]:
-    """The largest ``|component|`` of each of x, y, z over the nodes, layer by layer (no
-    full-size temporary)."""
-    data = field.data
-    layers = max(1, CHUNK // max(1, data.shape[1] * data.shape[2]))
-    tops = np.zeros(3)
-    for k in range(0, data.shape[0], layers):
-        chunk = np.abs(data[k : k + layers]).reshape(-1, 3)
-        tops = np.maximum(tops, chunk.max(axis=0))
-    return tuple(float(t) for t in tops)
+    """The automatic colour range ``m`` of each of x, y, z: the :data:`RANGE_PERCENTILE`
+    percentile of ``|component|`` over (a regular sample of) the nodes; the largest
+    ``|component|`` where that is 0, vmax where the component is 0 everywhere."""
+    flat = field.data.reshape(-1, 3)
+    step = _sample_step(len(flat))
+    tops = []
+    for c in range(3):
+        sample = np.abs(flat[::step, c].astype(np.float64))
+        top = float(np.percentile(sample, RANGE_PERCENTILE))
+        if top == 0.0:
+            top = float(np.abs(flat[:, c]).max())
+        tops.append(top if top > 0.0 else field.velocity_scale)
+    return tuple(tops)
+
+
+#: The automatic colour ranges (:func:`resolve_color`) are percentiles, so that a few extreme
+#: nodes (a vortex core's -lambda2 is often 100 times its 99th percentile) do not wash out the
+#: colours: values beyond them get the colormap's end colour.
+RANGE_PERCENTILE = 99.5
+#: Nodes the automatic colour ranges are measured on: every k-th node of a larger volume.
+RANGE_SAMPLE = 1 << 20
+
+
+def _sample_step(n: int) -> int:
+    return max(1, -(-n // RANGE_SAMPLE))
+
+
+def _robust_range(volume: Importance, positive: bool) -> tuple[float, float]:
+    """The automatic colour range of a volume, true units: ``(0, p)`` with ``p`` the
+    :data:`RANGE_PERCENTILE` percentile of its positive values (features), or the percentiles
+    ``100 - RANGE_PERCENTILE`` and ``RANGE_PERCENTILE`` of all values (arrays); the volume's
+    :attr:`Importance.default_range` where that is empty."""
+    flat = volume.values.reshape(-1)
+    sample = flat[:: _sample_step(flat.size)].astype(np.float64)
+    if positive:
+        sample = sample[sample > 0.0]
+        lo, hi = 0.0, float(np.percentile(sample, RANGE_PERCENTILE)) if sample.size else 0.0
+    else:
+        lo, hi = (
+            float(v) for v in np.percentile(sample, [100 - RANGE_PERCENTILE, RANGE_PERCENTILE])
+        )
+    lo, hi = lo * volume.scale, hi * volume.scale
+    return (lo, hi) if lo < hi and math.isfinite(hi - lo) else volume.default_range
 
 
 def _compute_feature(field: VectorField, name: str, argument: str = "importance") -> Importance:
@@ -352,14 +388,18 @@ def resolve_color(
     color_by : str or ndarray (nz, ny, nx), default "importance"
         ``"importance"`` (or None): the importance's t, as without the option
         (``color_range`` is then not allowed: the transfer function's ``value_range`` sets
-        it). ``"speed"`` (or ``"magnitude"``): ``|v|``, default range ``(0, vmax)``. ``"x"``,
-        ``"y"``, ``"z"``: the signed velocity component, default range ``(-m, m)`` with ``m``
-        its largest ``|value|`` over the nodes (0 falls on the colormap's middle, so a
-        diverging colormap shows the sign; ``m = vmax`` for a component that is 0
-        everywhere). ``"lambda2"`` (``-lambda2``, positive in vortices), ``"q"``: the feature
-        volume of :func:`resolve_importance` (the same cache), default range ``(0, its
-        largest positive value)``. An array of the field's node shape: those values, default
-        range ``(min, max)``.
+        it). ``"speed"`` (or ``"magnitude"``): ``|v|``, default range ``(0, vmax)`` (as the
+        importance's). ``"x"``, ``"y"``, ``"z"``: the signed velocity component, default range
+        ``(-m, m)`` with ``m`` the 99.5th percentile of its ``|value|`` (0 falls on the
+        colormap's middle, so a diverging colormap shows the sign). ``"lambda2"``
+        (``-lambda2``, positive in vortices), ``"q"``: the feature volume of
+        :func:`resolve_importance` (the same cache), default range ``(0, p)`` with ``p`` the
+        99.5th percentile of its positive values. An array of the field's node shape: those
+        values, default range their 0.5th to 99.5th percentiles. The percentiles
+        (:data:`RANGE_PERCENTILE`, over at most :data:`RANGE_SAMPLE` evenly strided nodes)
+        keep a few extreme nodes from washing out the colours; values beyond get the end
+        colours. Where a percentile range is empty the extremes are used instead (``vmax``
+        for a component that is 0 everywhere).
     color_range : (lo, hi) or None
         The values mapped to the colormap's ends, in the scalar's units (world speeds for the
         speed and the components); None for the default range above.
@@ -394,10 +434,11 @@ def resolve_color(
             top = top if top > 0.0 else vmax
             chosen = (-top, top)
         return ColorScalar(color_by, "component", c, scale=vmax, value_range=chosen)
-    return ColorScalar(
-        volume.name,
-        "volume",
-        volume=volume,
-        scale=volume.scale,
-        value_range=chosen or volume.default_range,
-    )
+    if chosen is None:
+        with _LOCK:
+            chosen = _RANGES.get(volume)
+        if chosen is None:
+            chosen = _robust_range(volume, positive=volume.name != "array")
+            with _LOCK:
+                _RANGES[volume] = chosen
+    return ColorScalar(volume.name, "volume", volume=volume, scale=volume.scale, value_range=chosen)

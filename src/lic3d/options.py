@@ -530,10 +530,11 @@ def resolve_render(
         both are the same volume), read only at samples that get a LIC.
     color_range : (lo, hi), optional
         The ``color_by`` values mapped to the colormap's ends, in the scalar's units; default
-        ``(0, vmax)`` for the speed, ``(-m, m)`` for a component (``m`` its largest
-        ``|value|``: 0 in the middle), ``(0, largest positive value)`` for ``"lambda2"`` and
-        ``"q"``, ``(min, max)`` for an array. Not with ``color_by="importance"``, whose range
-        is the transfer function's ``value_range``.
+        ``(0, vmax)`` for the speed, ``(-m, m)`` for a component (``m`` the 99.5th percentile
+        of its ``|value|``: 0 in the middle), ``(0, p)`` for ``"lambda2"`` and ``"q"`` (``p``
+        the 99.5th percentile of the positive values), the 0.5th to 99.5th percentiles for an
+        array (:func:`lic3d.importance.resolve_color`). Not with ``color_by="importance"``,
+        whose range is the transfer function's ``value_range``.
     color_mode : {"multiply", "blend"}, default "multiply"
         How the colormap's colour ``c`` meets the LIC luminance ``l`` (the density luminance
         of the sample's ``z``), as in VTK's surface LIC. ``"multiply"``: ``c l``, the LIC

@@ -14,9 +14,9 @@ streaks are visible in every panel:
 4. coloured by ``-lambda2`` over ``(-1, 1)`` on a blue-white-red diverging map: the funnel's
    wall is strain-dominated (blue, ``lambda2 > 0``), the vortex cores at its top rotate (red).
 
-The tornado's vertical velocity is never negative, and its ``-lambda2`` peaks a hundred times
-above its 99th percentile in thin cores that the opaque wall hides, so this script gives the
-ranges that fit what is visible instead of the automatic ones. It prints each render's time
+The tornado's vertical velocity is never negative, and its ``-lambda2`` peaks thousands of
+times above its 99th percentile in thin cores that the opaque wall hides, so this script gives
+the ranges that fit what is visible instead of the automatic ones. It prints each render's time
 and LIC count: colouring by a texel channel (z) costs nothing; a feature volume costs one more
 texture fetch per lit sample (and computing lambda2 once).
 """

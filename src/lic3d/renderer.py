@@ -224,9 +224,10 @@ class Renderer:
             Called after each band of 64 rows of each pass with the rows done so far and the
             total (rows times passes); the image is then drawn band by band.
         **options
-            ``ray_step``, ``transfer``, ``colormap``, ``background``, ``jitter``,
-            ``early_termination``, ``counters``, ``culling``, ``empty_space``, ``importance``,
-            ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
+            ``ray_step``, ``transfer`` (a TransferFunction or a preset name), ``colormap``,
+            ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
+            ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
+            ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
             ``contrast_tiles``, ``contrast_clip`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,

@@ -302,6 +302,47 @@ def test_line_orientation_render_gpu_matches_reference(renderer, tornado_small):
     assert gpu.stats["lic_steps"] == pytest.approx(ref.stats["lic_steps"], rel=1e-3)
 
 
+@pytest.mark.parametrize("impl", ["gpu", "reference"])
+@pytest.mark.parametrize(
+    ("lighting", "noise_mode"), [("zoeckler", "fixed"), ("mallo", "fixed"), ("none", "adaptive")]
+)
+def test_line_orientation_lights_and_layers_ignore_the_sign_of_the_nodes(
+    renderer, tornado_small, impl, lighting, noise_mode
+):
+    """What reads the field's direction besides the LIC, line lighting's tangent and the flow
+    of the unresolved layers (adaptive noise, a view from afar), takes it from the aligned
+    nodes too: the image of a field with random node signs is that of the signed field (the
+    plain blend of opposite nodes cancels between them: differences up to 0.36 here)."""
+    flipped = random_signs(tornado_small)
+    opts = dict(
+        lic_steps=6, texture_format="rgba32f", orientation="line", lighting=lighting,
+        light=lic3d.Light(direction=(1, 1, 1), specular=0.5), noise_mode=noise_mode,
+        camera=lic3d.Camera.orbit(tornado_small, distance=3.0 if noise_mode == "fixed" else 4.0),
+        transfer=lic3d.TransferFunction(opacity=[0.6, 0.6]),
+    )  # fmt: skip
+    if impl == "gpu":
+        signed, unsigned = (renderer.render(f, **opts) for f in (tornado_small, flipped))
+    else:
+        signed, unsigned = (
+            lic3d.reference.render(f, size=(32, 32), **opts) for f in (tornado_small, flipped)
+        )
+    assert signed.pixels[..., 3].mean() > 0.2
+    np.testing.assert_allclose(unsigned.pixels, signed.pixels, atol=1e-4)
+
+
+def test_line_orientation_lit_adaptive_render_gpu_matches_reference(renderer, tornado_small):
+    flipped = random_signs(tornado_small, seed=8)
+    opts = dict(
+        lic_steps=6, texture_format="rgba32f", orientation="line", lighting="mallo",
+        camera=lic3d.Camera.orbit(tornado_small, distance=4.0),
+        transfer=lic3d.TransferFunction(opacity=[0.6, 0.6]),
+    )  # fmt: skip
+    gpu = renderer.render(flipped, **opts)
+    ref = lic3d.reference.render(flipped, size=renderer.size, **opts)
+    assert gpu.pixels[..., 3].mean() > 0.2
+    assert np.abs(gpu.pixels - ref.pixels).max() < 2e-3
+
+
 def test_new_options_compile_out_of_the_default_variant(tornado_small):
     from lic3d.gpu import programs
     from lic3d.options import resolve_render

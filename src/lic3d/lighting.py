@@ -20,7 +20,8 @@ Both shade with the two-sided Blinn-Phong model
 (normalize(0) is undefined).
 
 Line-based (codimension 2, the streaks as thin lines with the field's unit tangent ``T``; no
-extra fetch: the field is read at the sample anyway):
+extra fetch: the field is read at the sample anyway, except with ``orientation="line"``, where
+``T`` comes from the sample's 8 nodes aligned before the blend, as the LIC reads them):
 
 * ``"zoeckler"`` (illuminated streamlines, Zoeckler et al. 1996, the maximum principle):
   ``D = sqrt(1 - (L.T)^2)``, ``R.V = D sqrt(1 - (V.T)^2) - (L.T)(V.T)``,

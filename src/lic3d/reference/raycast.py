@@ -149,12 +149,18 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
             grad = rho[:, :3]
         elif opts.lighting == "central":
             grad = _central_gradient(scene, p, s_i, blend)
-        light = _Lighting(opts, scene, grad, f[:, :3], view, lum_op[:, 2])
+        # the line's tangent and the layers' flow: with orientation="line" the nodes aligned
+        # before the blend (the plain blend of opposite nodes cancels between them)
+        line = opts.lic.orientation == "line" and (
+            opts.lighting in LINE_LIGHTINGS or coverage is not None
+        )
+        flow = scene.field_line(p, None) if line else f[:, :3]
+        light = _Lighting(opts, scene, grad, flow, view, lum_op[:, 2])
         c = light.shade(base * lum_op[:, :1])
         add = np.concatenate([a[:, None] * c, a[:, None]], axis=1)
         if coverage is not None:  # the layers a coarse level leaves unresolved (UNRESOLVED_LAYERS)
             far = s_i > 1.0
-            flow = f[far, :3]
+            flow = light.flow[far]
             norm = np.linalg.norm(flow, axis=1)
             cos = np.where(norm > 0, (flow * d[idx[far]]).sum(axis=1) / np.maximum(norm, 1e-300), 0)
             fog_c = light.shade(base[far] * coverage.luminance, far)  # lit like the sample

@@ -124,6 +124,13 @@ void main() {
 #ifdef CULL_IMPORTANCE
         if (a_imp <= 0.0) continue;   // transparent samples cost no LIC
 #endif
+#if defined(ORIENT_LINE) && (defined(LIGHTING_LINE) || defined(UNRESOLVED_LAYERS))
+        // the line's tangent and the layers' flow: the nodes aligned before the blend (f.xyz,
+        // the plain blend of nodes of opposite signs, cancels between them)
+        vec3 flow = field_line(p, vec3(0.0));
+#else
+        vec3 flow = f.xyz;
+#endif
 #ifdef LIC_VOLUME
         // rho at the field's nodes, interpolated like the field (interpolation="exact" too)
 #ifdef INTERP_EXACT
@@ -165,7 +172,7 @@ void main() {
 #if defined(LIGHTING_GRADIENT) || defined(LIGHTING_CENTRAL)
 #define SHADE(color) shade_gradient(color, grad, -r.d)
 #elif defined(LIGHTING_LINE)
-#define SHADE(color) shade_line(color, f.xyz, -r.d, lum_op.z)
+#define SHADE(color) shade_line(color, flow, -r.d, lum_op.z)
 #else
 #define SHADE(color) (color)
 #endif
@@ -176,7 +183,7 @@ void main() {
             vec3 fog_c = SHADE(base * u_cover_luminance);  // lit like the sample
             // the layer's rate per voxel times the sample's length (ratio base steps)
             float e = u_opacity_exponent * s.ratio / s.s;
-            add += (1.0 - a) * unresolved(a_imp, f.xyz, r.d, s.s, e) * vec4(fog_c, 1.0);
+            add += (1.0 - a) * unresolved(a_imp, flow, r.d, s.s, e) * vec4(fog_c, 1.0);
         }
 #endif
         acc += (1.0 - acc.a) * add;

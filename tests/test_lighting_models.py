@@ -154,6 +154,24 @@ def test_central_differences_match_the_noise_gradients_for_straight_flow():
     assert np.median(ratio) == pytest.approx(1.0, abs=0.03)
 
 
+@pytest.mark.parametrize("model", ["gradient", "central"])
+def test_gradient_models_do_not_depend_on_the_noise_amplitude(renderer, model):
+    """z = rho / rho_std, and so the unlit image, does not change when the noise is scaled;
+    nor may the lit one: the threshold below which |G| counts as zero (the sample unlit)
+    scales with the noise (for "central" it stayed 1e-6 per voxel: a noise of amplitude 1e-5
+    left samples unlit, 0.09 off)."""
+    noise = lic3d.noise.dense(32, rng=1)
+    faint = lic3d.NoiseTemplate(noise.data * 1e-5)
+    opts = dict(lic_steps=6, noise_mode="fixed", lighting=model)
+    plain = renderer.render(FIELD, noise=noise, **opts)
+    scaled = renderer.render(FIELD, noise=faint, **opts)
+    assert plain.pixels[..., 3].mean() > 0.1
+    np.testing.assert_allclose(scaled.pixels, plain.pixels, atol=1e-5)
+    ref = lic3d.reference.render(FIELD, size=(24, 24), noise=faint, **opts)
+    ref_plain = lic3d.reference.render(FIELD, size=(24, 24), noise=noise, **opts)
+    np.testing.assert_allclose(ref.pixels, ref_plain.pixels, atol=1e-6)
+
+
 def test_what_each_model_costs_by_counters(renderer):
     """central: seven LIC integrals per sample (six differences); gradient and the line
     models: one, like an unlit render."""

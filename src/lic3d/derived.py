@@ -419,7 +419,10 @@ class LocalLic:
     gradient_decode : float
         Gradient texel -> gradient per local length (``s_g / noise_scale``).
     gradient_eps : float
-        ``|LIC(grad N)|`` (per local length) at or below this is zero: the sample stays unlit.
+        ``|G|`` (per local length; ``LIC(grad N)`` or central differences of rho) at or below
+        this is zero: the sample stays unlit. ``GRADIENT_EPS`` times the noise's largest
+        ``|grad N|`` per voxel, or without gradients (``lighting="central"``) its largest
+        ``|N|`` per voxel, so that it scales with the noise.
     levels : NoiseLevels or None
         The octave levels of ``noise_mode="adaptive"`` (None for ``"fixed"``).
     """
@@ -443,6 +446,10 @@ class LocalLic:
         tile = lic.noise_scale * np.array(lic.noise.size, dtype=np.float64)  # world, (x, y, z)
         s_n, s_g = lic.noise.scales(gradient=lic.gradient)
         decode = s_g * unit / lic.noise_scale
+        # |G| per local length counts as zero below GRADIENT_EPS of the noise's own scale: its
+        # largest |grad N| per voxel (LIC of the noise gradients), or its largest |N| per voxel
+        # (central differences of rho, s_g = 1 without a gradient texture)
+        eps_scale = decode if lic.gradient else s_n * unit / lic.noise_scale
         return cls(
             unit=unit,
             origin=field.origin,
@@ -454,7 +461,7 @@ class LocalLic:
             noise_phase=np.mod(field.origin / tile, 1.0),
             noise_scales=(s_n, s_g),
             gradient_decode=decode,
-            gradient_eps=GRADIENT_EPS * decode,
+            gradient_eps=GRADIENT_EPS * eps_scale,
             levels=NoiseLevels.of(field, lic) if lic.noise_mode == "adaptive" else None,
         )
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lic3d
-from lic3d import Camera, TransferFunction
+from lic3d import Camera, TransferFunction, transfer
 from lic3d.transfer import LUT_SIZE, Z_RANGE
 
 
@@ -31,6 +31,34 @@ def test_halo_band_darkens_and_covers_the_edge():
     far = np.abs(z - edge) >= 0.4
     np.testing.assert_array_equal(halo[far], plain[far])
     assert np.all(halo[:, 1] >= plain[:, 1]) and np.all(halo[:, 0] <= plain[:, 0])
+
+
+def test_halo_bands_at_every_edge_of_the_density_opacity():
+    """A density opacity that is opaque at both ends (dark and bright streaks) and clear in
+    between, z in (-1, 1), has two edges: where it falls to 0 (its last positive entry below
+    -1) and where it rises again (its first positive entry above 1). Each gets the band; the
+    first table entry, positive but no edge, gets none. A table positive everywhere has no
+    edge: the halo leaves it as it is."""
+    both = transfer.z_table([(-1.2, 1.0), (-1.0, 0.0), (1.0, 0.0), (1.2, 1.0)])
+    plain = TransferFunction(density_opacity=both).tables()["density"]
+    halo = TransferFunction(density_opacity=both, halo=0.6, halo_width=0.4).tables()["density"]
+    z = _z()
+    positive = plain[:, 1] > 0
+    falling = z[np.flatnonzero(positive[:-1] & ~positive[1:])[0]]
+    rising = z[np.argmax(positive & (z > 0))]
+    assert -1.2 < falling < -1.0 < 1.0 < rising < 1.2
+    for edge in (falling, rising):
+        band = np.abs(z - edge) <= 0.2 - 1e-9
+        np.testing.assert_allclose(halo[band, 0], plain[band, 0] * 0.4, rtol=1e-6)
+        assert np.all(halo[band, 1] >= 0.6 - 1e-6)
+    far = (np.abs(z - falling) >= 0.4) & (np.abs(z - rising) >= 0.4)
+    np.testing.assert_array_equal(halo[far], plain[far])
+    assert far[0] and far[-1]
+    fog = TransferFunction(density_opacity=[0.2, 1.0])
+    np.testing.assert_array_equal(
+        TransferFunction(density_opacity=[0.2, 1.0], halo=0.8).tables()["density"],
+        fog.tables()["density"],
+    )
 
 
 def _bundles(n: int = 40, near: bool = True, far: bool = True) -> lic3d.VectorField:

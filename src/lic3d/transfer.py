@@ -203,7 +203,9 @@ class TransferFunction(Identified):
         Brightness factor as a function of z.
     halo : float in [0, 1], default 0 (off; 0.5 gives clear outlines)
         Halos by limb darkening (paper sec. 5.3, fig. 7): a band of z around each streak's
-        edge (the first z where the density opacity is positive) is darkened and made opaque,
+        edge (each z where the density opacity passes between 0 and positive: where it rises,
+        and where it falls to 0 again in a table opaque at both ends) is darkened and made
+        opaque,
         ``luminance * (1 - halo b(z))`` and ``max(opacity, halo b(z) max opacity)``, with
         ``b`` 1 within ``halo_width / 2`` of the edge, falling smoothly to 0 at ``halo_width``.
         Each streak gets a dark outline, so that streaks in front of others separate from
@@ -268,12 +270,16 @@ class TransferFunction(Identified):
             object.__setattr__(self, "value_range", (lo, hi))
 
     def _rim(self, u: np.ndarray, opacity: np.ndarray) -> np.ndarray:
-        """The halo band around the streak's edge (the first z where the density opacity is
-        positive): 1 from ``halo_width / 2`` below the edge to ``halo_width / 2`` above it,
-        falling smoothly to 0 at a whole ``halo_width`` from it on either side."""
+        """The halo band around the streaks' edges, the z where the density opacity passes
+        between 0 and positive (its first positive entry where it rises, its last where it
+        falls; none where it never is 0): 1 within ``halo_width / 2`` of an edge, falling
+        smoothly to 0 at a whole ``halo_width`` from it on either side."""
         z = (u - 0.5) * 2.0 * Z_RANGE
-        edge = z[np.argmax(opacity > 0.0)]
-        x = np.clip((self.halo_width - np.abs(z - edge)) / (0.5 * self.halo_width), 0.0, 1.0)
+        inside = opacity > 0.0
+        k = np.flatnonzero(inside[1:] != inside[:-1])
+        edges = z[k + inside[k + 1]]
+        near = np.min(np.abs(z[:, None] - edges[None, :]), axis=1, initial=np.inf)
+        x = np.clip((self.halo_width - near) / (0.5 * self.halo_width), 0.0, 1.0)
         return x * x * (3.0 - 2.0 * x)
 
     def tables(self) -> dict[str, np.ndarray]:

@@ -176,6 +176,14 @@ CASES = {
         lambda: kernels.asymmetric(backward=np.inf),
         r"backward must be finite; got inf",
     ),
+    "asymmetric class forward": (
+        lambda: kernels.Asymmetric(float("nan"), 0.1),
+        r"forward must be finite; got nan",
+    ),
+    "asymmetric class backward": (
+        lambda: kernels.Asymmetric(0.3, "0.1"),
+        r"backward must be a real number; got '0.1'",
+    ),
     # camera
     "camera same point": (
         lambda: Camera((1, 2, 3), (1, 2, 3)),

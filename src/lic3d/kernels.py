@@ -82,6 +82,10 @@ class Asymmetric:
     forward: float
     backward: float
 
+    def __post_init__(self) -> None:  # made directly too, not only by asymmetric()
+        for name in ("forward", "backward"):
+            object.__setattr__(self, name, _validate.real(name, getattr(self, name), low=0.0))
+
     def table(self, lic_steps: int) -> np.ndarray:
         """``k(t_j)`` at ``t_j = j / n``, j = -n..n (not normalised)."""
         n = lic_steps
@@ -114,10 +118,7 @@ def asymmetric(
     Asymmetric
         Pass it as ``kernel=``.
     """
-    return Asymmetric(
-        _validate.real("forward", forward, low=0.0),
-        _validate.real("backward", backward, low=0.0),
-    )
+    return Asymmetric(forward, backward)
 
 
 @dataclass(frozen=True, eq=False)

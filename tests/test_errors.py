@@ -526,6 +526,12 @@ CASES = {
         lambda: lic3d.metrics.edge_profile(np.zeros((4, 4, 4)), np.zeros((3, 4), bool)),
         r"front must have the image's shape \(4, 4\); got \(3, 4\)",
     ),
+    "edge profile behind mask": (
+        lambda: lic3d.metrics.edge_profile(
+            np.zeros((4, 4, 4)), np.zeros((4, 4), bool), np.zeros((4, 1), bool)
+        ),
+        r"behind must be None or have the image's shape \(4, 4\); got \(4, 1\)",
+    ),
     "illumination table": (
         lambda: TransferFunction(illumination=[0.0, 2.0]),
         r"illumination values must be in \[0, 1\]; got values from 0 to 2",

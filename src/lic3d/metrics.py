@@ -104,6 +104,10 @@ def edge_profile(image, front, behind=None, *, reach: int = 4) -> np.ndarray:
     if front.shape != px.shape[:2]:
         raise ValueError(f"front must have the image's shape {px.shape[:2]}; got {front.shape}")
     keep = np.ones_like(front) if behind is None else np.asarray(behind, dtype=bool)
+    if keep.shape != front.shape:  # a (H, 1) or (W,) mask would broadcast silently
+        raise ValueError(
+            f"behind must be None or have the image's shape {px.shape[:2]}; got {keep.shape}"
+        )
     dist = ndimage.distance_transform_edt(front) - ndimage.distance_transform_edt(~front)
     lum = px[..., :3] @ LUMA
     out = np.full(2 * reach + 1, np.nan)

@@ -169,6 +169,22 @@ def test_kernel_weights_are_read_only():
         lic.weights[0] = 1.0
 
 
+@pytest.mark.parametrize("how", ["new", "copy", "deepcopy", "pickle"])
+def test_kernel_arrays_stay_read_only_in_copies(how):
+    """A kernel array is cached by its digest (the uniform block, the coverage tables): its
+    values may not change behind it in a copy either (unpickled arrays come back writable)."""
+    kernel = lic3d.kernels.as_kernel([1.0, 3.0, -1.0])
+    clone = {
+        "new": lambda x: x,
+        "copy": copy.copy,
+        "deepcopy": copy.deepcopy,
+        "pickle": lambda x: pickle.loads(pickle.dumps(x)),
+    }[how](kernel)
+    assert clone == kernel and hash(clone) == hash(kernel)
+    _refuses_writes(clone.values)
+    np.testing.assert_array_equal(clone.values, [1.0, 3.0, -1.0])
+
+
 def _refuses_writes(array) -> None:
     with pytest.raises(ValueError, match="read-only"):
         array[...] = 0

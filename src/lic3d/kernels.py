@@ -142,6 +142,12 @@ class Weights:
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "digest", hashlib.sha1(values.tobytes()).hexdigest())
 
+    def __setstate__(self, state: dict) -> None:
+        # arrays come back writable from pickle and deepcopy: freeze them again (the digest is
+        # a cache key for the values)
+        values = frozen_array(state["values"], np.float64)
+        self.__dict__.update(values=values, digest=hashlib.sha1(values.tobytes()).hexdigest())
+
     def __eq__(self, other) -> bool:
         return isinstance(other, Weights) and other.digest == self.digest
 

@@ -442,6 +442,21 @@ def test_the_unresolved_layers_follow_the_density_tables_only(renderer):
     assert "coverage" in renderer.render(FIELD, transfer=other, **opts).stats["uploads"]
 
 
+def test_the_unresolved_layers_ignore_the_illumination_table(renderer):
+    """The density texture's third column, line lighting's specular weight, plays no part in
+    the rate table (its luminance and opacity do): a transfer function that differs in it
+    alone reuses the table and its texture."""
+    camera = Camera.orbit(FIELD, distance=6.0)
+    opts = dict(noise_mode="adaptive", lic_steps=4, camera=camera, lighting="zoeckler")
+    density = dict(density_opacity=np.sort(np.random.default_rng(6).random(8)))
+    first = renderer.render(FIELD, transfer=lic3d.TransferFunction(**density), **opts)
+    assert "coverage" in first.stats["uploads"]
+    shiny = lic3d.TransferFunction(illumination=[1.0, 1.0], **density)
+    again = renderer.render(FIELD, transfer=shiny, **opts)
+    assert "coverage" not in again.stats["uploads"] and "transfer" in again.stats["uploads"]
+    assert np.abs(again.pixels - first.pixels).max() > 0.01  # the highlights did change
+
+
 def test_the_rate_table_counts_among_the_preparation_steps(renderer):
     """The first adaptive render of a LIC setting measures the rate table (0.1 to 1 s on the
     CPU, the largest step before its first draw): ``prepare_ms["coverage"]`` reports it, with

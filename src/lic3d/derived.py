@@ -308,9 +308,11 @@ class Coverage:
     def key_of(lic: LicOptions, transfer) -> tuple:
         """The :attr:`key` of ``Coverage.of(lic, transfer)``, without making the table: the
         LIC setting and the transfer function's density tables (a transfer function that
-        differs only in its colours or importance opacity shares the table)."""
+        differs only in its colours, importance opacity or illumination table shares it: the
+        density texture's luminance and opacity columns, not the third, line lighting's
+        specular weight)."""
         base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
-        return base + (transfer.tables()["density"].tobytes(),)
+        return base + (np.ascontiguousarray(transfer.tables()["density"][:, :2]).tobytes(),)
 
     @classmethod
     def of(cls, lic: LicOptions, transfer) -> Coverage:

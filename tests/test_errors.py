@@ -176,6 +176,14 @@ CASES = {
         lambda: kernels.asymmetric(backward=np.inf),
         r"backward must be finite; got inf",
     ),
+    "asymmetric class forward": (
+        lambda: kernels.Asymmetric(float("nan"), 0.1),
+        r"forward must be finite; got nan",
+    ),
+    "asymmetric class backward": (
+        lambda: kernels.Asymmetric(0.3, "0.1"),
+        r"backward must be a real number; got '0.1'",
+    ),
     # camera
     "camera same point": (
         lambda: Camera((1, 2, 3), (1, 2, 3)),
@@ -518,6 +526,12 @@ CASES = {
     "edge profile mask": (
         lambda: lic3d.metrics.edge_profile(np.zeros((4, 4, 4)), np.zeros((3, 4), bool)),
         r"front must have the image's shape \(4, 4\); got \(3, 4\)",
+    ),
+    "edge profile behind mask": (
+        lambda: lic3d.metrics.edge_profile(
+            np.zeros((4, 4, 4)), np.zeros((4, 4), bool), np.zeros((4, 1), bool)
+        ),
+        r"behind must be None or have the image's shape \(4, 4\); got \(4, 1\)",
     ),
     "illumination table": (
         lambda: TransferFunction(illumination=[0.0, 2.0]),

@@ -287,7 +287,8 @@ CASES = {
     ),
     "value_range shape": (
         lambda: TransferFunction(value_range=3),
-        r"value_range must be \(lo, hi\) importance values or None; got 3",
+        r"value_range must be \(lo, hi\), two numbers in the units of the importance, or None; "
+        r"got 3",
     ),
     "value_range order": (
         lambda: TransferFunction(value_range=(2, 1)),

@@ -129,3 +129,20 @@ def rng(value: Any) -> np.random.Generator:
             raise ValueError(f"rng must be a non-negative integer seed; got {value}")
         return np.random.default_rng(value)
     raise ValueError(f"rng must be an int seed, a numpy Generator or None; got {_show(value)}")
+
+
+def value_range(name: str, value, of: str) -> tuple[float, float]:
+    """Validate a value range ``(lo, hi)`` of the scalar the argument ``of`` names: two finite
+    numbers, ``lo < hi``, ``hi - lo`` finite."""
+    try:
+        if isinstance(value, (str, bytes)):
+            raise TypeError(name)
+        lo, hi = (float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be (lo, hi), two numbers in the units of {of}, or None; got "
+            f"{_show(value)}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and math.isfinite(hi - lo)):
+        raise ValueError(f"{name} must satisfy lo < hi (finite, hi - lo too); got ({lo:g}, {hi:g})")
+    return lo, hi

@@ -328,23 +328,6 @@ class ColorScalar:
 BY_IMPORTANCE = ColorScalar("importance", "importance")
 
 
-def check_range(name: str, value, of: str) -> tuple[float, float]:
-    """Validate a value range ``(lo, hi)`` of the scalar the argument ``of`` names: two finite
-    numbers, ``lo < hi``, ``hi - lo`` finite."""
-    try:
-        if isinstance(value, (str, bytes)):
-            raise TypeError(name)
-        lo, hi = (float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be (lo, hi), two numbers in the units of {of}, or None; got "
-            f"{_validate._show(value)}"
-        ) from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and math.isfinite(hi - lo)):
-        raise ValueError(f"{name} must satisfy lo < hi (finite, hi - lo too); got ({lo:g}, {hi:g})")
-    return lo, hi
-
-
 def _by_importance(color_by) -> bool:
     return color_by is None or (isinstance(color_by, str) and color_by == "importance")
 
@@ -358,8 +341,8 @@ def check_color_range(
     color_by, color_range, *, names: tuple[str, str] = ("color_by", "color_range")
 ) -> tuple[float, float] | None:
     """The checks of ``color_range=`` that need no field: None, or ``(lo, hi)`` as
-    :func:`check_range` wants it, and only with a ``color_by`` other than the importance
-    (whose range is the transfer function's ``value_range``). ``names`` as in
+    ``_validate.value_range`` wants it, and only with a ``color_by`` other than the
+    importance (whose range is the transfer function's ``value_range``). ``names`` as in
     :func:`resolve_color`."""
     by_name, range_name = names
     if color_range is None:
@@ -370,7 +353,7 @@ def check_color_range(
             f"{_setting(by_name, 'importance')}, whose colours follow the transfer function's "
             f"value_range: pass another {by_name} or no {range_name}"
         )
-    return check_range(range_name, color_range, by_name)
+    return _validate.value_range(range_name, color_range, by_name)
 
 
 def resolve_color(

@@ -265,17 +265,7 @@ class TransferFunction(Identified):
         object.__setattr__(self, "halo", _validate.real("halo", self.halo, low=0.0, high=1.0))
         object.__setattr__(self, "halo_width", _validate.positive("halo_width", self.halo_width))
         if self.value_range is not None:
-            try:
-                lo, hi = (float(x) for x in self.value_range)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"value_range must be (lo, hi) importance values or None; got "
-                    f"{self.value_range!r}"
-                ) from None
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)):
-                raise ValueError(
-                    f"value_range must satisfy lo < hi (finite, hi - lo too); got ({lo:g}, {hi:g})"
-                )
+            lo, hi = _validate.value_range("value_range", self.value_range, "the importance")
             object.__setattr__(self, "value_range", (lo, hi))
 
     def _rim(self, u: np.ndarray, opacity: np.ndarray) -> np.ndarray:

@@ -522,6 +522,34 @@ CASES = {
         r"lighting='central' needs the inline LIC of the noise \(its gradient\); a lic_volume "
         r"holds rho only: use lighting='none' or a line model \('zoeckler', 'banks', 'mallo'\)",
     ),
+    "clip planes type": (
+        lambda: resolve_render(FIELD, clip_planes=5),
+        r"clip_planes must be a list of \(point, normal\) pairs; got 5",
+    ),
+    "clip planes count": (
+        lambda: resolve_render(FIELD, clip_planes=[((0, 0, 0), (1, 0, 0))] * 7),
+        r"clip_planes takes at most 6 planes; got 7",
+    ),
+    "clip plane pair": (
+        lambda: resolve_render(FIELD, clip_planes=[(1, 2, 3)]),
+        r"clip_planes\[0\] must be a \(point, normal\) pair of 3-vectors; got \(1, 2, 3\)",
+    ),
+    "clip plane normal": (
+        lambda: resolve_render(FIELD, clip_planes=[((0, 0, 0), (0, 0, 0))]),
+        r"clip_planes\[0\] normal must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "clip plane point": (
+        lambda: resolve_render(FIELD, clip_planes=[((0, 0, "a"), (1, 0, 0))]),
+        r"clip_planes\[0\] point must be 3 real numbers",
+    ),
+    "clip box type": (
+        lambda: resolve_render(FIELD, clip_box=3),
+        r"clip_box must be \(lo, hi\), two 3-vectors in world units, or None; got 3",
+    ),
+    "clip box order": (
+        lambda: resolve_render(FIELD, clip_box=((0, 0, 0), (1, 0, 1))),
+        r"clip_box must have lo < hi on every axis; got lo \[0.0, 0.0, 0.0\], hi",
+    ),
     "halo": (lambda: TransferFunction(halo=2), r"halo must be <= 1; got 2"),
     "halo width": (lambda: TransferFunction(halo_width=0), r"halo_width must be > 0; got 0"),
     "edge profile mask": (

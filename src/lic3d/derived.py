@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 import numpy as np
 
@@ -617,6 +618,26 @@ class RayShape:
         return RayShape(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
 
 
+def _local_planes(clipping, origin: np.ndarray, unit: float) -> np.ndarray:
+    """Clipping planes in box-local units, (k, 4): the unit normal and ``n . p_local``."""
+    planes = clipping.planes
+    if len(planes) == 0:
+        return np.zeros((0, 4))
+    normals = planes[:, 1]
+    points = (planes[:, 0] - origin) / unit
+    return np.column_stack([normals, np.sum(normals * points, axis=1)])
+
+
+def _local_box(clipping, origin: np.ndarray, unit: float, extent: np.ndarray):
+    """The domain box less what the clip box removes, local (lo, hi) (possibly empty: lo >
+    hi on some axis), or None without a clip box."""
+    if clipping.box is None:
+        return None
+    lo = np.maximum((clipping.box[0] - origin) / unit, 0.0)
+    hi = np.minimum((clipping.box[1] - origin) / unit, extent)
+    return np.stack([lo, hi])
+
+
 @dataclass(frozen=True, eq=False)
 class LocalView:
     """The camera and the rays of a render, in box-local units (shaders/ray.glsl ``make_ray``).
@@ -640,6 +661,10 @@ class LocalView:
     extent: np.ndarray
     schedule: RaySchedule
     level_scale: float = 1.0
+    #: the clipping planes, (k, 4) local ``(n, c)``: kept where ``n . x <= c``
+    clip_planes: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 4)))
+    #: the box rays are clipped to, local (lo, hi): the domain, or its part in the clip box
+    box: np.ndarray | None = None
 
     @classmethod
     def of(cls, field: VectorField, opts: RenderOptions, size: tuple[int, int]) -> LocalView:
@@ -662,6 +687,8 @@ class LocalView:
             extent=field.extent / unit,
             schedule=RaySchedule.of(field, opts, level_scale),
             level_scale=level_scale,
+            clip_planes=_local_planes(opts.clipping, origin, unit),
+            box=_local_box(opts.clipping, origin, unit, field.extent / unit),
         )
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:
@@ -680,11 +707,21 @@ class LocalView:
         return q.reshape(-1, 3), d.reshape(-1, 3), t_eye.reshape(-1)
 
     def interval(self, q: np.ndarray, d: np.ndarray, t_eye: np.ndarray):
-        """Where rays ``q + t d`` are inside the box and past the eye: ``(t0, t1)``, empty
-        where ``t0 > t1`` (the slab test of ``make_ray``)."""
+        """Where rays ``q + t d`` are inside the box (less what the clipping removes) and past
+        the eye: ``(t0, t1)``, empty where ``t0 > t1`` (the slab test and ``clip`` of
+        ``make_ray``)."""
+        lo, hi = (np.zeros(3), self.extent) if self.box is None else self.box
         safe = np.where(np.abs(d) < TINY_DIRECTION, TINY_DIRECTION, d)
-        ta = (0.0 - q) / safe
-        tb = (self.extent - q) / safe
+        ta = (lo - q) / safe
+        tb = (hi - q) / safe
         t0 = np.maximum(np.minimum(ta, tb).max(axis=-1), t_eye)
         t1 = np.maximum(ta, tb).min(axis=-1)
+        for plane in self.clip_planes:  # kept: n . (q + t d) <= c
+            dn = d @ plane[:3]
+            c = plane[3] - q @ plane[:3]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = c / dn
+            t1 = np.where(dn > 0.0, np.minimum(t1, t), t1)
+            t0 = np.where(dn < 0.0, np.maximum(t0, t), t0)
+            t1 = np.where((dn == 0.0) & (c < 0.0), -np.inf, t1)
         return t0, t1

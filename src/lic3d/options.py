@@ -21,6 +21,7 @@ from . import _validate, kernels
 from . import noise as noise_module
 from ._identity import frozen_array
 from .camera import Camera
+from .clipping import NO_CLIPPING, Clipping, resolve_clipping
 from .contrast import Contrast, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
 from .importance import (
@@ -477,6 +478,7 @@ class RenderOptions:
     color: ColorScalar = BY_IMPORTANCE
     color_mode: str = "multiply"
     color_weight: float = DEFAULT_COLOR_WEIGHT
+    clipping: Clipping = NO_CLIPPING
 
     @property
     def cull_ert(self) -> bool:
@@ -588,6 +590,8 @@ def resolve_render(
     contrast_limits=None,
     contrast_tiles=None,
     contrast_clip=None,
+    clip_planes=None,
+    clip_box=None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -684,6 +688,11 @@ def resolve_render(
     contrast_clip : float, optional
         Clip limit of ``contrast="clahe"``: the steepest slope of a tile's luminance mapping,
         >= 1 (``math.inf``: no limit); default 3.
+    clip_planes : list of (point, normal), optional
+        Up to 6 planes, world units; each removes the half-space its normal points into
+        (:mod:`lic3d.clipping`). Rays start on the cut; the LIC is not cut.
+    clip_box : (lo, hi), optional
+        Keep only what lies inside this axis-aligned box, world units.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -721,6 +730,7 @@ def resolve_render(
         contrast, limits=contrast_limits, tiles=contrast_tiles, clip=contrast_clip
     )
     color_mode, weight = resolve_color_mode(color_mode, color_weight)
+    clipping = resolve_clipping(clip_planes, clip_box)
     check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
     if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
         raise ValueError(
@@ -768,6 +778,7 @@ def resolve_render(
         resolve_color(field, color_by, color_range),
         color_mode,
         weight,
+        clipping,
     )
 
 

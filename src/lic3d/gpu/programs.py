@@ -245,6 +245,8 @@ class RayVariant(Variant):
     counters: bool
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
+    clip_planes: int  # how many clipping planes (0: none compiled in)
+    clip_box: bool
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -257,6 +259,8 @@ class RayVariant(Variant):
             counters=opts.counters,
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
+            clip_planes=len(opts.clipping.planes),
+            clip_box=opts.clipping.box is not None,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -272,6 +276,8 @@ class RayVariant(Variant):
             "IMPORTANCE_VOLUME": self.importance_volume,
             "ADAPTIVE_STEPS": self.adaptive_steps,
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
+            "CLIP_PLANES": self.clip_planes,
+            "CLIP_BOX": self.clip_box,
             "COUNTERS": self.counters,
         }
 

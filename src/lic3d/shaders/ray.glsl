@@ -112,6 +112,43 @@ float ray_distance(Ray r, float x) {
 }
 #endif
 
+#ifdef CLIP_BOX
+uniform vec3 u_clip_lo;        // the domain box less what clip_box removes (local)
+uniform vec3 u_clip_hi;
+#endif
+#if CLIP_PLANES > 0
+// clip_planes (lic3d/clipping.py): plane k keeps n . x <= c, u_clip_planes[k] = (n, c), local.
+// Written out, not looped: loops would count against a driver's loop budget per invocation.
+uniform vec4 u_clip_planes[CLIP_PLANES];
+
+void clip_by(vec4 plane, vec3 q, vec3 d, inout float t0, inout float t1) {
+    float dn = dot(plane.xyz, d);
+    float c = plane.w - dot(plane.xyz, q);
+    if (dn > 0.0) t1 = min(t1, c / dn);
+    else if (dn < 0.0) t0 = max(t0, c / dn);
+    else if (c < 0.0) t1 = -1.0e30;  // parallel, outside: nothing kept
+}
+
+void clip(vec3 q, vec3 d, inout float t0, inout float t1) {
+    clip_by(u_clip_planes[0], q, d, t0, t1);
+#if CLIP_PLANES > 1
+    clip_by(u_clip_planes[1], q, d, t0, t1);
+#endif
+#if CLIP_PLANES > 2
+    clip_by(u_clip_planes[2], q, d, t0, t1);
+#endif
+#if CLIP_PLANES > 3
+    clip_by(u_clip_planes[3], q, d, t0, t1);
+#endif
+#if CLIP_PLANES > 4
+    clip_by(u_clip_planes[4], q, d, t0, t1);
+#endif
+#if CLIP_PLANES > 5
+    clip_by(u_clip_planes[5], q, d, t0, t1);
+#endif
+}
+#endif
+
 Ray make_ray() {
     Ray r;
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
@@ -127,12 +164,20 @@ Ray make_ray() {
     r.d = u_forward;
 #endif
     r.inv_d = 1.0 / mix(r.d, vec3(TINY_DIRECTION), lessThan(abs(r.d), vec3(TINY_DIRECTION)));
+#ifdef CLIP_BOX
+    vec3 ta = (u_clip_lo - r.q) * r.inv_d;  // the domain box less what the clip box removes
+    vec3 tb = (u_clip_hi - r.q) * r.inv_d;
+#else
     vec3 ta = (vec3(0.0) - r.q) * r.inv_d;
     vec3 tb = (u_extent - r.q) * r.inv_d;
+#endif
     vec3 tmin = min(ta, tb);
     vec3 tmax = max(ta, tb);
     r.t0 = max(max(max(tmin.x, tmin.y), tmin.z), t_eye);
     float t1 = min(min(tmax.x, tmax.y), tmax.z);
+#if CLIP_PLANES > 0
+    clip(r.q, r.d, r.t0, t1);
+#endif
 #ifdef JITTER
     r.u = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) % textureSize(u_jitter, 0), 0).r;
 #else

@@ -107,3 +107,25 @@ def test_clipping_defaults_compile_nothing():
     clipped = lic3d.options.resolve_render(FIELD, **CASES["both"])
     defines = RaycastVariant.of(clipped, lic_volume=False).defines()
     assert defines["CLIP_PLANES"] == 2 and defines["CLIP_BOX"] is True
+
+
+def test_cli_clip_flags(tmp_path, capsys):
+    """--clip-plane (repeatable) and --clip-box reach the renderer: the library's image."""
+    from PIL import Image
+
+    from lic3d import cli
+
+    out = tmp_path / "cut.png"
+    common = ["render", "tornado", "--shape", "12", "--size", "24", "--lic-steps", "4"]
+    flags = ["--clip-plane", "0.5,0.5,0.5,1,0,0", "--clip-plane", "0.5,0.5,0.2,0,0,-1"]
+    flags += ["--clip-box", "0,0,0,1,1,0.8"]
+    assert cli.main([*common, *flags, "--out", str(out), "-q"]) == 0
+    frame = lic3d.render(
+        lic3d.datasets.tornado((12, 12, 12)), size=24, lic_steps=4, background="black",
+        clip_planes=[((0.5, 0.5, 0.5), (1, 0, 0)), ((0.5, 0.5, 0.2), (0, 0, -1))],
+        clip_box=((0, 0, 0), (1, 1, 0.8)),
+    )  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(Image.open(out).convert("RGB")), frame.rgba[..., :3])
+    bad = [*common, "--clip-plane", "0,0,0,0,0,0", "--out", str(out), "-q"]
+    assert cli.main(bad) == 2
+    assert "--clip-plane[0] normal must be a non-zero vector" in capsys.readouterr().err

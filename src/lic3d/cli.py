@@ -26,6 +26,7 @@ import numpy as np
 
 from . import _validate, datasets, io, kernels, transfer
 from .camera import Camera
+from .clipping import resolve_clipping
 from .contrast import CONTRASTS, resolve_contrast
 from .field import TEXTURE_FORMATS, VectorField
 from .frame import ALPHA_FORMATS, SAVE_FORMATS, image_format, save_suffixes
@@ -87,6 +88,16 @@ def _floats2(text: str) -> tuple[float, float]:
     if len(values) != 2:
         raise argparse.ArgumentTypeError(f"expected 2 comma-separated numbers LO,HI; got {text!r}")
     return values[0], values[1]
+
+
+def _floats6(text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected 6 comma-separated finite numbers; got {text!r}")
+    return values[:3], values[3:]
 
 
 def _tiles(text: str) -> int | tuple[int, int]:
@@ -321,6 +332,22 @@ def _parser() -> _Parser:
         "none (3)",
     )
     r.add_argument(
+        "--clip-plane",
+        type=_floats6,
+        action="append",
+        default=None,
+        metavar="PX,PY,PZ,NX,NY,NZ",
+        help="remove the half-space the normal N points into from the plane through P (world "
+        "units; repeat for up to 6 planes)",
+    )
+    r.add_argument(
+        "--clip-box",
+        type=_floats6,
+        default=None,
+        metavar="LX,LY,LZ,HX,HY,HZ",
+        help="keep only the inside of the box from L to H (world units)",
+    )
+    r.add_argument(
         "--background",
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
@@ -387,6 +414,7 @@ def _check_options(args) -> None:
             raise ValueError(_as_options(str(exc))) from None
     _color(args)
     _contrast(args)
+    _clipping(args)
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -410,6 +438,17 @@ def _color(args) -> dict:
         "color_mode": args.color_mode,
         "color_weight": args.color_weight,
     }
+    return {k: v for k, v in options.items() if v is not None}
+
+
+def _clipping(args) -> dict:
+    """The clipping keywords of the options (validated, with the options' names)."""
+    try:
+        resolve_clipping(args.clip_plane, args.clip_box)
+    except ValueError as exc:
+        text = str(exc).replace("clip_planes", "--clip-plane").replace("clip_box", "--clip-box")
+        raise ValueError(text) from None
+    options = {"clip_planes": args.clip_plane, "clip_box": args.clip_box}
     return {k: v for k, v in options.items() if v is not None}
 
 
@@ -596,6 +635,7 @@ def _render(args) -> int:
                 progress=progress if show else None,
                 **_color(args),
                 **_contrast(args),
+                **_clipping(args),
                 **options,
             )
     except ValueError as exc:  # a limit of the GL driver, say (--size)

@@ -228,7 +228,8 @@ class Renderer:
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
-            ``contrast_tiles``, ``contrast_clip`` (:func:`lic3d.options.resolve_render`) and the
+            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``
+            (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
             ``noise_mode``, ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).

@@ -129,3 +129,16 @@ def test_cli_clip_flags(tmp_path, capsys):
     bad = [*common, "--clip-plane", "0,0,0,0,0,0", "--out", str(out), "-q"]
     assert cli.main(bad) == 2
     assert "--clip-plane[0] normal must be a non-zero vector" in capsys.readouterr().err
+
+
+def test_a_clip_box_that_misses_the_field_keeps_nothing(renderer):
+    """A clip box beside the domain (its part in the domain is empty, lo > hi on x) renders
+    nothing, on the GPU and in the reference; one that holds the domain changes nothing."""
+    opts = dict(camera=CAMERA, lic_steps=4, counters=True)
+    beside = dict(clip_box=((1.5, 0.0, 0.0), (2.5, 1.0, 1.0)))
+    frame = renderer.render(FIELD, **beside, **opts)
+    assert frame.rgba[..., 3].max() == 0 and frame.stats["ray_samples"] == 0
+    ref = lic3d.reference.render(FIELD, size=(12, 12), **beside, **opts)
+    assert ref.pixels[..., 3].max() == 0 and ref.stats["ray_samples"] == 0
+    around = renderer.render(FIELD, clip_box=((-1, -1, -1), (2, 2, 2)), **opts)
+    assert np.abs(around.pixels - renderer.render(FIELD, **opts).pixels).max() < 1e-6

@@ -629,8 +629,8 @@ def _local_planes(clipping, origin: np.ndarray, unit: float) -> np.ndarray:
 
 
 def _local_box(clipping, origin: np.ndarray, unit: float, extent: np.ndarray):
-    """The domain box less what the clip box removes, local (lo, hi) (possibly empty: lo >
-    hi on some axis), or None without a clip box."""
+    """The domain box less what the clip box removes, local (lo, hi) (empty where lo >= hi on
+    some axis: ``interval`` then keeps nothing), or None without a clip box."""
     if clipping.box is None:
         return None
     lo = np.maximum((clipping.box[0] - origin) / unit, 0.0)
@@ -716,6 +716,8 @@ class LocalView:
         tb = (hi - q) / safe
         t0 = np.maximum(np.minimum(ta, tb).max(axis=-1), t_eye)
         t1 = np.maximum(ta, tb).min(axis=-1)
+        if np.any(lo >= hi):  # a clip box that misses the domain keeps nothing
+            t1 = np.full_like(t1, -np.inf)
         for plane in self.clip_planes:  # kept: n . (q + t d) <= c
             dn = d @ plane[:3]
             c = plane[3] - q @ plane[:3]

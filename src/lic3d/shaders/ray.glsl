@@ -175,6 +175,9 @@ Ray make_ray() {
     vec3 tmax = max(ta, tb);
     r.t0 = max(max(max(tmin.x, tmin.y), tmin.z), t_eye);
     float t1 = min(min(tmax.x, tmax.y), tmax.z);
+#ifdef CLIP_BOX
+    if (any(greaterThanEqual(u_clip_lo, u_clip_hi))) t1 = -1.0e30;  // the clip box misses it
+#endif
 #if CLIP_PLANES > 0
     clip(r.q, r.d, r.t0, t1);
 #endif

@@ -21,23 +21,16 @@ import argparse
 import sys
 
 import numpy as np
-from _report import Report
+from _report import ROOT, Report
 
 import lic3d
-from lic3d import Camera, TransferFunction
+from lic3d import TransferFunction
 from lic3d.metrics import LUMA, edge_profile, edge_separation
 
+sys.path.insert(0, str(ROOT / "tests"))
+from test_halos import bundle_masks, bundle_options, bundles
+
 SETTINGS = ((0.0, 0.3), (0.25, 0.3), (0.5, 0.3), (0.75, 0.3), (1.0, 0.3), (0.5, 0.15), (0.5, 0.6))
-
-
-def bundles(n: int, near: bool = True, far: bool = True) -> lic3d.VectorField:
-    v = np.zeros((n, n, n, 3), np.float32)
-    z = np.arange(n) / (n - 1)
-    if far:
-        v[(z > 0.25) & (z < 0.35)] = (0.0, 1.0, 0.0)
-    if near:
-        v[(z > 0.65) & (z < 0.75)] = (1.0, 0.0, 0.0)
-    return lic3d.VectorField(v, spacing=1 / (n - 1))
 
 
 def main() -> int:
@@ -46,20 +39,10 @@ def main() -> int:
     args = parser.parse_args()
     size = 96 if args.quick else 384
     out = Report("halos", f"two crossed slabs, sparse noise, {size}^2", quick=args.quick)
-    camera = Camera(
-        (0.5, 0.5, 3.0), (0.5, 0.5, 0.5), view_up=(0, 1, 0),
-        projection="orthographic", parallel_scale=0.35,
-    )  # fmt: skip
-    opts = dict(
-        camera=camera, noise=lic3d.noise.sparse(96, points=60, rng=3), noise_scale=1 / 96,
-        noise_mode="fixed", jitter=False,
-    )  # fmt: skip
+    opts = bundle_options()
     with lic3d.Renderer(size=size) as r:
-        clear = dict(opts, background=(0, 0, 0, 0))
-        tf = TransferFunction(opacity=[0.0, 1.0])
-        front = r.render(bundles(40, far=False), transfer=tf, **clear).pixels[..., 3] > 0.5
-        behind = r.render(bundles(40, near=False), transfer=tf, **clear).pixels[..., 3] > 0.5
-        field = bundles(40)
+        front, behind = bundle_masks(r)
+        field = bundles()
         rows = []
         for halo, width in SETTINGS:
             tf = TransferFunction(opacity=[0.0, 1.0], halo=halo, halo_width=width)

@@ -61,9 +61,9 @@ def test_halo_bands_at_every_edge_of_the_density_opacity():
     )
 
 
-def _bundles(n: int = 40, near: bool = True, far: bool = True) -> lic3d.VectorField:
+def bundles(n: int = 40, near: bool = True, far: bool = True) -> lic3d.VectorField:
     """Two thin slabs of flow seen from above: in front (z near 0.7) along x, behind (z near
-    0.3) along y, still (hence transparent) elsewhere."""
+    0.3) along y, still (hence transparent) elsewhere (also benchmarks/halos.py's scene)."""
     v = np.zeros((n, n, n, 3), np.float32)
     z = np.arange(n) / (n - 1)
     if far:
@@ -73,24 +73,37 @@ def _bundles(n: int = 40, near: bool = True, far: bool = True) -> lic3d.VectorFi
     return lic3d.VectorField(v, spacing=1 / (n - 1))
 
 
-@pytest.fixture(scope="module")
-def bundle_renders():
+def bundle_options() -> dict:
+    """The render options of the bundles' scene: an orthographic view from above, sparse
+    noise (separate streaks), fixed noise, no jitter, a black background."""
     camera = Camera(
         (0.5, 0.5, 3.0), (0.5, 0.5, 0.5), view_up=(0, 1, 0),
         projection="orthographic", parallel_scale=0.35,
     )  # fmt: skip
-    opts = dict(
+    return dict(
         camera=camera, noise=lic3d.noise.sparse(96, points=60, rng=3), noise_scale=1 / 96,
-        noise_mode="fixed", background=(0, 0, 0, 0), jitter=False,
+        noise_mode="fixed", jitter=False, background="black",
     )  # fmt: skip
+
+
+def bundle_masks(renderer: lic3d.Renderer) -> tuple[np.ndarray, np.ndarray]:
+    """``(front, behind)``: where the front streaks are (alpha > 0.5 of the front slab alone,
+    without halos) and where a streak lies behind (the back slab alone)."""
+    opts = dict(bundle_options(), background=(0, 0, 0, 0))
+    tf = TransferFunction(opacity=[0.0, 1.0])
+    front = renderer.render(bundles(far=False), transfer=tf, **opts).pixels[..., 3] > 0.5
+    behind = renderer.render(bundles(near=False), transfer=tf, **opts).pixels[..., 3] > 0.5
+    return front, behind
+
+
+@pytest.fixture(scope="module")
+def bundle_renders():
     out = {}
     with lic3d.Renderer(size=160) as r:
-        tf = TransferFunction(opacity=[0.0, 1.0])
-        front = r.render(_bundles(far=False), transfer=tf, **opts).pixels[..., 3] > 0.5
-        behind = r.render(_bundles(near=False), transfer=tf, **opts).pixels[..., 3] > 0.5
+        front, behind = bundle_masks(r)
         for halo in (0.0, 0.5):
             tf = TransferFunction(opacity=[0.0, 1.0], halo=halo)
-            out[halo] = r.render(_bundles(), transfer=tf, **{**opts, "background": "black"})
+            out[halo] = r.render(bundles(), transfer=tf, **bundle_options())
     return out, front, behind
 
 

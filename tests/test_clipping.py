@@ -99,14 +99,15 @@ def test_a_camera_inside_a_clipped_region_sees_the_cut_face(renderer):
 
 
 def test_clipping_defaults_compile_nothing():
+    """No plane, no plane code; a clip box is only other values of the ray box's uniforms."""
     from lic3d.gpu.programs import RaycastVariant
 
     opts = lic3d.options.resolve_render(FIELD)
-    defines = RaycastVariant.of(opts, lic_volume=False).defines()
-    assert defines["CLIP_PLANES"] == 0 and defines["CLIP_BOX"] is False
+    assert RaycastVariant.of(opts, lic_volume=False).defines()["CLIP_PLANES"] == 0
     clipped = lic3d.options.resolve_render(FIELD, **CASES["both"])
-    defines = RaycastVariant.of(clipped, lic_volume=False).defines()
-    assert defines["CLIP_PLANES"] == 2 and defines["CLIP_BOX"] is True
+    assert RaycastVariant.of(clipped, lic_volume=False).defines()["CLIP_PLANES"] == 2
+    boxed = lic3d.options.resolve_render(FIELD, **CASES["box"])
+    assert RaycastVariant.of(boxed, lic_volume=False) == RaycastVariant.of(opts, lic_volume=False)
 
 
 def test_cli_clip_flags(tmp_path, capsys):

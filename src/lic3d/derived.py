@@ -628,11 +628,11 @@ def _local_planes(clipping, origin: np.ndarray, unit: float) -> np.ndarray:
     return np.column_stack([normals, np.sum(normals * points, axis=1)])
 
 
-def _local_box(clipping, origin: np.ndarray, unit: float, extent: np.ndarray):
-    """The domain box less what the clip box removes, local (lo, hi) (empty where lo >= hi on
-    some axis: ``interval`` then keeps nothing), or None without a clip box."""
+def _local_box(clipping, origin: np.ndarray, unit: float, extent: np.ndarray) -> np.ndarray:
+    """The box rays are clipped to, local (lo, hi): the domain box, less what the clip box
+    removes (empty where lo >= hi on some axis: ``interval`` then keeps nothing)."""
     if clipping.box is None:
-        return None
+        return np.stack([np.zeros(3), extent])
     lo = np.maximum((clipping.box[0] - origin) / unit, 0.0)
     hi = np.minimum((clipping.box[1] - origin) / unit, extent)
     return np.stack([lo, hi])
@@ -664,7 +664,7 @@ class LocalView:
     #: the clipping planes, (k, 4) local ``(n, c)``: kept where ``n . x <= c``
     clip_planes: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 4)))
     #: the box rays are clipped to, local (lo, hi): the domain, or its part in the clip box
-    box: np.ndarray | None = None
+    box: np.ndarray | None = None  # None: the domain box [0, extent]
 
     @classmethod
     def of(cls, field: VectorField, opts: RenderOptions, size: tuple[int, int]) -> LocalView:

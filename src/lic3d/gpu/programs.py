@@ -246,7 +246,6 @@ class RayVariant(Variant):
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
     clip_planes: int  # how many clipping planes (0: none compiled in)
-    clip_box: bool
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -260,7 +259,6 @@ class RayVariant(Variant):
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
             clip_planes=len(opts.clipping.planes),
-            clip_box=opts.clipping.box is not None,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -277,7 +275,6 @@ class RayVariant(Variant):
             "ADAPTIVE_STEPS": self.adaptive_steps,
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "CLIP_PLANES": self.clip_planes,
-            "CLIP_BOX": self.clip_box,
             "COUNTERS": self.counters,
         }
 

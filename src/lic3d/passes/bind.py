@@ -75,9 +75,8 @@ def ray_uniforms(
     program.set("u_level_scale", view.level_scale)
     if len(view.clip_planes):
         program.set("u_clip_planes", [tuple(p) for p in view.clip_planes])
-    if view.box is not None:
-        program.set("u_clip_lo", tuple(view.box[0]))
-        program.set("u_clip_hi", tuple(view.box[1]))
+    program.set("u_box_lo", tuple(view.box[0]))
+    program.set("u_box_hi", tuple(view.box[1]))
     schedule = view.schedule
     program.set("u_ray_step", schedule.step)
     program.set("u_opacity_exponent", schedule.exponent)

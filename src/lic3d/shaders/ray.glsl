@@ -112,10 +112,8 @@ float ray_distance(Ray r, float x) {
 }
 #endif
 
-#ifdef CLIP_BOX
-uniform vec3 u_clip_lo;        // the domain box less what clip_box removes (local)
-uniform vec3 u_clip_hi;
-#endif
+uniform vec3 u_box_lo;         // the box rays are clipped to (local): the domain, less what
+uniform vec3 u_box_hi;         // clip_box removes (empty, lo >= hi somewhere, if it misses)
 #if CLIP_PLANES > 0
 // clip_planes (lic3d/clipping.py): plane k keeps n . x <= c, u_clip_planes[k] = (n, c), local.
 // Written out, not looped: loops would count against a driver's loop budget per invocation.
@@ -164,20 +162,13 @@ Ray make_ray() {
     r.d = u_forward;
 #endif
     r.inv_d = 1.0 / mix(r.d, vec3(TINY_DIRECTION), lessThan(abs(r.d), vec3(TINY_DIRECTION)));
-#ifdef CLIP_BOX
-    vec3 ta = (u_clip_lo - r.q) * r.inv_d;  // the domain box less what the clip box removes
-    vec3 tb = (u_clip_hi - r.q) * r.inv_d;
-#else
-    vec3 ta = (vec3(0.0) - r.q) * r.inv_d;
-    vec3 tb = (u_extent - r.q) * r.inv_d;
-#endif
+    vec3 ta = (u_box_lo - r.q) * r.inv_d;
+    vec3 tb = (u_box_hi - r.q) * r.inv_d;
     vec3 tmin = min(ta, tb);
     vec3 tmax = max(ta, tb);
     r.t0 = max(max(max(tmin.x, tmin.y), tmin.z), t_eye);
     float t1 = min(min(tmax.x, tmax.y), tmax.z);
-#ifdef CLIP_BOX
-    if (any(greaterThanEqual(u_clip_lo, u_clip_hi))) t1 = -1.0e30;  // the clip box misses it
-#endif
+    if (any(greaterThanEqual(u_box_lo, u_box_hi))) t1 = -1.0e30;  // a clip box missing it
 #if CLIP_PLANES > 0
     clip(r.q, r.d, r.t0, t1);
 #endif

@@ -31,10 +31,6 @@ class Clipping:
     planes: np.ndarray
     box: np.ndarray | None
 
-    @property
-    def active(self) -> bool:
-        return len(self.planes) > 0 or self.box is not None
-
 
 NO_CLIPPING = Clipping(np.zeros((0, 2, 3)), None)
 

@@ -16,7 +16,6 @@ same objects, and its NumPy code mirrors the GLSL functions named in each docstr
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
@@ -369,24 +368,10 @@ class Coverage:
     def rate(self, a: np.ndarray, k: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Trilinear ``L`` at importance opacities ``a``, exponents ``k`` and angle classes
         ``q`` (shape (N,)), as the shader's linearly filtered 3D texture reads it."""
-        coords = [
-            np.clip(np.asarray(q, dtype=np.float64), 0.0, 1.0) * (COVER_CLASSES - 1),
-            np.clip(np.log2(np.maximum(k, 1.0)) / COVER_LOG2_STEP, 0.0, COVER_COLS - 1),
-            np.clip(np.asarray(a, dtype=np.float64), 0.0, 1.0) * (COVER_ROWS - 1),
-        ]
-        out = np.zeros(np.shape(coords[0]))
-        lows, fracs = [], []
-        for x, size in zip(coords, self.table.shape, strict=True):
-            lo = np.minimum(np.floor(x).astype(np.int64), size - 2)
-            lows.append(lo)
-            fracs.append(x - lo)
-        table = self.table.astype(np.float64)
-        for corner in itertools.product((0, 1), repeat=3):
-            weight = np.ones_like(out)
-            for axis, bit in enumerate(corner):
-                weight = weight * (fracs[axis] if bit else 1.0 - fracs[axis])
-            out += weight * table[lows[0] + corner[0], lows[1] + corner[1], lows[2] + corner[2]]
-        return out
+        from .transfer import sample_grid
+
+        log2_k = np.log2(np.maximum(k, 1.0)) / (COVER_LOG2_STEP * (COVER_COLS - 1))
+        return sample_grid(self.table, q, log2_k, a)
 
     def layer(self, a, cos, s, exponent) -> np.ndarray:
         """Opacity of the unresolved layer of samples with importance opacity ``a``, ray-flow

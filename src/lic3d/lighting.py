@@ -52,6 +52,7 @@ import numpy as np
 
 from . import _validate
 from ._identity import frozen_array
+from .transfer import sample_grid
 
 LIGHTINGS: tuple[str, ...] = ("none", "gradient", "central", "zoeckler", "banks", "mallo")
 #: The models with a normal from the gradient of rho, and those with the field's tangent.
@@ -162,21 +163,6 @@ def mallo_table(shininess: float) -> np.ndarray:
     return _MALLO_CACHE[e]
 
 
-def _bilinear(table: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``table`` (rows y, columns x) at coordinates in [-1, 1], as a linearly filtered texture
-    whose texel centres sit at ``2 i / (n - 1) - 1``."""
-    n = table.shape[0]
-    fx = np.clip((x + 1.0) / 2.0, 0.0, 1.0) * (n - 1)
-    fy = np.clip((y + 1.0) / 2.0, 0.0, 1.0) * (n - 1)
-    x0 = np.minimum(fx.astype(np.int64), n - 2)
-    y0 = np.minimum(fy.astype(np.int64), n - 2)
-    ax, ay = fx - x0, fy - y0
-    t = table.astype(np.float64)
-    top = t[y0, x0] * (1 - ax) + t[y0, x0 + 1] * ax
-    bottom = t[y0 + 1, x0] * (1 - ax) + t[y0 + 1, x0 + 1] * ax
-    return top * (1 - ay) + bottom * ay
-
-
 def shade_line(
     color: np.ndarray,
     flow: np.ndarray,
@@ -215,7 +201,8 @@ def shade_line(
         cos_a, cos_b = np.clip(cos_a, -1.0, 1.0), np.clip(cos_b, -1.0, 1.0)
         alpha = np.arccos(cos_a)
         diffuse = l_perp * (np.sin(alpha) + (np.pi - alpha) * cos_a) / np.pi
-        specular = h_perp**e * _bilinear(mallo_table(e), cos_a, cos_b)
+        # the table's rows are cos(beta), its columns cos(alpha), both over [-1, 1]
+        specular = h_perp**e * sample_grid(mallo_table(e), (cos_b + 1) / 2, (cos_a + 1) / 2)
     else:
         p = BANKS_EXPONENT if model == "banks" else 1.0
         diffuse = l_perp**p

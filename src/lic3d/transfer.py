@@ -142,6 +142,19 @@ def sample_lut(lut: np.ndarray, u: np.ndarray) -> np.ndarray:
     return lut[i0] * (1.0 - f) + lut[i1] * f
 
 
+def sample_grid(table: np.ndarray, *u: np.ndarray) -> np.ndarray:
+    """:func:`sample_lut` in several dimensions: multilinear interpolation in a table whose
+    entry ``i`` along each axis holds the value at ``i / (n - 1)``, as a linearly filtered
+    texture reads it (``u`` one array of coordinates in [0, 1] per axis, clamped; all of one
+    shape)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    table = np.asarray(table, dtype=np.float64)
+    axes = [np.linspace(0.0, 1.0, n) for n in table.shape[: len(u)]]
+    points = np.stack([np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0) for x in u], axis=-1)
+    return RegularGridInterpolator(axes, table, method="linear")(points)
+
+
 def _check_unit_range(name: str, arr: np.ndarray) -> None:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} values must be finite and in [0, 1]; got NaN or Inf")

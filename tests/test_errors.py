@@ -17,7 +17,17 @@ import pytest
 
 import lic3d
 from _files import VECTOR_TAG, compressed_array, npy_bytes, small_vti
-from lic3d import Camera, TransferFunction, VectorField, cli, datasets, kernels, noise, transfer
+from lic3d import (
+    Camera,
+    TransferFunction,
+    VectorField,
+    cli,
+    datasets,
+    interop,
+    kernels,
+    noise,
+    transfer,
+)
 from lic3d.options import (
     check_lic_volume,
     check_points,
@@ -786,7 +796,119 @@ CASES = {
         r"debug='levels' colours the samples by their noise level; got color_by='x': pass "
         r"color_by='importance' \(the default\) with it",
     ),
+    # lic3d.interop (xarray, pyvista)
+    "xarray type": (
+        lambda: interop.from_xarray(np.zeros(3)),
+        r"data must be an xarray.DataArray or xarray.Dataset; got ndarray",
+    ),
+    "xarray dims": (
+        lambda: interop.from_xarray(_xr(dims=("a", "b", "c", "d"))),
+        r"dims must name the \(z, y, x\) dimensions; the object's dimensions are 'a', 'b', 'c', "
+        r"'d'",
+    ),
+    "xarray dims given": (
+        lambda: interop.from_xarray(_xr(), dims=("z", "y")),
+        r"dims must be three distinct dimensions \(z, y, x\) of the object .*got \('z', 'y'\)",
+    ),
+    "xarray component dim": (
+        lambda: interop.from_xarray(_xr(), vectors="y"),
+        r"vectors must name the DataArray's component dimension \(length 3, not one of",
+    ),
+    "xarray no component dim": (
+        lambda: interop.from_xarray(_xr(n=2)),
+        r"vectors must name the DataArray's component dimension \(length 3\); its dimensions "
+        r"besides \('z', 'y', 'x'\) are 'c': pass vectors=<dim>",
+    ),
+    "xarray extra dim": (
+        lambda: interop.from_xarray(_xr(time=True)),
+        r"data must have only the dimensions .*got also 'time': select them first, e.g. "
+        r"\.isel\(time=0\)",
+    ),
+    "xarray dataset names": (
+        lambda: interop.from_xarray(_xr().to_dataset(dim="c")),
+        r"vectors must name the Dataset's \(x, y, z\) component variables; it has 0, 1, 2",
+    ),
+    "xarray dataset vectors": (
+        lambda: interop.from_xarray(_xr().to_dataset(dim="c"), vectors=("a", "b")),
+        r"vectors must be three variable names \(x, y, z\) of the Dataset .*got \('a', 'b'\)",
+    ),
+    "xarray dataset variable dims": (
+        lambda: interop.from_xarray(_xr_dataset_with_time()),
+        r"variable 'u' must have exactly the dimensions \('z', 'y', 'x'\)",
+    ),
+    "xarray coordinate 2d": (
+        lambda: interop._uniform_axis("x", np.zeros((2, 2))),
+        r"coordinate 'x' must be one-dimensional; got shape \(2, 2\)",
+    ),
+    "xarray coordinate nan": (
+        lambda: interop.from_xarray(_xr(x=[0.0, np.nan, 2.0])),
+        r"coordinate 'x' must be finite; it holds NaN or Inf",
+    ),
+    "xarray coordinate monotonic": (
+        lambda: interop.from_xarray(_xr(x=[0.0, 1.0, 1.0])),
+        r"coordinate 'x' must be strictly monotonic with at least 2 values; got \[0.0, 1.0, 1.0\]",
+    ),
+    "xarray coordinate uniform": (
+        lambda: interop.from_xarray(_xr(x=[0.0, 1.0, 3.0])),
+        r"coordinate 'x' must be uniformly spaced .*steps range from 1 to 2",
+    ),
+    "pyvista type": (
+        lambda: interop.from_pyvista(np.zeros(3)),
+        r"grid must be a pyvista.ImageData \(or alike: .*got ndarray, which has no 'dimensions'",
+    ),
+    "pyvista direction": (
+        lambda: interop.from_pyvista(_Grid(direction=np.eye(3)[[1, 0, 2]])),
+        r"grid has a direction_matrix other than the identity \(a rotated grid\)",
+    ),
+    "pyvista vectors ambiguous": (
+        lambda: interop.from_pyvista(_Grid(arrays=("a", "b"))),
+        r"vectors must name one of the grid's 3-component point arrays; it has 'a', 'b': pass "
+        r"vectors=<name>",
+    ),
+    "pyvista vectors cells": (
+        lambda: interop.from_pyvista(_Grid(arrays=(), cells=("c",))),
+        r"it has none \(cell arrays 'c': convert with grid.cell_data_to_point_data\(\)\)",
+    ),
+    "pyvista vectors name": (
+        lambda: interop.from_pyvista(_Grid(), vectors="w"),
+        r"vectors must name a point array of the grid \('v'\); got 'w'",
+    ),
+    "pyvista vectors shape": (
+        lambda: interop.from_pyvista(_Grid(count=5)),
+        r"vectors 'v' must have shape \(nx ny nz, 3\) = \(8, 3\) for a grid of dimensions "
+        r"\(2, 2, 2\); got shape \(5, 3\)",
+    ),
+    "to_pyvista field": (
+        lambda: interop.to_pyvista(np.zeros(3)),
+        r"field must be a lic3d.VectorField; got ndarray",
+    ),
 }
+
+
+def _xr(dims=("z", "y", "x", "c"), n=3, time=False, x=None):
+    import xarray as xr
+
+    coords = {} if x is None else {"x": np.asarray(x)}
+    da = xr.DataArray(np.zeros((2, 2, 3 if x is None else len(x), n)), dims=dims, coords=coords)
+    return xr.concat([da, da], dim="time") if time else da
+
+
+def _xr_dataset_with_time():
+    import xarray as xr
+
+    da = _xr(time=True)
+    return xr.Dataset({k: da.isel(c=i) for i, k in enumerate("uvw")})
+
+
+class _Grid:
+    """The attributes lic3d.interop reads of a pyvista.ImageData (2 x 2 x 2 nodes)."""
+
+    def __init__(self, direction=None, arrays=("v",), cells=(), count=8):
+        self.dimensions, self.spacing, self.origin = (2, 2, 2), (1, 1, 1), (0, 0, 0)
+        self.direction_matrix = np.eye(3) if direction is None else direction
+        self.point_data = {k: np.zeros((count, 3)) for k in arrays}
+        self.cell_data = {k: np.zeros((1, 3)) for k in cells}
+        self.active_vectors_name = None
 
 
 def _cli_args(*options):

@@ -228,6 +228,28 @@ class VectorField(Identified):
             raise ValueError(f"data must have shape (nx, ny, nz, 3); got shape {arr.shape}")
         return cls(np.transpose(arr, (2, 1, 0, 3)), spacing=spacing, origin=origin)
 
+    @classmethod
+    def from_pyvista(cls, grid, vectors: str | None = None) -> VectorField:
+        """A field from a ``pyvista.ImageData``'s point vectors
+        (:func:`lic3d.interop.from_pyvista`)."""
+        from .interop import from_pyvista
+
+        return from_pyvista(grid, vectors)
+
+    def to_pyvista(self, name: str = "vectors"):
+        """This field as a ``pyvista.ImageData`` (:func:`lic3d.interop.to_pyvista`)."""
+        from .interop import to_pyvista
+
+        return to_pyvista(self, name)
+
+    @classmethod
+    def from_xarray(cls, data, *, vectors=None, dims=None) -> VectorField:
+        """A field from an xarray ``DataArray`` or ``Dataset`` on uniform coordinates
+        (:func:`lic3d.interop.from_xarray`)."""
+        from .interop import from_xarray
+
+        return from_xarray(data, vectors=vectors, dims=dims)
+
     # -- geometry ---------------------------------------------------------------------------
     @property
     def data(self) -> np.ndarray:

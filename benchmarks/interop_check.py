@@ -1,0 +1,80 @@
+"""lic3d.interop against the real pyvista and VTK (which the test suite does not install).
+
+Run in an environment with ``pip install 'lic3d[pyvista,xarray]'``:
+``python benchmarks/interop_check.py``. Writes ``benchmarks/results/interop_check.txt``.
+
+Checks, each printed with its largest difference (0 means bit for bit):
+  1. a ``pyvista.ImageData`` whose point vectors are an analytic function of its own points
+     (VTK's order, spacing and origin) becomes the same function on the field's nodes;
+  2. ``from_pyvista(to_pyvista(field))`` returns the field's data, spacing and origin;
+  3. the ``.vti`` file pyvista (VTK's XML writer) saves of that grid, read by ``lic3d.load``
+     (lic3d's own reader, no VTK), gives the same field as ``from_pyvista``;
+  4. a raw ``vtkImageData`` wrapped by ``pyvista.wrap`` converts the same way;
+  5. the field of ``from_xarray`` on ``to_pyvista``'s coordinates renders the same image.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pyvista
+from _report import Report
+
+import lic3d
+from lic3d import interop
+
+
+def main() -> int:
+    out = Report("interop check", f"pyvista {pyvista.__version__}, VTK {pyvista.vtk_version_info}")
+    grid = pyvista.ImageData(dimensions=(6, 5, 4), spacing=(0.5, 0.25, 2.0), origin=(1, -2, 3))
+    p = np.asarray(grid.points)
+    grid.point_data["v"] = p * [1.0, 2.0, 3.0]
+    field = lic3d.VectorField.from_pyvista(grid)
+    nz, ny, nx = field.shape
+    x, y, z = (
+        o + s * np.arange(n)
+        for o, s, n in zip(field.origin, field.spacing, (nx, ny, nz), strict=True)
+    )
+    zz, yy, xx = np.meshgrid(z, y, x, indexing="ij")
+    want = np.stack([xx, 2 * yy, 3 * zz], axis=-1)
+    worst = {"1 analytic point vectors": float(np.abs(field.data - want).max())}
+    back = interop.from_pyvista(interop.to_pyvista(field))
+    worst["2 round trip"] = float(np.abs(back.data - field.data).max())
+    same_geometry = np.array_equal(back.spacing, field.spacing) and np.array_equal(
+        back.origin, field.origin
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "grid.vti"
+        grid.save(path)
+        loaded = lic3d.load(path)
+    worst["3 .vti by VTK, read by lic3d.load"] = float(np.abs(loaded.data - field.data).max())
+    raw = pyvista.wrap(grid.copy())  # a vtkImageData under the hood
+    worst["4 pyvista.wrap(vtkImageData)"] = float(
+        np.abs(interop.from_pyvista(raw).data - field.data).max()
+    )
+    tornado = lic3d.datasets.tornado(24)
+    import xarray as xr
+
+    pv = interop.to_pyvista(tornado)
+    nz, ny, nx = tornado.shape
+    coords = {
+        d: o + s * np.arange(n)
+        for d, o, s, n in zip("xyz", pv.origin, pv.spacing, (nx, ny, nz), strict=True)
+    }
+    da = xr.DataArray(tornado.data, dims=("z", "y", "x", "c"), coords=coords)
+    opts = dict(size=64, lic_steps=8)
+    a = lic3d.render(tornado, **opts).pixels
+    b = lic3d.render(interop.from_xarray(da), **opts).pixels
+    worst["5 render of from_xarray(...)"] = float(np.abs(a - b).max())
+    for name, w in worst.items():
+        out(f"{name:>40s}: max |difference| {w:.3g}")
+    out(f"{'spacing and origin kept':>40s}: {same_geometry}")
+    out.save("interop_check.txt")
+    return 0 if same_geometry and max(worst.values()) < 1e-6 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

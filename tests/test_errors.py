@@ -21,6 +21,7 @@ from lic3d import (
     Camera,
     TransferFunction,
     VectorField,
+    animation,
     cli,
     datasets,
     interop,
@@ -882,7 +883,72 @@ CASES = {
         lambda: interop.to_pyvista(np.zeros(3)),
         r"field must be a lic3d.VectorField; got ndarray",
     ),
+    # lic3d.animation, lic3d.kernels.ripple
+    "ripple waves": (lambda: kernels.ripple(0.0, waves=-1), r"waves must be >= 0; got -1"),
+    "ripple phase": (lambda: kernels.ripple(float("nan")), r"phase must be finite; got nan"),
+    "animation frames": (
+        lambda: animation.Animation([]),
+        r"frames must be a non-empty sequence of lic3d.Frame; got \[\]",
+    ),
+    "animation sizes": (
+        lambda: animation.Animation([_frame(2), _frame(3)]),
+        r"frames must all have one size; got sizes \[\(2, 2\), \(3, 3\)\]",
+    ),
+    "animation fps": (
+        lambda: animation.Animation([_frame(2)], fps=0),
+        r"fps must be > 0; got 0",
+    ),
+    "animation path": (
+        lambda: animation.save([_frame(2)], "a.jpg"),
+        r"path must end in one of .gif, .png, .apng, .webp, .mp4 \(an animation\); got 'a.jpg'",
+    ),
+    "animation gif background": (
+        lambda: animation.save([_frame(2)], "a.gif", background=(0, 0, 0, 0.5)),
+        r"background must be an opaque colour for a format without alpha \(GIF, MP4\); got "
+        r"\(0, 0, 0, 0.5\)",
+    ),
+    "animation progress": (
+        lambda: animation._progress("yes", 3),
+        r"progress must be None, True, False or a callable\(done, total\); got 'yes'",
+    ),
+    "animation no sweep": (
+        lambda: animation._sweep(None, None, {}),
+        r"give cameras=, phases= or both: what changes from frame to frame",
+    ),
+    "animation empty sweep": (
+        lambda: animation._sweep([], None, {}),
+        r"cameras must not be empty; got an empty sequence",
+    ),
+    "animation lengths": (
+        lambda: animation._sweep([Camera.orbit(FIELD)], [0.0, 1.0], {}),
+        r"cameras and phases must have the same length \(one of each per frame\); got 1 cameras "
+        r"and 2 phases",
+    ),
+    "animation kernel": (
+        lambda: animation._sweep(None, [0.0], {"kernel": "box"}),
+        r"phases animate a ripple kernel \(lic3d.kernels.ripple\); got kernel='box'",
+    ),
+    "animation cameras type": (
+        lambda: animation._sweep([1], None, {}),
+        r"cameras must be lic3d.Camera objects; got \[1\]",
+    ),
+    "animation camera and cameras": (
+        lambda: animation.render_frames(None, FIELD, cameras=[], camera=Camera.orbit(FIELD)),
+        r"give camera= \(one for all frames\) or cameras=, not both",
+    ),
+    "animate frames": (
+        lambda: lic3d.animate(FIELD, frames=0),
+        r"frames must be an integer in \[1, 100000\]; got 0",
+    ),
+    "animate motion": (
+        lambda: lic3d.animate(FIELD, motion="zoom"),
+        r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",
+    ),
 }
+
+
+def _frame(n):
+    return lic3d.Frame(np.zeros((n, n, 4)))
 
 
 def _xr(dims=("z", "y", "x", "c"), n=3, time=False, x=None):

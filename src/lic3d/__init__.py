@@ -10,6 +10,7 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 """
 
 from . import (
+    animation,
     contrast,
     datasets,
     features,
@@ -22,6 +23,7 @@ from . import (
     reference,
     transfer,
 )
+from .animation import animate
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
@@ -46,6 +48,8 @@ __all__ = [
     "ShaderCompileError",
     "TransferFunction",
     "VectorField",
+    "animate",
+    "animation",
     "contrast",
     "datasets",
     "features",

@@ -16,13 +16,14 @@ same objects, and its NumPy code mirrors the GLSL functions named in each docstr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 
 import numpy as np
 
-from . import _validate
+from . import _validate, kernels
 from ._identity import frozen_array
 from .camera import pixel_rays
 from .field import VectorField
@@ -305,17 +306,31 @@ class Coverage:
     key: tuple
 
     @staticmethod
+    def phase_free(lic: LicOptions) -> LicOptions:
+        """The LIC setting whose table serves ``lic``: itself, or for a ripple kernel of any
+        phase (:func:`lic3d.kernels.ripple`) the same ripple at phase 0. The phase moves the
+        ripple along the streak under a fixed window, which changes the rates little, so
+        every frame of a flow animation (:mod:`lic3d.animation`) shares one table: no table
+        to measure per frame, and no frame-to-frame flicker of the layers' opacity."""
+        k = lic.kernel
+        if isinstance(k, kernels.Ripple) and k.phase != 0.0:
+            return dataclasses.replace(lic, kernel=kernels.Ripple(0.0, k.waves), _cache={})
+        return lic
+
+    @staticmethod
     def key_of(lic: LicOptions, transfer) -> tuple:
         """The :attr:`key` of ``Coverage.of(lic, transfer)``, without making the table: the
         LIC setting and the transfer function's density tables (a transfer function that
         differs only in its colours, importance opacity or illumination table shares it: the
         density texture's luminance and opacity columns, not the third, line lighting's
         specular weight)."""
+        lic = Coverage.phase_free(lic)
         base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
         return base + (np.ascontiguousarray(transfer.tables()["density"][:, :2]).tobytes(),)
 
     @classmethod
     def of(cls, lic: LicOptions, transfer) -> Coverage:
+        lic = cls.phase_free(lic)
         key = cls.key_of(lic, transfer)
         base = key[:-1]
 

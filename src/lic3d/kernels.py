@@ -14,6 +14,8 @@ A kernel is one of
   (``n + 1 - |j|``, the box of n + 1 samples convolved with itself);
 - :func:`asymmetric`, a piecewise Gaussian with its own fall-off forward and backward (OLIC
   streaks whose heads point downstream, see :class:`Asymmetric`);
+- :func:`ripple`, a windowed periodic ripple whose phase animates a steady flow
+  (:class:`Ripple`, :mod:`lic3d.animation`);
 - an array of ``2 n + 1`` real weights (:class:`Weights`), negative values allowed.
 
 Every kernel is normalised by the sum of its weights, or, where that sum nearly cancels (below
@@ -121,6 +123,67 @@ def asymmetric(
     return Asymmetric(forward, backward)
 
 
+#: Default number of ripple periods across a :func:`ripple` kernel's length ``2 L``.
+RIPPLE_WAVES = 2.0
+#: The ripple's trough as a fraction of its crest: above 0, so the centre weight stays > 0 at
+#: every phase and truncated streaks renormalise the same way in every frame.
+RIPPLE_FLOOR = 0.05
+
+
+@dataclass(frozen=True)
+class Ripple:
+    r"""A periodic ripple under a Hann window, whose phase moves the streaks' brightness along
+    the streamlines: the kernel of flow animations of a steady field (Cabral and Leedom's
+    phase-shifted kernels), made by :func:`ripple`.
+
+    ``k(t) = (1 + cos(pi t)) / 2 * (f + (1 - f) (1 + cos(pi W t + phase)) / 2)``, t in units of
+    the half-length ``L = n h``, ``W`` = ``waves`` periods across ``[-L, L]``, ``f`` =
+    :data:`RIPPLE_FLOOR`. Kernel weight ``j`` reads the noise ``j`` steps downstream, so a
+    crest at ``t`` paints each noise feature ``t L`` *upstream* of it; as the phase grows the
+    crests move toward ``-t``, i.e. the painted pattern moves *downstream*, ``2 L / W`` per
+    ``2 pi`` of phase. Phases ``2 pi k / N`` make a loop of N frames whose last frame flows into
+    the first (the weights are ``2 pi``-periodic in the phase).
+    """
+
+    phase: float = 0.0
+    waves: float = RIPPLE_WAVES
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "phase", _validate.real("phase", self.phase))
+        object.__setattr__(self, "waves", _validate.real("waves", self.waves, low=0.0))
+
+    def table(self, lic_steps: int) -> np.ndarray:
+        """``k(t_j)`` at ``t_j = j / n``, j = -n..n (not normalised)."""
+        n = lic_steps
+        t = np.arange(-n, n + 1, dtype=np.float64) / max(n, 1)
+        window = 0.5 * (1.0 + np.cos(np.pi * t))
+        wave = 0.5 * (1.0 + np.cos(np.pi * self.waves * t + self.phase))
+        k = window * (RIPPLE_FLOOR + (1.0 - RIPPLE_FLOOR) * wave)
+        if n == 0:
+            k[0] = 1.0
+        return k
+
+
+def ripple(phase: float = 0.0, *, waves: float = RIPPLE_WAVES) -> Ripple:
+    """A ripple kernel for flow animations of steady fields (see :class:`Ripple`).
+
+    Parameters
+    ----------
+    phase : float, radians
+        Where the ripple stands; ``2 pi`` moves it by one period. ``lic3d.animation`` sets it
+        per frame.
+    waves : float >= 0, default 2
+        Ripple periods across the kernel's length ``2 * lic_steps * lic_step``; 0 is the plain
+        Hann window.
+
+    Returns
+    -------
+    Ripple
+        Pass it as ``kernel=``.
+    """
+    return Ripple(phase, waves)
+
+
 @dataclass(frozen=True, eq=False)
 class Weights:
     """A user array of ``2 n + 1`` kernel weights, read-only, compared and hashed by content
@@ -158,14 +221,14 @@ class Weights:
         return f"Weights({self.values.size} weights, sha1 {self.digest[:10]})"
 
 
-Kernel = str | Asymmetric | Weights
+Kernel = str | Asymmetric | Ripple | Weights
 
 
 def as_kernel(kernel) -> Kernel:
     """Validate ``kernel=`` (a name, an :class:`Asymmetric` or an array of weights) and return
     its hashable form: the name, the :class:`Asymmetric`, or the array as :class:`Weights`.
     The array's length is checked against ``lic_steps`` by :func:`weights`."""
-    if isinstance(kernel, (Asymmetric, Weights)):
+    if isinstance(kernel, (Asymmetric, Ripple, Weights)):
         return kernel
     if isinstance(kernel, str):
         return _validate.choice("kernel", kernel, KERNELS)
@@ -227,7 +290,7 @@ def weights(kernel, lic_steps: int) -> np.ndarray:
                 f"lic_steps={(m - 1) // 2} for these)"
             )
         k = np.array(kernel.values)
-    elif isinstance(kernel, Asymmetric):
+    elif isinstance(kernel, (Asymmetric, Ripple)):
         k = kernel.table(n)
     elif kernel == "gaussian":
         t = np.arange(-n, n + 1, dtype=np.float64) / max(n, 1)

@@ -353,6 +353,48 @@ class Renderer:
 
         return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)
 
+    @exclusive
+    def render_frames(
+        self,
+        field: VectorField,
+        *,
+        cameras=None,
+        phases=None,
+        fps: float = 12.0,
+        progress=None,
+        **options,
+    ):
+        """Render a sweep of frames, in order, with this renderer (uploads and compiles happen
+        for the first frame only).
+
+        Parameters
+        ----------
+        field : VectorField
+        cameras : sequence of Camera, optional
+            One per frame (e.g. :func:`lic3d.animation.orbit`).
+        phases : sequence of float, radians, optional
+            One per frame: the phase of a ripple kernel (:func:`lic3d.kernels.ripple`, the
+            ``kernel=`` given or the default one), which makes a steady flow move
+            (:func:`lic3d.animation.phases`: a seamless loop). With ``cameras``, one length.
+        fps : float, default 12
+            The frame rate the returned animation is saved and shown at.
+        progress : None, bool or callable(done, total)
+            None: a tqdm bar when tqdm is installed and stderr is a terminal; True: always
+            (tqdm, or a line on stderr); False: none; a callable is called after each frame.
+        **options
+            The render keywords of :meth:`render` (``camera`` when ``cameras`` is not given).
+
+        Returns
+        -------
+        lic3d.animation.Animation
+            The frames (:class:`Frame`), with ``save(path)`` (GIF, APNG, WebP, MP4).
+        """
+        from .animation import render_frames
+
+        return render_frames(
+            self, field, cameras=cameras, phases=phases, fps=fps, progress=progress, **options
+        )
+
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:
     """Render ``field`` once with a temporary :class:`Renderer` (see :meth:`Renderer.render`).

@@ -10,7 +10,9 @@ Checks, each printed with its largest difference (0 means bit for bit):
   3. the ``.vti`` file pyvista (VTK's XML writer) saves of that grid, read by ``lic3d.load``
      (lic3d's own reader, no VTK), gives the same field as ``from_pyvista``;
   4. a raw ``vtkImageData`` wrapped by ``pyvista.wrap`` converts the same way;
-  5. the field of ``from_xarray`` on ``to_pyvista``'s coordinates renders the same image.
+  5. the field of ``from_xarray`` on ``to_pyvista``'s coordinates renders the same image;
+  6. an animation saved as MP4 (``lic3d[video]``: imageio's ffmpeg) reads back with every frame
+     (mean |difference| in 8-bit levels: H.264 is lossy).
 """
 
 from __future__ import annotations
@@ -69,11 +71,24 @@ def main() -> int:
     a = lic3d.render(tornado, **opts).pixels
     b = lic3d.render(interop.from_xarray(da), **opts).pixels
     worst["5 render of from_xarray(...)"] = float(np.abs(a - b).max())
+    anim = lic3d.animate(tornado, frames=6, motion="flow", size=(33, 20), lic_steps=6)
+    import imageio.v3 as iio
+
+    with tempfile.TemporaryDirectory() as tmp:
+        anim.save(Path(tmp) / "a.mp4")
+        video = iio.imread(Path(tmp) / "a.mp4")
+    want = np.stack([f.rgba[..., :3] for f in anim]).astype(int)
+    mp4 = float(np.abs(video[:, :20, :33].astype(int) - want).mean())
+    out(
+        f"{'6 MP4 frames read back':>40s}: {video.shape[0]} of {len(anim)}, mean |difference| "
+        f"{mp4:.2f} of 255"
+    )
     for name, w in worst.items():
         out(f"{name:>40s}: max |difference| {w:.3g}")
     out(f"{'spacing and origin kept':>40s}: {same_geometry}")
     out.save("interop_check.txt")
-    return 0 if same_geometry and max(worst.values()) < 1e-6 else 1
+    ok = same_geometry and max(worst.values()) < 1e-6 and video.shape[0] == len(anim) and mp4 < 8
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

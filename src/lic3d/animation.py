@@ -220,11 +220,17 @@ def _write_mp4(path, frames, fps: float, background) -> None:
     if h % 2 or w % 2:  # H.264 in yuv420p needs even sizes
         images = np.pad(images, ((0, 0), (0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
-    def write(file) -> None:
-        file.close()  # ffmpeg writes the file by name
-        iio.imwrite(file.name, images, extension=".mp4", fps=fps, codec="libx264")
-
-    _replace_atomically(path, write)
+    # even sizes (padded above) suffice for H.264; no rescale to 16-pixel macro blocks
+    data = iio.imwrite(
+        "<bytes>",
+        images,
+        extension=".mp4",
+        plugin="FFMPEG",
+        fps=fps,
+        codec="libx264",
+        macro_block_size=1,
+    )
+    _replace_atomically(path, lambda file: file.write(data))
 
 
 def _progress(progress, total: int) -> tuple[Progress | None, Callable[[], None]]:

@@ -913,7 +913,7 @@ CASES = {
     ),
     "animation no sweep": (
         lambda: animation._sweep(None, None, {}),
-        r"give cameras=, phases= or both: what changes from frame to frame",
+        r"give cameras=, phases= or a FieldSequence: what changes from frame to frame",
     ),
     "animation empty sweep": (
         lambda: animation._sweep([], None, {}),
@@ -921,8 +921,8 @@ CASES = {
     ),
     "animation lengths": (
         lambda: animation._sweep([Camera.orbit(FIELD)], [0.0, 1.0], {}),
-        r"cameras and phases must have the same length \(one of each per frame\); got 1 cameras "
-        r"and 2 phases",
+        r"cameras, phases and a sequence's time steps must have one length \(one of each per "
+        r"frame\); got 1 cameras and 2 phases",
     ),
     "animation kernel": (
         lambda: animation._sweep(None, [0.0], {"kernel": "box"}),
@@ -939,6 +939,37 @@ CASES = {
     "animate frames": (
         lambda: lic3d.animate(FIELD, frames=0),
         r"frames must be an integer in \[1, 100000\]; got 0",
+    ),
+    # lic3d.FieldSequence
+    "sequence function times": (
+        lambda: lic3d.FieldSequence(lambda t: FIELD),
+        r"times must be given with a function of t: the times to call it at",
+    ),
+    "sequence fields": (
+        lambda: lic3d.FieldSequence([1, 2]),
+        r"fields must be a non-empty sequence of lic3d.VectorField or a function t -> "
+        r"VectorField; got \[1, 2\]",
+    ),
+    "sequence times shape": (
+        lambda: lic3d.FieldSequence([FIELD, FIELD], times=[0.0]),
+        r"times must be a 1-D sequence \(one per field, 2\); got shape \(1,\)",
+    ),
+    "sequence times increasing": (
+        lambda: lic3d.FieldSequence([FIELD, FIELD], times=[1.0, 1.0]),
+        r"times must be finite and strictly increasing; got \[1.0, 1.0\]",
+    ),
+    "sequence array shape": (
+        lambda: lic3d.FieldSequence.from_array(np.zeros((2, 3, 3, 3))),
+        r"data must have shape \(nt, nz, ny, nx, 3\), a leading time axis; got shape "
+        r"\(2, 3, 3, 3\)",
+    ),
+    "sequence function result": (
+        lambda: lic3d.FieldSequence(lambda t: None, times=[0.5])[0],
+        r"the function must return a lic3d.VectorField; at t = 0.5 it returned NoneType",
+    ),
+    "sequence grid": (
+        lambda: lic3d.FieldSequence([FIELD, VectorField(Z, spacing=2.0)]),
+        r"every frame must be on frame 0's grid \(shape, spacing, origin\) .*frame 1 has",
     ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),

@@ -32,12 +32,14 @@ from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
+from .sequence import FieldSequence
 from .transfer import TransferFunction
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Camera",
+    "FieldSequence",
     "Frame",
     "GLMemoryError",
     "GLUnavailableError",

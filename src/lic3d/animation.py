@@ -16,6 +16,7 @@ use ``tqdm`` when it is installed and stderr is a terminal.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import itertools
 import math
@@ -31,6 +32,7 @@ from . import _validate, kernels
 from .camera import Camera
 from .field import VectorField
 from .frame import Frame, _replace_atomically, over, to_uint8
+from .sequence import FieldSequence
 
 if TYPE_CHECKING:
     from .renderer import Renderer
@@ -265,21 +267,24 @@ def _progress(progress, total: int) -> tuple[Progress | None, Callable[[], None]
     return (lambda done, n: bar.update(done - bar.n)), bar.close
 
 
-def _sweep(cameras, phase_list, options: dict) -> list[dict]:
-    """The options of each frame: its camera and its kernel."""
-    n = None
+def _sweep(cameras, phase_list, options: dict, frames: int | None = None) -> list[dict]:
+    """The options of each frame: its camera and its kernel (``frames``: a sequence's)."""
+    n = frames
     for name, values in (("cameras", cameras), ("phases", phase_list)):
         if values is not None:
             if len(values) == 0:
                 raise ValueError(f"{name} must not be empty; got an empty sequence")
             if n is not None and len(values) != n:
+                given = f"{n} time steps" if frames is not None else f"{n} cameras"
                 raise ValueError(
-                    f"cameras and phases must have the same length (one of each per frame); "
-                    f"got {n} cameras and {len(values)} phases"
+                    f"cameras, phases and a sequence's time steps must have one length (one of "
+                    f"each per frame); got {given} and {len(values)} {name}"
                 )
             n = len(values)
     if n is None:
-        raise ValueError("give cameras=, phases= or both: what changes from frame to frame")
+        raise ValueError(
+            "give cameras=, phases= or a FieldSequence: what changes from frame to frame"
+        )
     _validate.integer("frames", n, high=MAX_FRAMES)
     base = kernels.Ripple()
     if phase_list is not None:
@@ -304,6 +309,24 @@ def _sweep(cameras, phase_list, options: dict) -> list[dict]:
     return per_frame
 
 
+def _shared_ranges(sequence: FieldSequence, options: dict) -> dict:
+    """The options with one importance value range (the transfer function's, unless it has
+    one) and, for ``color_by="speed"``, one colour range (unless given) over the sequence."""
+    from .options import _transfer
+
+    opts = dict(options)
+    tf = _transfer(opts.pop("transfer", None), opts.pop("colormap", None))
+    if tf.value_range is None:
+        importance = opts.get("importance", "magnitude")
+        tf = dataclasses.replace(tf, value_range=sequence.value_range(importance))
+    opts["transfer"] = tf
+    color_by = opts.get("color_by")
+    if isinstance(color_by, str) and color_by in ("speed", "magnitude"):
+        if opts.get("color_range") is None:
+            opts["color_range"] = sequence.value_range("magnitude")
+    return opts
+
+
 def render_frames(
     renderer: Renderer,
     field: VectorField,
@@ -318,12 +341,15 @@ def render_frames(
     if "camera" in options and cameras is not None:
         raise ValueError("give camera= (one for all frames) or cameras=, not both")
     fps = _validate.real("fps", fps, low=0.0, high=100.0, low_open=True)
-    per_frame = _sweep(cameras, phases, options)
+    sequence = field if isinstance(field, FieldSequence) else None
+    if sequence is not None:
+        options = _shared_ranges(sequence, options)
+    per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
     report, end = _progress(progress, len(per_frame))
     frames = []
     try:
         for k, opts in enumerate(per_frame):
-            frames.append(renderer.render(field, **opts))
+            frames.append(renderer.render(field if sequence is None else sequence[k], **opts))
             if report is not None:
                 report(k + 1, len(per_frame))
     finally:

@@ -178,6 +178,14 @@ class Renderer:
             return Counter(self.resources.uploads)
 
     @property
+    def allocations(self) -> Counter[str]:
+        """GPU textures allocated so far, by kind (``field``): a copy. A new field of an
+        evicted one's shape and format (the next time step) is written into that texture, so
+        a sequence of same-shape fields allocates at most two."""
+        with self.session.lock:
+            return Counter(self.resources.allocations)
+
+    @property
     def loop_budget(self) -> int | None:
         """Loop iterations one shader invocation may run (software rasterisers), or None."""
         return self.session.loop_budget
@@ -369,7 +377,10 @@ class Renderer:
 
         Parameters
         ----------
-        field : VectorField
+        field : VectorField or lic3d.FieldSequence
+            A sequence renders one frame per time step, with one importance value range (and
+            colour range for ``color_by="speed"``) over all of them
+            (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its own.
         cameras : sequence of Camera, optional
             One per frame (e.g. :func:`lic3d.animation.orbit`).
         phases : sequence of float, radians, optional

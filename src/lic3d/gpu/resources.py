@@ -100,6 +100,8 @@ class Resources:
         self.session = session
         self.programs = programs
         self.uploads: Counter[str] = Counter()
+        #: textures allocated per kind (a field rewritten into a recycled texture is not one)
+        self.allocations: Counter[str] = Counter()
         #: milliseconds spent making each kind of resource (uploads, encoding, brick ranges)
         self.prepare_ms: Counter[str] = Counter()
         self._fields = LRU(2)
@@ -266,6 +268,7 @@ class Resources:
                     what=f"the field texture (texture_format={fmt!r})",
                     hint="use a smaller field, or texture_format='rgba8' (a quarter of rgba32f)",
                 )
+                self.allocations["field"] += 1
             try:
                 self._encode(tex, field, fmt)
             except BaseException:

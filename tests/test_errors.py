@@ -971,6 +971,10 @@ CASES = {
         lambda: lic3d.FieldSequence([FIELD, VectorField(Z, spacing=2.0)]),
         r"every frame must be on frame 0's grid \(shape, spacing, origin\) .*frame 1 has",
     ),
+    "distributed field": (
+        lambda: lic3d.distributed.render_frames(np.zeros(3), phases=[0.0]),
+        r"field must be a lic3d.VectorField or lic3d.FieldSequence; got ndarray",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",

@@ -14,7 +14,7 @@ coherent.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -46,13 +46,13 @@ class FieldSequence(Sequence):
     """
 
     def __init__(self, fields, times=None) -> None:
+        self._function = self._list = self._array = None
         if callable(fields) and not isinstance(fields, VectorField):
             if times is None:
                 raise ValueError(
                     "times must be given with a function of t: the times to call it at"
                 )
-            self._make: Callable[[int], VectorField] = self._call(fields)
-            self._list: list[VectorField] | None = None
+            self._function = fields
             n = None
         else:
             items = list(fields) if not isinstance(fields, VectorField) else [fields]
@@ -62,26 +62,36 @@ class FieldSequence(Sequence):
                     f"t -> VectorField; got {_validate._show(fields)}"
                 )
             self._list = items
-            self._make = items.__getitem__
             n = len(items)
         self.times = self._times(times, n)
         self._kept: OrderedDict[int, VectorField] = OrderedDict()
         self._grid = None
+        for k, f in enumerate(self._list or ()):
+            self._check(k, f)
+
+    @property
+    def made_by_function(self) -> bool:
+        """Whether frames come from a function of t (cheap to send: the function, not data)."""
+        return self._function is not None
+
+    def _make(self, k: int) -> VectorField:
         if self._list is not None:
-            for k in range(len(self._list)):
-                self._check(k, self._list[k])
+            return self._list[k]
+        if self._array is not None:
+            data, spacing, origin = self._array
+            return VectorField(np.asarray(data[k]), spacing=spacing, origin=origin)
+        field = self._function(float(self.times[k]))
+        if not isinstance(field, VectorField):
+            raise ValueError(
+                f"the function must return a lic3d.VectorField; at t = {self.times[k]:g} it "
+                f"returned {type(field).__name__}"
+            )
+        return field
 
-    def _call(self, function) -> Callable[[int], VectorField]:
-        def make(k: int) -> VectorField:
-            field = function(float(self.times[k]))
-            if not isinstance(field, VectorField):
-                raise ValueError(
-                    f"the function must return a lic3d.VectorField; at t = "
-                    f"{self.times[k]:g} it returned {type(field).__name__}"
-                )
-            return field
-
-        return make
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_kept"] = OrderedDict()  # made frames stay here: a copy makes its own
+        return state
 
     @staticmethod
     def _times(times, n: int | None) -> np.ndarray:
@@ -116,8 +126,8 @@ class FieldSequence(Sequence):
                 f"{tuple(shape)}"
             )
         seq = cls.__new__(cls)
-        seq._list = None
-        seq._make = lambda k: VectorField(np.asarray(data[k]), spacing=spacing, origin=origin)
+        seq._function = seq._list = None
+        seq._array = (data, spacing, origin)
         seq.times = cls._times(times, int(shape[0]))
         seq._kept = OrderedDict()
         seq._grid = None

@@ -1,0 +1,145 @@
+"""Frames rendered across processes: a sweep on a dask.distributed cluster.
+
+:func:`render_frames` renders the same sweep as :meth:`lic3d.Renderer.render_frames` (cameras,
+ripple phases, the time steps of a :class:`~lic3d.FieldSequence`) with one
+:class:`~lic3d.Renderer` per worker thread (an EGL context belongs to one thread), and returns
+the frames in order. A static field is sent to each worker once (``scatter(broadcast=True)``);
+the frames of a sequence go to the worker that renders them, once each, or, for a sequence made
+by a function, the function is sent and each worker makes its own frames. A worker that dies
+mid-sweep has its frames re-run elsewhere by the scheduler, so none is lost.
+
+Needs ``dask[distributed]`` (``pip install 'lic3d[distributed]'``). With no ``client`` a
+``LocalCluster`` of one single-threaded worker process per CPU is started for the call.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import threading
+from collections.abc import Sequence
+
+from . import _validate
+from .animation import Animation, _progress, _shared_ranges, _sweep
+from .camera import Camera
+from .field import VectorField
+from .sequence import FieldSequence
+
+__all__ = ["render_frames", "worker_renderer"]
+
+_LOCAL = threading.local()
+
+
+def worker_renderer(size: tuple[int, int]):
+    """The :class:`~lic3d.Renderer` of this thread for images of ``size`` (made on first use
+    and kept for the thread's life: textures and shaders stay between frames)."""
+    from .renderer import Renderer
+
+    renderers = getattr(_LOCAL, "renderers", None)
+    if renderers is None:
+        renderers = _LOCAL.renderers = {}
+    if size not in renderers:
+        renderers[size] = Renderer(size=size)
+    return renderers[size]
+
+
+def _render(field, k: int | None, size, options: dict):
+    """One frame on a worker: ``field`` is a VectorField, or a FieldSequence and ``k`` the
+    time step to make of it."""
+    if k is not None:
+        field = field[k]
+    return worker_renderer(size).render(field, **options)
+
+
+def _client(client):
+    try:
+        import distributed
+    except ImportError as exc:
+        raise ImportError(
+            "lic3d.distributed needs dask.distributed: pip install 'lic3d[distributed]'"
+        ) from exc
+    if client is not None:
+        if not isinstance(client, distributed.Client):
+            raise ValueError(
+                f"client must be a dask.distributed.Client or None (a LocalCluster for the "
+                f"call); got {type(client).__name__}"
+            )
+        return client, None
+    cluster = distributed.LocalCluster(
+        n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True
+    )
+    return distributed.Client(cluster), cluster
+
+
+def render_frames(
+    field: VectorField | FieldSequence,
+    *,
+    cameras: Sequence[Camera] | None = None,
+    phases: Sequence[float] | None = None,
+    client=None,
+    size=(512, 512),
+    fps: float = 12.0,
+    progress=None,
+    **options,
+) -> Animation:
+    """Render a sweep on a dask cluster; the frames equal those of
+    :meth:`lic3d.Renderer.render_frames` with the same arguments, pixel for pixel.
+
+    Parameters
+    ----------
+    field : VectorField or FieldSequence
+    cameras, phases, fps, progress, **options
+        As for :meth:`lic3d.Renderer.render_frames`; ``progress`` counts frames as they come
+        back (in any order).
+    client : dask.distributed.Client, optional
+        Where to render. Default: a ``LocalCluster`` with one single-threaded worker process
+        per CPU, closed afterwards. On a multi-GPU node start one worker per GPU (each with
+        its own ``CUDA_VISIBLE_DEVICES`` or EGL device) and ``threads_per_worker=1``.
+    size : int or (int, int), default (512, 512)
+        Pixels of each frame.
+
+    Returns
+    -------
+    lic3d.animation.Animation
+    """
+    size = _validate.size2("size", size)
+    if not isinstance(field, (VectorField, FieldSequence)):
+        raise ValueError(
+            f"field must be a lic3d.VectorField or lic3d.FieldSequence; got {type(field).__name__}"
+        )
+    if "camera" in options and cameras is not None:
+        raise ValueError("give camera= (one for all frames) or cameras=, not both")
+    fps = _validate.real("fps", fps, low=0.0, high=100.0, low_open=True)
+    sequence = field if isinstance(field, FieldSequence) else None
+    if sequence is not None:
+        options = _shared_ranges(sequence, options)
+    per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
+    client, cluster = _client(client)
+    token = secrets.token_hex(4)
+    try:
+        if sequence is None:
+            sources = [(client.scatter(field, broadcast=True, hash=False), None)] * len(per_frame)
+        elif sequence.made_by_function:
+            shared = client.scatter(sequence, broadcast=True, hash=False)
+            sources = [(shared, k) for k in range(len(sequence))]
+        else:
+            sources = [(f, None) for f in client.scatter(list(sequence), hash=False)]
+        futures = [
+            client.submit(_render, src, k, size, opts, key=f"lic3d-frame-{i}-{token}", pure=False)
+            for i, ((src, k), opts) in enumerate(zip(sources, per_frame, strict=True))
+        ]
+        report, end = _progress(progress, len(futures))
+        try:
+            if report is not None:
+                import distributed
+
+                for done, _ in enumerate(distributed.as_completed(futures), start=1):
+                    report(done, len(futures))
+            frames = client.gather(futures)
+        finally:
+            end()
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+    return Animation(frames, fps)

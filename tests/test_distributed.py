@@ -1,0 +1,86 @@
+"""lic3d.distributed: a sweep on a 2-worker LocalCluster (processes) equals the same sweep in
+one process, pixel for pixel, and survives a worker that dies mid-sweep."""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+
+import cloudpickle
+import distributed
+import numpy as np
+import pytest
+
+import lic3d
+from lic3d import FieldSequence, TransferFunction, animation
+from lic3d import distributed as ldist
+
+FIELD = lic3d.datasets.tornado(16)
+FAST = dict(lic_steps=6, noise_mode="fixed", background="black")
+
+# the workers unpickle this module's functions by value (tests/ is not on their path)
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as c,
+    ):
+        yield c
+
+
+def test_frames_equal_one_process_pixel_for_pixel(client):
+    cams = animation.orbit(FIELD, 4)
+    phases = animation.phases(4)
+    got = ldist.render_frames(FIELD, cameras=cams, phases=phases, client=client, size=24, **FAST)
+    with lic3d.Renderer(size=24) as r:
+        want = r.render_frames(FIELD, cameras=cams, phases=phases, **FAST)
+    assert len(got) == 4
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a.pixels, b.pixels)
+
+
+def test_a_sequence_equals_one_process(client):
+    seq = FieldSequence([lic3d.datasets.tornado(16, time=t) for t in (0, 40, 80)])
+    got = ldist.render_frames(seq, client=client, size=20, **FAST)
+    with lic3d.Renderer(size=20) as r:
+        want = r.render_frames(seq, **FAST)
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a.pixels, b.pixels)
+
+
+def _dies_once(t: float, marker: str):
+    """Frame t = 2 kills the worker process that makes it, the first time only."""
+    try:
+        distributed.get_worker()
+        on_worker = True
+    except ValueError:
+        on_worker = False
+    if on_worker and t == 2.0 and not os.path.exists(marker):
+        with open(marker, "w"):
+            pass
+        os._exit(1)
+    return lic3d.datasets.tornado(16, time=int(10 * t))
+
+
+def test_a_worker_that_dies_has_its_frames_rerun(client, tmp_path):
+    marker = str(tmp_path / "died")
+    seq = FieldSequence(functools.partial(_dies_once, marker=marker), times=range(5))
+    tf = TransferFunction(value_range=(0.0, 0.5))  # no local pass over the frames
+    got = ldist.render_frames(seq, client=client, size=16, transfer=tf, **FAST)
+    assert os.path.exists(marker)  # a worker did die
+    with lic3d.Renderer(size=16) as r:
+        want = [r.render(seq[k], transfer=tf, **FAST) for k in range(5)]
+    assert len(got) == 5
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a.pixels, b.pixels)
+
+
+def test_bad_client():
+    with pytest.raises(ValueError, match=r"client must be a dask\.distributed\.Client or None"):
+        ldist.render_frames(FIELD, phases=[0.0], client="tcp://x:1")

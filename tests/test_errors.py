@@ -786,6 +786,20 @@ CASES = {
         r"debug='levels' colours the samples by their noise level; got color_by='x': pass "
         r"color_by='importance' \(the default\) with it",
     ),
+    "boundary name": (
+        lambda: resolve_lic(FIELD, boundary="wrap"),
+        r"boundary must be one of 'clamp', 'periodic', or a sequence of three of them for the "
+        r"axes x, y, z \(e.g. \('periodic', 'periodic', 'clamp'\)\); got 'wrap'",
+    ),
+    "boundary per axis": (
+        lambda: resolve_lic(FIELD, boundary=("periodic", "clamp")),
+        r"boundary must be one of 'clamp', 'periodic', or a sequence of three .*; got "
+        r"\('periodic', 'clamp'\)",
+    ),
+    "dataset endpoint": (
+        lambda: datasets.abc(8, endpoint="no"),
+        r"endpoint must be True or False; got 'no'",
+    ),
 }
 
 
@@ -853,6 +867,12 @@ def test_image_larger_than_the_driver_allows(monkeypatch):
         (cli._spacing, "1,-1,1", r"must be > 0; got '1,-1,1'"),
         (cli._floats2, "5", r"expected 2 comma-separated numbers LO,HI; got '5'"),
         (cli._tiles, "8x", r"expected N or AxD tiles \(8, 16x8\); got '8x'"),
+        (
+            cli._boundary,
+            "periodic,clamp",
+            r"expected clamp, periodic or 3 comma-separated of them for x,y,z "
+            r"\(periodic,periodic,clamp\); got 'periodic,clamp'",
+        ),
     ],
 )
 def test_cli_argument_messages(parse, text, pattern):
@@ -866,7 +886,8 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: lic3d.render(FIELD, lic_stpes=3),
             r"lic3d.render\(\) got an unexpected keyword argument 'lic_stpes'; did you mean "
-            r"'lic_steps' or 'lic_step'\? \(its options: background, camera, .*, transfer\)",
+            r"'lic_steps' or 'lic_step'\? \(its options: background, (boundary, )?camera, .*, "
+            r"transfer\)",
         ),
         (
             lambda r: r.render(FIELD, colourmap="gray"),
@@ -876,7 +897,7 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: r.probe(FIELD, [[0, 0, 0]], ray_step=1),
             r"Renderer.probe\(\) got an unexpected keyword argument 'ray_step'; did you mean "
-            r"'lic_step'\? \(its options: gradient, integrator",
+            r"'lic_step'\? \(its options: (boundary, )?gradient, integrator",
         ),
         (
             lambda r: r.trace(FIELD, [[0, 0, 0]], gradient=True),

@@ -25,6 +25,7 @@ import moderngl
 import numpy as np
 
 from . import _validate, datasets, io, kernels, transfer
+from .boundary import BOUNDARIES
 from .camera import Camera
 from .clipping import resolve_clipping
 from .contrast import CONTRASTS, resolve_contrast
@@ -49,6 +50,8 @@ from .transfer import PRESETS
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
 #: datasets whose ``time`` argument ``--time`` sets
 TIMED = ("tornado", "double_gyre")
+#: datasets of one period, sampled with ``endpoint=False`` under a periodic ``--boundary``
+PERIODIC = ("abc", "taylor_green")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -108,6 +111,17 @@ def _tiles(text: str) -> int | tuple[int, int]:
     if len(values) not in (1, 2):
         raise argparse.ArgumentTypeError(f"expected N or AxD tiles (8, 16x8); got {text!r}")
     return values[0] if len(values) == 1 else (values[0], values[1])
+
+
+def _boundary(text: str) -> str | tuple[str, ...]:
+    """``--boundary``: clamp, periodic, or X,Y,Z of them (lic3d.boundary)."""
+    parts = tuple(p.strip() for p in text.lower().split(","))
+    if len(parts) not in (1, 3) or not all(p in BOUNDARIES for p in parts):
+        raise argparse.ArgumentTypeError(
+            f"expected clamp, periodic or 3 comma-separated of them for x,y,z "
+            f"(periodic,periodic,clamp); got {text!r}"
+        )
+    return parts[0] if len(parts) == 1 else parts
 
 
 def _spacing(text: str) -> tuple[float, ...]:
@@ -245,6 +259,15 @@ def _parser() -> _Parser:
         choices=ORIENTATIONS,
         default="vector",
         help="line: the field's sign is arbitrary (eigenvector, director fields)",
+    )
+    r.add_argument(
+        "--boundary",
+        type=_boundary,
+        default=None,
+        metavar="B",
+        help="clamp (streamlines stop at the box) or periodic, or X,Y,Z of them: a periodic "
+        "axis's nodes sample one period (abc, taylor_green are then sampled without the node "
+        "that repeats the first)",
     )
     r.add_argument("--texture-format", choices=TEXTURE_FORMATS, default="rgba16f")
     r.add_argument(
@@ -542,6 +565,8 @@ def _load_field(args) -> VectorField:
         shape = (args.shape,) * 3
         if args.source in TIMED:
             return DATASETS[args.source](shape, time=args.time)
+        if args.source in PERIODIC and args.boundary not in (None, "clamp"):
+            return DATASETS[args.source](shape, endpoint=False)  # one period
         return DATASETS[args.source](shape)
     path = Path(args.source)
     if path.suffix.lower() not in io.SUFFIXES:
@@ -571,6 +596,7 @@ def _lic(args) -> dict:
         "kernel": args.kernel,
         "normalize": args.normalize,
         "orientation": args.orientation,
+        "boundary": args.boundary,
     }
     return {k: v for k, v in options.items() if v is not None}
 

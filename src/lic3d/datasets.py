@@ -43,22 +43,25 @@ def _shape(shape) -> tuple[int, int, int]:
 
 
 def _grid(
-    shape, lower=0.0, upper=1.0
+    shape, lower=0.0, upper=1.0, *, endpoint: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Nodes of the box ``[x0, x1] x [y0, y1] x [z0, z1]`` sampled with ``np.linspace``.
 
     ``lower = (x0, y0, z0)`` and ``upper = (x1, y1, z1)`` (a scalar means the same value on every
     axis). Returns the node coordinates ``(z, y, x)`` as broadcastable arrays of shapes
     (nz, 1, 1), (1, ny, 1) and (1, 1, nx), the spacing ``(dx, dy, dz) = (upper - lower) / (n - 1)``
-    and the origin ``lower``, so the last node is ``upper``.
+    and the origin ``lower``, so the last node is ``upper``. With ``endpoint=False`` the nodes
+    sample one period ``[lower, upper)`` (``boundary="periodic"``): spacing ``(upper - lower) /
+    n``, and the node that would sit on ``upper`` (repeating the first) is not stored.
     """
     nz, ny, nx = _shape(shape)
     lo = np.broadcast_to(np.asarray(lower, dtype=np.float64), (3,))
     hi = np.broadcast_to(np.asarray(upper, dtype=np.float64), (3,))
-    z = np.linspace(lo[2], hi[2], nz)[:, None, None]
-    y = np.linspace(lo[1], hi[1], ny)[None, :, None]
-    x = np.linspace(lo[0], hi[0], nx)[None, None, :]
-    return z, y, x, (hi - lo) / (np.array([nx, ny, nz]) - 1.0), lo.copy()
+    z = np.linspace(lo[2], hi[2], nz, endpoint=endpoint)[:, None, None]
+    y = np.linspace(lo[1], hi[1], ny, endpoint=endpoint)[None, :, None]
+    x = np.linspace(lo[0], hi[0], nx, endpoint=endpoint)[None, None, :]
+    cells = np.array([nx, ny, nz]) - (1.0 if endpoint else 0.0)
+    return z, y, x, (hi - lo) / cells, lo.copy()
 
 
 # Every dataset is a pure velocity function ``_xxx_velocity(x, y, z, ...)`` of broadcastable
@@ -70,7 +73,13 @@ def _grid(
 
 
 def _sample(
-    velocity: Callable[..., tuple], shape, lower=0.0, upper=1.0, *, args: tuple = ()
+    velocity: Callable[..., tuple],
+    shape,
+    lower=0.0,
+    upper=1.0,
+    *,
+    args: tuple = (),
+    endpoint: bool = True,
 ) -> VectorField:
     """Sample ``velocity(x, y, z, *args)`` on the nodes of :func:`_grid` into a float32 field.
 
@@ -81,9 +90,9 @@ def _sample(
     its slot of one preallocated ``(nz, ny, nx, 3)`` array, which the field adopts without a
     copy. For elementwise formulas the result is bit-identical to evaluating the formula on the
     whole grid and casting the stacked components, at a peak memory of the float32 field plus
-    a few block-sized float64 temporaries.
+    a few block-sized float64 temporaries. ``endpoint=False``: one period, as :func:`_grid`.
     """
-    z, y, x, spacing, origin = _grid(shape, lower, upper)
+    z, y, x, spacing, origin = _grid(shape, lower, upper, endpoint=endpoint)
     nz, ny, nx = z.shape[0], y.shape[1], x.shape[2]
     data = np.empty((nz, ny, nx, 3), dtype=np.float32)
     rows = max(1, _CHUNK_NODES // nx)  # y rows per block
@@ -192,16 +201,33 @@ def _abc_velocity(x, y, z, a: float, b: float, c: float):
     )
 
 
-def abc(shape=(64, 64, 64), a: float = 1.0, b: float = 1.0, c: float = 1.0) -> VectorField:
-    """Arnold-Beltrami-Childress flow on ``[0, 2 pi]^3`` (periodic; the last node repeats the
-    first): ``u = a sin z + c cos y``, ``v = b sin x + a cos z``, ``w = c sin y + b cos x``.
+def abc(
+    shape=(64, 64, 64),
+    a: float = 1.0,
+    b: float = 1.0,
+    c: float = 1.0,
+    *,
+    endpoint: bool = True,
+) -> VectorField:
+    """Arnold-Beltrami-Childress flow on ``[0, 2 pi]^3`` (periodic; by default the last node
+    repeats the first): ``u = a sin z + c cos y``, ``v = b sin x + a cos z``, ``w = c sin y + b
+    cos x``.
 
     Divergence-free with ``curl v = v``; for a = b = c = 1 it has 8 stagnation points, at odd
-    multiples of pi/4, and chaotic streamlines: a curved-flow test case.
+    multiples of pi/4, and chaotic streamlines: a curved-flow test case. ``endpoint=False``
+    samples one period the way ``boundary="periodic"`` reads it: spacing ``2 pi / n``, no node
+    on ``2 pi``.
     """
     shape = _shape(shape)
     a, b, c = (_validate.real(n, v) for n, v in (("a", a), ("b", b), ("c", c)))
-    return _sample(_abc_velocity, shape, 0.0, 2.0 * np.pi, args=(a, b, c))
+    endpoint = _check_endpoint(endpoint)
+    return _sample(_abc_velocity, shape, 0.0, 2.0 * np.pi, args=(a, b, c), endpoint=endpoint)
+
+
+def _check_endpoint(endpoint) -> bool:
+    if not isinstance(endpoint, (bool, np.bool_)):
+        raise ValueError(f"endpoint must be True or False; got {_validate._show(endpoint)}")
+    return bool(endpoint)
 
 
 # -- classical flows -------------------------------------------------------------------------------
@@ -213,9 +239,11 @@ def _taylor_green_velocity(x, y, z, amplitude: float):
     return u, v, np.zeros_like(u)
 
 
-def taylor_green(shape=(64, 64, 64), amplitude: float = 1.0) -> VectorField:
-    """Taylor-Green vortex (initial condition) on ``[0, 2 pi]^3`` (periodic; the last node
-    repeats the first).
+def taylor_green(
+    shape=(64, 64, 64), amplitude: float = 1.0, *, endpoint: bool = True
+) -> VectorField:
+    """Taylor-Green vortex (initial condition) on ``[0, 2 pi]^3`` (periodic; by default the last
+    node repeats the first).
 
     ``u = V sin x cos y cos z``, ``v = -V cos x sin y cos z``, ``w = 0``: divergence-free, with
     vortex columns along z on the lines ``(x, y) = (pi/2 + m pi, pi/2 + n pi)``, where the
@@ -228,15 +256,22 @@ def taylor_green(shape=(64, 64, 64), amplitude: float = 1.0) -> VectorField:
         Grid nodes, at least 2 per axis; ``n - 1`` divisible by 4 puts nodes on the columns.
     amplitude : float
         Peak speed V (velocity units; lengths are radians of the periodic box).
+    endpoint : bool, default True
+        False: the nodes sample one period ``[0, 2 pi)`` (spacing ``2 pi / n``), as
+        ``boundary="periodic"`` reads a grid.
 
     Returns
     -------
     VectorField
-        float32 data, origin (0, 0, 0), last node (2 pi, 2 pi, 2 pi).
+        float32 data, origin (0, 0, 0), last node (2 pi, 2 pi, 2 pi) (``endpoint=False``:
+        ``2 pi (n - 1) / n``).
     """
     shape = _shape(shape)
     amplitude = _validate.real("amplitude", amplitude)
-    return _sample(_taylor_green_velocity, shape, 0.0, 2.0 * np.pi, args=(amplitude,))
+    endpoint = _check_endpoint(endpoint)
+    return _sample(
+        _taylor_green_velocity, shape, 0.0, 2.0 * np.pi, args=(amplitude,), endpoint=endpoint
+    )
 
 
 def _burgers_velocity(x, y, z, strain: float, circulation: float, viscosity: float):

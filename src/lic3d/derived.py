@@ -24,6 +24,7 @@ import numpy as np
 
 from . import _validate
 from ._identity import frozen_array
+from .boundary import domain_extent
 from .camera import pixel_rays
 from .field import VectorField
 from .lighting import GRADIENT_EPS
@@ -413,6 +414,9 @@ class LocalLic:
         ``|N|`` per voxel, so that it scales with the noise.
     levels : NoiseLevels or None
         The octave levels of ``noise_mode="adaptive"`` (None for ``"fixed"``).
+    periodic : (bool, bool, bool)
+        The periodic axes x, y, z (``boundary=``): there ``extent`` is the period ``n *
+        spacing`` (:func:`lic3d.boundary.domain_extent`) and positions wrap into it.
     """
 
     unit: float
@@ -427,6 +431,7 @@ class LocalLic:
     gradient_decode: float
     gradient_eps: float
     levels: NoiseLevels | None = None
+    periodic: tuple[bool, bool, bool] = (False, False, False)
 
     @classmethod
     def of(cls, field: VectorField, lic: LicOptions) -> LocalLic:
@@ -441,7 +446,7 @@ class LocalLic:
         return cls(
             unit=unit,
             origin=field.origin,
-            extent=field.extent / unit,
+            extent=domain_extent(field, lic.periodic) / unit,
             spacing=field.spacing / unit,
             lic_step=lic.lic_step / unit,
             noise_scale=lic.noise_scale / unit,
@@ -451,6 +456,7 @@ class LocalLic:
             gradient_decode=decode,
             gradient_eps=GRADIENT_EPS * eps_scale,
             levels=NoiseLevels.of(field, lic) if lic.noise_mode == "adaptive" else None,
+            periodic=lic.periodic,
         )
 
     def to_local(self, points: np.ndarray) -> np.ndarray:
@@ -567,10 +573,11 @@ class RaySchedule:
         step = opts.ray_step / unit
         adaptive = opts.lic.noise_mode == "adaptive"
         perspective = opts.camera.projection == "perspective"
+        extent = domain_extent(field, opts.lic.periodic)  # world; the period on periodic axes
         return cls(
             step=step,
             exponent=opts.ray_step / opts.lic.noise_scale,
-            max_samples=math.ceil(_validate.norm(field.extent) / opts.ray_step) + 2,
+            max_samples=math.ceil(_validate.norm(extent) / opts.ray_step) + 2,
             adaptive=adaptive,
             rate=level_scale if adaptive and perspective else 0.0,
             ratio=level_scale if adaptive and not perspective else 0.0,
@@ -662,6 +669,7 @@ class LocalView:
         level_scale = 2.0 * half_h / height / opts.lic.noise_scale
         if cam.projection == "perspective":
             level_scale /= cam.distance / unit
+        extent = domain_extent(field, opts.lic.periodic) / unit  # one period on periodic axes
         return cls(
             focal=(cam.focal_point - origin) / unit,
             half_right=cam.right * (half_w / unit),
@@ -669,11 +677,11 @@ class LocalView:
             forward=cam.forward,
             eye_distance=cam.distance / unit,
             perspective=cam.projection == "perspective",
-            extent=field.extent / unit,
+            extent=extent,
             schedule=RaySchedule.of(field, opts, level_scale),
             level_scale=level_scale,
             clip_planes=_local_planes(opts.clipping, origin, unit),
-            box=_local_box(opts.clipping, origin, unit, field.extent / unit),
+            box=_local_box(opts.clipping, origin, unit, extent),
         )
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:

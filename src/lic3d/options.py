@@ -18,6 +18,7 @@ import numpy as np
 from PIL import ImageColor
 
 from . import _validate, kernels
+from . import boundary as boundary_module
 from . import noise as noise_module
 from ._identity import frozen_array
 from .camera import Camera
@@ -139,6 +140,13 @@ class LicOptions:
     #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
+    #: per axis (x, y, z): "clamp" or "periodic" (:mod:`lic3d.boundary`)
+    boundary: tuple[str, str, str] = boundary_module.CLAMP
+
+    @property
+    def periodic(self) -> tuple[bool, bool, bool]:
+        """``(x, y, z)``: True on the periodic axes."""
+        return boundary_module.periodic_axes(self.boundary)
 
     def with_gradient(self) -> LicOptions:
         """The same options integrating ``(grad N, N)`` instead of N (gradient lighting, and
@@ -224,6 +232,7 @@ def resolve_lic(
     noise_mode: str = DEFAULT_NOISE_MODE,
     normalize: bool = True,
     orientation: str = "vector",
+    boundary="clamp",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -293,6 +302,17 @@ def resolve_lic(
         ``interpolation="exact"`` does (a texture unit blends the corners before they could be
         turned); ``interpolation`` still chooses how the noise is read. With an asymmetric
         kernel the head of each streak points along the arbitrary sign found at its start.
+    boundary : {"clamp", "periodic"} or sequence of 3 of them, default "clamp"
+        Per axis (x, y, z; one name for all three). ``"clamp"``: streamlines stop at the
+        domain box. ``"periodic"``: the grid's n nodes sample one period of length ``n *
+        spacing`` (node n would repeat node 0 and is not stored; e.g.
+        ``lic3d.datasets.abc(endpoint=False)``); the domain on that axis is ``[0, n *
+        spacing)``, one spacing longer than the clamped box, the field (and the importance and
+        colour volumes) wraps, and streamlines wrap around, so streaks continue across the seam
+        (:mod:`lic3d.boundary`, ``docs/math.md`` "Periodic boundaries"). The renderer draws one
+        period. The default noise then covers the period (``noise_scale`` defaults to the
+        longest side of the periodic box over 256), seamless where the period is a multiple of
+        8 noise voxels (a periodic cube with the default ``noise_scale``).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -303,7 +323,11 @@ def resolve_lic(
         )
     if isinstance(noise, str):
         _validate.choice("noise", noise, noise_module.NOISE_KINDS)
+    boundary = boundary_module.resolve_boundary(boundary)
+    periodic = boundary_module.periodic_axes(boundary)
     scale = default_noise_scale(field) if noise_scale is None else noise_scale
+    if noise_scale is None and any(periodic):  # the periodic box over 256
+        scale = float(np.max(boundary_module.domain_extent(field, periodic))) / NOISE_VOXELS_ACROSS
     scale = field_length("noise_scale", scale, field)
     n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
     h = scale if lic_step is None else field_length("lic_step", lic_step, field)
@@ -318,7 +342,8 @@ def resolve_lic(
         raise ValueError(f"normalize must be True or False; got {_validate._show(normalize)}")
     _validate.choice("orientation", orientation, ORIENTATIONS)
     if isinstance(noise, str):  # made last: every other option is valid
-        noise = noise_module.for_domain(field.extent, scale, noise)
+        box = boundary_module.domain_extent(field, periodic)
+        noise = noise_module.for_domain(box, scale, noise)
     return LicOptions(
         noise,
         scale,
@@ -333,6 +358,7 @@ def resolve_lic(
         bool(normalize),
         orientation,
         _cache={"w": w},
+        boundary=boundary,
     )
 
 
@@ -748,7 +774,7 @@ def resolve_render(
     if lighting == "gradient":
         lic = lic.with_gradient()
     step = lic.noise_scale if ray_step is None else ray_step
-    diagonal = _validate.norm(field.extent)
+    diagonal = _validate.norm(boundary_module.domain_extent(field, lic.periodic))
     if diagonal / step > MAX_RAY_SAMPLES:
         hint = "" if ray_step is not None else " (noise_scale, the default: pass a larger one)"
         raise ValueError(

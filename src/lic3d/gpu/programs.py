@@ -25,6 +25,7 @@ from typing import ClassVar
 
 import moderngl
 
+from ..boundary import glsl_mask
 from ..derived import (
     COVER_CLASSES,
     COVER_COLS,
@@ -164,9 +165,16 @@ class Variant:
         return {name: unit for unit, name in enumerate(cls.SAMPLERS)}
 
 
-def _field_defines(texture_format: str, interpolation: str) -> dict[str, object]:
-    """field.glsl (and filter.glsl)."""
-    return {"FIELD_RGBA8": texture_format == "rgba8", "INTERP_EXACT": interpolation == "exact"}
+def _field_defines(
+    texture_format: str, interpolation: str, periodic=(False, False, False)
+) -> dict[str, object]:
+    """field.glsl (and filter.glsl); ``PERIODIC``, the bvec3 of the periodic axes, only where
+    some axis is periodic."""
+    return {
+        "FIELD_RGBA8": texture_format == "rgba8",
+        "INTERP_EXACT": interpolation == "exact",
+        "PERIODIC": glsl_mask(periodic),
+    }
 
 
 #: vec4 entries of the kernel's uniform block: 16 KiB, the size every GL 4.3 driver allows, for
@@ -194,6 +202,7 @@ class LicVariant(Variant):
     kernel_signed: bool  # negative weights or a centre <= 0 (kernels.is_signed)
     speed_steps: bool  # normalize=False: steps proportional to the speed
     orientation_line: bool  # orientation="line": node signs aligned before blending
+    periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -210,12 +219,13 @@ class LicVariant(Variant):
             kernel_signed=lic.signed,
             speed_steps=not lic.normalize,
             orientation_line=lic.orientation == "line",
+            periodic=lic.periodic,
         )
 
     def defines(self) -> dict[str, object]:
         """``lic.glsl``, ``noise.glsl`` and ``counters.glsl``."""
         return {
-            **_field_defines(self.texture_format, self.interpolation),
+            **_field_defines(self.texture_format, self.interpolation, self.periodic),
             "KERNEL_TEXTURE": self.kernel_texture,
             "KERNEL_VEC4": KERNEL_VEC4,
             f"INTEGRATOR_{self.integrator.upper()}": True,
@@ -246,6 +256,7 @@ class RayVariant(Variant):
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
     clip_planes: int  # how many clipping planes (0: none compiled in)
+    periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -259,12 +270,13 @@ class RayVariant(Variant):
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
             clip_planes=len(opts.clipping.planes),
+            periodic=opts.lic.periodic,
         )
 
     def ray_defines(self) -> dict[str, object]:
         """``ray.glsl`` (and ``field.glsl``)."""
         return {
-            **_field_defines(self.texture_format, self.interpolation),
+            **_field_defines(self.texture_format, self.interpolation, self.periodic),
             "PERSPECTIVE": self.perspective,
             "JITTER": self.jitter,
             "LAYER_SAMPLES": LAYER_SAMPLES,

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..boundary import set_wrap
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu.programs import Program
@@ -26,7 +27,9 @@ def field_uniforms(
     program: Program, resources: Resources, field: VectorField, lic: LicOptions, local: LocalLic
 ) -> None:
     """``field.glsl``: the field texture and its box-local geometry."""
-    program.texture("u_field", resources.field(field, lic.texture_format))
+    texture = resources.field(field, lic.texture_format)
+    set_wrap(texture, lic.periodic)  # repeats on periodic axes (cached: set on every bind)
+    program.texture("u_field", texture)
     nodes = field.nodes.astype(np.float64)
     program.set("u_field_scale", tuple(1.0 / (local.spacing * nodes)))
     program.set("u_field_offset", tuple(0.5 / nodes))
@@ -84,7 +87,9 @@ def ray_uniforms(
     importance = opts.importance
     program.set("u_mag_map", importance.value_map(opts.transfer.value_range))
     if importance.is_volume:
-        program.texture("u_importance", resources.importance(importance))
+        texture = resources.importance(importance)
+        set_wrap(texture, opts.lic.periodic)
+        program.texture("u_importance", texture)
 
 
 def brick_uniforms(program: Program, bricks, local: LocalLic) -> None:
@@ -105,7 +110,9 @@ def shading_uniforms(
     if source != "importance":  # COLOR_SCALAR
         program.set("u_color_map", opts.color.value_map())
     if source == "volume":
-        program.texture("u_color_volume", resources.importance(opts.color.volume, kind="color"))
+        texture = resources.importance(opts.color.volume, kind="color")
+        set_wrap(texture, opts.lic.periodic)
+        program.texture("u_color_volume", texture)
     if opts.color_mode == "blend":
         program.set("u_color_weight", opts.color_weight)
     light = opts.light

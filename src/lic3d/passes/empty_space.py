@@ -28,6 +28,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from ..boundary import periodic_brick_ranges
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu import Gpu
@@ -170,14 +171,21 @@ def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl
         resources.timed("brick_ranges")(lambda: brick_ranges(gpu, field, fmt, importance)),
     )
 
+    periodic = opts.lic.periodic
+
     @resources.timed("bricks")
     def make() -> moderngl.Texture:
-        occ = brick_occupancy(lo, hi, opts.transfer, importance)
+        ranges = (lo, hi)
+        if any(periodic):  # the seam cells (lic3d.boundary)
+            ranges = periodic_brick_ranges(lo, hi, field.nodes, periodic, BRICK_CELLS)
+        occ = brick_occupancy(*ranges, opts.transfer, importance)
         tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return tex
 
     key = (field.uid, fmt, opts.transfer.uid, importance.key)
+    if any(periodic):
+        key = (*key, periodic)
     tex, made = resources.cached("bricks", key, make)
     resources.uploads["bricks"] += made
     return tex

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..boundary import set_wrap
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..frame import Frame
@@ -94,7 +95,9 @@ def raycast(
     if bricks is not None:
         bind.brick_uniforms(program, bricks, local)
     if lic_volume is not None:
-        program.texture("u_lic_volume", resources.lic_volume(lic_volume))
+        texture = resources.lic_volume(lic_volume)
+        set_wrap(texture, opts.lic.periodic)
+        program.texture("u_lic_volume", texture)
     max_samples = view.schedule.max_samples
     # a LIC volume runs no LIC loop: only the ray loop counts against the budget
     loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps

@@ -9,6 +9,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy import ndimage
 
+from ..boundary import wrap
 from ..derived import LocalLic
 from ..field import VectorField
 from ..options import (
@@ -22,12 +23,40 @@ from ..options import (
 )
 
 
-def interpolate(volume: np.ndarray, index: np.ndarray) -> np.ndarray:
+def interpolate(volume: np.ndarray, index: np.ndarray, periodic=None) -> np.ndarray:
     """Trilinear value of a node volume (nz, ny, nx) at index coordinates (M, 3) in (x, y, z),
-    clamped at the edges (as the field)."""
+    clamped at the edges (as the field); with ``periodic`` (x, y, z) bools, wrapped on those
+    axes (``boundary="periodic"``: between node n - 1 and n, node 0)."""
+    if periodic is not None and any(periodic):
+        volume, index = periodic_nodes(volume, index, periodic)
     return ndimage.map_coordinates(
         volume, index[:, ::-1].T, order=1, mode="nearest", prefilter=False
     )
+
+
+def pad_periodic(volume: np.ndarray, periodic) -> np.ndarray:
+    """A node volume (nz, ny, nx, ...) with node 0 repeated past the last node on each periodic
+    axis (x, y, z): clamped interpolation of the padded volume at index coordinates wrapped
+    into [0, n) is the periodic interpolation (scipy's ``map_coordinates`` has one mode for
+    all axes)."""
+    for axis, p in enumerate(periodic):
+        if p:
+            along = 2 - axis
+            first = np.take(volume, [0], axis=along)
+            volume = np.concatenate([volume, first], axis=along)
+    return volume
+
+
+def wrap_index(index: np.ndarray, nodes, periodic) -> np.ndarray:
+    """Index coordinates (M, 3) wrapped into [0, n) on the periodic axes (x, y, z)."""
+    n = np.asarray(nodes, dtype=np.float64)
+    return np.where(np.asarray(periodic, dtype=bool), index - n * np.floor(index / n), index)
+
+
+def periodic_nodes(volume: np.ndarray, index: np.ndarray, periodic):
+    """``(padded volume, wrapped index)`` for :func:`interpolate` with periodic axes."""
+    nodes = volume.shape[2::-1]
+    return pad_periodic(volume, periodic), wrap_index(index, nodes, periodic)
 
 
 class Scene:
@@ -55,11 +84,23 @@ class Scene:
         self.lic_evaluations = 0
         self.lic_steps = 0
         self.last_speed = np.zeros(0)  # |v| / vmax where each point of the last lic() started
+        self.periodic = local.periodic  # boundary="periodic" axes (x, y, z)
+        # the texels padded with node 0 on the periodic axes (interpolate, periodic_nodes)
+        self._padded = pad_periodic(self.texels, self.periodic) if any(self.periodic) else None
+
+    def wrap(self, p: np.ndarray) -> np.ndarray:
+        """Local points (M, 3) wrapped into the period on the periodic axes (``wrap_position``
+        of shaders/field.glsl)."""
+        return wrap(p, self.extent, self.periodic)
 
     def field_at(self, p: np.ndarray) -> np.ndarray:
         """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
         index = p / self.spacing
-        return np.stack([interpolate(self.texels[..., c], index) for c in range(4)], axis=-1)
+        texels = self.texels
+        if self._padded is not None:
+            texels = self._padded
+            index = wrap_index(index, self.texels.shape[2::-1], self.periodic)
+        return np.stack([interpolate(texels[..., c], index) for c in range(4)], axis=-1)
 
     def noise_at(self, p: np.ndarray, blend: Blend | None = None) -> np.ndarray:
         """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4); with a
@@ -108,7 +149,8 @@ class Scene:
         )
 
     def in_domain(self, p: np.ndarray) -> np.ndarray:
-        return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
+        """Inside the box, a periodic axis having no faces."""
+        return np.all((p >= 0.0) & (p <= self.extent) | np.array(self.periodic), axis=-1)
 
     def unit(self, v: np.ndarray) -> np.ndarray:
         """The step direction of texel vectors v (M, 3): ``v / |v|``, or with
@@ -137,6 +179,10 @@ class Scene:
         top = np.array(self.texels.shape[2::-1]) - 1  # (nx, ny, nz) - 1
         lo = np.clip(base.astype(np.int64), 0, top)
         hi = np.clip(base.astype(np.int64) + 1, 0, top)
+        if any(self.periodic):  # wrapped on the periodic axes
+            mask = np.array(self.periodic)
+            lo = np.where(mask, np.mod(base.astype(np.int64), top + 1), lo)
+            hi = np.where(mask, np.mod(base.astype(np.int64) + 1, top + 1), hi)
         corners, weights = [], []
         for k in range(8):
             d = np.array([k & 1, (k >> 1) & 1, k >> 2], dtype=bool)
@@ -177,7 +223,7 @@ class Scene:
         a ``blend`` of the points (adaptive noise), its levels and steps."""
         n = self.opts.lic_steps
         w = self.opts.weights
-        p = r.copy()
+        p = self.wrap(r.copy())
         k = k0.copy()
         steps = np.zeros(len(r), dtype=np.int64)
         alive = np.ones(len(r), dtype=bool)
@@ -190,7 +236,7 @@ class Scene:
             moved, ok = self.integrate(p[idx], sign * h, k[idx])
             inside = ok & self.in_domain(moved)
             alive[idx[~inside]] = False
-            idx, moved = idx[inside], moved[inside]
+            idx, moved = idx[inside], self.wrap(moved[inside])
             p[idx] = moved
             here = None if blend is None else blend.take(idx)
             acc[idx] += w[n + sign * j] * self.noise_at(moved, here)
@@ -204,6 +250,7 @@ class Scene:
     def lic(self, r: np.ndarray, v_r: np.ndarray, blend: Blend | None = None) -> np.ndarray:
         """rho at local points r (M, 3), with the field vectors v_r (M, 3) there; with a
         ``blend`` (:meth:`blend`, adaptive noise) at its levels and steps."""
+        r = self.wrap(r)
         w0 = self.opts.weights[self.opts.lic_steps]
         acc = w0 * self.noise_at(r, blend)
         wsum = np.full(len(r), abs(w0) if self.opts.signed else w0)

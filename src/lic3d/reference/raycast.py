@@ -74,7 +74,7 @@ def _color_t(color, color_map, f, p, scene: Scene, stored) -> np.ndarray:
     elif color.source == "component":
         s = f[:, color.component]
     else:  # a volume (the importance's own, or one of its own: the same values either way)
-        s = interpolate(stored, p / scene.spacing)
+        s = interpolate(stored, p / scene.spacing, scene.periodic)
     a, b = color_map
     return np.clip(a * s + b, 0.0, 1.0)
 
@@ -138,7 +138,7 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         ratio_i = schedule.step_ratio(t_i, ray)
         p = q[idx] + t_i[:, None] * d[idx]
         f = scene.field_at(p)
-        s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
+        s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing, scene.periodic)
         t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
         a_imp = sample_lut(tables["opacity"], t)
         if opts.cull_importance:  # transparent samples cost no LIC (and add nothing)

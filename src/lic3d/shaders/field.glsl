@@ -4,7 +4,7 @@
 uniform sampler3D u_field;
 uniform vec3 u_field_scale;   // 1 / (spacing * nodes): local position -> texture coordinate
 uniform vec3 u_field_offset;  // 0.5 / nodes: node i sits at texel centre (i + 0.5) / nodes
-uniform vec3 u_extent;        // (nodes - 1) * spacing
+uniform vec3 u_extent;        // (nodes - 1) * spacing; nodes * spacing on periodic axes
 #include "filter.glsl"
 uniform vec3 u_field_inv_spacing;  // local position -> node index (interpolation="exact")
 
@@ -21,7 +21,18 @@ vec4 field_texel(vec3 p) {
     return t;
 }
 
+#ifdef PERIODIC
+// boundary="periodic": on the axes of PERIODIC, u_extent is the period n * spacing and a
+// position wraps into [0, period) (as lic3d.boundary.wrap); the field texture repeats there.
+vec3 wrap_position(vec3 p) {
+    return mix(p, p - u_extent * floor(p / u_extent), PERIODIC);
+}
+#endif
+
 bool in_domain(vec3 p) {
+#ifdef PERIODIC
+    p = mix(p, vec3(0.0), PERIODIC);  // a periodic axis has no faces
+#endif
     return all(greaterThanEqual(p, vec3(0.0))) && all(lessThanEqual(p, u_extent));
 }
 
@@ -50,6 +61,10 @@ vec3 field_line(vec3 p, vec3 ref) {
     vec3 g = 1.0 - f;
     ivec3 a = clamp(ivec3(base), ivec3(0), n - 1);
     ivec3 b = clamp(ivec3(base) + 1, ivec3(0), n - 1);
+#ifdef PERIODIC
+    a = periodic_pick(wrap_index(ivec3(base), n), a);
+    b = periodic_pick(wrap_index(ivec3(base) + 1, n), b);
+#endif
     vec3 c[8];  // node (i + dx, j + dy, k + dz) at index dx + 2 dy + 4 dz
     c[0] = field_node(a);
     c[1] = field_node(ivec3(b.x, a.y, a.z));

@@ -146,11 +146,17 @@ float kernel_weight(int j) {
 vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, inout int taken) {
     float h = float(sgn) * LIC_STEP;
     vec3 p = r;
+#ifdef PERIODIC
+    p = wrap_position(p);
+#endif
     vec3 k = k0;
     for (int j = 1; j <= u_lic_steps; ++j) {
         if (k == vec3(0.0)) break;   // the flow stops here
         vec3 next;
         if (!integrate(p, h, k, next) || !in_domain(next)) break;
+#ifdef PERIODIC
+        next = wrap_position(next);  // the noise is read in the period
+#endif
         p = next;
         float w = kernel_weight(sgn * j);
         acc += w * noise_at(p);
@@ -175,6 +181,9 @@ vec3 start_direction(vec3 r, vec3 v_r) {
 // rho at local position r, where v_r is the (already fetched) field vector at r; with
 // NOISE_GRADIENT (LIC(grad N), rho), LIC(grad N) being grad rho for straight streamlines.
 NOISE_T lic(vec3 r, vec3 v_r) {
+#ifdef PERIODIC
+    r = wrap_position(r);
+#endif
 #ifdef KERNEL_SIGNED
     float w0 = kernel_weight(0);
     float wsum = abs(w0);

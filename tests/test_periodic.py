@@ -248,6 +248,32 @@ def test_importance_volume_wraps(renderer):
         assert np.abs(gpu.pixels - ref.pixels).max() < 2e-3
 
 
+def test_colour_volume_wraps(renderer):
+    field = _abc()
+    values = np.random.default_rng(6).random(field.shape).astype(np.float32)
+    opts = dict(camera=CAMERA_ABC, lic_steps=4, boundary="periodic", noise_mode="fixed")
+    gpu = renderer.render(field, color_by=values, **opts)
+    ref = lic3d.reference.render(field, size=(48, 48), color_by=values, **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 2e-3
+
+
+def test_lic_volume_wraps(renderer):
+    """The two-step pipeline: rho at the nodes of a periodic field (the probe's), rendered
+    with the texture repeating on the periodic axes: the hardware filter and the exact one
+    agree in the seam cells too."""
+    field = _abc()
+    opts = dict(lic_steps=4, boundary="periodic", noise_mode="fixed")
+    rho = renderer.lic_volume(field, **opts)
+    nodes = np.stack(np.meshgrid(*[np.arange(N)] * 3, indexing="ij")[::-1], -1).reshape(-1, 3)
+    probe = renderer.probe(field, nodes * field.spacing, **opts).reshape(field.shape)
+    np.testing.assert_allclose(rho, probe, atol=1e-6)
+    frames = [
+        renderer.render(field, camera=CAMERA_ABC, lic_volume=rho, interpolation=i, **opts)
+        for i in ("hardware", "exact")
+    ]
+    assert np.abs(frames[0].pixels - frames[1].pixels).max() < 2e-3
+
+
 def test_default_noise_covers_the_period():
     """A periodic cube's default noise tiles the period exactly (seamless noise)."""
     field = _abc(16)

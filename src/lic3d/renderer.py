@@ -232,7 +232,8 @@ class Renderer:
             (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
+            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -270,7 +271,7 @@ class Renderer:
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
             ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
-            ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
+            ``normalize``, ``orientation``, ``boundary`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------

@@ -11,7 +11,7 @@ import lic3d
 from lic3d import Camera, VectorField, cli
 from lic3d.boundary import domain_extent
 from lic3d.derived import LocalView
-from lic3d.options import resolve_lic, resolve_render
+from lic3d.options import MAX_RAY_SAMPLES, resolve_lic, resolve_render
 from lic3d.reference.lic import Scene
 
 N = 24
@@ -302,3 +302,13 @@ def test_cli_boundary_flag(tmp_path, capsys):
     assert cli.main([*argv, "--boundary", "wrap", "-o", str(out)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "--boundary" in lines[0] and "'wrap'" in lines[0], lines
+
+
+def test_ray_sample_bound_uses_the_periodic_diagonal():
+    """MAX_RAY_SAMPLES bounds the samples along the diagonal of the box rendered: a step that
+    a clamped 2^3 grid allows is too small for its period, twice as long per axis."""
+    field = VectorField(np.ones((2, 2, 2, 3), np.float32))
+    step = 1.5 * np.sqrt(3.0) / MAX_RAY_SAMPLES
+    resolve_render(field, ray_step=step)
+    with pytest.raises(ValueError, match=r"ray_step must be >= 3\.46e-05 for this field"):
+        resolve_render(field, ray_step=step, boundary="periodic")

@@ -203,6 +203,19 @@ def test_abc_render_matches_the_reference(mode, empty_space):
     assert np.abs(gpu.pixels - clamp.pixels).max() > 0.05
 
 
+@pytest.mark.parametrize(("lighting", "orientation"), [("central", "line"), ("gradient", "vector")])
+def test_abc_lit_render_matches_the_reference(lighting, orientation):
+    """Lighting reads rho (central differences, positions wrapped by the LIC) or LIC(grad N)
+    across the seam; orientation="line" wraps its node fetches."""
+    field = _abc()
+    opts = dict(camera=CAMERA_ABC, lic_steps=6, boundary="periodic", noise_mode="fixed")
+    opts.update(lighting=lighting, orientation=orientation)
+    with lic3d.Renderer(size=40) as r:
+        gpu = r.render(field, **opts)
+    ref = lic3d.reference.render(field, size=(40, 40), **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 2e-3
+
+
 def test_rendered_box_is_one_period():
     field = _abc(16)
     for boundary, side in (("periodic", 2 * np.pi), ("clamp", 2 * np.pi * 15 / 16)):

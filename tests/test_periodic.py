@@ -325,3 +325,21 @@ def test_ray_sample_bound_uses_the_periodic_diagonal():
     resolve_render(field, ray_step=step)
     with pytest.raises(ValueError, match=r"ray_step must be >= 3\.46e-05 for this field"):
         resolve_render(field, ray_step=step, boundary="periodic")
+
+
+def test_switching_boundaries_reuses_the_field_texture():
+    """The wrap mode is set on every bind: one upload of the field serves both boundaries, and
+    a clamped render after a periodic one is the clamped render again."""
+    field = _wavy((1.0, 0.5, 0.2), n=12)
+    camera = Camera.orbit(field, distance=40.0)
+    opts = dict(camera=camera, lic_steps=4, noise_mode="fixed", integrator="rk4")
+    with lic3d.Renderer(size=32) as r:
+        first = r.render(field, **opts)
+        periodic = r.render(field, boundary="periodic", **opts)
+        texture = r.gpu.resources.field(field, "rgba16f")
+        assert (texture.repeat_x, texture.repeat_y, texture.repeat_z) == (True, True, True)
+        again = r.render(field, **opts)
+        assert (texture.repeat_x, texture.repeat_y, texture.repeat_z) == (False, False, False)
+        assert r.uploads["field"] == 1
+    np.testing.assert_array_equal(first.rgba, again.rgba)
+    assert np.abs(first.pixels - periodic.pixels).max() > 0.05

@@ -343,3 +343,13 @@ def test_switching_boundaries_reuses_the_field_texture():
         assert r.uploads["field"] == 1
     np.testing.assert_array_equal(first.rgba, again.rgba)
     assert np.abs(first.pixels - periodic.pixels).max() > 0.05
+
+
+def test_default_camera_frames_the_period():
+    field = _abc(16)
+    for boundary, side in (("clamp", 2 * np.pi * 15 / 16), ("periodic", 2 * np.pi)):
+        camera = resolve_render(field, boundary=boundary).camera
+        np.testing.assert_allclose(camera.focal_point, [side / 2] * 3)
+        np.testing.assert_allclose(camera.position, Camera.orbit([[0] * 3, [side] * 3]).position)
+    channel = resolve_render(field, boundary=("periodic", "clamp", "periodic")).camera
+    np.testing.assert_allclose(channel.focal_point, [np.pi, np.pi * 15 / 16, np.pi])

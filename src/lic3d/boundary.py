@@ -103,3 +103,13 @@ def periodic_brick_ranges(
             lo = np.concatenate([lo, np.expand_dims(u_lo, along)], axis=along)
             hi = np.concatenate([hi, np.expand_dims(u_hi, along)], axis=along)
     return lo, hi
+
+
+def framed(field: VectorField, boundary):
+    """What the default camera frames (:meth:`lic3d.Camera.orbit`): the field, or where some
+    axis of ``boundary`` (validated here) is periodic, the box rendered, ``[[origin], [origin +
+    domain_extent]]`` (2, 3)."""
+    periodic = periodic_axes(resolve_boundary(boundary))
+    if not any(periodic):
+        return field
+    return np.stack([field.origin, field.origin + domain_extent(field, periodic)])

@@ -25,7 +25,7 @@ import moderngl
 import numpy as np
 
 from . import _validate, datasets, io, kernels, transfer
-from .boundary import BOUNDARIES
+from .boundary import BOUNDARIES, framed
 from .camera import Camera
 from .clipping import resolve_clipping
 from .contrast import CONTRASTS, resolve_contrast
@@ -502,7 +502,7 @@ def _camera(args, field: VectorField) -> Camera:
     """
     try:
         return Camera.orbit(
-            field,
+            framed(field, "clamp" if args.boundary is None else args.boundary),
             azimuth=args.azimuth,
             elevation=args.elevation,
             distance=args.distance,

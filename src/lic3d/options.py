@@ -626,7 +626,8 @@ def resolve_render(
     ----------
     field : VectorField
     camera : Camera, optional
-        Default ``Camera.orbit(field)``: azimuth 30, elevation 20 degrees, whole field in view.
+        Default ``Camera.orbit(field)``: azimuth 30, elevation 20 degrees, whole field in view
+        (with a periodic ``boundary``, the box rendered: :func:`lic3d.boundary.framed`).
     ray_step : float, optional
         Distance between ray samples in world units; default ``noise_scale`` (the noise's
         Nyquist spacing is 2 voxels for the default band).
@@ -725,8 +726,8 @@ def resolve_render(
     check_keywords("lic3d.options.resolve_render", lic_options, RENDER_KEYWORDS)
     # everything that does not need the LIC options first: resolve_lic makes the noise
     # template (0.4 s for the default 256^3 one), which a bad option should not cost
-    if camera is None:
-        camera = Camera.orbit(field)
+    if camera is None:  # the box rendered: one period on periodic axes
+        camera = Camera.orbit(boundary_module.framed(field, lic_options.get("boundary", "clamp")))
     elif not isinstance(camera, Camera):
         raise ValueError(f"camera must be a lic3d.Camera; got {type(camera).__name__}")
     transfer = _transfer(transfer, colormap)

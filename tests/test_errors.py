@@ -975,11 +975,48 @@ CASES = {
         lambda: lic3d.distributed.render_frames(np.zeros(3), phases=[0.0]),
         r"field must be a lic3d.VectorField or lic3d.FieldSequence; got ndarray",
     ),
+    # lic3d.viewer
+    "viewer field": (
+        lambda: lic3d.viewer(np.zeros(3)),
+        r"field must be a lic3d.VectorField or lic3d.FieldSequence; got ndarray",
+    ),
+    "viewer camera": (
+        lambda: lic3d.viewer(FIELD, camera=Camera.orbit(FIELD)),
+        r"camera is set by the viewer's sliders; do not pass camera=",
+    ),
+    "viewer threaded": (
+        lambda: lic3d.viewer(FIELD, threaded=1),
+        r"threaded must be True or False; got 1",
+    ),
+    "viewer coarse": (
+        lambda: lic3d.viewer(FIELD, coarse=0),
+        r"coarse must be an integer in \[1, 16\]; got 0",
+    ),
+    "viewer state": (
+        lambda: _viewer().set(zoom=2),
+        r"the viewer's state has azimuth, elevation, distance, clip, time; got 'zoom'",
+    ),
+    "viewer clip": (
+        lambda: _viewer().set(clip=2),
+        r"clip must be <= 1; got 2",
+    ),
+    "viewer time": (
+        lambda: _viewer().set(time=1),
+        r"time must be an integer in \[0, 0\]; got 1",
+    ),
+    "renderer smaller size": (
+        lambda: lic3d.Renderer(size=8).render(FIELD, size=9),
+        r"size must fit within the Renderer's size \(8, 8\) \(its image targets\); got \(9, 9\)",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",
     ),
 }
+
+
+def _viewer():
+    return lic3d.viewer(FIELD, size=4, threaded=False)
 
 
 def _frame(n):

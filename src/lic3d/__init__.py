@@ -23,6 +23,7 @@ from . import (
     noise,
     reference,
     transfer,
+    viewing,
 )
 from .animation import animate
 from .camera import Camera
@@ -35,6 +36,7 @@ from .noise import NoiseTemplate
 from .renderer import Renderer, render
 from .sequence import FieldSequence
 from .transfer import TransferFunction
+from .viewing import Viewer, viewer
 
 __version__ = "0.1.0"
 
@@ -51,6 +53,7 @@ __all__ = [
     "ShaderCompileError",
     "TransferFunction",
     "VectorField",
+    "Viewer",
     "animate",
     "animation",
     "contrast",
@@ -67,4 +70,6 @@ __all__ = [
     "reference",
     "render",
     "transfer",
+    "viewer",
+    "viewing",
 ]

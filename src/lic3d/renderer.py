@@ -8,6 +8,7 @@ its :class:`~lic3d.gpu.resources.Resources` (cached textures) and a
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -114,6 +115,15 @@ class Renderer:
                 f"({info.get('GL_RENDERER')}); got {self.size}"
             )
 
+    def _check_smaller(self, size) -> tuple[int, int]:
+        w, h = _validate.size2("size", size)
+        if w > self.size[0] or h > self.size[1]:
+            raise ValueError(
+                f"size must fit within the Renderer's size {self.size} (its image targets); got "
+                f"{(w, h)}: make the Renderer as large as its largest image"
+            )
+        return w, h
+
     def _release(self) -> None:
         for part in ("programs", "resources"):
             if part in self.__dict__:
@@ -213,6 +223,7 @@ class Renderer:
         camera=None,
         progress: Callable[[int, int], None] | None = None,
         lic_volume: np.ndarray | None = None,
+        size=None,
         **options,
     ) -> Frame:
         """Ray cast ``field`` with inline LIC.
@@ -222,6 +233,9 @@ class Renderer:
         field : VectorField
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
+        size : int or (width, height), optional
+            A smaller image than the renderer's own size (its default), drawn into the corner
+            of the same targets: previews and thumbnails share the textures and shaders.
         lic_volume : ndarray, shape (nz, ny, nx), optional
             rho precomputed at the field's nodes (:meth:`lic_volume`): the ray caster then
             interpolates it instead of integrating the LIC at each sample. This is the two-step
@@ -251,7 +265,10 @@ class Renderer:
         opts = resolve_render(field, camera=camera, **options)
         rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
         options_ms = (time.perf_counter() - start) * 1e3
-        frame = raycast(self.gpu, field, opts, lic_volume=rho, progress=progress, start=start)
+        gpu = self.gpu
+        if size is not None:
+            gpu = dataclasses.replace(gpu, size=self._check_smaller(size))
+        frame = raycast(gpu, field, opts, lic_volume=rho, progress=progress, start=start)
         frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}
         return frame
 

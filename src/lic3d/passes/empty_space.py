@@ -216,6 +216,7 @@ def layer_pass(
     layers.bind_to_image(0, read=False, write=True)
     program.set("u_slabs", per_draw)
     program.set("u_layers_out", 0)  # image unit 0 (its layout binding)
+    resources.fbos[1].viewport = (0, 0, width, height)
     resources.fbos[1].use()  # colour output unused; the layers are written as an image
     for first in range(0, slabs, per_draw):
         program.set("u_first_slab", first)

@@ -113,6 +113,7 @@ def raycast(
                 target = resources.fbos[k % 2]
                 program.texture("u_previous", resources.accum[(k + 1) % 2])
                 program.set("u_first_sample", k * per_pass)
+                target.viewport = (0, 0, width, height)  # a render smaller than the targets
                 target.use()
                 for y0 in range(0, height, band):
                     rows = min(band, height - y0)
@@ -123,7 +124,7 @@ def raycast(
                         session.callback(progress, k * height + y0 + rows, passes * height)
         ctx.finish()
         render_ms = (time.perf_counter() - draw_start) * 1e3 + layer_ms
-        raw = target.read(components=4, dtype="f4")
+        raw = target.read(viewport=(0, 0, width, height), components=4, dtype="f4")
     finally:  # however the draw ends (a progress callback may raise)
         ctx.scissor = None
     session.check_error()

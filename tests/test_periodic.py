@@ -353,3 +353,16 @@ def test_default_camera_frames_the_period():
         np.testing.assert_allclose(camera.position, Camera.orbit([[0] * 3, [side] * 3]).position)
     channel = resolve_render(field, boundary=("periodic", "clamp", "periodic")).camera
     np.testing.assert_allclose(channel.focal_point, [np.pi, np.pi * 15 / 16, np.pi])
+
+
+@pytest.mark.parametrize("s_depth", [2.0, 5.0])
+def test_adaptive_noise_is_continuous_across_the_seam(renderer, s_depth):
+    """Adaptive noise's coarser levels (footprint ratios s >= 2) would read the template at
+    2^-l r, which does not tile the period: the levels stop at the one that does (level 0), so
+    streaks still continue across the seam, on the GPU and in the reference."""
+    field = _uniform((1.0, 0.0, 0.0))
+    below, above = _seam_pairs(np.random.default_rng(7), 1e-4)
+    opts = dict(boundary="periodic", lic_steps=6, noise_mode="adaptive", s_depth=s_depth)
+    for probe in (renderer.probe, lic3d.reference.probe):
+        rho = [probe(field, p, **opts) for p in (below, above)]
+        assert np.abs(rho[0] - rho[1]).max() < 2e-3

@@ -312,7 +312,9 @@ def resolve_lic(
         (:mod:`lic3d.boundary`, ``docs/math.md`` "Periodic boundaries"). The renderer draws one
         period. The default noise then covers the period (``noise_scale`` defaults to the
         longest side of the periodic box over 256), seamless where the period is a multiple of
-        8 noise voxels (a periodic cube with the default ``noise_scale``).
+        8 noise voxels (a periodic cube with the default ``noise_scale``). With
+        ``noise_mode="adaptive"`` only the finest level is used (the coarser ones do not tile
+        the period): zoomed-out periodic renders get the fixed noise's LIC.
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")

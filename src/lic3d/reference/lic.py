@@ -130,6 +130,8 @@ class Scene:
     def blend(self, s: np.ndarray) -> Blend:
         """The levels, weights and LIC steps of footprint ratios ``s`` (M,) (``set_levels``)."""
         levels = self.local.levels
+        if any(self.periodic):  # only level 0 tiles the period (set_levels)
+            s = np.minimum(s, 1.0)
         i, phi = levels.blend(s)
         size = np.array(self.opts.noise.size, dtype=np.float64)
         return Blend(

@@ -42,6 +42,11 @@ int g_level = 0;
 #define LIC_STEP g_lic_step
 
 void set_levels(float s) {
+#ifdef PERIODIC
+    // boundary="periodic": level l reads the template at 2^-l r, which does not tile the
+    // period for l >= 1 (a seam): only level 0 is used (lic3d/boundary.py, docs/math.md)
+    s = min(s, 1.0);
+#endif
     float level = log2(max(s, 1.0));
     int i = min(int(floor(level)), NOISE_LEVELS - 2);
     float phi = clamp(level - float(i), 0.0, 1.0);

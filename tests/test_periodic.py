@@ -366,3 +366,19 @@ def test_adaptive_noise_is_continuous_across_the_seam(renderer, s_depth):
     for probe in (renderer.probe, lic3d.reference.probe):
         rho = [probe(field, p, **opts) for p in (below, above)]
         assert np.abs(rho[0] - rho[1]).max() < 2e-3
+
+
+def test_probe_far_along_a_periodic_axis_wraps_in_float64(renderer):
+    """A probe point many periods away on a periodic axis is the point in the period: the
+    points are wrapped before they become float32 box-local coordinates (float32 holds a
+    position 4e4 periods out only to about one noise voxel), as the reference does."""
+    field = _wavy((1.0, 0.3, 0.2))
+    points = np.random.default_rng(8).uniform(0.0, PERIOD, size=(32, 3))
+    far = points + np.array([40000.0 * PERIOD, -30000.0 * PERIOD, 0.0])
+    for probe in (renderer.probe, lic3d.reference.probe):
+        near_rho = probe(field, points, boundary=("periodic", "periodic", "clamp"), **FIXED)
+        far_rho = probe(field, far, boundary=("periodic", "periodic", "clamp"), **FIXED)
+        assert np.abs(near_rho - far_rho).max() < 2e-3
+    end, _ = renderer.trace(field, far, boundary="periodic", **FIXED)
+    ref_end, _ = lic3d.reference.trace(field, far, boundary="periodic", **FIXED)
+    np.testing.assert_allclose(end, ref_end, atol=1e-3)

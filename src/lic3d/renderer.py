@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from . import _validate
+from .boundary import wrap
 from .derived import LocalLic
 from .field import VectorField
 from .frame import Frame
@@ -374,7 +375,8 @@ class Renderer:
         local = LocalLic.of(field, lic)
 
         def chunk(a: int, b: int) -> np.ndarray:
-            p = local.to_local(pts[a:b])
+            # wrapped into the period in float64: float32 holds far points too coarsely
+            p = wrap(local.to_local(pts[a:b]), local.extent, local.periodic)
             return p if s is None else np.column_stack([p, s[a:b]])
 
         return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)

@@ -382,3 +382,11 @@ def test_probe_far_along_a_periodic_axis_wraps_in_float64(renderer):
     end, _ = renderer.trace(field, far, boundary="periodic", **FIXED)
     ref_end, _ = lic3d.reference.trace(field, far, boundary="periodic", **FIXED)
     np.testing.assert_allclose(end, ref_end, atol=1e-3)
+
+
+def test_cli_samples_one_period_only_with_a_periodic_axis():
+    """``--boundary clamp,clamp,clamp`` is the clamped default: abc keeps its node on 2 pi."""
+    parse = cli._parser().parse_args
+    for boundary, cells in (("clamp,clamp,clamp", 15), ("clamp", 15), ("clamp,periodic,clamp", 16)):
+        args = parse(["render", "abc", "--shape", "16", "--boundary", boundary, "-o", "x.png"])
+        np.testing.assert_allclose(cli._load_field(args).spacing, 2 * np.pi / cells)

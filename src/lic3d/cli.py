@@ -565,7 +565,7 @@ def _load_field(args) -> VectorField:
         shape = (args.shape,) * 3
         if args.source in TIMED:
             return DATASETS[args.source](shape, time=args.time)
-        if args.source in PERIODIC and args.boundary not in (None, "clamp"):
+        if args.source in PERIODIC and "periodic" in (args.boundary or ()):
             return DATASETS[args.source](shape, endpoint=False)  # one period
         return DATASETS[args.source](shape)
     path = Path(args.source)

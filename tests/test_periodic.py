@@ -390,3 +390,15 @@ def test_cli_samples_one_period_only_with_a_periodic_axis():
     for boundary, cells in (("clamp,clamp,clamp", 15), ("clamp", 15), ("clamp,periodic,clamp", 16)):
         args = parse(["render", "abc", "--shape", "16", "--boundary", boundary, "-o", "x.png"])
         np.testing.assert_allclose(cli._load_field(args).spacing, 2 * np.pi / cells)
+
+
+def test_default_noise_tiles_a_periodic_axis_shorter_than_a_clamped_one():
+    """A duct periodic along z only, its clamped cross-section the longest side: the default
+    noise_scale makes the tile along z exactly the period (a whole number of 8 voxels), so the
+    noise (and rho) has no seam there; the longest side still spans at most 256 voxels."""
+    field = VectorField(np.zeros((32, 64, 64, 3), np.float32))  # z: period 32; x, y: 63
+    for boundary in (("clamp", "clamp", "periodic"), ("periodic", "clamp", "periodic")):
+        lic = resolve_lic(field, boundary=boundary)
+        period = domain_extent(field, [b == "periodic" for b in boundary])
+        np.testing.assert_allclose(lic.noise_scale * lic.noise.size[2], period[2])
+        assert np.max(period) / lic.noise_scale <= 256 + 1e-9

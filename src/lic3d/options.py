@@ -11,6 +11,7 @@ import dataclasses
 import difflib
 import functools
 import inspect
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -217,6 +218,20 @@ class LicOptions:
         return self._cache["std"]
 
 
+def _periodic_noise_scale(box: np.ndarray, periodic) -> float:
+    """The default ``noise_scale`` of a box (3,) with periodic axes: the longest periodic period
+    holds a whole number of 8 noise voxels (a template edge: the noise tiles it without a seam),
+    as many as keep the longest side within :data:`NOISE_VOXELS_ACROSS` voxels (at least
+    ``noise.DOMAIN_MIN_EDGE``, the shortest edge). For a box whose longest side is periodic
+    this is ``max(box) / 256``."""
+    longest = float(np.max(box))
+    period = float(np.max(box[np.asarray(periodic, dtype=bool)]))
+    if longest <= 0.0 or period <= 0.0:
+        return longest / NOISE_VOXELS_ACROSS
+    voxels = 8 * math.floor(NOISE_VOXELS_ACROSS * period / longest / 8 + 1e-9)
+    return period / max(voxels, noise_module.DOMAIN_MIN_EDGE)
+
+
 def resolve_lic(
     field: VectorField,
     *,
@@ -311,8 +326,10 @@ def resolve_lic(
         colour volumes) wraps, and streamlines wrap around, so streaks continue across the seam
         (:mod:`lic3d.boundary`, ``docs/math.md`` "Periodic boundaries"). The renderer draws one
         period. The default noise then covers the period (``noise_scale`` defaults to the
-        longest side of the periodic box over 256), seamless where the period is a multiple of
-        8 noise voxels (a periodic cube with the default ``noise_scale``). With
+        longest side of the periodic box over 256, made a little smaller where needed so that
+        the longest periodic axis holds a whole number of 8 voxels), seamless where the period
+        is a multiple of 8 noise voxels (a periodic cube, or a box periodic along its longest
+        periodic axis only, with the default ``noise_scale``). With
         ``noise_mode="adaptive"`` only the finest level is used (the coarser ones do not tile
         the period): zoomed-out periodic renders get the fixed noise's LIC.
     """
@@ -328,8 +345,8 @@ def resolve_lic(
     boundary = boundary_module.resolve_boundary(boundary)
     periodic = boundary_module.periodic_axes(boundary)
     scale = default_noise_scale(field) if noise_scale is None else noise_scale
-    if noise_scale is None and any(periodic):  # the periodic box over 256
-        scale = float(np.max(boundary_module.domain_extent(field, periodic))) / NOISE_VOXELS_ACROSS
+    if noise_scale is None and any(periodic):  # the periodic box over 256 (at most)
+        scale = _periodic_noise_scale(boundary_module.domain_extent(field, periodic), periodic)
     scale = field_length("noise_scale", scale, field)
     n = _validate.integer("lic_steps", lic_steps, low=0, high=MAX_LIC_STEPS)
     h = scale if lic_step is None else field_length("lic_step", lic_step, field)

@@ -798,3 +798,64 @@ def test_cli_kernel_file_of_the_wrong_length(tmp_path, capsys):
     bad.write_text("1 nan 1\n")
     assert cli.main([*TINY, "--kernel", str(bad), "--out", out]) == 2
     assert "cannot read kernel weights from" in _one_error_line(capsys)
+
+
+# -- lic3d animate -------------------------------------------------------------------------------
+ANIM = ["animate", "rotation", "--shape", "6", "--size", "12", "--lic-steps", "2"]
+
+
+@pytest.mark.parametrize(
+    ("args", "frames"),
+    [
+        (["--frames", "3"], 3),
+        (["--frames", "2", "--motion", "both", "--waves", "1"], 2),
+        (["--frames", "2", "--motion", "time", "--time-step", "30"], 2),
+    ],
+)
+def test_animate_writes_every_frame(tmp_path, capsys, args, frames):
+    out = tmp_path / "a.gif"
+    argv = [*ANIM, *args, "-o", str(out), "-q"]
+    if "time" in args:
+        argv[1] = "tornado"
+    assert cli.main(argv) == 0
+    assert capsys.readouterr() == ("", "")
+    with Image.open(out) as im:
+        assert im.n_frames == frames and im.size == (12, 12)
+        pixels = []
+        for k in range(frames):
+            im.seek(k)
+            pixels.append(np.asarray(im.convert("RGB"), dtype=float))
+    assert np.abs(pixels[0] - pixels[-1]).max() > 0  # something moves
+
+
+def test_animate_orbit_starts_where_render_looks(tmp_path):
+    """The first frame of the orbit is the image of render with the same options."""
+    common = ["rotation", "--shape", "8", "--size", "16", "--lic-steps", "3", "--azimuth", "70"]
+    assert cli.main(["animate", *common, "--frames", "2", "-o", str(tmp_path / "a.png"), "-q"]) == 0
+    assert cli.main(["render", *common, "-o", str(tmp_path / "r.png"), "-q"]) == 0
+    with Image.open(tmp_path / "a.png") as a, Image.open(tmp_path / "r.png") as r:
+        assert np.array_equal(np.asarray(a.convert("RGBA")), np.asarray(r.convert("RGBA")))
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["-o", "{tmp}/x.jpg"], "--out must end in one of .gif, .png, .apng, .webp, .mp4"),
+        (["-o", "{tmp}/no/x.gif"], "--out directory '{tmp}/no' does not exist"),
+        (["--frames", "0", "-o", "{tmp}/x.gif"], "--frames must be an integer in [1, 100000]"),
+        (["--fps", "0", "-o", "{tmp}/x.gif"], "--fps must be > 0; got 0"),
+        (["--motion", "time", "-o", "{tmp}/x.gif"], "--motion time animates the time steps of"),
+        (
+            ["--motion", "flow", "--kernel", "box", "-o", "{tmp}/x.gif"],
+            "--motion flow animates a ripple kernel, which replaces --kernel",
+        ),
+        (
+            ["--background", "none", "-o", "{tmp}/x.gif"],
+            "has no alpha channel, so --background must be an opaque colour",
+        ),
+    ],
+)
+def test_animate_errors_are_one_line_before_loading(tmp_path, capsys, no_loading, args, expected):
+    argv = [*ANIM, *(a.replace("{tmp}", str(tmp_path)) for a in args)]
+    assert cli.main(argv) == 2
+    assert expected.replace("{tmp}", str(tmp_path)) in _one_error_line(capsys)

@@ -25,6 +25,8 @@ import moderngl
 import numpy as np
 
 from . import _validate, datasets, io, kernels, transfer
+from .animation import ANIMATION_FORMATS, MAX_FRAMES, MOTIONS
+from .animation import _format as animation_format
 from .boundary import BOUNDARIES, framed
 from .camera import Camera
 from .clipping import resolve_clipping
@@ -376,10 +378,43 @@ def _parser() -> _Parser:
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    a = sub.add_parser(
+        "animate",
+        help="render an animation (an orbit, flowing streaks or time steps) to an animated PNG, "
+        "GIF, WebP or MP4",
+        description="Takes every option of 'render' (the camera's --azimuth is where the orbit "
+        "starts) and these.",
+    )
+    for action in r._actions:  # every option of render, shared (one definition)
+        if action.dest not in ("help", "out"):
+            a._add_action(action)
+    a.add_argument(
+        "--out",
+        "-o",
+        required=True,
+        help=f"output animation: {', '.join(ANIMATION_FORMATS)} (.png/.apng/.webp keep "
+        "transparency; .mp4 needs lic3d[video]); checked before rendering; written atomically",
+    )
+    a.add_argument("--frames", type=int, default=36, help="number of frames; loops (36)")
+    a.add_argument(
+        "--motion",
+        choices=MOTIONS + ("time",),
+        default="orbit",
+        help="orbit: the camera turns once around; flow: a ripple kernel makes the streaks "
+        "flow downstream (--kernel is replaced); both; time: the time steps of tornado or "
+        "double_gyre from --time, --time-step apart (orbit)",
+    )
+    a.add_argument("--fps", type=float, default=12.0, help="frames per second (12)")
+    a.add_argument(
+        "--waves", type=float, default=2.0, help="ripple periods along a streak, --motion flow (2)"
+    )
+    a.add_argument(
+        "--time-step", type=float, default=5.0, help="time between frames, --motion time (5)"
+    )
     i = sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
-    for p in (r, i):  # after the command too; SUPPRESS keeps a --traceback given before it
+    for p in (r, a, i):  # after the command too; SUPPRESS keeps a --traceback given before it
         p.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=tb_help)
-    parser.commands = {"render": r, "info": i}
+    parser.commands = {"render": r, "animate": a, "info": i}
     return parser
 
 
@@ -625,11 +660,11 @@ class _Stderr:
 _STDERR = _Stderr()
 
 
-def _render(args) -> int:
-    from .renderer import Renderer
-
+def _prepare(args, check_output) -> tuple[VectorField, Camera, dict]:
+    """What ``render`` and ``animate`` share: the checks, the field, the camera and the render
+    keywords (without ``progress``)."""
     _check_options(args)
-    _check_output(args.out, args.background)
+    check_output()
     field = _load_field(args)
     camera = _camera(args, field)
     _check_lengths(args, field, camera)
@@ -637,32 +672,39 @@ def _render(args) -> int:
     if args.ray_step is not None:
         options["ray_step"] = args.ray_step
     background = None if args.background.lower() == "none" else args.background
+    for feature in sorted({args.importance, args.color_by} & {"lambda2", "q"}):
+        if not args.quiet:  # computed once per field; the render reuses it
+            _STDERR.line(f"computing {feature} on {field.shape} nodes ...")
+        resolve_importance(field, feature)
+    keywords = dict(
+        integrator=args.integrator,
+        texture_format=args.texture_format,
+        background=background,
+        noise=args.noise,
+        importance=args.importance,
+        lighting=args.lighting,
+        **_color(args),
+        **_contrast(args),
+        **_clipping(args),
+        **options,
+    )
+    return field, camera, keywords
+
+
+def _render(args) -> int:
+    from .renderer import Renderer
+
+    start = time.perf_counter()
+    field, camera, keywords = _prepare(args, lambda: _check_output(args.out, args.background))
     show = not args.quiet and sys.stderr.isatty()
 
     def progress(done: int, total: int) -> None:
         _STDERR.progress(f"rendering {done * 100 // total:3d}%")
 
-    start = time.perf_counter()
-    for feature in sorted({args.importance, args.color_by} & {"lambda2", "q"}):
-        if not args.quiet:  # computed once per field; the render reuses it
-            _STDERR.line(f"computing {feature} on {field.shape} nodes ...")
-        resolve_importance(field, feature)
     try:
         with Renderer(size=args.size) as renderer:
             frame = renderer.render(
-                field,
-                camera=camera,
-                integrator=args.integrator,
-                texture_format=args.texture_format,
-                background=background,
-                noise=args.noise,
-                importance=args.importance,
-                lighting=args.lighting,
-                progress=progress if show else None,
-                **_color(args),
-                **_contrast(args),
-                **_clipping(args),
-                **options,
+                field, camera=camera, progress=progress if show else None, **keywords
             )
     except ValueError as exc:  # a limit of the GL driver, say (--size)
         raise ValueError(_as_options(str(exc))) from exc
@@ -674,6 +716,91 @@ def _render(args) -> int:
         _STDERR.line(
             f"wrote {args.out} ({w}x{h}, {time.perf_counter() - start:.2f} s, "
             f"{frame.stats['gl_renderer']})"
+        )
+    return 0
+
+
+def _check_animation(args) -> None:
+    """The animation's own options and its --out, before anything is loaded."""
+    _validate.integer("--frames", args.frames, low=1, high=MAX_FRAMES)
+    _validate.real("--fps", args.fps, low=0.0, high=100.0, low_open=True)
+    _validate.real("--waves", args.waves, low=0.0)
+    _validate.real("--time-step", args.time_step, low=0.0, low_open=True)
+    if args.motion == "time" and args.source not in TIMED:
+        raise ValueError(
+            f"--motion time animates the time steps of {' or '.join(TIMED)}; got {args.source!r}"
+        )
+    if args.motion in ("flow", "both") and args.kernel != "gaussian":
+        raise ValueError(
+            f"--motion {args.motion} animates a ripple kernel, which replaces --kernel; got "
+            f"--kernel {args.kernel}: drop it (--waves sets the ripple)"
+        )
+    try:
+        animation_format(args.out)
+    except ValueError:
+        raise ValueError(
+            f"--out must end in one of {', '.join(ANIMATION_FORMATS)} (an animation); got "
+            f"{args.out!r}"
+        ) from None
+    _check_output(os.path.splitext(args.out)[0] + ".png", args.background)  # directory
+    if args.out.lower().endswith((".gif", ".mp4")) and args.background.lower() == "none":
+        raise ValueError(
+            f"--out {args.out!r} has no alpha channel, so --background must be an opaque "
+            f"colour; got 'none' (or write .png, .apng or .webp)"
+        )
+
+
+def _animate(args) -> int:
+    from . import animation
+    from .renderer import Renderer
+    from .sequence import FieldSequence
+
+    start = time.perf_counter()
+    field, camera, keywords = _prepare(args, lambda: _check_animation(args))
+    n = args.frames
+    cameras = phases = None
+    if args.motion in ("orbit", "both", "time"):
+        az, el = Camera.orbit_angles(camera.position - camera.focal_point)
+        cameras = animation.orbit(
+            field, n, azimuth=az, elevation=el, distance=camera.distance, fov=camera.fov
+        )
+        if args.motion == "time":
+            cameras = [camera] * n  # the time steps from one view
+    if args.motion in ("flow", "both"):
+        phases = animation.phases(n)
+        keywords["kernel"] = kernels.ripple(waves=args.waves)
+    source = field
+    if args.motion == "time":
+        make = DATASETS[args.source]
+        shape = (args.shape,) * 3
+        source = FieldSequence(
+            lambda t: make(shape, time=t), times=args.time + args.time_step * np.arange(n)
+        )
+    show = not args.quiet and sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        _STDERR.progress(f"frame {done}/{total}")
+
+    try:
+        with Renderer(size=args.size) as renderer:
+            anim = renderer.render_frames(
+                source,
+                cameras=cameras,
+                phases=phases,
+                fps=args.fps,
+                progress=progress if show else False,
+                **keywords,
+            )
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from exc
+    finally:
+        _STDERR.end()
+    anim.save(args.out, background=keywords["background"])
+    if not args.quiet:
+        w, h = anim.size
+        _STDERR.line(
+            f"wrote {args.out} ({len(anim)} frames, {w}x{h}, "
+            f"{time.perf_counter() - start:.2f} s, {anim[0].stats['gl_renderer']})"
         )
     return 0
 
@@ -752,7 +879,8 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():  # restores showwarning: the library's warnings stay as they are
         warnings.showwarning = _show_warning_in_full if debug else _show_warning
         try:
-            return _render(args) if args.command == "render" else _info()
+            commands = {"render": _render, "animate": _animate}
+            return commands[args.command](args) if args.command in commands else _info()
         except (Exception, KeyboardInterrupt) as exc:
             _STDERR.end()
             if debug:

@@ -1008,6 +1008,10 @@ CASES = {
         lambda: lic3d.Renderer(size=8).render(FIELD, size=9),
         r"size must fit within the Renderer's size \(8, 8\) \(its image targets\); got \(9, 9\)",
     ),
+    "sequence xarray time": (
+        lambda: lic3d.FieldSequence.from_xarray(_xr(), time="t"),
+        r"time must name a dimension of the data \(its dimensions: 'z', 'y', 'x', 'c'\); got 't'",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",

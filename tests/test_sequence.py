@@ -96,3 +96,34 @@ def test_cameras_and_phases_go_with_the_time_steps():
         with pytest.raises(ValueError, match="got 2 time steps and 3 phases"):
             r.render_frames(seq, phases=[0, 1, 2], **FAST)
     assert not np.array_equal(anim[0].pixels, anim[1].pixels)
+
+
+def test_from_xarray_reads_one_step_at_a_time():
+    import xarray as xr
+
+    steps = [lic3d.datasets.tornado(12, time=t) for t in (0, 20, 40)]
+    nz, ny, nx = steps[0].shape
+    coords = {d: np.arange(n) / (n - 1) for d, n in zip("zyx", (nz, ny, nx), strict=True)}
+    when = np.array(["2026-01-01T00:00", "2026-01-01T00:10", "2026-01-01T01:00"], "datetime64[s]")
+    da = xr.DataArray(
+        np.stack([s.data for s in steps]),
+        dims=("time", "z", "y", "x", "c"),
+        coords={"time": when, **coords},
+    )
+    read = []
+
+    class Counting:  # what the sequence reads of the data: one step per frame made
+        def __init__(self, da):
+            self.da, self.dims, self.sizes, self.coords = da, da.dims, da.sizes, da.coords
+
+        def isel(self, sel):
+            read.append(sel["time"])
+            return self.da.isel(sel)
+
+    seq = FieldSequence.from_xarray(Counting(da))
+    assert seq.times.tolist() == [0.0, 600.0, 3600.0] and read == []
+    np.testing.assert_array_equal(seq[2].data, steps[2].data)
+    assert read == [2] and seq.made_by_function
+    np.testing.assert_array_equal(seq[0].data, steps[0].data)
+    with pytest.raises(ValueError, match="time must name a dimension of the data"):
+        FieldSequence.from_xarray(da, time="t")

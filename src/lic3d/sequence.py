@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -71,10 +72,13 @@ class FieldSequence(Sequence):
 
     @property
     def made_by_function(self) -> bool:
-        """Whether frames come from a function of t (cheap to send: the function, not data)."""
-        return self._function is not None
+        """Whether frames are made on demand (a function of t, or an xarray object read step
+        by step): cheap to send, the maker rather than the data."""
+        return self._function is not None or getattr(self, "_step", None) is not None
 
     def _make(self, k: int) -> VectorField:
+        if getattr(self, "_step", None) is not None:
+            return self._step(k)
         if self._list is not None:
             return self._list[k]
         if self._array is not None:
@@ -129,6 +133,35 @@ class FieldSequence(Sequence):
         seq._function = seq._list = None
         seq._array = (data, spacing, origin)
         seq.times = cls._times(times, int(shape[0]))
+        seq._kept = OrderedDict()
+        seq._grid = None
+        return seq
+
+    @classmethod
+    def from_xarray(cls, data, *, time: str = "time", vectors=None, dims=None) -> FieldSequence:
+        """A sequence of the steps of an xarray ``DataArray`` or ``Dataset`` along its
+        dimension ``time``, each read when asked for through :func:`lic3d.interop.from_xarray`
+        (``vectors``, ``dims`` as there) of ``data.isel({time: k})``: a dask- or zarr-backed
+        dataset (``xarray.open_zarr``, ``open_dataset(chunks=...)``) loads one step at a time.
+        Times come from the ``time`` coordinate (numbers, or datetimes as seconds since the
+        first), else ``0, 1, ...``."""
+        dims_present = list(getattr(data, "dims", ()))
+        if time not in dims_present:
+            raise ValueError(
+                f"time must name a dimension of the data (its dimensions: "
+                f"{', '.join(map(repr, dims_present)) or 'none'}); got {time!r}"
+            )
+        n = int(dict(data.sizes)[time])
+        times = None
+        if time in data.coords:
+            t = np.asarray(data.coords[time].values)
+            if np.issubdtype(t.dtype, np.datetime64) or np.issubdtype(t.dtype, np.timedelta64):
+                t = (t - t[0]) / np.timedelta64(1, "s")
+            times = t.astype(np.float64)
+        seq = cls.__new__(cls)
+        seq._function = seq._list = seq._array = None
+        seq._step = _XarrayStep(data, time, vectors, dims)
+        seq.times = cls._times(times, n)
         seq._kept = OrderedDict()
         seq._grid = None
         return seq
@@ -193,3 +226,18 @@ class FieldSequence(Sequence):
         return (
             f"FieldSequence({len(self)} frames, t = {self.times[0]:g} .. {self.times[-1]:g}{grid})"
         )
+
+
+@dataclass(frozen=True, eq=False)
+class _XarrayStep:
+    """Step k of an xarray object along ``time`` as a VectorField (FieldSequence.from_xarray)."""
+
+    data: object
+    time: str
+    vectors: object
+    dims: object
+
+    def __call__(self, k: int) -> VectorField:
+        from .interop import from_xarray
+
+        return from_xarray(self.data.isel({self.time: k}), vectors=self.vectors, dims=self.dims)

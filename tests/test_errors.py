@@ -866,7 +866,8 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: lic3d.render(FIELD, lic_stpes=3),
             r"lic3d.render\(\) got an unexpected keyword argument 'lic_stpes'; did you mean "
-            r"'lic_steps' or 'lic_step'\? \(its options: background, camera, .*, transfer\)",
+            r"'lic_steps' or 'lic_step'( or 'slices')?\? \(its options: background, camera, .*, "
+            r"transfer\)",
         ),
         (
             lambda r: r.render(FIELD, colourmap="gray"),

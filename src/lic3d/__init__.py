@@ -19,6 +19,7 @@ from . import (
     metrics,
     noise,
     reference,
+    slices,
     transfer,
 )
 from .camera import Camera
@@ -29,6 +30,7 @@ from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
+from .slices import Slice, slice
 from .transfer import TransferFunction
 
 __version__ = "0.1.0"
@@ -43,6 +45,7 @@ __all__ = [
     "NonFiniteWarning",
     "Renderer",
     "ShaderCompileError",
+    "Slice",
     "TransferFunction",
     "VectorField",
     "contrast",
@@ -56,5 +59,7 @@ __all__ = [
     "noise",
     "reference",
     "render",
+    "slice",
+    "slices",
     "transfer",
 ]

@@ -22,7 +22,7 @@ from dataclasses import field as dataclass_field
 
 import numpy as np
 
-from . import _validate
+from . import _validate, slices
 from ._identity import frozen_array
 from .camera import pixel_rays
 from .field import VectorField
@@ -650,6 +650,9 @@ class LocalView:
     clip_planes: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 4)))
     #: the box rays are clipped to, local (lo, hi): the domain, or its part in the clip box
     box: np.ndarray | None = None  # None: the domain box [0, extent]
+    #: the opaque slices (lic3d.slices), (k, 4) local ``(n, c)``, and per slice (surface, cap)
+    slice_planes: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 4)))
+    slice_info: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 2)))
 
     @classmethod
     def of(cls, field: VectorField, opts: RenderOptions, size: tuple[int, int]) -> LocalView:
@@ -674,6 +677,8 @@ class LocalView:
             level_scale=level_scale,
             clip_planes=_local_planes(opts.clipping, origin, unit),
             box=_local_box(opts.clipping, origin, unit, field.extent / unit),
+            slice_planes=slices.local_planes(opts.slices, origin, unit),
+            slice_info=slices.local_info(opts.slices),
         )
 
     def rays(self, width: int, height: int) -> tuple[np.ndarray, ...]:

@@ -34,6 +34,7 @@ from .importance import (
 )
 from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
+from .slices import NO_SLICES, Slices, resolve_slices
 from .transfer import PRESETS, TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
@@ -479,6 +480,9 @@ class RenderOptions:
     color_mode: str = "multiply"
     color_weight: float = DEFAULT_COLOR_WEIGHT
     clipping: Clipping = NO_CLIPPING
+    #: the opaque slices, the clipping planes' caps included (:mod:`lic3d.slices`)
+    slices: Slices = NO_SLICES
+    clip_caps: bool = False
 
     @property
     def cull_ert(self) -> bool:
@@ -592,6 +596,9 @@ def resolve_render(
     contrast_clip=None,
     clip_planes=None,
     clip_box=None,
+    slices=None,
+    clip_caps: bool = False,
+    cap_mode: str = "volume",
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -693,6 +700,17 @@ def resolve_render(
         (:mod:`lic3d.clipping`). Rays start on the cut; the LIC is not cut.
     clip_box : (lo, hi), optional
         Keep only what lies inside this axis-aligned box, world units.
+    slices : list, optional
+        Up to 4 opaque LIC slices in the scene (:mod:`lic3d.slices`): ``lic3d.Slice(point,
+        normal, mode)``, ``(point, normal)`` (world units), ``lic3d.Slice.axis("z", 0.5)`` or
+        ``{"axis": "z", "position": 0.5, "mode": "surface"}`` (position: a fraction of the
+        box). Each ray stops at the nearest slice in its kept interval and takes its colour
+        behind the volume in front of it; no sample is taken behind a slice.
+    clip_caps : bool, default False
+        Draw each clipping plane's cut as an opaque slice of that plane (one-sided: seen
+        through the removed side), instead of leaving the cut open.
+    cap_mode : {"volume", "surface"}, default "volume"
+        The mode of the caps' LIC.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -731,6 +749,7 @@ def resolve_render(
     )
     color_mode, weight = resolve_color_mode(color_mode, color_weight)
     clipping = resolve_clipping(clip_planes, clip_box)
+    scene_slices = resolve_slices(field, slices, clipping, clip_caps, cap_mode)
     check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
     if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
         raise ValueError(
@@ -779,6 +798,8 @@ def resolve_render(
         color_mode,
         weight,
         clipping,
+        scene_slices,
+        clip_caps,
     )
 
 

@@ -8,6 +8,7 @@ its :class:`~lic3d.gpu.resources.Resources` (cached textures) and a
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -32,8 +33,15 @@ from .options import (
 )
 from .passes.points import evaluate
 from .passes.raycast import raycast, samples_per_pass
+from .slices import Slice, slice_view
 
 _RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
+#: The render keywords of a standalone slice (:meth:`Renderer.slice`), besides its placement.
+SLICE_KEYWORDS = LIC_KEYWORDS | {
+    "transfer", "colormap", "color_by", "color_range", "color_mode", "color_weight",
+    "importance", "background", "counters", "contrast", "contrast_limits", "contrast_tiles",
+    "contrast_clip",
+}  # fmt: skip
 
 
 class Renderer:
@@ -228,8 +236,8 @@ class Renderer:
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
-            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``
-            (:func:`lic3d.options.resolve_render`) and the
+            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``, ``slices``,
+            ``clip_caps``, ``cap_mode`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
             ``noise_mode``, ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
@@ -242,10 +250,107 @@ class Renderer:
         check_keywords("Renderer.render", options, _RENDER_CALL)
         opts = resolve_render(field, camera=camera, **options)
         rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
+        if rho is not None and len(opts.slices):
+            raise ValueError(
+                f"slices and clip_caps need the inline LIC; got lic_volume with "
+                f"{len(opts.slices)} slice(s): pass lic_volume=None or no slices"
+            )
         options_ms = (time.perf_counter() - start) * 1e3
         frame = raycast(self.gpu, field, opts, lic_volume=rho, progress=progress, start=start)
         frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}
         return frame
+
+    @exclusive
+    def slice(
+        self,
+        field: VectorField,
+        *,
+        origin=None,
+        normal=None,
+        axis: str | None = None,
+        position: float | None = None,
+        size=None,
+        extent=None,
+        mode: str = "volume",
+        **options,
+    ) -> Frame:
+        """The 2D LIC image of one plane through ``field`` (:mod:`lic3d.slices`).
+
+        Rendered by the ray caster's shader: an orthographic camera looks along ``-normal`` at
+        the plane, which is an opaque slice in an otherwise empty scene (no volume sample: one
+        LIC per pixel inside the box, ``Frame.stats["lic_evaluations"]`` with ``counters``).
+        Pixel ``(row, col)`` shows the point :func:`lic3d.slices.pixel_points` gives; pixels
+        outside the box are transparent (the background).
+
+        Parameters
+        ----------
+        field : VectorField
+        origin : (3,) floats, optional
+            A point of the plane, world units; default the box centre.
+        normal : (3,) floats, optional
+            The plane's normal (any length). Or ``axis``.
+        axis : {"x", "y", "z"}, optional
+            The plane perpendicular to this axis, at ``position``.
+        position : float in [0, 1], optional
+            With ``axis``: where along it, a fraction of the box (default 0.5, the middle).
+        size : None, int or (width, height), optional
+            Pixels. None: the longer side 512, the other one following the rectangle's aspect
+            ratio; an int: that longer side; a pair: exactly that (square pixels, the whole
+            rectangle in view, centred).
+        extent : (width, height), optional
+            World size of the rectangle shown, centred on the plane's cross-section with the
+            box; default that cross-section's bounding rectangle in the image axes (a z slice
+            shows x to the right and y up, an x slice y and z, a y slice -x and z; other planes
+            z up, or y for planes facing z).
+        mode : {"volume", "surface"}, default "volume"
+            ``"volume"``: rho of the 3D streamline through each point (``probe`` at the
+            plane's points); ``"surface"``: the LIC of the field less its normal component.
+        **options
+            ``transfer``, ``colormap``, ``color_by``, ``color_range``, ``color_mode``,
+            ``color_weight``, ``importance``, ``background``, ``counters``, ``contrast``,
+            ``contrast_limits``, ``contrast_tiles``, ``contrast_clip`` and the LIC keywords
+            (:meth:`render`). The colour is the slice colour of a render (not lit).
+
+        Returns
+        -------
+        Frame
+            ``size`` pixels.
+        """
+        start = time.perf_counter()
+        check_keywords("Renderer.slice", options, SLICE_KEYWORDS)
+        view = slice_view(
+            field, origin=origin, normal=normal, axis=axis, position=position, size=size,
+            extent=extent, mode=mode,
+        )  # fmt: skip
+        plane = Slice(view.point, view.normal, view.mode)
+        opts = resolve_render(
+            field, camera=view.camera, slices=[plane], jitter=False, culling="none", **options
+        )
+        opts = dataclasses.replace(opts, slices=dataclasses.replace(opts.slices, only=True))
+        gpu, targets = self.gpu, None
+        if view.size != self.size:
+            gpu = Gpu(self.session, self.resources, self.programs, view.size)
+            targets = self._targets(view.size)
+        return raycast(gpu, field, opts, start=start, targets=targets)
+
+    def _targets(self, size: tuple[int, int]) -> tuple[list, list]:
+        """Ping-pong targets of another image size (the last one kept)."""
+        ctx = self.session.ctx
+
+        def make() -> dict[str, object]:
+            made: dict[str, object] = {}
+            for k in range(2):
+                made[f"tex{k}"] = tex = self.session.allocate(
+                    lambda: ctx.texture(size, 4, dtype="f4"),
+                    f"a slice of {size[0]} x {size[1]} pixels needs {{bytes}} of GPU memory",
+                    2 * size[0] * size[1] * 16,
+                    "choose a smaller size",
+                )
+                made[f"fbo{k}"] = ctx.framebuffer(color_attachments=[tex])
+            return made
+
+        made, _ = self.resources.cached("slice targets", size, make, capacity=1)
+        return [made["fbo0"], made["fbo1"]], [made["tex0"], made["tex1"]]
 
     @exclusive
     def probe(

@@ -48,6 +48,7 @@ from ..options import (
     LicOptions,
     RenderOptions,
 )
+from ..slices import SLICE_TOLERANCE
 from ..transfer import LUT_SIZE, Z_RANGE
 
 #: Uniform blocks, by binding point.
@@ -246,6 +247,8 @@ class RayVariant(Variant):
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
     clip_planes: int  # how many clipping planes (0: none compiled in)
+    slices: int  # how many opaque slices, caps included (0: none compiled in)
+    slices_only: bool  # the standalone slice: no volume samples
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -259,6 +262,8 @@ class RayVariant(Variant):
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
             clip_planes=len(opts.clipping.planes),
+            slices=len(opts.slices),
+            slices_only=opts.slices.only,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -276,6 +281,17 @@ class RayVariant(Variant):
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "CLIP_PLANES": self.clip_planes,
             "COUNTERS": self.counters,
+            **self.slice_defines(),
+        }
+
+    def slice_defines(self) -> dict[str, object]:
+        """``ray.glsl``'s slices: nothing where there are none."""
+        if not self.slices:
+            return {}
+        return {
+            "SLICES": self.slices,
+            "SLICES_ONLY": self.slices_only,
+            "SLICE_TOLERANCE": f"{SLICE_TOLERANCE:g}",
         }
 
 
@@ -326,6 +342,7 @@ class RaycastVariant(LicVariant, RayVariant):
     #: where the colour scalar is read (:attr:`lic3d.options.RenderOptions.color_source`)
     color_source: str
     color_blend: bool  # color_mode="blend"
+    surface_slices: bool  # a "surface" slice: the projection in lic.glsl's step direction
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
@@ -339,6 +356,7 @@ class RaycastVariant(LicVariant, RayVariant):
             debug_levels=opts.debug == "levels",
             color_source=opts.color_source,
             color_blend=opts.color_mode == "blend",
+            surface_slices=opts.slices.surface,
         )
 
     def defines(self) -> dict[str, object]:
@@ -374,6 +392,7 @@ class RaycastVariant(LicVariant, RayVariant):
             "COLOR_IMPORTANCE_VALUE": source == "importance-value",
             "COLOR_VOLUME": source == "volume",
             "COLOR_BLEND": self.color_blend,
+            "SURFACE_SLICES": self.surface_slices,
         }
 
 

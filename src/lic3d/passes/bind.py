@@ -75,6 +75,9 @@ def ray_uniforms(
     program.set("u_level_scale", view.level_scale)
     if len(view.clip_planes):
         program.set("u_clip_planes", [tuple(p) for p in view.clip_planes])
+    if len(view.slice_planes):
+        program.set("u_slices", [tuple(p) for p in view.slice_planes])
+        program.set("u_slice_info", [tuple(i) for i in view.slice_info])
     program.set("u_box_lo", tuple(view.box[0]))
     program.set("u_box_hi", tuple(view.box[1]))
     schedule = view.schedule

@@ -58,11 +58,14 @@ def raycast(
     lic_volume: np.ndarray | None = None,
     progress: Callable[[int, int], None] | None = None,
     start: float | None = None,
+    targets: tuple[list, list] | None = None,
 ) -> Frame:
     """Draw ``field`` under ``opts`` into a :class:`Frame` (see :meth:`lic3d.Renderer.render`).
 
     ``lic_volume`` (validated, float32, the field's shape) replaces the inline LIC by a lookup;
-    ``start`` is the ``time.perf_counter()`` of the call, for ``stats["wall_time_ms"]``.
+    ``start`` is the ``time.perf_counter()`` of the call, for ``stats["wall_time_ms"]``;
+    ``targets`` the ping-pong ``(framebuffers, textures)`` of ``gpu.size`` when it is not the
+    renderer's size (the standalone slice).
     """
     start = time.perf_counter() if start is None else start
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
@@ -101,6 +104,8 @@ def raycast(
     lics = 7 if opts.lighting == "central" else 1  # the sample's LIC and six differences
     per_pass = samples_per_pass(session.loop_budget, loop_steps, max_samples, lics)
     passes = -(-max_samples // per_pass)
+    if opts.slices.only:  # the standalone slice: no samples, one pass
+        passes = 1
     program.set("u_pass_samples", per_pass)
     band = PROGRESS_ROWS if progress is not None else height
     query = resources.query
@@ -110,8 +115,9 @@ def raycast(
     try:
         with query:
             for k in range(passes):
-                target = resources.fbos[k % 2]
-                program.texture("u_previous", resources.accum[(k + 1) % 2])
+                fbos, accum = targets or (resources.fbos, resources.accum)
+                target = fbos[k % 2]
+                program.texture("u_previous", accum[(k + 1) % 2])
                 program.set("u_first_sample", k * per_pass)
                 target.use()
                 for y0 in range(0, height, band):

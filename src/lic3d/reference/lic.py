@@ -55,6 +55,9 @@ class Scene:
         self.lic_evaluations = 0
         self.lic_steps = 0
         self.last_speed = np.zeros(0)  # |v| / vmax where each point of the last lic() started
+        #: the unit normal (3,) of the "surface" slice whose LIC runs (lic3d.slices), or None:
+        #: the step directions are those of the field less its normal component
+        self.plane_normal: np.ndarray | None = None
 
     def field_at(self, p: np.ndarray) -> np.ndarray:
         """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
@@ -113,6 +116,9 @@ class Scene:
     def unit(self, v: np.ndarray) -> np.ndarray:
         """The step direction of texel vectors v (M, 3): ``v / |v|``, or with
         ``normalize=False`` v itself; zero where ``|v| <= MIN_SPEED``."""
+        if self.plane_normal is not None:  # a "surface" slice: v - (v . n) n
+            n = self.plane_normal
+            v = v - (v @ n)[:, None] * n
         speed = np.linalg.norm(v, axis=-1, keepdims=True)
         ok = speed > MIN_SPEED
         if not self.opts.normalize:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _validate
+from .. import _validate, slices
 from ..derived import Coverage, LocalView
 from ..field import VectorField
 from ..frame import Frame
@@ -88,6 +88,46 @@ def _color_at(base: np.ndarray, lum, opts) -> np.ndarray:
     return base * lum
 
 
+def _slice_colors(scene, opts, view, tables, q, d, t_hit, k, shape, stored, color_stored):
+    """``slice_color`` of raycast.frag: the opaque colour (M, 3) of the slices ``k`` (M,) that
+    rays ``q + t d`` meet at ``t_hit`` (local)."""
+    out = np.zeros((len(k), 3))
+    importance, color = opts.importance, opts.color
+    mag_a, mag_b = importance.value_map(opts.transfer.value_range)
+    color_map = None if color.source == "importance" else color.value_map()
+    for j in np.unique(k):
+        at = np.flatnonzero(k == j)
+        p = q[at] + t_hit[at, None] * d[at]
+        f = scene.field_at(p)
+        s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
+        t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
+        surface = view.slice_info[j, 0] > 0.0
+        scene.plane_normal = view.slice_planes[j, :3] if surface else None
+        blend = None
+        try:
+            if scene.local.levels is None:
+                rho = scene.lic(p, f[:, :3])
+                z = (rho if rho.ndim == 1 else rho[:, 3]) / opts.lic.rho_std
+            else:  # the footprint ratio at the hit
+                ray = shape.take(at)
+                blend = scene.blend(view.schedule.s(t_hit[at], ray))
+                rho = scene.lic(p, f[:, :3], blend)
+                z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
+            if not opts.lic.normalize:
+                z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.speed_rho_std(blend)
+        finally:
+            scene.plane_normal = None
+        lum = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)[:, :1]
+        if color_map is None:
+            base = sample_lut(tables["colors"], t)
+        else:
+            base = sample_lut(
+                tables["colors"], _color_t(color, color_map, f, p, scene, color_stored)
+            )
+        out[at] = _color_at(base, lum, opts)
+    return out
+
+
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
     """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
 
@@ -115,6 +155,13 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         u = np.zeros(width * height)
     shape = schedule.along(d, t_eye, t0, t1)  # None for fixed noise: the constant step
     count = schedule.count(t0, t1, u, shape)
+    hit_k, local_view = None, view  # (view is reused for the view vectors below)
+    if len(view.slice_planes):  # the samples before the nearest slice only (lic3d.slices)
+        t_hit, hit_k = slices.hits(view.slice_planes, view.slice_info, q, d, t0, t1)
+        before = slices.samples_before(schedule, t0, u, t_hit, shape)
+        count = np.where(hit_k >= 0, np.minimum(count, before), count)
+        if opts.slices.only:
+            count = np.zeros_like(count)
     tables = opts.transfer.tables()
     importance = opts.importance
     mag_a, mag_b = importance.value_map(opts.transfer.value_range)
@@ -200,6 +247,12 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         acc[idx] += (1.0 - acc[idx, 3:4]) * add
         if opts.cull_ert:
             alive[idx[acc[idx, 3] >= opts.early_termination]] = False
+    if hit_k is not None:  # behind the samples in front, where the ray was not terminated
+        hit = np.flatnonzero((hit_k >= 0) & (alive | (count == 0)))  # alive: count > 0
+        ray = None if shape is None else shape.take(hit)
+        at = (q[hit], d[hit], t_hit[hit], hit_k[hit], ray)
+        c = _slice_colors(scene, opts, local_view, tables, *at, stored, color_stored)
+        acc[hit] += (1.0 - acc[hit, 3:4]) * np.concatenate([c, np.ones((len(hit), 1))], axis=1)
     stats = {
         "ray_samples": ray_samples,
         "lic_evaluations": scene.lic_evaluations,

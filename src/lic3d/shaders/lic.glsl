@@ -90,9 +90,18 @@ float speed_rho_std() {
 #error "MIN_SPEED is injected by the renderer"
 #endif
 
+#ifdef SURFACE_SLICES
+// The unit normal of the "surface" slice whose LIC runs (raycast.frag slice_color), else 0:
+// the field's normal component is removed, v - (v . n) n (lic3d/slices.py).
+vec3 g_plane_normal = vec3(0.0);
+#endif
+
 // The step direction of a field vector v (texel units, v / vmax): v / |v|, or with SPEED_STEPS
 // v itself; zero where |v| <= MIN_SPEED (no flow).
 vec3 unit_direction(vec3 v) {
+#ifdef SURFACE_SLICES
+    v -= dot(v, g_plane_normal) * g_plane_normal;
+#endif
     float s = length(v);
 #ifdef SPEED_STEPS
     return s > MIN_SPEED ? v : vec3(0.0);

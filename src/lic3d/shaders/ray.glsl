@@ -55,6 +55,12 @@ struct Ray {
     float kc;    // continuous sample index where s reaches the cap (perspective)
     float t_c;   // the distance there
 #endif
+#ifdef SLICES
+    int slice;        // the nearest slice met in [t0, t1] (-1: none); samples stop before it
+    float t_hit;      // where
+    vec4 slice_plane; // its (n, c)
+    vec2 slice_info;  // its (surface, cap)
+#endif
 };
 
 struct Sample {
@@ -147,6 +153,69 @@ void clip(vec3 q, vec3 d, inout float t0, inout float t1) {
 }
 #endif
 
+#ifdef SLICES
+// Opaque slices (lic3d/slices.py): slice k lies at n . x = c, u_slices[k] = (n, c), local;
+// u_slice_info[k] = (surface, cap). A ray stops at the nearest one in its kept interval
+// [t0, t1] (within SLICE_TOLERANCE (1 + |t0|): a cap is its clipping plane, t = t0 by the same
+// formula as clip_by); a cap only for rays entering the kept region through it (n . d < 0).
+// Written out, not looped, as clip().
+uniform vec4 u_slices[SLICES];
+uniform vec2 u_slice_info[SLICES];
+
+void slice_by(int k, inout Ray r, float t1) {
+    vec4 plane = u_slices[k];
+    float dn = dot(plane.xyz, r.d);
+    float c = plane.w - dot(plane.xyz, r.q);
+    float t = c / dn;
+    float tol = SLICE_TOLERANCE * (1.0 + abs(r.t0));
+    bool ok = dn != 0.0 && r.t0 <= t1 && t >= r.t0 - tol && t <= t1 + tol && t < r.t_hit;
+    if (u_slice_info[k].y > 0.0) ok = ok && dn < 0.0;
+    if (ok) {
+        r.t_hit = t;
+        r.slice = k;
+        r.slice_plane = plane;
+        r.slice_info = u_slice_info[k];
+    }
+}
+
+void slice_hits(inout Ray r, float t1) {
+    r.slice = -1;
+    r.t_hit = 1.0e30;
+    r.slice_plane = vec4(0.0);
+    r.slice_info = vec2(0.0);
+    slice_by(0, r, t1);
+#if SLICES > 1
+    slice_by(1, r, t1);
+#endif
+#if SLICES > 2
+    slice_by(2, r, t1);
+#endif
+#if SLICES > 3
+    slice_by(3, r, t1);
+#endif
+#if SLICES > 4
+    slice_by(4, r, t1);
+#endif
+#if SLICES > 5
+    slice_by(5, r, t1);
+#endif
+#if SLICES > 6
+    slice_by(6, r, t1);
+#endif
+#if SLICES > 7
+    slice_by(7, r, t1);
+#endif
+#if SLICES > 8
+    slice_by(8, r, t1);
+#endif
+#if SLICES > 9
+    slice_by(9, r, t1);
+#endif
+}
+
+int first_sample_at(Ray r, float t);
+#endif
+
 Ray make_ray() {
     Ray r;
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
@@ -206,6 +275,15 @@ Ray make_ray() {
     r.n = r.t0 <= t1
         ? int(min(floor((t1 - r.t0) / u_ray_step - r.u) + 1.0, float(u_max_samples)))
         : 0;
+#endif
+#ifdef SLICES
+    // the samples before the nearest slice only (SLICES_ONLY: none, the standalone slice)
+    slice_hits(r, t1);
+#ifdef SLICES_ONLY
+    r.n = 0;
+#else
+    if (r.slice >= 0) r.n = min(r.n, max(first_sample_at(r, r.t_hit), 0));
+#endif
 #endif
     return r;
 }

@@ -126,6 +126,48 @@ vec3 central_gradient(vec3 p, float s) {
 
 out vec4 frag_color;          // premultiplied RGBA accumulated so far (background: lic3d/frame.py)
 
+#if defined(SLICES) && !defined(LIC_VOLUME)
+// The opaque colour of the slice the ray met (lic3d/slices.py): the colormap at the
+// importance's t (COLOR_SCALAR: t_c) with the density luminance of z = rho / rho_std at the
+// hit, as a sample's colour; not lit, opaque. "surface" slices take the LIC of the field less
+// its normal component (lic.glsl g_plane_normal).
+vec3 slice_color(Ray r) {
+    vec3 p = r.q + r.t_hit * r.d;
+    vec4 f = field_texel(p);
+    float s_imp = importance_value(p, f);
+    float t = importance_t_of(s_imp);
+#ifdef SURFACE_SLICES
+    g_plane_normal = r.slice_info.x > 0.0 ? r.slice_plane.xyz : vec3(0.0);
+#endif
+#ifdef NOISE_ADAPTIVE
+#ifdef PERSPECTIVE
+    set_levels(max(r.a * (r.t_hit - r.t_eye), 1.0));  // the footprint ratio there (ray.glsl)
+#else
+    set_levels(max(u_level_scale, 1.0));
+#endif
+    float inv_rho_std = 1.0 / rho_std_here();
+#else
+    float inv_rho_std = u_inv_rho_std;
+#endif
+    NOISE_T rho = lic(p, f.xyz);
+#ifdef SPEED_STEPS
+    inv_rho_std = 1.0 / speed_rho_std();
+#endif
+#ifdef SURFACE_SLICES
+    g_plane_normal = vec3(0.0);
+#endif
+    float z = NOISE_VALUE(rho) * inv_rho_std;
+    float lum = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).r;
+#if defined(COLOR_SCALAR) && !defined(DEBUG_LEVELS)
+    float t_c = clamp(u_color_map.x * color_value(p, f, s_imp) + u_color_map.y, 0.0, 1.0);
+    vec3 base = textureLod(u_colors, lut_coord(t_c), 0.0).rgb;
+#else
+    vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
+#endif
+    return color_at(base, lum);
+}
+#endif
+
 void main() {
     vec4 acc = u_first_sample > 0 ? texelFetch(u_previous, ivec2(gl_FragCoord.xy), 0) : vec4(0.0);
 #ifdef CULL_ERT
@@ -238,6 +280,16 @@ void main() {
         if (acc.a >= u_ert) break;
 #endif
     }
+#if defined(SLICES) && !defined(LIC_VOLUME)
+    // behind the samples in front of it, once: in the pass that holds the ray's last sample
+    // (or the next one; the last pass drawn where the ray has all u_max_samples)
+    int pass_end = u_first_sample + u_pass_samples;
+    bool last_pass = u_first_sample <= r.n && (r.n < pass_end || pass_end >= u_max_samples);
+#ifdef CULL_ERT
+    last_pass = last_pass && acc.a < u_ert;  // not where early termination ended the ray
+#endif
+    if (r.slice >= 0 && last_pass) acc += (1.0 - acc.a) * vec4(slice_color(r), 1.0);
+#endif
     COUNT(c_ray_samples, samples);
     COUNT(c_empty_space_work, skips);
     frag_color = acc;

@@ -550,6 +550,87 @@ CASES = {
         lambda: resolve_render(FIELD, clip_box=((0, 0, 0), (1, 0, 1))),
         r"clip_box must have lo < hi on every axis; got lo \[0.0, 0.0, 0.0\], hi",
     ),
+    # slices (lic3d.slices)
+    "slice mode": (
+        lambda: lic3d.Slice((0, 0, 0), (1, 0, 0), mode="flat"),
+        r"slice mode must be one of 'volume', 'surface'; got 'flat'",
+    ),
+    "slice axis": (
+        lambda: lic3d.Slice.axis("w"),
+        r"slice axis must be one of 'x', 'y', 'z'; got 'w'",
+    ),
+    "slice position": (
+        lambda: lic3d.Slice.axis("z", 1.5),
+        r"slice position must be <= 1; got 1.5",
+    ),
+    "slice point": (
+        lambda: lic3d.Slice("a", (1, 0, 0)),
+        r"slice point must be 3 real numbers",
+    ),
+    "slice normal": (
+        lambda: lic3d.Slice((0, 0, 0), (0, 0, 0)),
+        r"slice normal must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "slices single": (
+        lambda: resolve_render(FIELD, slices=lic3d.Slice.axis("z")),
+        r"slices must be a list of slices \(lic3d.Slice, \(point, normal\) or dict\); got "
+        r"Slice\(.*\): wrap a single slice in a list",
+    ),
+    "slices type": (
+        lambda: resolve_render(FIELD, slices=5),
+        r"slices must be a list of slices \(lic3d.Slice, \(point, normal\) or dict\); got 5$",
+    ),
+    "slices count": (
+        lambda: resolve_render(FIELD, slices=[lic3d.Slice.axis("z")] * 5),
+        r"slices takes at most 4 slices; got 5",
+    ),
+    "slices item": (
+        lambda: resolve_render(FIELD, slices=[(1, 2, 3)]),
+        r"slices\[0\] must be a lic3d.Slice, a \(point, normal\) pair or a dict with 'axis' "
+        r"and 'position' \(or 'point' and 'normal'\), and optionally 'mode'; got \(1, 2, 3\)",
+    ),
+    "clip caps flag": (
+        lambda: resolve_render(FIELD, clip_caps=1),
+        r"clip_caps must be True or False; got 1",
+    ),
+    "cap mode": (
+        lambda: resolve_render(FIELD, cap_mode="solid"),
+        r"cap_mode must be one of 'volume', 'surface'; got 'solid'",
+    ),
+    "standalone slice mode": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", mode="flat"),
+        r"mode must be one of 'volume', 'surface'; got 'flat'",
+    ),
+    "standalone slice axis and normal": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", normal=(0, 0, 1)),
+        r"give either axis \(with position\) or origin and normal, not both; got axis='z' and "
+        r"origin=None, normal=\(0, 0, 1\)",
+    ),
+    "standalone slice position": (
+        lambda: lic3d.slices.slice_view(FIELD, normal=(0, 0, 1), position=0.5),
+        r"position is the fraction of the box along axis=; got position=0.5 without axis",
+    ),
+    "standalone slice plane": (
+        lambda: lic3d.slices.slice_view(FIELD),
+        r"a slice needs axis= \(with position=\) or normal= \(with origin=\); got neither",
+    ),
+    "standalone slice misses": (
+        lambda: lic3d.slices.slice_view(FIELD, origin=(5, 0, 0), normal=(1, 0, 0)),
+        r"the slice plane \(point \[5.0, 0.0, 0.0\], normal \[1.0, 0.0, 0.0\]\) misses the "
+        r"field's box \[0.0, 0.0, 0.0\] to \[2.0, 2.0, 2.0\]",
+    ),
+    "standalone slice extent": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", extent=3),
+        r"extent must be \(width, height\) in world units; got 3",
+    ),
+    "standalone slice extent sign": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", extent=(1, 0)),
+        r"extent\[1\] must be > 0; got 0",
+    ),
+    "standalone slice size": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", size=0),
+        r"size must be an integer >= 1; got 0",
+    ),
     "halo": (lambda: TransferFunction(halo=2), r"halo must be <= 1; got 2"),
     "halo width": (lambda: TransferFunction(halo_width=0), r"halo_width must be > 0; got 0"),
     "edge profile mask": (

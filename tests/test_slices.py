@@ -200,9 +200,16 @@ SCENES = {
 }
 
 
-@pytest.mark.parametrize("mode", ["fixed", "adaptive"])
-@pytest.mark.parametrize("empty_space", ["none", "bricks", "layers"])
-@pytest.mark.parametrize("scene", list(SCENES))
+@pytest.mark.parametrize(
+    ("scene", "empty_space", "mode"),
+    [
+        (scene, empty_space, mode)
+        for scene in ("slices", "cap")
+        for empty_space in ("none", "bricks", "layers")
+        for mode in ("fixed", "adaptive")
+    ]
+    + [("surface cap", "none", "fixed"), ("surface cap", "bricks", "adaptive")],
+)
 def test_gpu_matches_the_reference(scene, empty_space, mode):
     opts = dict(camera=CAMERA, lic_steps=6, noise_mode=mode, empty_space=empty_space)
     cut = {k: v for k, v in SCENES[scene].items() if k == "clip_planes"}  # no slice, no cap

@@ -231,7 +231,8 @@ def test_traceback_on_request(tmp_path, capsys, monkeypatch, how):
         ),
         (
             ["draw"],
-            "lic3d: error: argument command: invalid choice: 'draw' (choose from 'render', 'info')",
+            "lic3d: error: argument command: invalid choice: 'draw' (choose from 'render', 'info', "
+            "'slice')",
         ),
         (
             ["render"],

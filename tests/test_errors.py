@@ -627,6 +627,14 @@ CASES = {
         lambda: lic3d.slices.slice_view(FIELD, axis="z", extent=(1, 0)),
         r"extent\[1\] must be > 0; got 0",
     ),
+    "standalone slice axis": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="w"),
+        r"axis must be one of 'x', 'y', 'z'; got 'w'",
+    ),
+    "standalone slice position range": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="x", position=-0.5),
+        r"position must be >= 0; got -0.5",
+    ),
     "standalone slice size": (
         lambda: lic3d.slices.slice_view(FIELD, axis="z", size=0),
         r"size must be an integer >= 1; got 0",

@@ -335,3 +335,77 @@ def test_slices_need_the_inline_lic(renderer):
     rho = np.zeros(FIELD.shape)
     with pytest.raises(ValueError, match="slices and clip_caps need the inline LIC"):
         renderer.render(FIELD, lic_volume=rho, slices=[Slice.axis("z")])
+
+
+# -- the command line ----------------------------------------------------------------------------
+def test_cli_slice_is_the_librarys_image(tmp_path):
+    from PIL import Image
+
+    from lic3d import cli
+
+    out = tmp_path / "slice.png"
+    argv = ["slice", "tornado", "--shape", "12", "--axis", "y", "--position", "0.4", "--size",
+            "24", "--lic-steps", "4", "--mode", "surface", "--out", str(out), "-q"]  # fmt: skip
+    assert cli.main(argv) == 0
+    field = lic3d.datasets.tornado((12, 12, 12))
+    frame = lic3d.slice(field, axis="y", position=0.4, size=24, lic_steps=4, mode="surface",
+                        background="black")  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(Image.open(out).convert("RGB")), frame.rgba[..., :3])
+    oblique = ["slice", "tornado", "--shape", "12", "--point", "0.5,0.5,0.5", "--normal",
+               "1,1,0", "--size", "20x16", "--extent", "1,0.8", "--lic-steps", "2",
+               "--out", str(out), "-q"]  # fmt: skip
+    assert cli.main(oblique) == 0
+    with Image.open(out) as image:
+        assert image.size == (20, 16)
+
+
+def test_cli_render_slice_and_cap_flags(tmp_path):
+    from PIL import Image
+
+    from lic3d import cli
+
+    out = tmp_path / "scene.png"
+    common = ["render", "tornado", "--shape", "12", "--size", "24", "--lic-steps", "4"]
+    flags = ["--slice", "z=0.3", "--slice", "0.5,0.5,0.5,1,1,0:surface", "--clip-plane",
+             "0.6,0.5,0.5,1,0,0", "--clip-cap", "--cap-mode", "surface"]  # fmt: skip
+    assert cli.main([*common, *flags, "--out", str(out), "-q"]) == 0
+    frame = lic3d.render(
+        lic3d.datasets.tornado((12, 12, 12)), size=24, lic_steps=4, background="black",
+        slices=[Slice.axis("z", 0.3), Slice((0.5, 0.5, 0.5), (1, 1, 0), "surface")],
+        clip_planes=[((0.6, 0.5, 0.5), (1, 0, 0))], clip_caps=True, cap_mode="surface",
+    )  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(Image.open(out).convert("RGB")), frame.rgba[..., :3])
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["render", "tornado", "--slice", "w=0.5"],
+         "argument --slice: expected AXIS=F with AXIS x, y or z and F in [0, 1]; got 'w=0.5'"),
+        (["render", "tornado", "--slice", "z=0.5:flat"],
+         "argument --slice: the mode after ':' must be one of volume, surface; got 'z=0.5:flat'"),
+        (["render", "tornado", *["--slice", "z=0.5"] * 5],
+         "lic3d: error: --slice takes at most 4 slices; got 5"),
+        (["slice", "tornado", "--axis", "z", "--normal", "1,0,0"],
+         "lic3d: error: give either --axis (with --position) or --point and --normal, not both"),
+        (["slice", "tornado", "--normal", "1,0,0", "--position", "0.5"],
+         "lic3d: error: --position is the fraction of the box along --axis; got --position 0.5 "
+         "without --axis"),
+        (["slice", "tornado"],
+         "lic3d: error: a slice needs --axis (with --position) or --normal (with --point); got "
+         "neither"),
+        (["slice", "tornado", "--axis", "z", "--position", "2"],
+         "lic3d: error: --position must be <= 1; got 2"),
+        (["slice", "tornado", "--axis", "z", "--extent", "1,0"],
+         "lic3d: error: --extent[1] must be > 0; got 0"),
+        (["slice", "tornado", "--axis", "z", "--size", "0"],
+         "argument --size: size must be N or WxH with positive N; got '0'"),
+    ],
+)  # fmt: skip
+def test_cli_slice_errors_are_one_line(tmp_path, capsys, argv, expected):
+    from lic3d import cli
+
+    assert cli.main([*argv, "--shape", "6", "--out", str(tmp_path / "x.png")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1, err
+    assert expected in err, err

@@ -20,6 +20,7 @@ import time
 import traceback
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import moderngl
 import numpy as np
@@ -44,6 +45,7 @@ from .options import (
     resolve_color_mode,
     resolve_render,
 )
+from .slices import AXES, DEFAULT_SLICE_SIDE, SLICE_MODES, resolve_slices, slice_view
 from .transfer import PRESETS
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
@@ -98,6 +100,59 @@ def _floats6(text: str) -> tuple[tuple[float, float, float], tuple[float, float,
     if len(values) != 6 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected 6 comma-separated finite numbers; got {text!r}")
     return values[:3], values[3:]
+
+
+def _floats_n(text: str, n: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"expected {n} comma-separated finite numbers; got {text!r}"
+        )
+    return values
+
+
+def _extent(text: str) -> tuple[float, ...]:
+    """``lic3d slice --extent W,H``."""
+    return _floats_n(text, 2)
+
+
+def _slice_size(text: str) -> int | tuple[int, int]:
+    """``lic3d slice --size``: N (the longer side) or WxH."""
+    if "x" in text.lower() or "," in text:
+        return _size(text)
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"size must be N or WxH with positive N; got {text!r}")
+    return value
+
+
+def _slice_spec(text: str) -> dict:
+    """``--slice``: ``AXIS=F`` or ``PX,PY,PZ,NX,NY,NZ``, optionally ``:MODE``."""
+    spec, _, mode = text.partition(":")
+    mode = mode or "volume"
+    if mode not in SLICE_MODES:
+        raise argparse.ArgumentTypeError(
+            f"the mode after ':' must be one of {', '.join(SLICE_MODES)}; got {text!r}"
+        )
+    axis, eq, position = spec.partition("=")
+    if eq:
+        try:
+            fraction = float(position)
+        except ValueError:
+            fraction = math.nan
+        if axis not in AXES or not 0.0 <= fraction <= 1.0:
+            raise argparse.ArgumentTypeError(
+                f"expected AXIS=F with AXIS x, y or z and F in [0, 1]; got {text!r}"
+            )
+        return {"axis": axis, "position": fraction, "mode": mode}
+    point, normal = _floats6(spec)
+    return {"point": point, "normal": normal, "mode": mode}
 
 
 def _tiles(text: str) -> int | tuple[int, int]:
@@ -348,16 +403,80 @@ def _parser() -> _Parser:
         help="keep only the inside of the box from L to H (world units)",
     )
     r.add_argument(
+        "--slice",
+        type=_slice_spec,
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="an opaque LIC slice in the scene: AXIS=F (x, y or z at the fraction F of the box, "
+        "e.g. z=0.5) or PX,PY,PZ,NX,NY,NZ (point and normal, world units), optionally :surface "
+        "(the LIC of the field's in-plane part); repeat for up to 4",
+    )
+    r.add_argument(
+        "--clip-cap",
+        action="store_true",
+        help="draw each --clip-plane's cut as an opaque LIC face (default: left open)",
+    )
+    r.add_argument(
+        "--cap-mode", choices=SLICE_MODES, default="volume", help="mode of the caps' LIC (volume)"
+    )
+    r.add_argument(
         "--background",
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     i = sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
-    for p in (r, i):  # after the command too; SUPPRESS keeps a --traceback given before it
+    sl = _slice_parser(sub, r)
+    for p in (r, i, sl):  # after the command too; SUPPRESS keeps a --traceback given before it
         p.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=tb_help)
-    parser.commands = {"render": r, "info": i}
+    parser.commands = {"render": r, "info": i, "slice": sl}
     return parser
+
+
+#: The options of ``lic3d render`` that ``lic3d slice`` shares (input, LIC, colour, output).
+_SLICE_SHARED = (
+    "source out shape time array spacing origin lic_steps lic_step noise_scale integrator kernel "
+    "normalize orientation texture_format transfer colormap noise noise_mode importance color_by "
+    "color_range color_mode color_weight contrast contrast_limits contrast_tiles contrast_clip "
+    "background quiet"
+).split()
+
+
+def _slice_parser(sub, render: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``lic3d slice``: the 2D LIC image of one plane (:func:`lic3d.slice`), with the input,
+    LIC, colour and output options of ``lic3d render`` (the same argument objects)."""
+    sl = sub.add_parser("slice", help="the 2D LIC image of one plane through the field")
+    for action in render._actions:  # as argparse's parents= does, for the shared options only
+        if action.dest in _SLICE_SHARED:
+            sl._add_action(action)
+    sl.add_argument("--axis", choices=AXES, default=None, help="the plane perpendicular to it")
+    sl.add_argument(
+        "--position", type=float, default=None,
+        help="with --axis: where along it, a fraction of the box in [0, 1] (0.5)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--point", type=_floats3, default=None, metavar="PX,PY,PZ",
+        help="a point of the plane, world units (the box centre)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--normal", type=_floats3, default=None, metavar="NX,NY,NZ", help="the plane's normal"
+    )
+    sl.add_argument("--mode", choices=SLICE_MODES, default="volume", help="volume or surface LIC")
+    sl.add_argument(
+        "--size", type=_slice_size, default=None,
+        help="N (the longer side; the other follows the plane's aspect ratio) or WxH (512)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--extent", type=_extent, default=None, metavar="W,H",
+        help="world size of the rectangle shown (the plane's cross-section with the box)",
+    )  # fmt: skip
+    # what _check_options reads of the render options that a slice does not have
+    sl.set_defaults(
+        azimuth=30.0, elevation=20.0, distance=None, fov=30.0, orthographic=False,
+        ray_step=None, lighting="none", clip_plane=None, clip_box=None,
+    )  # fmt: skip
+    return sl
 
 
 #: keyword names of the library -> the options that set them. A name with an underscore is an
@@ -441,6 +560,10 @@ def _color(args) -> dict:
     return {k: v for k, v in options.items() if v is not None}
 
 
+#: A box to validate --slice with before the field is loaded (only its geometry is read).
+_UNIT_BOX = SimpleNamespace(origin=np.zeros(3), extent=np.ones(3))
+
+
 def _clipping(args) -> dict:
     """The clipping keywords of the options (validated, with the options' names)."""
     try:
@@ -449,7 +572,15 @@ def _clipping(args) -> dict:
         text = str(exc).replace("clip_planes", "--clip-plane").replace("clip_box", "--clip-box")
         raise ValueError(text) from None
     options = {"clip_planes": args.clip_plane, "clip_box": args.clip_box}
-    return {k: v for k, v in options.items() if v is not None}
+    options = {k: v for k, v in options.items() if v is not None}
+    if getattr(args, "slice", None) or getattr(args, "clip_cap", False):  # lic3d render only
+        try:
+            resolve_slices(_UNIT_BOX, args.slice, None, args.clip_cap, args.cap_mode)
+        except ValueError as exc:
+            text = re.sub(r"^slices\b", "--slice", str(exc))
+            raise ValueError(text.replace("clip_caps", "--clip-cap")) from None
+        options.update(slices=args.slice, clip_caps=args.clip_cap, cap_mode=args.cap_mode)
+    return options
 
 
 def _contrast(args) -> dict:
@@ -652,6 +783,55 @@ def _render(args) -> int:
     return 0
 
 
+def _slice(args) -> int:
+    from .renderer import Renderer
+
+    size = args.size if args.size is not None else DEFAULT_SLICE_SIDE
+    _check_options(argparse.Namespace(**{**vars(args), "size": size}))
+    _check_output(args.out, args.background)
+    field = _load_field(args)
+    options = _lic(args)
+    background = None if args.background.lower() == "none" else args.background
+    place = dict(
+        origin=args.point, normal=args.normal, axis=args.axis, position=args.position,
+        size=args.size, extent=args.extent, mode=args.mode,
+    )  # fmt: skip
+    names = {"origin": "--point", "normal": "--normal", "axis": "--axis", "extent": "--extent",
+             "position": "--position", "size": "--size", "mode": "--mode"}  # fmt: skip
+    try:
+        view = slice_view(field, **place)
+    except ValueError as exc:
+        # the keywords, not the prose of "the slice plane (point [...], normal [...])"
+        keyword = r"\b(origin|normal|axis|extent|position|size|mode)\b(?:(=)(?=[^\s);,])|=)?(?! \[)"
+        text = re.sub(keyword, lambda m: names[m.group(1)] + " " * bool(m.group(2)), str(exc))
+        raise ValueError(text) from None
+    start = time.perf_counter()
+    try:
+        with Renderer(size=view.size) as renderer:
+            frame = renderer.slice(
+                field,
+                integrator=args.integrator,
+                texture_format=args.texture_format,
+                background=background,
+                noise=args.noise,
+                importance=args.importance,
+                **place,
+                **_color(args),
+                **_contrast(args),
+                **options,
+            )
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from exc
+    frame.save(args.out)
+    if not args.quiet:
+        w, h = frame.size
+        _STDERR.line(
+            f"wrote {args.out} ({w}x{h}, {time.perf_counter() - start:.2f} s, "
+            f"{frame.stats['gl_renderer']})"
+        )
+    return 0
+
+
 def _info() -> int:
     from .gpu import create_context, describe
 
@@ -726,6 +906,8 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():  # restores showwarning: the library's warnings stay as they are
         warnings.showwarning = _show_warning_in_full if debug else _show_warning
         try:
+            if args.command == "slice":
+                return _slice(args)
             return _render(args) if args.command == "render" else _info()
         except (Exception, KeyboardInterrupt) as exc:
             _STDERR.end()

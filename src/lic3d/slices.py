@@ -332,6 +332,9 @@ def slice_view(
     lo = np.asarray(field.origin, dtype=np.float64)
     hi = lo + field.extent
     if axis is not None:
+        _validate.choice("axis", axis, AXES)
+        if position is not None:
+            position = _validate.real("position", position, low=0.0, high=1.0)
         if origin is not None or normal is not None:
             raise ValueError(
                 f"give either axis (with position) or origin and normal, not both; got axis="

@@ -409,3 +409,21 @@ def test_cli_slice_errors_are_one_line(tmp_path, capsys, argv, expected):
     out, err = capsys.readouterr()
     assert out == "" and len(err.splitlines()) == 1, err
     assert expected in err, err
+
+
+@pytest.mark.parametrize("scene", ["slices", "cap"])
+def test_rays_split_into_passes_composite_the_slice_once(renderer, scene):
+    """Where the driver caps the loop iterations each ray is drawn in passes of a few
+    samples: the slice is composited once, in the pass that holds the ray's last sample (or
+    the last pass), and the image is that of one pass."""
+    opts = dict(camera=CAMERA, lic_steps=4, noise_mode="fixed", counters=True, **SCENES[scene])
+    one = renderer.render(FIELD, **opts)
+    budget = renderer.loop_budget
+    try:
+        renderer.loop_budget = 9 * 3  # 3 samples per pass
+        split = renderer.render(FIELD, **opts)
+    finally:
+        renderer.loop_budget = budget
+    assert split.stats["passes"] > 10 * one.stats["passes"]
+    assert np.abs(split.pixels - one.pixels).max() < 1e-5
+    assert split.stats["lic_evaluations"] == one.stats["lic_evaluations"]

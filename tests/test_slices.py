@@ -222,6 +222,7 @@ def test_gpu_matches_the_reference(scene, empty_space, mode):
     if empty_space != "layers":  # the layer pass skips leading empty samples uncounted
         assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]
         assert gpu.stats["ray_samples"] < 0.9 * open_.stats["ray_samples"]
+    assert gpu.stats["lic_evaluations"] < open_.stats["lic_evaluations"]
     assert np.abs(gpu.pixels - open_.pixels).max() > 0.3
 
 
@@ -427,3 +428,15 @@ def test_rays_split_into_passes_composite_the_slice_once(renderer, scene):
     assert split.stats["passes"] > 10 * one.stats["passes"]
     assert np.abs(split.pixels - one.pixels).max() < 1e-5
     assert split.stats["lic_evaluations"] == one.stats["lic_evaluations"]
+
+
+@pytest.mark.parametrize("mode", ["fixed", "adaptive"])
+@pytest.mark.parametrize("slice_mode", ["volume", "surface"])
+def test_the_standalone_slice_matches_the_reference(renderer, mode, slice_mode):
+    where = dict(origin=(0.5, 0.4, 0.5), normal=(0.3, 1, 0.6), size=24, mode=slice_mode)
+    opts = dict(lic_steps=6, noise_mode=mode, counters=True, color_by="z")
+    gpu = renderer.slice(FIELD, **where, **opts)
+    ref = lic3d.reference.slice(FIELD, **where, **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
+    assert gpu.stats["lic_evaluations"] == ref.stats["lic_evaluations"] > 300
+    assert ref.stats["ray_samples"] == 0

@@ -8,7 +8,6 @@ its :class:`~lic3d.gpu.resources.Resources` (cached textures) and a
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -33,15 +32,12 @@ from .options import (
 )
 from .passes.points import evaluate
 from .passes.raycast import raycast, samples_per_pass
-from .slices import Slice, slice_view
+from .slices import SLICE_KEYWORDS as _SLICE_RENDER_KEYWORDS
+from .slices import slice_options, slice_view
 
 _RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
 #: The render keywords of a standalone slice (:meth:`Renderer.slice`), besides its placement.
-SLICE_KEYWORDS = LIC_KEYWORDS | {
-    "transfer", "colormap", "color_by", "color_range", "color_mode", "color_weight",
-    "importance", "background", "counters", "contrast", "contrast_limits", "contrast_tiles",
-    "contrast_clip",
-}  # fmt: skip
+SLICE_KEYWORDS = LIC_KEYWORDS | _SLICE_RENDER_KEYWORDS
 
 
 class Renderer:
@@ -322,11 +318,7 @@ class Renderer:
             field, origin=origin, normal=normal, axis=axis, position=position, size=size,
             extent=extent, mode=mode,
         )  # fmt: skip
-        plane = Slice(view.point, view.normal, view.mode)
-        opts = resolve_render(
-            field, camera=view.camera, slices=[plane], jitter=False, culling="none", **options
-        )
-        opts = dataclasses.replace(opts, slices=dataclasses.replace(opts.slices, only=True))
+        opts = slice_options(field, view, options)
         gpu, targets = self.gpu, None
         if view.size != self.size:
             gpu = Gpu(self.session, self.resources, self.programs, view.size)

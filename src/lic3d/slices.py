@@ -406,6 +406,28 @@ def slice_view(
     )
 
 
+#: The render keywords of a standalone slice besides its placement (:meth:`lic3d.Renderer.slice`).
+SLICE_KEYWORDS = frozenset(
+    "transfer colormap color_by color_range color_mode color_weight importance background "
+    "counters contrast contrast_limits contrast_tiles contrast_clip".split()
+)
+
+
+def slice_options(field, view: SliceView, options: dict):
+    """The resolved render options of the standalone slice ``view`` (GPU and reference):
+    its camera, its plane as the only slice, no volume samples, the given render and LIC
+    ``options`` (:data:`SLICE_KEYWORDS` and the LIC keywords)."""
+    import dataclasses
+
+    from .options import resolve_render
+
+    plane = Slice(view.point, view.normal, view.mode)
+    opts = resolve_render(
+        field, camera=view.camera, slices=[plane], jitter=False, culling="none", **options
+    )
+    return dataclasses.replace(opts, slices=dataclasses.replace(opts.slices, only=True))
+
+
 def pixel_points(field, **keywords) -> np.ndarray:
     """World points of the pixel centres of a standalone slice (the keywords of :func:`slice`
     that place it: ``origin``, ``normal``, ``axis``, ``position``, ``size``, ``extent``),

@@ -30,6 +30,6 @@ previous step's direction (at the start: to the node of largest weighted length)
 """
 
 from .lic import probe, trace
-from .raycast import render
+from .raycast import render, slice
 
-__all__ = ["probe", "render", "trace"]
+__all__ = ["probe", "render", "slice", "trace"]

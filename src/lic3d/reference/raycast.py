@@ -19,6 +19,7 @@ from ..lighting import (
 )
 from ..options import (
     LEVEL_COLORS,
+    LIC_KEYWORDS,
     RENDER_KEYWORDS,
     check_keywords,
     jitter_offsets,
@@ -128,6 +129,18 @@ def _slice_colors(scene, opts, view, tables, q, d, t_hit, k, shape, stored, colo
     return out
 
 
+def slice(field: VectorField, **options) -> Frame:
+    """The standalone slice of :meth:`lic3d.Renderer.slice` in float64 NumPy: the same
+    keywords, the same camera, plane and colour (no volume samples; one LIC per covered
+    pixel, ``Frame.stats["lic_evaluations"]``). Slow: keep images small."""
+    accepted = slices.SLICE_KEYWORDS | LIC_KEYWORDS | set(slices.PLACE_KEYWORDS)
+    check_keywords("lic3d.reference.slice", options, accepted)
+    place = {k: options.pop(k) for k in slices.PLACE_KEYWORDS if k in options}
+    view = slices.slice_view(field, **place)
+    opts = slices.slice_options(field, view, options)
+    return _render(field, opts, *view.size)
+
+
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
     """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
 
@@ -142,6 +155,11 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     check_keywords("lic3d.reference.render", options, RENDER_KEYWORDS | {"size"})
     width, height = _validate.size2("size", size)
     opts = resolve_render(field, camera=camera, **options)
+    return _render(field, opts, width, height)
+
+
+def _render(field: VectorField, opts, width: int, height: int) -> Frame:
+    """:func:`render` of resolved options."""
     scene = Scene(field, opts.lic)
     view = LocalView.of(field, opts, (width, height))
     schedule = view.schedule

@@ -440,3 +440,20 @@ def test_the_standalone_slice_matches_the_reference(renderer, mode, slice_mode):
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
     assert gpu.stats["lic_evaluations"] == ref.stats["lic_evaluations"] > 300
     assert ref.stats["ray_samples"] == 0
+
+
+def test_the_accepted_forms_of_a_slice():
+    """lic3d.Slice, (point, normal), {"axis", "position", "mode"} and {"point", "normal",
+    "mode"}: positions are fractions of the box (here 2 x 1 x 1, from x = -1)."""
+    box = VectorField(np.zeros((3, 3, 5, 3)), spacing=0.5, origin=(-1.0, 0.0, 0.0))
+    given = [
+        Slice((0, 0.5, 0.5), (0, 0, 3), "surface"),
+        ((0.2, 0.5, 0.5), (2, 0, 0)),
+        {"axis": "x", "position": 0.25, "mode": "surface"},
+        {"point": (0, 0, 0.1), "normal": (0, 1, 1)},
+    ]
+    resolved = lic3d.options.resolve_render(box, slices=given).slices
+    assert resolved.modes == ("surface", "volume", "surface", "volume")
+    np.testing.assert_allclose(resolved.planes[:, 1], [[0, 0, 1], [1, 0, 0], [1, 0, 0],
+                                                       [0, 2**-0.5, 2**-0.5]])  # fmt: skip
+    np.testing.assert_allclose(resolved.planes[2, 0], (-0.5, 0.5, 0.5))

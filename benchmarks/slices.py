@@ -38,7 +38,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="48^3, 256^2 slices, one repeat")
     args = parser.parse_args()
-    n, side, size, repeats = (48, 256, 128, 1) if args.quick else (128, 1024, 384, 3)
+    n, side, size, repeats = (48, 256, 128, 1) if args.quick else (128, 1024, 384, 5)
     field = lic3d.datasets.tornado(n)
     camera = lic3d.Camera.orbit(field)
     out = Report("slices", f"tornado {n}^3, {side}^2 slices, {size}^2 renders, best of {repeats}",

@@ -17,7 +17,18 @@ import pytest
 
 import lic3d
 from _files import VECTOR_TAG, compressed_array, npy_bytes, small_vti
-from lic3d import Camera, TransferFunction, VectorField, cli, datasets, kernels, noise, transfer
+from lic3d import (
+    Camera,
+    TransferFunction,
+    VectorField,
+    animation,
+    cli,
+    datasets,
+    interop,
+    kernels,
+    noise,
+    transfer,
+)
 from lic3d.options import (
     check_lic_volume,
     check_points,
@@ -875,7 +886,270 @@ CASES = {
         r"debug='levels' colours the samples by their noise level; got color_by='x': pass "
         r"color_by='importance' \(the default\) with it",
     ),
+    # lic3d.interop (xarray, pyvista)
+    "xarray type": (
+        lambda: interop.from_xarray(np.zeros(3)),
+        r"data must be an xarray.DataArray or xarray.Dataset; got ndarray",
+    ),
+    "xarray dims": (
+        lambda: interop.from_xarray(_xr(dims=("a", "b", "c", "d"))),
+        r"dims must name the \(z, y, x\) dimensions; the object's dimensions are 'a', 'b', 'c', "
+        r"'d'",
+    ),
+    "xarray dims given": (
+        lambda: interop.from_xarray(_xr(), dims=("z", "y")),
+        r"dims must be three distinct dimensions \(z, y, x\) of the object .*got \('z', 'y'\)",
+    ),
+    "xarray component dim": (
+        lambda: interop.from_xarray(_xr(), vectors="y"),
+        r"vectors must name the DataArray's component dimension \(length 3, not one of",
+    ),
+    "xarray no component dim": (
+        lambda: interop.from_xarray(_xr(n=2)),
+        r"vectors must name the DataArray's component dimension \(length 3\); its dimensions "
+        r"besides \('z', 'y', 'x'\) are 'c': pass vectors=<dim>",
+    ),
+    "xarray extra dim": (
+        lambda: interop.from_xarray(_xr(time=True)),
+        r"data must have only the dimensions .*got also 'time': select them first, e.g. "
+        r"\.isel\(time=0\)",
+    ),
+    "xarray dataset names": (
+        lambda: interop.from_xarray(_xr().to_dataset(dim="c")),
+        r"vectors must name the Dataset's \(x, y, z\) component variables; it has 0, 1, 2",
+    ),
+    "xarray dataset vectors": (
+        lambda: interop.from_xarray(_xr().to_dataset(dim="c"), vectors=("a", "b")),
+        r"vectors must be three variable names \(x, y, z\) of the Dataset .*got \('a', 'b'\)",
+    ),
+    "xarray dataset variable dims": (
+        lambda: interop.from_xarray(_xr_dataset_with_time()),
+        r"variable 'u' must have exactly the dimensions \('z', 'y', 'x'\)",
+    ),
+    "xarray coordinate 2d": (
+        lambda: interop._uniform_axis("x", np.zeros((2, 2))),
+        r"coordinate 'x' must be one-dimensional; got shape \(2, 2\)",
+    ),
+    "xarray coordinate nan": (
+        lambda: interop.from_xarray(_xr(x=[0.0, np.nan, 2.0])),
+        r"coordinate 'x' must be finite; it holds NaN or Inf",
+    ),
+    "xarray coordinate monotonic": (
+        lambda: interop.from_xarray(_xr(x=[0.0, 1.0, 1.0])),
+        r"coordinate 'x' must be strictly monotonic with at least 2 values; got \[0.0, 1.0, 1.0\]",
+    ),
+    "xarray coordinate uniform": (
+        lambda: interop.from_xarray(_xr(x=[0.0, 1.0, 3.0])),
+        r"coordinate 'x' must be uniformly spaced .*steps range from 1 to 2",
+    ),
+    "pyvista type": (
+        lambda: interop.from_pyvista(np.zeros(3)),
+        r"grid must be a pyvista.ImageData \(or alike: .*got ndarray, which has no 'dimensions'",
+    ),
+    "pyvista direction": (
+        lambda: interop.from_pyvista(_Grid(direction=np.eye(3)[[1, 0, 2]])),
+        r"grid has a direction_matrix other than the identity \(a rotated grid\)",
+    ),
+    "pyvista vectors ambiguous": (
+        lambda: interop.from_pyvista(_Grid(arrays=("a", "b"))),
+        r"vectors must name one of the grid's 3-component point arrays; it has 'a', 'b': pass "
+        r"vectors=<name>",
+    ),
+    "pyvista vectors cells": (
+        lambda: interop.from_pyvista(_Grid(arrays=(), cells=("c",))),
+        r"it has none \(cell arrays 'c': convert with grid.cell_data_to_point_data\(\)\)",
+    ),
+    "pyvista vectors name": (
+        lambda: interop.from_pyvista(_Grid(), vectors="w"),
+        r"vectors must name a point array of the grid \('v'\); got 'w'",
+    ),
+    "pyvista vectors shape": (
+        lambda: interop.from_pyvista(_Grid(count=5)),
+        r"vectors 'v' must have shape \(nx ny nz, 3\) = \(8, 3\) for a grid of dimensions "
+        r"\(2, 2, 2\); got shape \(5, 3\)",
+    ),
+    "to_pyvista field": (
+        lambda: interop.to_pyvista(np.zeros(3)),
+        r"field must be a lic3d.VectorField; got ndarray",
+    ),
+    # lic3d.animation, lic3d.kernels.ripple
+    "ripple waves": (lambda: kernels.ripple(0.0, waves=-1), r"waves must be >= 0; got -1"),
+    "ripple phase": (lambda: kernels.ripple(float("nan")), r"phase must be finite; got nan"),
+    "animation frames": (
+        lambda: animation.Animation([]),
+        r"frames must be a non-empty sequence of lic3d.Frame; got \[\]",
+    ),
+    "animation sizes": (
+        lambda: animation.Animation([_frame(2), _frame(3)]),
+        r"frames must all have one size; got sizes \[\(2, 2\), \(3, 3\)\]",
+    ),
+    "animation fps": (
+        lambda: animation.Animation([_frame(2)], fps=0),
+        r"fps must be > 0; got 0",
+    ),
+    "animation path": (
+        lambda: animation.save([_frame(2)], "a.jpg"),
+        r"path must end in one of .gif, .png, .apng, .webp, .mp4 \(an animation\); got 'a.jpg'",
+    ),
+    "animation gif background": (
+        lambda: animation.save([_frame(2)], "a.gif", background=(0, 0, 0, 0.5)),
+        r"background must be an opaque colour for a format without alpha \(GIF, MP4\); got "
+        r"\(0, 0, 0, 0.5\)",
+    ),
+    "animation progress": (
+        lambda: animation._progress("yes", 3),
+        r"progress must be None, True, False or a callable\(done, total\); got 'yes'",
+    ),
+    "animation no sweep": (
+        lambda: animation._sweep(None, None, {}),
+        r"give cameras=, phases= or a FieldSequence: what changes from frame to frame",
+    ),
+    "animation empty sweep": (
+        lambda: animation._sweep([], None, {}),
+        r"cameras must not be empty; got an empty sequence",
+    ),
+    "animation lengths": (
+        lambda: animation._sweep([Camera.orbit(FIELD)], [0.0, 1.0], {}),
+        r"cameras, phases and a sequence's time steps must have one length \(one of each per "
+        r"frame\); got 1 cameras and 2 phases",
+    ),
+    "animation kernel": (
+        lambda: animation._sweep(None, [0.0], {"kernel": "box"}),
+        r"phases animate a ripple kernel \(lic3d.kernels.ripple\); got kernel='box'",
+    ),
+    "animation cameras type": (
+        lambda: animation._sweep([1], None, {}),
+        r"cameras must be lic3d.Camera objects; got \[1\]",
+    ),
+    "animation camera and cameras": (
+        lambda: animation.render_frames(None, FIELD, cameras=[], camera=Camera.orbit(FIELD)),
+        r"give camera= \(one for all frames\) or cameras=, not both",
+    ),
+    "animate frames": (
+        lambda: lic3d.animate(FIELD, frames=0),
+        r"frames must be an integer in \[1, 100000\]; got 0",
+    ),
+    # lic3d.FieldSequence
+    "sequence function times": (
+        lambda: lic3d.FieldSequence(lambda t: FIELD),
+        r"times must be given with a function of t: the times to call it at",
+    ),
+    "sequence fields": (
+        lambda: lic3d.FieldSequence([1, 2]),
+        r"fields must be a non-empty sequence of lic3d.VectorField or a function t -> "
+        r"VectorField; got \[1, 2\]",
+    ),
+    "sequence times shape": (
+        lambda: lic3d.FieldSequence([FIELD, FIELD], times=[0.0]),
+        r"times must be a 1-D sequence \(one per field, 2\); got shape \(1,\)",
+    ),
+    "sequence times increasing": (
+        lambda: lic3d.FieldSequence([FIELD, FIELD], times=[1.0, 1.0]),
+        r"times must be finite and strictly increasing; got \[1.0, 1.0\]",
+    ),
+    "sequence array shape": (
+        lambda: lic3d.FieldSequence.from_array(np.zeros((2, 3, 3, 3))),
+        r"data must have shape \(nt, nz, ny, nx, 3\), a leading time axis; got shape "
+        r"\(2, 3, 3, 3\)",
+    ),
+    "sequence function result": (
+        lambda: lic3d.FieldSequence(lambda t: None, times=[0.5])[0],
+        r"the function must return a lic3d.VectorField; at t = 0.5 it returned NoneType",
+    ),
+    "sequence grid": (
+        lambda: lic3d.FieldSequence([FIELD, VectorField(Z, spacing=2.0)]),
+        r"every frame must be on frame 0's grid \(shape, spacing, origin\) .*frame 1 has",
+    ),
+    "distributed field": (
+        lambda: lic3d.distributed.render_frames(np.zeros(3), phases=[0.0]),
+        r"field must be a lic3d.VectorField or lic3d.FieldSequence; got ndarray",
+    ),
+    # lic3d.viewer
+    "viewer field": (
+        lambda: lic3d.viewer(np.zeros(3)),
+        r"field must be a lic3d.VectorField or lic3d.FieldSequence; got ndarray",
+    ),
+    "viewer camera": (
+        lambda: lic3d.viewer(FIELD, camera=Camera.orbit(FIELD)),
+        r"camera is set by the viewer's sliders; do not pass camera=",
+    ),
+    "viewer threaded": (
+        lambda: lic3d.viewer(FIELD, threaded=1),
+        r"threaded must be True or False; got 1",
+    ),
+    "viewer coarse": (
+        lambda: lic3d.viewer(FIELD, coarse=0),
+        r"coarse must be an integer in \[1, 16\]; got 0",
+    ),
+    "viewer state": (
+        lambda: _viewer().set(zoom=2),
+        r"the viewer's state has azimuth, elevation, distance, clip, time; got 'zoom'",
+    ),
+    "viewer clip": (
+        lambda: _viewer().set(clip=2),
+        r"clip must be <= 1; got 2",
+    ),
+    "viewer time": (
+        lambda: _viewer().set(time=1),
+        r"time must be an integer in \[0, 0\]; got 1",
+    ),
+    "renderer smaller size": (
+        lambda: lic3d.Renderer(size=8).render(FIELD, size=9),
+        r"size must fit within the Renderer's size \(8, 8\) \(its image targets\); got \(9, 9\)",
+    ),
+    "animate motion": (
+        lambda: lic3d.animate(FIELD, motion="zoom"),
+        r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",
+    ),
+    "boundary name": (
+        lambda: resolve_lic(FIELD, boundary="wrap"),
+        r"boundary must be one of 'clamp', 'periodic', or a sequence of three of them for the "
+        r"axes x, y, z \(e.g. \('periodic', 'periodic', 'clamp'\)\); got 'wrap'",
+    ),
+    "boundary per axis": (
+        lambda: resolve_lic(FIELD, boundary=("periodic", "clamp")),
+        r"boundary must be one of 'clamp', 'periodic', or a sequence of three .*; got "
+        r"\('periodic', 'clamp'\)",
+    ),
+    "dataset endpoint": (
+        lambda: datasets.abc(8, endpoint="no"),
+        r"endpoint must be True or False; got 'no'",
+    ),
 }
+
+
+def _viewer():
+    return lic3d.viewer(FIELD, size=4, threaded=False)
+
+
+def _frame(n):
+    return lic3d.Frame(np.zeros((n, n, 4)))
+
+
+def _xr(dims=("z", "y", "x", "c"), n=3, time=False, x=None):
+    import xarray as xr
+
+    coords = {} if x is None else {"x": np.asarray(x)}
+    da = xr.DataArray(np.zeros((2, 2, 3 if x is None else len(x), n)), dims=dims, coords=coords)
+    return xr.concat([da, da], dim="time") if time else da
+
+
+def _xr_dataset_with_time():
+    import xarray as xr
+
+    da = _xr(time=True)
+    return xr.Dataset({k: da.isel(c=i) for i, k in enumerate("uvw")})
+
+
+class _Grid:
+    """The attributes lic3d.interop reads of a pyvista.ImageData (2 x 2 x 2 nodes)."""
+
+    def __init__(self, direction=None, arrays=("v",), cells=(), count=8):
+        self.dimensions, self.spacing, self.origin = (2, 2, 2), (1, 1, 1), (0, 0, 0)
+        self.direction_matrix = np.eye(3) if direction is None else direction
+        self.point_data = {k: np.zeros((count, 3)) for k in arrays}
+        self.cell_data = {k: np.zeros((1, 3)) for k in cells}
+        self.active_vectors_name = None
 
 
 def _cli_args(*options):
@@ -942,6 +1216,12 @@ def test_image_larger_than_the_driver_allows(monkeypatch):
         (cli._spacing, "1,-1,1", r"must be > 0; got '1,-1,1'"),
         (cli._floats2, "5", r"expected 2 comma-separated numbers LO,HI; got '5'"),
         (cli._tiles, "8x", r"expected N or AxD tiles \(8, 16x8\); got '8x'"),
+        (
+            cli._boundary,
+            "periodic,clamp",
+            r"expected clamp, periodic or 3 comma-separated of them for x,y,z "
+            r"\(periodic,periodic,clamp\); got 'periodic,clamp'",
+        ),
     ],
 )
 def test_cli_argument_messages(parse, text, pattern):
@@ -955,7 +1235,8 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: lic3d.render(FIELD, lic_stpes=3),
             r"lic3d.render\(\) got an unexpected keyword argument 'lic_stpes'; did you mean "
-            r"'lic_steps' or 'lic_step'( or 'slices')?\? \(its options: background, camera, .*, "
+            r"'lic_steps' or 'lic_step'( or 'slices')?\? \(its options: background, (boundary, )?"
+            r"camera, .*, "
             r"transfer\)",
         ),
         (
@@ -966,7 +1247,7 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: r.probe(FIELD, [[0, 0, 0]], ray_step=1),
             r"Renderer.probe\(\) got an unexpected keyword argument 'ray_step'; did you mean "
-            r"'lic_step'\? \(its options: gradient, integrator",
+            r"'lic_step'\? \(its options: (boundary, )?gradient, integrator",
         ),
         (
             lambda r: r.trace(FIELD, [[0, 0, 0]], gradient=True),

@@ -10,10 +10,13 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 """
 
 from . import (
+    animation,
     contrast,
     datasets,
+    distributed,
     features,
     importance,
+    interop,
     kernels,
     lighting,
     metrics,
@@ -21,7 +24,9 @@ from . import (
     reference,
     slices,
     transfer,
+    viewing,
 )
+from .animation import animate
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
@@ -30,13 +35,16 @@ from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
+from .sequence import FieldSequence
 from .slices import Slice, slice
 from .transfer import TransferFunction
+from .viewing import Viewer, viewer
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Camera",
+    "FieldSequence",
     "Frame",
     "GLMemoryError",
     "GLUnavailableError",
@@ -48,10 +56,15 @@ __all__ = [
     "Slice",
     "TransferFunction",
     "VectorField",
+    "Viewer",
+    "animate",
+    "animation",
     "contrast",
     "datasets",
+    "distributed",
     "features",
     "importance",
+    "interop",
     "kernels",
     "lighting",
     "load",
@@ -62,4 +75,6 @@ __all__ = [
     "slice",
     "slices",
     "transfer",
+    "viewer",
+    "viewing",
 ]

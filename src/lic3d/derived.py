@@ -16,14 +16,16 @@ same objects, and its NumPy code mirrors the GLSL functions named in each docstr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 
 import numpy as np
 
-from . import _validate, slices
+from . import _validate, kernels, slices
 from ._identity import frozen_array
+from .boundary import domain_extent
 from .camera import pixel_rays
 from .field import VectorField
 from .lighting import GRADIENT_EPS
@@ -305,17 +307,31 @@ class Coverage:
     key: tuple
 
     @staticmethod
+    def phase_free(lic: LicOptions) -> LicOptions:
+        """The LIC setting whose table serves ``lic``: itself, or for a ripple kernel of any
+        phase (:func:`lic3d.kernels.ripple`) the same ripple at phase 0. The phase moves the
+        ripple along the streak under a fixed window, which changes the rates little, so
+        every frame of a flow animation (:mod:`lic3d.animation`) shares one table: no table
+        to measure per frame, and no frame-to-frame flicker of the layers' opacity."""
+        k = lic.kernel
+        if isinstance(k, kernels.Ripple) and k.phase != 0.0:
+            return dataclasses.replace(lic, kernel=kernels.Ripple(0.0, k.waves), _cache={})
+        return lic
+
+    @staticmethod
     def key_of(lic: LicOptions, transfer) -> tuple:
         """The :attr:`key` of ``Coverage.of(lic, transfer)``, without making the table: the
         LIC setting and the transfer function's density tables (a transfer function that
         differs only in its colours, importance opacity or illumination table shares it: the
         density texture's luminance and opacity columns, not the third, line lighting's
         specular weight)."""
+        lic = Coverage.phase_free(lic)
         base = (lic.noise.uid, lic.kernel, lic.lic_steps, lic.lic_step / lic.noise_scale)
         return base + (np.ascontiguousarray(transfer.tables()["density"][:, :2]).tobytes(),)
 
     @classmethod
     def of(cls, lic: LicOptions, transfer) -> Coverage:
+        lic = cls.phase_free(lic)
         key = cls.key_of(lic, transfer)
         base = key[:-1]
 
@@ -413,6 +429,9 @@ class LocalLic:
         ``|N|`` per voxel, so that it scales with the noise.
     levels : NoiseLevels or None
         The octave levels of ``noise_mode="adaptive"`` (None for ``"fixed"``).
+    periodic : (bool, bool, bool)
+        The periodic axes x, y, z (``boundary=``): there ``extent`` is the period ``n *
+        spacing`` (:func:`lic3d.boundary.domain_extent`) and positions wrap into it.
     """
 
     unit: float
@@ -427,6 +446,7 @@ class LocalLic:
     gradient_decode: float
     gradient_eps: float
     levels: NoiseLevels | None = None
+    periodic: tuple[bool, bool, bool] = (False, False, False)
 
     @classmethod
     def of(cls, field: VectorField, lic: LicOptions) -> LocalLic:
@@ -441,7 +461,7 @@ class LocalLic:
         return cls(
             unit=unit,
             origin=field.origin,
-            extent=field.extent / unit,
+            extent=domain_extent(field, lic.periodic) / unit,
             spacing=field.spacing / unit,
             lic_step=lic.lic_step / unit,
             noise_scale=lic.noise_scale / unit,
@@ -451,6 +471,7 @@ class LocalLic:
             gradient_decode=decode,
             gradient_eps=GRADIENT_EPS * eps_scale,
             levels=NoiseLevels.of(field, lic) if lic.noise_mode == "adaptive" else None,
+            periodic=lic.periodic,
         )
 
     def to_local(self, points: np.ndarray) -> np.ndarray:
@@ -567,10 +588,11 @@ class RaySchedule:
         step = opts.ray_step / unit
         adaptive = opts.lic.noise_mode == "adaptive"
         perspective = opts.camera.projection == "perspective"
+        extent = domain_extent(field, opts.lic.periodic)  # world; the period on periodic axes
         return cls(
             step=step,
             exponent=opts.ray_step / opts.lic.noise_scale,
-            max_samples=math.ceil(_validate.norm(field.extent) / opts.ray_step) + 2,
+            max_samples=math.ceil(_validate.norm(extent) / opts.ray_step) + 2,
             adaptive=adaptive,
             rate=level_scale if adaptive and perspective else 0.0,
             ratio=level_scale if adaptive and not perspective else 0.0,
@@ -665,6 +687,7 @@ class LocalView:
         level_scale = 2.0 * half_h / height / opts.lic.noise_scale
         if cam.projection == "perspective":
             level_scale /= cam.distance / unit
+        extent = domain_extent(field, opts.lic.periodic) / unit  # one period on periodic axes
         return cls(
             focal=(cam.focal_point - origin) / unit,
             half_right=cam.right * (half_w / unit),
@@ -672,11 +695,11 @@ class LocalView:
             forward=cam.forward,
             eye_distance=cam.distance / unit,
             perspective=cam.projection == "perspective",
-            extent=field.extent / unit,
+            extent=extent,
             schedule=RaySchedule.of(field, opts, level_scale),
             level_scale=level_scale,
             clip_planes=_local_planes(opts.clipping, origin, unit),
-            box=_local_box(opts.clipping, origin, unit, field.extent / unit),
+            box=_local_box(opts.clipping, origin, unit, extent),
             slice_planes=slices.local_planes(opts.slices, origin, unit),
             slice_info=slices.local_info(opts.slices),
         )

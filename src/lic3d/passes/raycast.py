@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..boundary import set_wrap
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..frame import Frame
@@ -97,7 +98,9 @@ def raycast(
     if bricks is not None:
         bind.brick_uniforms(program, bricks, local)
     if lic_volume is not None:
-        program.texture("u_lic_volume", resources.lic_volume(lic_volume))
+        texture = resources.lic_volume(lic_volume)
+        set_wrap(texture, opts.lic.periodic)
+        program.texture("u_lic_volume", texture)
     max_samples = view.schedule.max_samples
     # a LIC volume runs no LIC loop: only the ray loop counts against the budget
     loop_steps = 0 if lic_volume is not None else opts.lic.lic_steps
@@ -119,6 +122,7 @@ def raycast(
                 target = fbos[k % 2]
                 program.texture("u_previous", accum[(k + 1) % 2])
                 program.set("u_first_sample", k * per_pass)
+                target.viewport = (0, 0, width, height)  # a render smaller than the targets
                 target.use()
                 for y0 in range(0, height, band):
                     rows = min(band, height - y0)
@@ -129,7 +133,7 @@ def raycast(
                         session.callback(progress, k * height + y0 + rows, passes * height)
         ctx.finish()
         render_ms = (time.perf_counter() - draw_start) * 1e3 + layer_ms
-        raw = target.read(components=4, dtype="f4")
+        raw = target.read(viewport=(0, 0, width, height), components=4, dtype="f4")
     finally:  # however the draw ends (a progress callback may raise)
         ctx.scissor = None
     session.check_error()

@@ -462,7 +462,7 @@ _SLICE_SHARED = (
     "source out shape time array spacing origin lic_steps lic_step noise_scale integrator kernel "
     "normalize orientation texture_format transfer colormap noise noise_mode importance color_by "
     "color_range color_mode color_weight contrast contrast_limits contrast_tiles contrast_clip "
-    "background quiet"
+    "background quiet boundary"
 ).split()
 
 

@@ -345,9 +345,8 @@ class Renderer:
             extent=extent, mode=mode,
         )  # fmt: skip
         opts = slice_options(field, view, options)
-        gpu, targets = self.gpu, None
-        if view.size != self.size:
-            gpu = Gpu(self.session, self.resources, self.programs, view.size)
+        gpu, targets = dataclasses.replace(self.gpu, size=view.size), None
+        if view.size[0] > self.size[0] or view.size[1] > self.size[1]:  # targets of its own
             targets = self._targets(view.size)
         return raycast(gpu, field, opts, start=start, targets=targets)
 

@@ -23,7 +23,10 @@ with an orthographic camera looking along ``-normal`` and no volume samples.
 
 Axis shortcuts (``Slice.axis("z", 0.5)``, ``{"axis": "z", "position": 0.5}``, ``axis=`` and
 ``position=`` of :func:`slice`): ``position`` is a *fraction of the box* along the axis, in
-[0, 1] (0.5: the middle), not a world coordinate.
+[0, 1] (0.5: the middle), not a world coordinate. "The box" is the field's node box
+``[origin, origin + extent]`` everywhere here, also with ``boundary="periodic"`` (whose ray box
+is one spacing longer on a periodic axis): there the standalone slice's default rectangle leaves
+out the seam cell past the last node (pass ``extent`` to include it).
 """
 
 from __future__ import annotations

@@ -232,7 +232,7 @@ def test_traceback_on_request(tmp_path, capsys, monkeypatch, how):
         (
             ["draw"],
             "lic3d: error: argument command: invalid choice: 'draw' (choose from 'render', "
-            "'animate', 'info')",
+            "'animate', 'info', 'slice')",
         ),
         (
             ["render"],

@@ -1008,6 +1008,41 @@ CASES = {
         lambda: lic3d.Renderer(size=8).render(FIELD, size=9),
         r"size must fit within the Renderer's size \(8, 8\) \(its image targets\); got \(9, 9\)",
     ),
+    # lines="pathline" and FieldSequence steps
+    "lines": (
+        lambda: resolve_lic(FIELD, lines="streak"),
+        r"lines must be one of 'streamline', 'pathline'; got 'streak'",
+    ),
+    "pathline orientation": (
+        lambda: resolve_lic(FIELD, lines="pathline", orientation="line"),
+        r"lines='pathline' follows the flow forward in time; orientation='line' .*pass "
+        r"orientation='vector' with pathlines",
+    ),
+    "pathline without sequence": (
+        lambda: lic3d.Renderer(size=4).probe(FIELD, [[0, 0, 0]], lines="pathline"),
+        r"lines='pathline' integrates along the flow through time: pass a lic3d.FieldSequence "
+        r"as the field and frame=<step>",
+    ),
+    "sequence without frame": (
+        lambda: lic3d.reference.probe(lic3d.FieldSequence([FIELD, FIELD]), [[0, 0, 0]]),
+        r"frame must be given with a FieldSequence: the index of the time step to draw, 0 \.\. 1",
+    ),
+    "frame without sequence": (
+        lambda: lic3d.reference.trace(FIELD, [[0, 0, 0]], frame=0),
+        r"frame picks a time step of a lic3d.FieldSequence; field is a VectorField: pass the "
+        r"sequence, or no frame",
+    ),
+    "frame range": (
+        lambda: lic3d.reference.probe(lic3d.FieldSequence([FIELD, FIELD]), [[0, 0, 0]], frame=2),
+        r"frame must be an integer in \[0, 1\]; got 2",
+    ),
+    "pathline lic_volume": (
+        lambda: lic3d.Renderer(size=4).render(
+            lic3d.FieldSequence([FIELD, FIELD]), frame=0, lines="pathline", lic_volume=Z[..., 0]
+        ),
+        r"lic_volume holds rho of one field; lines='pathline' integrates through time: pass one "
+        r"of them",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",

@@ -349,7 +349,8 @@ def render_frames(
     frames = []
     try:
         for k, opts in enumerate(per_frame):
-            frames.append(renderer.render(field if sequence is None else sequence[k], **opts))
+            step = {} if sequence is None else {"frame": k}  # a sequence: its step k
+            frames.append(renderer.render(field, **step, **opts))
             if report is not None:
                 report(k + 1, len(per_frame))
     finally:

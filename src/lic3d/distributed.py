@@ -45,10 +45,9 @@ def worker_renderer(size: tuple[int, int]):
 
 def _render(field, k: int | None, size, options: dict):
     """One frame on a worker: ``field`` is a VectorField, or a FieldSequence and ``k`` the
-    time step to make of it."""
-    if k is not None:
-        field = field[k]
-    return worker_renderer(size).render(field, **options)
+    time step to draw of it."""
+    step = {} if k is None else {"frame": k}
+    return worker_renderer(size).render(field, **step, **options)
 
 
 def _client(client):
@@ -119,7 +118,8 @@ def render_frames(
     try:
         if sequence is None:
             sources = [(client.scatter(field, broadcast=True, hash=False), None)] * len(per_frame)
-        elif sequence.made_by_function:
+        elif sequence.made_by_function or options.get("lines") == "pathline":
+            # the sequence itself (its function, or for pathlines the neighbouring steps too)
             shared = client.scatter(sequence, broadcast=True, hash=False)
             sources = [(shared, k) for k in range(len(sequence))]
         else:

@@ -44,6 +44,9 @@ INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
 NOISE_MODES: tuple[str, ...] = ("adaptive", "fixed")
 Orientation = Literal["vector", "line"]
 ORIENTATIONS: tuple[str, ...] = ("vector", "line")
+#: What the LIC integrates along (``lines=``): streamlines of one field, or pathlines through
+#: time of a :class:`lic3d.FieldSequence`.
+LINES: tuple[str, ...] = ("streamline", "pathline")
 #: The default noise_mode (``resolve_lic``).
 DEFAULT_NOISE_MODE = "adaptive"
 DEBUGS: tuple[str, ...] = ("none", "levels")
@@ -142,6 +145,8 @@ class LicOptions:
     _cache: dict = field(default_factory=dict, repr=False)
     #: per axis (x, y, z): "clamp" or "periodic" (:mod:`lic3d.boundary`)
     boundary: tuple[str, str, str] = boundary_module.CLAMP
+    #: "streamline" or "pathline" (through time: :class:`lic3d.sequence.PathlineFrames`)
+    lines: str = "streamline"
 
     @property
     def periodic(self) -> tuple[bool, bool, bool]:
@@ -233,6 +238,7 @@ def resolve_lic(
     normalize: bool = True,
     orientation: str = "vector",
     boundary="clamp",
+    lines: str = "streamline",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -313,6 +319,13 @@ def resolve_lic(
         period. The default noise then covers the period (``noise_scale`` defaults to the
         longest side of the periodic box over 256), seamless where the period is a multiple of
         8 noise voxels (a periodic cube with the default ``noise_scale``).
+    lines : {"streamline", "pathline"}, default "streamline"
+        ``"pathline"`` (for a :class:`lic3d.FieldSequence` and the index ``frame=`` of a time
+        step): the LIC integrates along the pathline through each point at that step's time,
+        ``dx/dt = v(x, t)``, forward to the next step and backward to the previous one, the
+        field linear in time between steps (and held beyond them; the ends of the sequence
+        hold too); the trace's time advances by the step's length over the local speed. A
+        steady sequence gives the streamline LIC (``docs/math.md`` "Pathlines").
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -341,6 +354,12 @@ def resolve_lic(
     if not isinstance(normalize, (bool, np.bool_)):
         raise ValueError(f"normalize must be True or False; got {_validate._show(normalize)}")
     _validate.choice("orientation", orientation, ORIENTATIONS)
+    _validate.choice("lines", lines, LINES)
+    if lines == "pathline" and orientation == "line":
+        raise ValueError(
+            "lines='pathline' follows the flow forward in time; orientation='line' (a field of "
+            "arbitrary sign) has no forward: pass orientation='vector' with pathlines"
+        )
     if isinstance(noise, str):  # made last: every other option is valid
         box = boundary_module.domain_extent(field, periodic)
         noise = noise_module.for_domain(box, scale, noise)
@@ -359,6 +378,7 @@ def resolve_lic(
         orientation,
         _cache={"w": w},
         boundary=boundary,
+        lines=lines,
     )
 
 

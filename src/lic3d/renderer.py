@@ -33,6 +33,8 @@ from .options import (
 )
 from .passes.points import evaluate
 from .passes.raycast import raycast, samples_per_pass
+from .sequence import pathline_frames as _pathline
+from .sequence import time_step as _time_step
 
 _RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
 
@@ -224,13 +226,18 @@ class Renderer:
         progress: Callable[[int, int], None] | None = None,
         lic_volume: np.ndarray | None = None,
         size=None,
+        frame: int | None = None,
         **options,
     ) -> Frame:
         """Ray cast ``field`` with inline LIC.
 
         Parameters
         ----------
-        field : VectorField
+        field : VectorField or lic3d.FieldSequence
+            A sequence renders its step ``frame`` (with ``lines="pathline"``, the LIC along
+            the pathlines through that step's time).
+        frame : int, optional
+            The time step of a sequence.
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
         size : int or (width, height), optional
@@ -263,19 +270,35 @@ class Renderer:
         """
         start = time.perf_counter()
         check_keywords("Renderer.render", options, _RENDER_CALL)
+        field, sequence, k = _time_step(field, frame)
         opts = resolve_render(field, camera=camera, **options)
+        pathline = _pathline(field, sequence, k, opts.lic)
+        if pathline is not None and lic_volume is not None:
+            raise ValueError(
+                "lic_volume holds rho of one field; lines='pathline' integrates through time: "
+                "pass one of them"
+            )
         rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
         options_ms = (time.perf_counter() - start) * 1e3
         gpu = self.gpu
         if size is not None:
             gpu = dataclasses.replace(gpu, size=self._check_smaller(size))
-        frame = raycast(gpu, field, opts, lic_volume=rho, progress=progress, start=start)
-        frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}
-        return frame
+        image = raycast(
+            gpu, field, opts, lic_volume=rho, progress=progress, start=start, pathline=pathline
+        )
+        image.stats["prepare_ms"] = {"options": options_ms, **image.stats["prepare_ms"]}
+        return image
 
     @exclusive
     def probe(
-        self, field: VectorField, points, *, gradient: bool = False, s_depth=None, **lic_options
+        self,
+        field: VectorField,
+        points,
+        *,
+        gradient: bool = False,
+        s_depth=None,
+        frame: int | None = None,
+        **lic_options,
     ) -> np.ndarray:
         """Evaluate the LIC value rho at world points with the ray caster's GLSL code.
 
@@ -313,10 +336,14 @@ class Renderer:
         check_keywords("Renderer.probe", lic_options, LIC_KEYWORDS | {"gradient"})
         if not isinstance(gradient, bool):
             raise ValueError(f"gradient must be True or False; got {gradient!r}")
+        field, sequence, k = _time_step(field, frame)
         lic = resolve_lic(field, **lic_options)
         if gradient:
             lic = lic.with_gradient()
-        values = self._at_points(field, lic, points, trace=False, s_depth=s_depth)
+        pathline = _pathline(field, sequence, k, lic)
+        values = self._at_points(
+            field, lic, points, trace=False, s_depth=s_depth, pathline=pathline
+        )
         values = values.astype(np.float64)
         if not gradient:
             return values[:, 0]
@@ -345,7 +372,9 @@ class Renderer:
         return rho[:, 0].astype(np.float64).reshape(field.shape)
 
     @exclusive
-    def trace(self, field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
+    def trace(
+        self, field: VectorField, points, *, frame: int | None = None, **lic_options
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Follow the streamline forward from each point as the LIC does.
 
         Up to ``lic_steps`` steps of ``lic_step`` with the chosen ``integrator``, stopping where
@@ -359,13 +388,15 @@ class Renderer:
             Steps taken (``lic_steps`` unless the trace stopped early).
         """
         check_keywords("Renderer.trace", lic_options, LIC_KEYWORDS)
+        field, sequence, k = _time_step(field, frame)
         lic = resolve_lic(field, **lic_options)
-        out = self._at_points(field, lic, points, trace=True)
+        pathline = _pathline(field, sequence, k, lic)
+        out = self._at_points(field, lic, points, trace=True, pathline=pathline)
         end = LocalLic.of(field, lic).to_world(out[:, :3])
         return end, np.rint(out[:, 3]).astype(np.int64)
 
     def _at_points(
-        self, field: VectorField, lic, points, *, trace: bool, s_depth=None
+        self, field: VectorField, lic, points, *, trace: bool, s_depth=None, pathline=None
     ) -> np.ndarray:
         """The probe pass at world ``points`` (N, 3), with footprint ratios ``s_depth`` (N,)
         or None: float32 (N, 1 or 4), box-local units."""
@@ -377,7 +408,7 @@ class Renderer:
             p = local.to_local(pts[a:b])
             return p if s is None else np.column_stack([p, s[a:b]])
 
-        return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)
+        return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace, pathline=pathline)
 
     @exclusive
     def render_frames(

@@ -15,16 +15,17 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import _validate
 from .field import VectorField
 
-__all__ = ["FieldSequence"]
+__all__ = ["FieldSequence", "PathlineFrames"]
 
-#: Fields a sequence keeps made (the frame being rendered and the one before it).
-KEEP = 2
+#: Fields a sequence keeps made (a pathline frame reads three: the step and its neighbours).
+KEEP = 3
 
 
 class FieldSequence(Sequence):
@@ -193,3 +194,76 @@ class FieldSequence(Sequence):
         return (
             f"FieldSequence({len(self)} frames, t = {self.times[0]:g} .. {self.times[-1]:g}{grid})"
         )
+
+
+@dataclass(frozen=True, eq=False)
+class PathlineFrames:
+    """What a pathline LIC through the time of step k reads (``lines="pathline"``).
+
+    Attributes
+    ----------
+    previous, field, next : VectorField
+        Steps k - 1, k, k + 1 (at the ends of the sequence, step k itself).
+    scale : (float, float)
+        Texel of ``previous`` and of ``next`` -> texel units of ``field`` (the ratio of their
+        velocity scales: every texture stores ``v / vmax`` of its own field).
+    speed : (float, float)
+        ``c``: box-local length per interval (``t_k - t_{k-1}``, ``t_{k+1} - t_k``) at texel
+        speed 1 (``vmax_k * interval / length_unit``), so that a step of local length ``l`` at
+        texel speed ``|u|`` takes ``l / (|u| c)`` of the interval. 1 where there is no
+        neighbour (nothing changes there).
+    """
+
+    previous: VectorField
+    field: VectorField
+    next: VectorField
+    scale: tuple[float, float]
+    speed: tuple[float, float]
+
+    @classmethod
+    def of(cls, sequence: FieldSequence, k: int, unit: float) -> PathlineFrames:
+        """Step ``k`` of ``sequence``; ``unit`` is the world length of a local unit."""
+        n = len(sequence)
+        field = sequence[k]
+        vmax = field.velocity_scale
+        prev = sequence[k - 1] if k > 0 else field
+        nxt = sequence[k + 1] if k < n - 1 else field
+        t = sequence.times
+        gaps = (t[k] - t[k - 1] if k > 0 else 0.0, t[k + 1] - t[k] if k < n - 1 else 0.0)
+        speed = tuple(vmax * g / unit if g > 0 else 1.0 for g in gaps)
+        scale = (prev.velocity_scale / vmax, nxt.velocity_scale / vmax)
+        return cls(prev, field, nxt, scale, speed)  # type: ignore[arg-type]
+
+
+def time_step(field, frame) -> tuple[VectorField, FieldSequence | None, int | None]:
+    """``(the field to draw, the sequence or None, the step or None)`` of the ``field`` (a
+    VectorField, or a FieldSequence and the index ``frame`` of one of its steps) that a render,
+    probe or trace is given."""
+    if isinstance(field, FieldSequence):
+        if frame is None:
+            raise ValueError(
+                f"frame must be given with a FieldSequence: the index of the time step to "
+                f"draw, 0 .. {len(field) - 1}"
+            )
+        k = _validate.integer("frame", frame, low=0, high=len(field) - 1)
+        return field[k], field, k
+    if frame is not None:
+        raise ValueError(
+            f"frame picks a time step of a lic3d.FieldSequence; field is a "
+            f"{type(field).__name__}: pass the sequence, or no frame"
+        )
+    return field, None, None
+
+
+def pathline_frames(field: VectorField, sequence, k, lic) -> PathlineFrames | None:
+    """The neighbouring steps of ``lines="pathline"`` (None for streamlines)."""
+    if lic.lines != "pathline":
+        return None
+    if sequence is None:
+        raise ValueError(
+            "lines='pathline' integrates along the flow through time: pass a "
+            "lic3d.FieldSequence as the field and frame=<step>"
+        )
+    from .derived import LocalLic
+
+    return PathlineFrames.of(sequence, k, LocalLic.of(field, lic).unit)

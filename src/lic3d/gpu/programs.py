@@ -203,6 +203,7 @@ class LicVariant(Variant):
     speed_steps: bool  # normalize=False: steps proportional to the speed
     orientation_line: bool  # orientation="line": node signs aligned before blending
     periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
+    pathline: bool  # lines="pathline": two more field textures, the trace's time
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -220,12 +221,14 @@ class LicVariant(Variant):
             speed_steps=not lic.normalize,
             orientation_line=lic.orientation == "line",
             periodic=lic.periodic,
+            pathline=lic.lines == "pathline",
         )
 
     def defines(self) -> dict[str, object]:
         """``lic.glsl``, ``noise.glsl`` and ``counters.glsl``."""
         return {
             **_field_defines(self.texture_format, self.interpolation, self.periodic),
+            "PATHLINE": self.pathline,
             "KERNEL_TEXTURE": self.kernel_texture,
             "KERNEL_VEC4": KERNEL_VEC4,
             f"INTEGRATOR_{self.integrator.upper()}": True,
@@ -296,7 +299,13 @@ class ProbeVariant(LicVariant):
     """probe.frag: rho (or (LIC(grad N), rho), or the forward trace) at a list of points."""
 
     FRAGMENT: ClassVar[str] = "probe.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_noise",
+        "u_kernel",
+        "u_field_prev",
+        "u_field_next",
+    )
     trace: bool
 
     @classmethod
@@ -328,6 +337,8 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_cover",
         "u_mallo",
         "u_color_volume",
+        "u_field_prev",  # lines="pathline" only: units 15 and 16 (GL 4.5 guarantees 16)
+        "u_field_next",
     )
     cull_ert: bool
     cull_importance: bool

@@ -245,6 +245,11 @@ class Resources:
             )
         texture.write(memoryview(data).cast("B"))
 
+    def hold_fields(self, n: int) -> None:
+        """Keep at least ``n`` + 1 field textures (a pathline draw binds three at once: with
+        one more, the next frame's three share two with this one's)."""
+        self._fields.capacity = max(self._fields.capacity, n + 1)
+
     def field(self, field: VectorField, fmt: str) -> moderngl.Texture:
         limit = self.session.limit("GL_MAX_3D_TEXTURE_SIZE", 2048)
         if int(field.nodes.max()) > limit:

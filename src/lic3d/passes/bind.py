@@ -37,6 +37,18 @@ def field_uniforms(
     program.set("u_field_inv_spacing", tuple(1.0 / local.spacing))
 
 
+def pathline_uniforms(program: Program, resources: Resources, frames, lic: LicOptions) -> None:
+    """``field.glsl``/``lic.glsl`` with ``PATHLINE``: the neighbouring steps' textures, their
+    scales and the time rates (:class:`lic3d.sequence.PathlineFrames`)."""
+    resources.hold_fields(3)
+    for name, field in (("u_field_prev", frames.previous), ("u_field_next", frames.next)):
+        texture = resources.field(field, lic.texture_format)
+        set_wrap(texture, lic.periodic)
+        program.texture(name, texture)
+    program.set("u_time_scale", tuple(float(x) for x in frames.scale))
+    program.set("u_time_speed", tuple(float(x) for x in frames.speed))
+
+
 def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local: LocalLic) -> None:
     """``lic.glsl`` and ``noise.glsl``: noise, kernel, step and their decode."""
     program.texture("u_noise", resources.noise(lic))

@@ -33,6 +33,7 @@ def evaluate(
     local_points: Callable[[int, int], np.ndarray],
     *,
     trace: bool,
+    pathline=None,
 ) -> np.ndarray:
     """Run the probe shader on ``count`` points; ``local_points(start, stop)`` gives the
     box-local positions (stop - start, 3) of a chunk, or (stop - start, 4) with the footprint
@@ -53,6 +54,8 @@ def evaluate(
     local = LocalLic.of(field, lic)
     bind.field_uniforms(program, resources, field, lic, local)
     bind.lic_uniforms(program, resources, lic, local)
+    if pathline is not None:  # lines="pathline": the neighbouring time steps
+        bind.pathline_uniforms(program, resources, pathline, lic)
     program.set("u_width", width)
     first = min(count, chunk)
     buffer = session.allocate(

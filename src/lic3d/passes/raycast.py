@@ -59,9 +59,12 @@ def raycast(
     lic_volume: np.ndarray | None = None,
     progress: Callable[[int, int], None] | None = None,
     start: float | None = None,
+    pathline=None,
 ) -> Frame:
     """Draw ``field`` under ``opts`` into a :class:`Frame` (see :meth:`lic3d.Renderer.render`).
 
+    ``pathline`` (:class:`lic3d.sequence.PathlineFrames`, with ``lines="pathline"``) holds
+    the neighbouring time steps the LIC reads.
     ``lic_volume`` (validated, float32, the field's shape) replaces the inline LIC by a lookup;
     ``start`` is the ``time.perf_counter()`` of the call, for ``stats["wall_time_ms"]``.
     """
@@ -88,6 +91,8 @@ def raycast(
     bind.field_uniforms(program, resources, field, opts.lic, local)
     if lic_volume is None:  # a LIC volume replaces the inline LIC: no noise, no kernel
         bind.lic_uniforms(program, resources, opts.lic, local)
+    if pathline is not None:
+        bind.pathline_uniforms(program, resources, pathline, opts.lic)
     bind.ray_uniforms(program, resources, opts, view, size)
     bind.shading_uniforms(program, resources, opts, local)
     if opts.empty_space == "layers":

@@ -21,6 +21,7 @@ from ..options import (
     check_s_depth,
     resolve_lic,
 )
+from ..sequence import pathline_frames, time_step
 
 
 def interpolate(volume: np.ndarray, index: np.ndarray, periodic=None) -> np.ndarray:
@@ -63,7 +64,7 @@ class Scene:
     """The field and noise as the shader samples them, in box-local coordinates (every length
     in :class:`~lic3d.derived.LocalLic` units), and the LIC over them."""
 
-    def __init__(self, field: VectorField, lic: LicOptions) -> None:
+    def __init__(self, field: VectorField, lic: LicOptions, pathline=None) -> None:
         self.local = local = LocalLic.of(field, lic)
         self.texels = field.decoded(lic.texture_format)  # (nz, ny, nx, 4)
         self.spacing = local.spacing
@@ -87,20 +88,52 @@ class Scene:
         self.periodic = local.periodic  # boundary="periodic" axes (x, y, z)
         # the texels padded with node 0 on the periodic axes (interpolate, periodic_nodes)
         self._padded = pad_periodic(self.texels, self.periodic) if any(self.periodic) else None
+        # lines="pathline": the neighbouring steps' texels and rates (PathlineFrames)
+        self.pathline = pathline
+        self._neighbours = None
+        if pathline is not None:
+            others = (pathline.previous, pathline.next)
+            texels = [f.decoded(lic.texture_format) for f in others]
+            pads = [pad_periodic(t, self.periodic) if any(self.periodic) else None for t in texels]
+            self._neighbours = list(zip(texels, pads, strict=True))
+        self._start_inv = np.zeros(0)  # 1 / |v| where each point of the last start began
 
     def wrap(self, p: np.ndarray) -> np.ndarray:
         """Local points (M, 3) wrapped into the period on the periodic axes (``wrap_position``
         of shaders/field.glsl)."""
         return wrap(p, self.extent, self.periodic)
 
-    def field_at(self, p: np.ndarray) -> np.ndarray:
-        """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
+    def field_at(self, p: np.ndarray, time: np.ndarray | None = None) -> np.ndarray:
+        """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4); with
+        ``lines="pathline"`` and the trace's ``time`` (M,) (a fraction of the interval to the
+        next step, > 0, or from the previous one, < 0), linear in time to the neighbour's
+        texel (in this field's texel units) and held beyond it (``field_texel`` of
+        shaders/field.glsl)."""
+        out = self._texel_at(self.texels, self._padded, p)
+        if time is None or self.pathline is None:
+            return out
+        for side, (texels, padded) in enumerate(self._neighbours):
+            near = time < 0.0 if side == 0 else time > 0.0
+            if near.any():
+                other = self.pathline.scale[side] * self._texel_at(texels, padded, p[near])
+                a = np.minimum(np.abs(time[near]), 1.0)[:, None]
+                out[near] = out[near] * (1.0 - a) + other * a
+        return out
+
+    def _texel_at(self, texels: np.ndarray, padded, p: np.ndarray) -> np.ndarray:
         index = p / self.spacing
-        texels = self.texels
-        if self._padded is not None:
-            texels = self._padded
-            index = wrap_index(index, self.texels.shape[2::-1], self.periodic)
+        if padded is not None:
+            index = wrap_index(index, texels.shape[2::-1], self.periodic)
+            texels = padded
         return np.stack([interpolate(texels[..., c], index) for c in range(4)], axis=-1)
+
+    def inverse_speed(self, v: np.ndarray) -> np.ndarray:
+        """``lines="pathline"``: 1 / |v| of texel vectors (M, 3), 0 without flow (1 for every
+        vector with ``normalize=False``, whose steps already scale with the speed)."""
+        if not self.opts.normalize:
+            return np.ones(len(v))
+        speed = np.linalg.norm(v, axis=-1)
+        return np.where(speed > MIN_SPEED, 1.0 / np.where(speed > MIN_SPEED, speed, 1.0), 0.0)
 
     def noise_at(self, p: np.ndarray, blend: Blend | None = None) -> np.ndarray:
         """N at local points (M, 3) -> (M,), or with gradients (grad N, N) -> (M, 4); with a
@@ -161,12 +194,16 @@ class Scene:
             return np.where(ok, v, 0.0)
         return np.where(ok, v / np.where(ok, speed, 1.0), 0.0)
 
-    def direction(self, p: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def direction(self, p: np.ndarray, ref: np.ndarray, time: _Time | None = None) -> np.ndarray:
         """The step direction at p (M, 3); with ``orientation="line"`` the one that agrees with
-        the non-zero directions ``ref`` (M, 3)."""
+        the non-zero directions ``ref`` (M, 3); with a pathline's ``time`` (of these points)
+        at its time, keeping the inverse speed there in it."""
         if self.opts.orientation == "line":
             return self.unit(self.field_line(p, ref))
-        return self.unit(self.field_at(p)[:, :3])
+        v = self.field_at(p, None if time is None else time.f)[:, :3]
+        if time is not None:
+            time.inv = self.inverse_speed(v)
+        return self.unit(v)
 
     def field_line(self, p: np.ndarray, ref: np.ndarray | None) -> np.ndarray:
         """``orientation="line"``: the texel vector at p (M, 3) blended from its 8 nodes
@@ -197,9 +234,13 @@ class Scene:
         turn = np.where(np.einsum("mkc,mc->mk", c, ref) < 0.0, -1.0, 1.0)
         return np.einsum("mk,mkc->mc", w * turn, c)
 
-    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray):
+    def integrate(self, p: np.ndarray, h: float, k1: np.ndarray, time: _Time | None = None):
         """One step from p (M, 3) with known non-zero directions k1: ``(next, ok)``, ok False
-        where a stage has no flow (the step is not taken: the trace ends)."""
+        where a stage has no flow (the step is not taken: the trace ends). With a pathline's
+        ``time`` (of these points) the stages advance in time too, and ``time.f`` ends at the
+        step's end (``integrate`` of shaders/lic.glsl)."""
+        if time is not None:
+            return self._integrate_in_time(p, h, k1, time)
         method = self.opts.integrator
         if method == "euler":
             return p + h * k1, np.ones(len(p), dtype=bool)
@@ -211,11 +252,36 @@ class Scene:
         ok = np.all([np.any(k != 0.0, axis=-1) for k in (k2, k3, k4)], axis=0)
         return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), ok
 
+    def _integrate_in_time(self, p, h, k1, time: _Time):
+        f0, c = time.f.copy(), time.c
+        r1 = time.inv / c
+        ht = np.reshape(h, -1) if np.ndim(h) else h  # the time's step: (M,) or a number
+
+        def stage(q, f):
+            t = _Time(f, np.zeros(len(q)), c)
+            k = self.direction(q, k1, t)
+            return k, t.inv / c
+
+        method = self.opts.integrator
+        if method == "euler":
+            time.f = f0 + ht * r1
+            return p + h * k1, np.ones(len(p), dtype=bool)
+        k2, r2 = stage(p + 0.5 * h * k1, f0 + 0.5 * ht * r1)
+        if method == "midpoint":
+            time.f = f0 + ht * r2
+            return p + h * k2, np.any(k2 != 0.0, axis=-1)
+        k3, r3 = stage(p + 0.5 * h * k2, f0 + 0.5 * ht * r2)
+        k4, r4 = stage(p + h * k3, f0 + ht * r3)
+        time.f = f0 + (ht / 6.0) * (r1 + 2.0 * (r2 + r3) + r4)
+        ok = np.all([np.any(k != 0.0, axis=-1) for k in (k2, k3, k4)], axis=0)
+        return p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), ok
+
     def start_direction(self, r: np.ndarray, v_r: np.ndarray) -> np.ndarray:
         """The step direction at r (zero outside the domain); with ``orientation="line"`` from
         the nodes turned to agree with the largest (v_r unused)."""
         if self.opts.orientation == "line":
             v_r = self.field_line(r, None) if len(r) else v_r
+        self._start_inv = self.inverse_speed(v_r) if self.pathline is not None else None
         return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
 
     def side(self, r, k0, sign, acc, wsum, blend=None) -> tuple[np.ndarray, np.ndarray]:
@@ -227,13 +293,18 @@ class Scene:
         k = k0.copy()
         steps = np.zeros(len(r), dtype=np.int64)
         alive = np.ones(len(r), dtype=bool)
+        path = None  # lines="pathline": each point's time and inverse speed on this side
+        if self.pathline is not None:
+            c = self.pathline.speed[1 if sign > 0 else 0]
+            path = _Time(np.zeros(len(r)), self._start_inv.copy(), c)
         for j in range(1, n + 1):
             alive &= np.any(k != 0.0, axis=-1)
             idx = np.flatnonzero(alive)
             if idx.size == 0:
                 break
             h = self.local.lic_step if blend is None else blend.step[idx, None]
-            moved, ok = self.integrate(p[idx], sign * h, k[idx])
+            here_t = None if path is None else path.take(idx)
+            moved, ok = self.integrate(p[idx], sign * h, k[idx], here_t)
             inside = ok & self.in_domain(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], self.wrap(moved[inside])
@@ -242,8 +313,13 @@ class Scene:
             acc[idx] += w[n + sign * j] * self.noise_at(moved, here)
             wsum[idx] += abs(w[n + sign * j]) if self.opts.signed else w[n + sign * j]
             steps[idx] += 1
+            if here_t is not None:  # the step's end time, then the speed there
+                path.f[idx] = here_t.f[inside]
+                here_t = _Time(path.f[idx], path.inv[idx], path.c)
             if j < n:
-                k[idx] = self.direction(moved, k[idx])
+                k[idx] = self.direction(moved, k[idx], here_t)
+                if here_t is not None:
+                    path.inv[idx] = here_t.inv
         self.lic_steps += int(steps.sum())
         return p, steps
 
@@ -270,6 +346,19 @@ class Scene:
         return self.opts.speed_rho_std(self.last_speed, None if blend is None else blend.phi)
 
 
+@dataclass
+class _Time:
+    """A pathline trace's state per point: its time ``f`` (a fraction of the side's
+    interval), the inverse texel speed ``inv`` of its last direction, the side's ``c``."""
+
+    f: np.ndarray
+    inv: np.ndarray
+    c: float
+
+    def take(self, idx: np.ndarray) -> _Time:
+        return _Time(self.f[idx].copy(), self.inv[idx].copy(), self.c)
+
+
 @dataclass(frozen=True)
 class Blend:
     """Per point of a batch: the LIC step, the level phases in voxels, the weights of levels i
@@ -292,27 +381,37 @@ class Blend:
         return Blend(*(getattr(self, f.name)[idx] for f in fields(self)))
 
 
-def _scene_points(field: VectorField, points, lic_options: dict, gradient: bool = False):
+def _scene_points(
+    field: VectorField, points, lic_options: dict, gradient: bool = False, frame=None
+):
+    field, sequence, k = time_step(field, frame)
     lic = resolve_lic(field, **lic_options)
     if gradient:
         lic = lic.with_gradient()
-    scene = Scene(field, lic)
+    scene = Scene(field, lic, pathline_frames(field, sequence, k, lic))
     local = scene.local.to_local(check_points(points, field))
     return scene, local, scene.field_at(local)[:, :3] if len(local) else np.zeros((0, 3))
 
 
 def probe(
-    field: VectorField, points, *, gradient: bool = False, s_depth=None, **lic_options
+    field: VectorField,
+    points,
+    *,
+    gradient: bool = False,
+    s_depth=None,
+    frame: int | None = None,
+    **lic_options,
 ) -> np.ndarray:
     """rho at world ``points`` (N, 3), the float64 counterpart of :meth:`lic3d.Renderer.probe`.
 
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
     ``kernel``, ``integrator``, ``texture_format``, ``noise_format``, ``noise_mode``,
-    ``normalize``, ``orientation``, ``boundary``) and ``s_depth``; returns shape (N,), or with
-    ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
+    ``normalize``, ``orientation``, ``boundary``, ``lines``), ``s_depth`` and ``frame`` (the
+    step of a FieldSequence); returns shape (N,), or with ``gradient`` (N, 4): ``(LIC(grad N),
+    rho)``.
     """
     check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
-    scene, local, v = _scene_points(field, points, lic_options, gradient)
+    scene, local, v = _scene_points(field, points, lic_options, gradient, frame)
     s = check_s_depth(s_depth, len(local), scene.opts.noise_mode)
     if not len(local):
         return np.zeros((0, 4) if gradient else 0)
@@ -324,10 +423,13 @@ def probe(
     return rho
 
 
-def trace(field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
-    """Forward streamline end points and step counts, as :meth:`lic3d.Renderer.trace`."""
+def trace(
+    field: VectorField, points, *, frame: int | None = None, **lic_options
+) -> tuple[np.ndarray, np.ndarray]:
+    """Forward streamline (or pathline) end points and step counts, as
+    :meth:`lic3d.Renderer.trace`."""
     check_keywords("lic3d.reference.trace", lic_options, LIC_KEYWORDS)
-    scene, local, v = _scene_points(field, points, lic_options)
+    scene, local, v = _scene_points(field, points, lic_options, frame=frame)
     zeros = np.zeros(len(local))
     blend = scene.blend(np.ones(len(local))) if scene.local.levels is not None else None
     end, steps = scene.side(local, scene.start_direction(local, v), 1, zeros, zeros.copy(), blend)

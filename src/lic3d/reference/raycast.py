@@ -24,6 +24,7 @@ from ..options import (
     jitter_offsets,
     resolve_render,
 )
+from ..sequence import pathline_frames, time_step
 from ..transfer import Z_RANGE, sample_lut
 from .lic import Scene, interpolate
 
@@ -88,7 +89,9 @@ def _color_at(base: np.ndarray, lum, opts) -> np.ndarray:
     return base * lum
 
 
-def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
+def render(
+    field: VectorField, *, camera=None, size=(64, 64), frame: int | None = None, **options
+) -> Frame:
     """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
 
     Same keywords and the same meaning (rays through pixel centres from the focal plane, the
@@ -97,12 +100,14 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
     small (the default is 64 x 64). ``Frame.stats`` holds the exact ``ray_samples``,
     ``lic_evaluations`` and ``lic_steps`` counts. ``empty_space`` is accepted and changes no
     pixel (it only skips samples that cannot contribute), so the reference visits every sample:
-    its ``ray_samples`` are those of ``empty_space="none"``.
+    its ``ray_samples`` are those of ``empty_space="none"``. A FieldSequence draws its step
+    ``frame`` (with ``lines="pathline"``, its pathline LIC).
     """
     check_keywords("lic3d.reference.render", options, RENDER_KEYWORDS | {"size"})
     width, height = _validate.size2("size", size)
+    field, sequence, k = time_step(field, frame)
     opts = resolve_render(field, camera=camera, **options)
-    scene = Scene(field, opts.lic)
+    scene = Scene(field, opts.lic, pathline_frames(field, sequence, k, opts.lic))
     view = LocalView.of(field, opts, (width, height))
     schedule = view.schedule
     q, d, t_eye = view.rays(width, height)

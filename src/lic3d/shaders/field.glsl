@@ -8,11 +8,12 @@ uniform vec3 u_extent;        // (nodes - 1) * spacing; nodes * spacing on perio
 #include "filter.glsl"
 uniform vec3 u_field_inv_spacing;  // local position -> node index (interpolation="exact")
 
-vec4 field_texel(vec3 p) {
+// The decoded texel of a field texture at local p (every field texture has one geometry).
+vec4 fetch_field(sampler3D field, vec3 p) {
 #ifdef INTERP_EXACT
-    vec4 t = trilinear_exact(u_field, p * u_field_inv_spacing, false);
+    vec4 t = trilinear_exact(field, p * u_field_inv_spacing, false);
 #else
-    vec4 t = textureLod(u_field, p * u_field_scale + u_field_offset, 0.0);
+    vec4 t = textureLod(field, p * u_field_scale + u_field_offset, 0.0);
 #endif
 #ifdef FIELD_RGBA8
     // stored as round(127 v) + 128 in a normalised byte: undo the affine encoding
@@ -20,6 +21,28 @@ vec4 field_texel(vec3 p) {
 #endif
     return t;
 }
+
+#ifdef PATHLINE
+// lines="pathline" (lic3d.sequence.PathlineFrames): the field at the time g_time of the trace,
+// a fraction of the interval to the next time step (g_time > 0) or from the previous one
+// (g_time < 0), linear in time between u_field and the neighbour, held beyond it. g_time is 0
+// at the frame's own time: there the field is u_field itself.
+uniform sampler3D u_field_prev;
+uniform sampler3D u_field_next;
+uniform vec2 u_time_scale;  // texel of (previous, next) -> texel units of u_field
+float g_time = 0.0;
+
+vec4 field_texel(vec3 p) {
+    vec4 t = fetch_field(u_field, p);
+    if (g_time > 0.0) return mix(t, u_time_scale.y * fetch_field(u_field_next, p), min(g_time, 1.0));
+    if (g_time < 0.0) return mix(t, u_time_scale.x * fetch_field(u_field_prev, p), min(-g_time, 1.0));
+    return t;
+}
+#else
+vec4 field_texel(vec3 p) {
+    return fetch_field(u_field, p);
+}
+#endif
 
 #ifdef PERIODIC
 // boundary="periodic": on the axes of PERIODIC, u_extent is the period n * spacing and a

@@ -90,10 +90,28 @@ float speed_rho_std() {
 #error "MIN_SPEED is injected by the renderer"
 #endif
 
+#ifdef PATHLINE
+// lines="pathline": the trace also advances in time. A step of local length l at texel speed
+// |v| takes l / (|v| c) of the side's interval (c = u_time_speed: local length per interval
+// at texel speed 1, backward and forward); g_inv_speed is 1 / |v| of the last direction (1
+// with SPEED_STEPS, whose steps h v already scale with the speed).
+uniform vec2 u_time_speed;
+float g_inv_speed = 0.0;
+float g_start_inv_speed = 0.0;
+float g_side_speed = 1.0;
+#endif
+
 // The step direction of a field vector v (texel units, v / vmax): v / |v|, or with SPEED_STEPS
 // v itself; zero where |v| <= MIN_SPEED (no flow).
 vec3 unit_direction(vec3 v) {
     float s = length(v);
+#ifdef PATHLINE
+#ifdef SPEED_STEPS
+    g_inv_speed = 1.0;
+#else
+    g_inv_speed = s > MIN_SPEED ? 1.0 / s : 0.0;
+#endif
+#endif
 #ifdef SPEED_STEPS
     return s > MIN_SPEED ? v : vec3(0.0);
 #else
@@ -114,7 +132,36 @@ vec3 direction(vec3 p, vec3 ref) {
 // next. False where a stage of the step has no flow (the flow stops within the step): the step
 // is not taken and the trace ends, as Euler's would at the next point.
 bool integrate(vec3 p, float h, vec3 k1, out vec3 next) {
+#ifdef PATHLINE
+    // the same stages in (position, time): each stage's direction at its own time
+    float f0 = g_time;
+    float r1 = g_inv_speed / g_side_speed;
 #if defined(INTEGRATOR_RK4)
+    g_time = f0 + 0.5 * h * r1;
+    vec3 k2 = direction(p + 0.5 * h * k1, k1);
+    float r2 = g_inv_speed / g_side_speed;
+    g_time = f0 + 0.5 * h * r2;
+    vec3 k3 = direction(p + 0.5 * h * k2, k1);
+    float r3 = g_inv_speed / g_side_speed;
+    g_time = f0 + h * r3;
+    vec3 k4 = direction(p + h * k3, k1);
+    float r4 = g_inv_speed / g_side_speed;
+    next = p + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
+    g_time = f0 + (h / 6.0) * (r1 + 2.0 * (r2 + r3) + r4);
+    return k2 != vec3(0.0) && k3 != vec3(0.0) && k4 != vec3(0.0);
+#elif defined(INTEGRATOR_MIDPOINT)
+    g_time = f0 + 0.5 * h * r1;
+    vec3 k2 = direction(p + 0.5 * h * k1, k1);
+    float r2 = g_inv_speed / g_side_speed;
+    next = p + h * k2;
+    g_time = f0 + h * r2;
+    return k2 != vec3(0.0);
+#else
+    next = p + h * k1;
+    g_time = f0 + h * r1;
+    return true;
+#endif
+#elif defined(INTEGRATOR_RK4)
     vec3 k2 = direction(p + 0.5 * h * k1, k1);
     vec3 k3 = direction(p + 0.5 * h * k2, k1);
     vec3 k4 = direction(p + h * k3, k1);
@@ -145,6 +192,11 @@ float kernel_weight(int j) {
 // Returns the last point reached; `taken` counts the steps taken.
 vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, inout int taken) {
     float h = float(sgn) * LIC_STEP;
+#ifdef PATHLINE
+    g_time = 0.0;  // each side starts at the frame's time, with the start's speed
+    g_inv_speed = g_start_inv_speed;
+    g_side_speed = sgn > 0 ? u_time_speed.y : u_time_speed.x;
+#endif
     vec3 p = r;
 #ifdef PERIODIC
     p = wrap_position(p);
@@ -164,6 +216,9 @@ vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, ino
         ++taken;
         if (j < u_lic_steps) k = direction(p, k);
     }
+#ifdef PATHLINE
+    g_time = 0.0;  // the ray caster's next fetch is at the frame's time
+#endif
     return p;
 }
 
@@ -174,7 +229,11 @@ vec3 start_direction(vec3 r, vec3 v_r) {
 #ifdef ORIENT_LINE
     return in_domain(r) ? unit_direction(field_line(r, vec3(0.0))) : vec3(0.0);
 #else
-    return in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+    vec3 k = in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+#ifdef PATHLINE
+    g_start_inv_speed = g_inv_speed;
+#endif
+    return k;
 #endif
 }
 

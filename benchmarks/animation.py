@@ -14,7 +14,8 @@ compiles, the coverage table), the median wall ms per later frame and its ratio 
 frame, and of that the median ms of preparation (field upload and encoding, brick ranges and
 bricks: ``Frame.stats["prepare_ms"]`` less the option checks) and of drawing (``render_ms``).
 The paper's claim (sec. 7, fig. 10): the only extra cost of unsteady flow is the transfer of
-the field.
+the field. The pathline row integrates along pathlines through each step's time (three
+field textures bound, the trace reading two per fetch).
 """
 
 from __future__ import annotations
@@ -41,13 +42,17 @@ def main() -> int:
         "orbit": dict(cameras=animation.orbit(field, frames)),
         "flow loop (ripple phase)": dict(phases=animation.phases(frames)),
         "unsteady (time steps)": None,
+        "unsteady, pathline LIC": None,
     }
     rows = {}
     sequence = lic3d.FieldSequence(lambda t: lic3d.datasets.tornado(n, time=int(t)), range(frames))
     for name, sweep in sweeps.items():
         with lic3d.Renderer(size=size) as r:  # each sweep starts cold: first frame comparable
             if sweep is None:  # the sequence: one time step per frame, one value range
-                anim = r.render_frames(sequence, progress=False, kernel=kernels.ripple(0.0))
+                lines = "pathline" if "pathline" in name else "streamline"
+                anim = r.render_frames(
+                    sequence, progress=False, kernel=kernels.ripple(0.0), lines=lines
+                )
             else:
                 opts = {"kernel": kernels.ripple(0.0)} if "cameras" in sweep else {}
                 anim = r.render_frames(field, progress=False, **sweep, **opts)

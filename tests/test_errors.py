@@ -1043,6 +1043,10 @@ CASES = {
         r"lic_volume holds rho of one field; lines='pathline' integrates through time: pass one "
         r"of them",
     ),
+    "sequence xarray time": (
+        lambda: lic3d.FieldSequence.from_xarray(_xr(), time="t"),
+        r"time must name a dimension of the data \(its dimensions: 'z', 'y', 'x', 'c'\); got 't'",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",

@@ -20,7 +20,7 @@ def test_preprocess_keeps_version_first_and_inserts_defines():
     assert "OFF" not in src
     assert "#include" not in src
     # field.glsl is included by lic.glsl only once although raycast.frag needs it through lic
-    assert src.count("vec4 field_texel(vec3 p)") == 1
+    assert src.count("vec4 fetch_field(sampler3D field, vec3 p)") == 1
     assert src.count("NOISE_T lic(vec3 r, vec3 v_r)") == 1
 
 

@@ -101,10 +101,12 @@ def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
-def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float]:
+def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float, np.ndarray | None]:
     """Copy ``arr`` (nz, ny, nx, 3) into a new array of ``dtype`` slab by slab when ``copy``
     (else work in place), then in one chunked pass zero the vectors with a NaN or Inf component
-    and find ``vmax``. Returns ``(data, n_bad, vmax)``; see the module docstring for ``vmax``."""
+    and find ``vmax``. Returns ``(data, n_bad, vmax, nan)``; see the module docstring for
+    ``vmax``; ``nan`` is a bool array (nz, ny, nx) of the nodes with a NaN component (made only
+    when there is one), or None."""
     out = np.empty(arr.shape, dtype) if copy else arr
     if copy:  # slab by slab: a strided input (from_xyz, flipped views) is never copied whole
         layers = _chunk_layers(arr.shape)
@@ -114,6 +116,7 @@ def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float
     q = np.empty((min(CHUNK_NODES, len(dst)), 3), dtype)
     sq = np.empty(len(q), dtype)
     n_bad, best, in_range = 0, 0.0, True
+    nan = None  # the obstacle mask (VectorField.obstacles): made at the first NaN
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         for a, b in _chunks(len(dst)):
             c = dst[a:b]
@@ -121,15 +124,23 @@ def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float
             if not np.isfinite(m):  # non-finite components, or |v|^2 beyond the dtype's range
                 bad = ~np.isfinite(c).all(axis=1)
                 if bad.any():
+                    solid = np.isnan(c).any(axis=1)
+                    if solid.any():
+                        if nan is None:
+                            nan = np.zeros(len(dst), dtype=bool)
+                        nan[a:b] = solid
                     c[bad] = 0.0
                     n_bad += int(np.count_nonzero(bad))
                     m = _squares(c, q[: b - a], sq[: b - a]).max()
                 in_range = in_range and bool(np.isfinite(m))
             best = max(best, float(m))
     info = np.finfo(dtype)
+    if nan is not None:
+        nan = nan.reshape(arr.shape[:3])
     if not in_range or best < float(info.tiny / info.eps):
-        return out, n_bad, _scaled_vmax(dst)  # |v|^2 overflows, or is too tiny to be accurate
-    return out, n_bad, best**0.5
+        # |v|^2 overflows, or is too tiny to be accurate
+        return out, n_bad, _scaled_vmax(dst), nan
+    return out, n_bad, best**0.5, nan
 
 
 def _scaled_vmax(flat: np.ndarray) -> float:
@@ -148,6 +159,21 @@ def _scaled_vmax(flat: np.ndarray) -> float:
     return math.ldexp(best**0.5, e)
 
 
+def _obstacle_mask(obstacles, shape) -> np.ndarray | None:
+    """``obstacles=`` of a VectorField validated: None, or a new bool array of the node shape
+    ``shape`` (nz, ny, nx)."""
+    if obstacles is None:
+        return None
+    mask = np.asarray(obstacles)
+    if mask.dtype != np.bool_ or mask.shape != tuple(shape):
+        got = f"dtype {mask.dtype}" if mask.dtype != np.bool_ else f"shape {mask.shape}"
+        raise ValueError(
+            f"obstacles must be a bool array of the node shape (nz, ny, nx) = {tuple(shape)} "
+            f"(True where a node lies in a solid body) or None; got {got}"
+        )
+    return np.array(mask, dtype=bool, copy=True)
+
+
 class NonFiniteWarning(RuntimeWarning):
     """Vectors with NaN or Inf components were replaced by zero ("no flow")."""
 
@@ -162,7 +188,8 @@ class VectorField(Identified):
         time. Node ``data[k, j, i]`` sits at ``origin + (i, j, k) * spacing``. Any real dtype;
         float64 input is kept as float64, everything else becomes float32. Vectors with a NaN or
         Inf component are set to zero (no flow: the LIC trace stops there) and one
-        :class:`NonFiniteWarning` reports how many.
+        :class:`NonFiniteWarning` reports how many. The nodes with a NaN component are kept as
+        the obstacle mask :attr:`obstacles` (Inf is an overflow, not a body: zeroed only).
     spacing : float or (3,) floats, default 1
         Distance between nodes along x, y, z in world units, in [1e-300, 1e300] (any units:
         only ratios of lengths matter to the image).
@@ -172,6 +199,11 @@ class VectorField(Identified):
         False hands a writable, C-contiguous float32 or float64 array over to the field: it is
         used without a copy (half the memory for a large field), made read-only, and NaN/Inf
         vectors are zeroed in it. Other arrays are copied as with True.
+    obstacles : bool ndarray (nz, ny, nx), optional
+        A solid mask (True: the node lies in a body), as many solvers store it, added to the
+        NaN nodes of ``data``. The vectors are kept as given. Renders and probes use the mask
+        with ``obstacles="flow-stops"`` or ``"show"`` (:func:`lic3d.options.resolve_lic`;
+        ``docs/math.md``, section "Obstacles").
 
     Notes
     -----
@@ -179,7 +211,9 @@ class VectorField(Identified):
     uploaded texture per field object, so a changed field must be a new ``VectorField``.
     """
 
-    def __init__(self, data, *, spacing=1.0, origin=0.0, copy: bool = True) -> None:
+    def __init__(
+        self, data, *, spacing=1.0, origin=0.0, copy: bool = True, obstacles=None
+    ) -> None:
         arr = np.asarray(data)
         if arr.dtype.kind not in "iuf":
             raise ValueError(
@@ -197,16 +231,24 @@ class VectorField(Identified):
             )
         if not isinstance(copy, bool):
             raise ValueError(f"copy must be True or False; got {copy!r}")
+        user_mask = _obstacle_mask(obstacles, arr.shape[:3])
         dtype = np.float64 if arr.dtype == np.float64 else np.float32
         owned = not copy and arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable
-        arr, n_bad, self._max_magnitude = _scan(arr, copy=not owned, dtype=dtype)
+        arr, n_bad, self._max_magnitude, nan = _scan(arr, copy=not owned, dtype=dtype)
         if n_bad:
+            n_nan = 0 if nan is None else int(np.count_nonzero(nan))
             warnings.warn(
                 f"{n_bad} of {arr.size // 3} vectors have NaN or Inf components; they are "
-                "treated as zero velocity (no flow)",
+                f"treated as zero velocity (no flow). The {n_nan} NaN nodes are kept as the "
+                "obstacle mask VectorField.obstacles: render or probe with "
+                "obstacles='flow-stops' (streamlines stop at them) or obstacles='show' (drawn "
+                "as a solid body)",
                 NonFiniteWarning,
                 stacklevel=2,
             )
+        if user_mask is not None:
+            nan = user_mask if nan is None else np.logical_or(nan, user_mask, out=nan)
+        self._obstacles = None if nan is None or not nan.any() else frozen_array(nan, copy=False)
         self._data = frozen_array(arr, copy=False)  # ours alone: frozen for good
         self._spacing = _validate.vector3("spacing", spacing, positive_only=True)
         self._origin = _validate.vector3("origin", origin)
@@ -280,6 +322,13 @@ class VectorField(Identified):
     def center(self) -> np.ndarray:
         """Centre of the domain box in world coordinates."""
         return self._origin + 0.5 * self.extent
+
+    @property
+    def obstacles(self) -> np.ndarray | None:
+        """The obstacle mask, read-only bool (nz, ny, nx): True at the nodes with a NaN vector
+        component in the data given and at those of the ``obstacles=`` mask; None when there
+        are none. See ``docs/math.md``, section "Obstacles", for how renders use it."""
+        return self._obstacles
 
     # -- magnitudes ---------------------------------------------------------------------------
     def magnitude(self) -> np.ndarray:

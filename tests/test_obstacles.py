@@ -35,8 +35,7 @@ def _uniform_with_sphere(n: int = N, nan: bool = True) -> VectorField:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NonFiniteWarning)
             return VectorField(data, spacing=spacing)
-    data[mask] = 0.0
-    return VectorField(data, spacing=spacing, obstacles=mask)
+    return VectorField(data, spacing=spacing, obstacles=mask)  # the flow is kept inside
 
 
 # -- the mask ----------------------------------------------------------------------------------
@@ -49,8 +48,9 @@ def test_nan_nodes_become_the_obstacle_mask_and_the_warning_points_at_the_option
         field = VectorField(data)
     mask = field.obstacles
     assert mask.shape == (4, 5, 6) and mask.dtype == np.bool_
-    assert np.flatnonzero(mask).tolist() == [np.ravel_multi_index(i, (4, 5, 6)) for i in
-                                            [(1, 2, 3), (2, 0, 0)]]
+    assert np.flatnonzero(mask).tolist() == [
+        np.ravel_multi_index(i, (4, 5, 6)) for i in [(1, 2, 3), (2, 0, 0)]
+    ]
     assert not mask.flags.writeable
     with pytest.raises(ValueError):
         mask[0, 0, 0] = True
@@ -80,8 +80,11 @@ def test_user_mask_is_validated_copied_and_merged_with_nan_nodes():
         merged = VectorField(data, obstacles=mask)
     assert merged.obstacles.sum() == 3
     assert VectorField(np.ones((3, 4, 5, 3)), obstacles=np.zeros((3, 4, 5), bool)).obstacles is None
-    with pytest.raises(ValueError, match=r"obstacles must be a bool array of the node shape "
-                                         r"\(nz, ny, nx\) = \(3, 4, 5\).*; got shape \(5, 4, 3\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"obstacles must be a bool array of the node shape "
+        r"\(nz, ny, nx\) = \(3, 4, 5\).*; got shape \(5, 4, 3\)",
+    ):
         VectorField(np.ones((3, 4, 5, 3)), obstacles=np.zeros((5, 4, 3), bool))
     with pytest.raises(ValueError, match=r"obstacles must be a bool array .*; got dtype float64"):
         VectorField(np.ones((3, 4, 5, 3)), obstacles=np.zeros((3, 4, 5)))
@@ -102,3 +105,245 @@ def test_mask_costs_one_byte_per_node_not_a_float_copy():
     # would be data.nbytes = 12 n^3 bytes (3.1 MB)
     assert peak < data.nbytes / 2, peak
     assert field.obstacles.sum() == len(range(0, n, 2)) * len(range(0, n, 3)) * len(range(0, n, 5))
+
+
+# -- flow-stops ----------------------------------------------------------------------------------
+STEP = 0.02
+FRONT = 0.5 - RADIUS  # the sphere's upstream pole on the axis y = z = 0.5
+UPSTREAM = np.array([[0.07, 0.5, 0.5], [0.15, 0.5, 0.5], [0.23, 0.5, 0.5]])
+LIC = {"lic_steps": 40, "lic_step": STEP, "noise_mode": "fixed", "kernel": "box"}
+
+
+@pytest.mark.parametrize("nan", [True, False])
+def test_streamlines_stop_in_front_of_the_sphere(renderer, nan):
+    field = _uniform_with_sphere(nan=nan)
+    # the mask's 0.5 crossing on the axis: between the last node outside and the first inside
+    i = int(np.ceil(FRONT * (N - 1)))
+    crossing = 0.5 * (i - 1 + i) / (N - 1)
+    for trace in (renderer.trace, reference.trace):
+        end, steps = trace(field, UPSTREAM, obstacles="flow-stops", **LIC)
+        assert np.all(end[:, 0] < crossing) and np.all(end[:, 0] >= crossing - STEP - 1e-6), end
+        assert np.allclose(end[:, 1:], 0.5)
+        assert np.all(steps < LIC["lic_steps"])
+        end_none, _ = trace(field, UPSTREAM, obstacles="none", **LIC)
+        assert np.all(end_none[:, 0] > crossing)  # into the sphere (NaN: zero flow) or past
+        if not nan:  # the flow is kept inside the user's mask: past the sphere
+            assert np.all(end_none[:, 0] > 0.5 + RADIUS)
+    # the GPU's trace is the reference's
+    gpu_end, gpu_steps = renderer.trace(field, UPSTREAM, obstacles="flow-stops", **LIC)
+    ref_end, ref_steps = reference.trace(field, UPSTREAM, obstacles="flow-stops", **LIC)
+    assert np.array_equal(gpu_steps, ref_steps)
+    np.testing.assert_allclose(gpu_end, ref_end, atol=1e-5)
+
+
+def _noise(behind: float = 0.0) -> lic3d.noise.NoiseTemplate:
+    """A 32^3 template over the unit box (noise_scale 1/32): the voxels of x in (0.7, 0.97)
+    (behind the sphere; not the last, which the periodic filter blends into x < 1/64) get
+    ``behind`` added."""
+    data = np.random.default_rng(15).standard_normal((32, 32, 32)).astype(np.float32)
+    data[:, :, 23:31] += behind
+    return lic3d.noise.NoiseTemplate(data)
+
+
+@pytest.mark.parametrize("interpolation", ["exact", "hardware"])
+def test_upstream_probe_never_sees_the_noise_behind_the_sphere(renderer, interpolation):
+    field = _uniform_with_sphere(nan=False)  # flow through the mask: "none" reaches behind it
+    opts = {**LIC, "noise_scale": 1.0 / 32, "interpolation": interpolation}
+    rho = {}
+    for behind in (0.0, 5.0):
+        for mode in ("none", "flow-stops"):
+            for name, probe in (("gpu", renderer.probe), ("ref", reference.probe)):
+                rho[name, mode, behind] = probe(
+                    field, UPSTREAM, noise=_noise(behind), obstacles=mode, **opts
+                ).astype(np.float64)
+    for name in ("gpu", "ref"):
+        # (the template's storage scale changes with its largest value: float32 rounding)
+        np.testing.assert_allclose(
+            rho[name, "flow-stops", 0.0], rho[name, "flow-stops", 5.0], rtol=0, atol=1e-6
+        )
+        assert np.all(np.abs(rho[name, "none", 5.0] - rho[name, "none", 0.0]) > 0.1)
+    tol = 1e-5 if interpolation == "exact" else 2e-3
+    for key in [("flow-stops", 0.0), ("none", 5.0)]:
+        np.testing.assert_allclose(rho[("gpu", *key)], rho[("ref", *key)], atol=tol)
+
+
+def test_a_point_in_the_solid_is_its_noise(renderer):
+    field = _uniform_with_sphere(nan=False)
+    inside = np.array([[0.5, 0.5, 0.5], [0.45, 0.52, 0.5]])
+    opts = {**LIC, "noise_scale": 1.0 / 32, "noise": _noise(), "interpolation": "exact"}
+    rho = reference.probe(field, inside, obstacles="flow-stops", **opts)
+    alone = reference.probe(field, inside, **{**opts, "lic_steps": 0})
+    np.testing.assert_allclose(rho, alone, atol=1e-12)
+    np.testing.assert_allclose(
+        renderer.probe(field, inside, obstacles="flow-stops", **opts), alone, atol=1e-5
+    )
+    # flow there, without the option
+    assert np.all(np.abs(reference.probe(field, inside, **opts) - alone) > 1e-3)
+
+
+def test_without_a_mask_the_option_is_the_default():
+    field = datasets.uniform((8, 8, 8))
+    opts = {"noise_mode": "fixed", "lic_steps": 4}
+    pts = np.array([[0.3, 0.4, 0.5]])
+    for mode in ("flow-stops", "show"):
+        assert lic3d.options.resolve_lic(field, obstacles=mode).obstacles == "none"
+        assert np.array_equal(
+            reference.probe(field, pts, obstacles=mode, **opts), reference.probe(field, pts, **opts)
+        )
+
+
+# -- show ----------------------------------------------------------------------------------------
+CAMERA = Camera.orbit(np.array([[0, 0, 0], [1, 1, 1]]), distance=2.2)
+SHOW = {"camera": CAMERA, "obstacles": "show", "noise_scale": 1.0 / 64, "lic_steps": 6}
+
+
+def _rim(alpha: np.ndarray) -> np.ndarray:
+    """Opaque pixels with a transparent 4-neighbour."""
+    a = np.pad(alpha, 1)
+    edge = (a[:-2, 1:-1] == 0) | (a[2:, 1:-1] == 0) | (a[1:-1, :-2] == 0) | (a[1:-1, 2:] == 0)
+    return (alpha > 0) & edge
+
+
+@pytest.mark.parametrize("empty_space", ["none", "bricks", "layers"])
+def test_show_draws_the_lit_body(empty_space):
+    """An invisible flow (importance 0 everywhere, so every brick and layer sample is empty but
+    those with solid) around the sphere: the image is the body, opaque, of the obstacle colour's
+    hue, brighter in the middle than at the rim (a headlight); its rays end there, so they take
+    fewer samples than with flow-stops."""
+    field = _uniform_with_sphere()
+    color = (0.9, 0.5, 0.2)
+    opts = {**SHOW, "importance": np.zeros(field.shape), "noise_mode": "fixed"}
+    with lic3d.Renderer(size=40) as r:
+        frame = r.render(
+            field, counters=True, obstacle_color=color, empty_space=empty_space, **opts
+        )
+        stops = r.render(
+            field, counters=True, empty_space="none", **{**opts, "obstacles": "flow-stops"}
+        )
+        assert r.uploads["obstacles"] == 1
+    px = frame.pixels  # premultiplied by nothing: straight RGBA floats, row 0 at the top
+    alpha = px[..., 3]
+    assert np.all(alpha[17:23, 17:23] == 1.0)  # the middle of the projected disk
+    assert alpha[:5].max() == 0 and alpha[:, :5].max() == 0  # no flow drawn
+    assert np.all((alpha == 0) | (alpha == 1))
+    body = alpha == 1
+    assert 60 < body.sum() < 400
+    rgb = px[..., :3][body]
+    np.testing.assert_allclose(
+        rgb / rgb[:, :1], np.broadcast_to(np.array(color) / 0.9, rgb.shape), atol=1e-3
+    )
+    centre = px[18:22, 18:22, 0].mean()
+    assert centre > 1.5 * px[..., 0][_rim(alpha)].mean()
+    assert centre <= 0.9 + 1e-6
+    assert stops.rgba[..., 3].max() == 0  # flow-stops draws no body
+    # each ray that meets the body stops there: at least the sphere's depth of samples saved
+    # (its diameter is 0.4 / (1 / 64) = 25 ray steps)
+    saved = stops.stats["ray_samples"] - frame.stats["ray_samples"]
+    assert saved > 20 * body.sum()
+    ref = reference.render(
+        field, size=(40, 40), obstacle_color=color, interpolation="exact", **opts
+    )
+    gpu = lic3d.render(
+        field,
+        size=(40, 40),
+        obstacle_color=color,
+        interpolation="exact",
+        empty_space=empty_space,
+        **opts,
+    )
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
+
+
+@pytest.mark.parametrize("mode", ["fixed", "adaptive"])
+@pytest.mark.parametrize("empty_space", ["none", "bricks", "layers"])
+def test_show_gpu_matches_the_reference(renderer, mode, empty_space):
+    """Translucent flow in front of and around the body. With interpolation="exact" the GPU
+    reads the mask as the reference does and the bisected surface matches tightly; with the
+    texture unit's filter (8-bit weights on llvmpipe) only a few silhouette pixels move."""
+    field = _uniform_with_sphere()
+    opts = {
+        **SHOW,
+        "noise_mode": mode,
+        "empty_space": empty_space,
+        "transfer": "semi-transparent",
+        "counters": True,
+    }
+    with lic3d.Renderer(size=40) as r:
+        for interpolation in ("exact", "hardware"):
+            gpu = r.render(field, interpolation=interpolation, **opts)
+            ref = reference.render(field, size=(40, 40), interpolation=interpolation, **opts)
+            diff = np.abs(gpu.pixels - ref.pixels).max(axis=2)
+            if interpolation == "exact":
+                assert diff.max() < 1e-3, diff.max()  # measured 2e-5
+                assert gpu.stats["lic_evaluations"] == ref.stats["lic_evaluations"]
+                if empty_space != "layers":  # the layer pass skips leading samples uncounted
+                    assert gpu.stats["ray_samples"] == ref.stats["ray_samples"]
+            else:
+                assert np.count_nonzero(diff > 1e-3) <= 0.02 * diff.size  # measured 9 of 1600
+        none = r.render(field, **{**opts, "obstacles": "none"})
+    assert ref.stats["lic_evaluations"] < none.stats["lic_evaluations"]
+    assert np.abs(gpu.pixels - none.pixels).max() > 0.3
+
+
+def test_none_keeps_todays_images_and_shaders(renderer):
+    """obstacles="none" on a field with a mask is the field without one, bit for bit, and
+    compiles no obstacle code; "flow-stops" compiles the LIC check only."""
+    from lic3d.gpu.programs import LayerVariant, ProbeVariant, RaycastVariant
+    from lic3d.options import resolve_lic, resolve_render
+
+    field = _uniform_with_sphere(nan=False)
+    plain = VectorField(field.data, spacing=field.spacing)
+    opts = {"camera": CAMERA, "lic_steps": 6, "noise_scale": 1.0 / 64}
+    a = renderer.render(field, **opts)
+    b = renderer.render(plain, **opts)
+    c = renderer.render(plain, obstacles="show", **opts)  # no mask: nothing to show
+    assert np.array_equal(a.pixels, b.pixels) and np.array_equal(b.pixels, c.pixels)
+    base = RaycastVariant.of(resolve_render(plain, **opts), lic_volume=False).defines()
+    assert RaycastVariant.of(resolve_render(field, **opts), lic_volume=False).defines() == base
+    stops = RaycastVariant.of(
+        resolve_render(field, obstacles="flow-stops", **opts), lic_volume=False
+    ).defines()
+    assert {k for k in stops if stops[k] != base.get(k)} == {"OBSTACLES"}
+    show = RaycastVariant.of(
+        resolve_render(field, obstacles="show", **opts), lic_volume=False
+    ).defines()
+    assert {k for k in show if show[k] != base.get(k)} == {
+        "OBSTACLES",
+        "OBSTACLES_SHOW",
+        "OBSTACLE_AMBIENT",
+    }
+    assert LayerVariant.of(resolve_render(field, obstacles="flow-stops", **opts)).defines() == (
+        LayerVariant.of(resolve_render(field, **opts)).defines()
+    )
+    assert ProbeVariant.of(resolve_lic(field, obstacles="show"), trace=False).defines()["OBSTACLES"]
+
+
+def test_the_mask_uploads_once_per_field(renderer):
+    field = _uniform_with_sphere()
+    before = renderer.uploads["obstacles"]
+    opts = {"camera": CAMERA, "lic_steps": 2, "noise_scale": 1.0 / 32, "noise_mode": "fixed"}
+    renderer.render(field, obstacles="show", **opts)
+    renderer.render(field, obstacles="flow-stops", **opts)
+    renderer.probe(field, UPSTREAM, obstacles="flow-stops", lic_steps=2)
+    renderer.trace(field, UPSTREAM, obstacles="flow-stops")
+    assert renderer.uploads["obstacles"] == before + 1
+    renderer.render(_uniform_with_sphere(), obstacles="show", **opts)  # a new field: uploaded
+    assert renderer.uploads["obstacles"] == before + 2
+
+
+def test_the_shader_bisects_as_often_as_the_reference():
+    from lic3d.gpu.programs import load
+    from lic3d.obstacles import BISECTION_STEPS
+
+    body = load("obstacles.glsl").split("float obstacle_hit")[1].split("return")[0]
+    assert body.count("OBSTACLE_BISECT") == BISECTION_STEPS
+
+
+def test_sphere_dataset_with_an_obstacle():
+    plain = datasets.sphere_potential_flow(16)
+    body = datasets.sphere_potential_flow(16, obstacle=True)
+    assert plain.obstacles is None
+    assert np.array_equal(plain.data, body.data)
+    x = np.linspace(-1.0, 1.0, 16)
+    z, y, x = np.meshgrid(x, x, x, indexing="ij")
+    assert np.array_equal(body.obstacles, x**2 + y**2 + z**2 < 0.25**2)

@@ -364,7 +364,7 @@ def _sphere_velocity(x, y, z, radius: float, speed: float):
 
 
 def sphere_potential_flow(
-    shape=(64, 64, 64), radius: float = 0.25, speed: float = 1.0
+    shape=(64, 64, 64), radius: float = 0.25, speed: float = 1.0, obstacle: bool = False
 ) -> VectorField:
     """Potential flow past a solid sphere of radius a at the centre of ``[-4 a, 4 a]^3``
     (``[-1, 1]^3`` for the default a = 0.25), free stream ``U e_z``.
@@ -389,6 +389,10 @@ def sphere_potential_flow(
         Sphere radius a > 0 (length); the domain scales with it.
     speed : float
         Free-stream speed U (velocity units).
+    obstacle : bool, default False
+        True: the nodes inside the sphere (``r < a``) are the field's obstacle mask
+        (:attr:`lic3d.VectorField.obstacles`), so that ``obstacles="flow-stops"`` or ``"show"``
+        stop the streamlines at the body or draw it. The velocities are the same either way.
 
     Returns
     -------
@@ -398,7 +402,18 @@ def sphere_potential_flow(
     radius = _validate.positive("radius", radius)
     shape = _shape(shape)
     speed = _validate.real("speed", speed)
-    return _sample(_sphere_velocity, shape, -4.0 * radius, 4.0 * radius, args=(radius, speed))
+    if not isinstance(obstacle, bool):
+        raise ValueError(f"obstacle must be True or False; got {obstacle!r}")
+    field = _sample(_sphere_velocity, shape, -4.0 * radius, 4.0 * radius, args=(radius, speed))
+    if not obstacle:
+        return field
+    z, y, x, spacing, origin = _grid(shape, -4.0 * radius, 4.0 * radius)
+    solid = np.empty(shape, dtype=bool)  # one byte per node, filled layer by layer
+    for k in range(shape[0]):
+        solid[k] = x[0] * x[0] + y[0] * y[0] + z[k] * z[k] < radius * radius
+    data = np.array(field.data)  # writable, handed over to the new field
+    del field
+    return VectorField(data, spacing=spacing, origin=origin, copy=False, obstacles=solid)
 
 
 def _benard_velocity(x, y, z, amplitude: float, wavenumber: float):

@@ -101,7 +101,9 @@ def _squares(c: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
-def _scan(arr: np.ndarray, *, copy: bool, dtype) -> tuple[np.ndarray, int, float, np.ndarray | None]:
+def _scan(
+    arr: np.ndarray, *, copy: bool, dtype
+) -> tuple[np.ndarray, int, float, np.ndarray | None]:
     """Copy ``arr`` (nz, ny, nx, 3) into a new array of ``dtype`` slab by slab when ``copy``
     (else work in place), then in one chunked pass zero the vectors with a NaN or Inf component
     and find ``vmax``. Returns ``(data, n_bad, vmax, nan)``; see the module docstring for
@@ -211,9 +213,7 @@ class VectorField(Identified):
     uploaded texture per field object, so a changed field must be a new ``VectorField``.
     """
 
-    def __init__(
-        self, data, *, spacing=1.0, origin=0.0, copy: bool = True, obstacles=None
-    ) -> None:
+    def __init__(self, data, *, spacing=1.0, origin=0.0, copy: bool = True, obstacles=None) -> None:
         arr = np.asarray(data)
         if arr.dtype.kind not in "iuf":
             raise ValueError(

@@ -34,6 +34,7 @@ from .importance import (
 )
 from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
+from .obstacles import DEFAULT_OBSTACLE_COLOR, resolve_obstacle_color, resolve_obstacles
 from .transfer import PRESETS, TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
@@ -139,6 +140,8 @@ class LicOptions:
     #: integrate (grad N, N) instead of N: set by ``lighting="gradient"`` and gradient probes
     gradient: bool = False
     _cache: dict = field(default_factory=dict, repr=False)
+    #: the obstacle mode the scene uses: "none" also where the field has no obstacle mask
+    obstacles: str = "none"
 
     def with_gradient(self) -> LicOptions:
         """The same options integrating ``(grad N, N)`` instead of N (gradient lighting, and
@@ -224,6 +227,7 @@ def resolve_lic(
     noise_mode: str = DEFAULT_NOISE_MODE,
     normalize: bool = True,
     orientation: str = "vector",
+    obstacles: str = "none",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -293,6 +297,15 @@ def resolve_lic(
         ``interpolation="exact"`` does (a texture unit blends the corners before they could be
         turned); ``interpolation`` still chooses how the noise is read. With an asymmetric
         kernel the head of each streak points along the arbitrary sign found at its start.
+    obstacles : {"none", "flow-stops", "show"}, default "none"
+        What the field's obstacle mask (:attr:`lic3d.VectorField.obstacles`: its NaN nodes, or
+        a mask given to it) means (:mod:`lic3d.obstacles`). ``"none"``: nothing (NaN vectors
+        are zero flow). ``"flow-stops"``: streamlines stop at the solid (a step whose end lies
+        in it is not taken, as one that leaves the box; a point inside it has ``rho = N(r)``).
+        ``"show"``: as ``"flow-stops"``, and a render draws the solid as an opaque lit body
+        (``obstacle_color``); a probe treats it as ``"flow-stops"``. A solid point is one where
+        the trilinearly interpolated 0/1 mask is >= 0.5. A field without a mask takes any
+        value and renders as with ``"none"`` (there is no solid to stop at or show).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -317,6 +330,7 @@ def resolve_lic(
     if not isinstance(normalize, (bool, np.bool_)):
         raise ValueError(f"normalize must be True or False; got {_validate._show(normalize)}")
     _validate.choice("orientation", orientation, ORIENTATIONS)
+    obstacle_mode = resolve_obstacles(field, obstacles)
     if isinstance(noise, str):  # made last: every other option is valid
         noise = noise_module.for_domain(field.extent, scale, noise)
     return LicOptions(
@@ -333,6 +347,7 @@ def resolve_lic(
         bool(normalize),
         orientation,
         _cache={"w": w},
+        obstacles=obstacle_mode,
     )
 
 
@@ -479,6 +494,13 @@ class RenderOptions:
     color_mode: str = "multiply"
     color_weight: float = DEFAULT_COLOR_WEIGHT
     clipping: Clipping = NO_CLIPPING
+    #: the colour of the body of obstacles="show" (lic3d.obstacles)
+    obstacle_color: tuple[float, float, float] = DEFAULT_OBSTACLE_COLOR
+
+    @property
+    def obstacles_show(self) -> bool:
+        """The ray caster draws the solid (``obstacles="show"`` on a field with a mask)."""
+        return self.lic.obstacles == "show"
 
     @property
     def cull_ert(self) -> bool:
@@ -592,6 +614,7 @@ def resolve_render(
     contrast_clip=None,
     clip_planes=None,
     clip_box=None,
+    obstacle_color=None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -693,6 +716,9 @@ def resolve_render(
         (:mod:`lic3d.clipping`). Rays start on the cut; the LIC is not cut.
     clip_box : (lo, hi), optional
         Keep only what lies inside this axis-aligned box, world units.
+    obstacle_color : colour name or 3 floats in [0, 1], optional
+        The colour of the solid body of ``obstacles="show"`` (before its headlight shading);
+        default a light grey, (0.8, 0.8, 0.8). Only with ``obstacles="show"``.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -731,6 +757,7 @@ def resolve_render(
     )
     color_mode, weight = resolve_color_mode(color_mode, color_weight)
     clipping = resolve_clipping(clip_planes, clip_box)
+    body_color = resolve_obstacle_color(obstacle_color, lic_options.get("obstacles", "none"))
     check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
     if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
         raise ValueError(
@@ -779,6 +806,7 @@ def resolve_render(
         color_mode,
         weight,
         clipping,
+        body_color,
     )
 
 

@@ -38,6 +38,7 @@ from ..derived import (
 )
 from ..importance import COMPONENTS
 from ..lighting import BANKS_EXPONENT, LINE_LIGHTINGS, MALLO_TABLE
+from ..obstacles import OBSTACLE_AMBIENT
 from ..options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -194,6 +195,7 @@ class LicVariant(Variant):
     kernel_signed: bool  # negative weights or a centre <= 0 (kernels.is_signed)
     speed_steps: bool  # normalize=False: steps proportional to the speed
     orientation_line: bool  # orientation="line": node signs aligned before blending
+    obstacles: bool  # obstacles="flow-stops" or "show" on a field with a mask
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -210,6 +212,7 @@ class LicVariant(Variant):
             kernel_signed=lic.signed,
             speed_steps=not lic.normalize,
             orientation_line=lic.orientation == "line",
+            obstacles=lic.obstacles != "none",
         )
 
     def defines(self) -> dict[str, object]:
@@ -231,6 +234,7 @@ class LicVariant(Variant):
             "SPEED_TABLE": SPEED_TABLE,
             "SPEED_TABLE_SCALE": SPEED_TABLE_SCALE,
             "ORIENT_LINE": self.orientation_line,
+            "OBSTACLES": self.obstacles,
         }
 
 
@@ -246,6 +250,7 @@ class RayVariant(Variant):
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
     clip_planes: int  # how many clipping planes (0: none compiled in)
+    obstacles_show: bool  # obstacles="show": the solid drawn as an opaque body
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -259,6 +264,7 @@ class RayVariant(Variant):
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
             clip_planes=len(opts.clipping.planes),
+            obstacles_show=opts.obstacles_show,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -276,6 +282,8 @@ class RayVariant(Variant):
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "CLIP_PLANES": self.clip_planes,
             "COUNTERS": self.counters,
+            "OBSTACLES_SHOW": self.obstacles_show,
+            "OBSTACLE_AMBIENT": f"{OBSTACLE_AMBIENT!r}" if self.obstacles_show else None,
         }
 
 
@@ -284,7 +292,7 @@ class ProbeVariant(LicVariant):
     """probe.frag: rho (or (LIC(grad N), rho), or the forward trace) at a list of points."""
 
     FRAGMENT: ClassVar[str] = "probe.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
+    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel", "u_obstacles")
     trace: bool
 
     @classmethod
@@ -316,6 +324,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_cover",
         "u_mallo",
         "u_color_volume",
+        "u_obstacles",
     )
     cull_ert: bool
     cull_importance: bool
@@ -383,7 +392,13 @@ class LayerVariant(RayVariant):
     (no LIC), so one variant serves every integrator and noise."""
 
     FRAGMENT: ClassVar[str] = "empty.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_jitter", "u_opacity", "u_importance")
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_jitter",
+        "u_opacity",
+        "u_importance",
+        "u_obstacles",
+    )
 
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:

@@ -25,6 +25,7 @@ from ..field import GL_DTYPES, VectorField
 from ..importance import Importance
 from ..lighting import mallo_table
 from ..noise import NOISE_GL_DTYPES
+from ..obstacles import mask_texels
 from ..options import LicOptions, jitter_offsets
 from ..transfer import TransferFunction
 from .programs import KERNEL_VEC4, EncodeVariant, ProgramCache, kernel_in_block
@@ -110,6 +111,7 @@ class Resources:
         self._coverages = LRU(4)
         self._mallos = LRU(2)
         self._lic_volumes = LRU(1)
+        self._obstacles = LRU(2)
         self._probe_targets = LRU(2)
         self._passes: dict[str, LRU] = {}  # what passes derive and cache (bricks, layers)
         self.accum: list[moderngl.Texture] = []
@@ -141,6 +143,7 @@ class Resources:
         for cache in (
             *self._passes.values(),
             self._lic_volumes,
+            self._obstacles,
             self._fields,
             self._noises,
             self._importances,
@@ -374,6 +377,25 @@ class Resources:
 
         tex, made = self._importances.fetch(importance.key, make)
         self.uploads[kind] += made
+        return tex
+
+    def obstacles(self, field: VectorField) -> moderngl.Texture:
+        """The field's obstacle mask (:func:`lic3d.obstacles.mask_texels`: 0 and 255) as a
+        single-channel normalised 8-bit texture (``"nu1"``: read as 0 and 1; ``"u1"`` would
+        be an integer texture that float samplers read as zero), interpolated like the field;
+        uploaded once per field (``uploads["obstacles"]``)."""
+
+        @self.timed("obstacles")
+        def make() -> moderngl.Texture:
+            return self.volume_texture(
+                mask_texels(field),
+                "nu1",
+                what="the obstacle mask texture",
+                hint="use a smaller field, or obstacles='none'",
+            )
+
+        tex, made = self._obstacles.fetch(field.uid, make)
+        self.uploads["obstacles"] += made
         return tex
 
     def lic_volume(self, rho: np.ndarray) -> moderngl.Texture:

@@ -32,6 +32,14 @@ def field_uniforms(
     program.set("u_field_offset", tuple(0.5 / nodes))
     program.set("u_extent", tuple(local.extent))
     program.set("u_field_inv_spacing", tuple(1.0 / local.spacing))
+    if lic.obstacles != "none":  # obstacles.glsl: the solid mask
+        program.texture("u_obstacles", resources.obstacles(field))
+
+
+def obstacle_uniforms(program: Program, opts: RenderOptions) -> None:
+    """``obstacles.glsl`` with ``OBSTACLES_SHOW``: the body's colour."""
+    if opts.obstacles_show:
+        program.set("u_obstacle_color", tuple(opts.obstacle_color))
 
 
 def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local: LocalLic) -> None:

@@ -21,6 +21,11 @@ empty bricks changes no pixel:
 **Layers** (a GPU pass per render, the paper's layered structure): for each slab of
 ``LAYER_SAMPLES`` ray samples, how many leading samples of the pixel's ray are transparent
 (``shaders/empty.frag``); the ray caster starts each slab past them.
+
+With ``obstacles="show"`` a ray ends on the solid body, whatever the importance there (zero: the
+solid has no flow), so both structures count the solid as occupied: a brick whose nodes (with
+the apron) include a solid node is never empty, and a layer's leading empty samples stop at the
+first solid one.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from ..field import VectorField
 from ..gpu import Gpu
 from ..gpu.programs import BRICK_SOURCE_FORMATS, BrickRangeVariant, LayerVariant
 from ..importance import Importance
+from ..obstacles import brick_solid
 from ..options import BRICK_CELLS, LAYER_SAMPLES, RenderOptions
 from ..transfer import TransferFunction, sample_lut
 from . import bind
@@ -173,11 +179,15 @@ def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl
     @resources.timed("bricks")
     def make() -> moderngl.Texture:
         occ = brick_occupancy(lo, hi, opts.transfer, importance)
+        if opts.obstacles_show:  # a brick that may hold solid holds the body's surface
+            occ |= brick_solid(field.obstacles, BRICK_CELLS, occ.shape)
         tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return tex
 
     key = (field.uid, fmt, opts.transfer.uid, importance.key)
+    if opts.obstacles_show:
+        key += ("obstacles",)
     tex, made = resources.cached("bricks", key, make)
     resources.uploads["bricks"] += made
     return tex

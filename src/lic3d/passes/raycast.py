@@ -89,6 +89,7 @@ def raycast(
         bind.lic_uniforms(program, resources, opts.lic, local)
     bind.ray_uniforms(program, resources, opts, view, size)
     bind.shading_uniforms(program, resources, opts, local)
+    bind.obstacle_uniforms(program, opts)
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if bricks is not None:

@@ -11,6 +11,7 @@ from scipy import ndimage
 
 from ..derived import LocalLic
 from ..field import VectorField
+from ..obstacles import Solid
 from ..options import (
     LIC_KEYWORDS,
     MIN_SPEED,
@@ -55,6 +56,8 @@ class Scene:
         self.lic_evaluations = 0
         self.lic_steps = 0
         self.last_speed = np.zeros(0)  # |v| / vmax where each point of the last lic() started
+        # obstacles="flow-stops" / "show": the solid (lic3d.obstacles), else None
+        self.solid = Solid(field, local.spacing) if lic.obstacles != "none" else None
 
     def field_at(self, p: np.ndarray) -> np.ndarray:
         """Decoded texel (v / vmax, |v| / vmax) at local points p (M, 3) -> (M, 4)."""
@@ -109,6 +112,14 @@ class Scene:
 
     def in_domain(self, p: np.ndarray) -> np.ndarray:
         return np.all((p >= 0.0) & (p <= self.extent), axis=-1)
+
+    def in_flow(self, p: np.ndarray) -> np.ndarray:
+        """Inside the domain and, with obstacles, outside the solid (``in_flow`` of
+        shaders/obstacles.glsl)."""
+        inside = self.in_domain(p)
+        if self.solid is not None and len(p):
+            inside &= ~self.solid.solid(p)
+        return inside
 
     def unit(self, v: np.ndarray) -> np.ndarray:
         """The step direction of texel vectors v (M, 3): ``v / |v|``, or with
@@ -170,7 +181,7 @@ class Scene:
         the nodes turned to agree with the largest (v_r unused)."""
         if self.opts.orientation == "line":
             v_r = self.field_line(r, None) if len(r) else v_r
-        return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+        return np.where(self.in_flow(r)[:, None], self.unit(v_r), 0.0)
 
     def side(self, r, k0, sign, acc, wsum, blend=None) -> tuple[np.ndarray, np.ndarray]:
         """One side of the streamline through r: adds to acc, wsum; returns (end, steps). With
@@ -188,7 +199,7 @@ class Scene:
                 break
             h = self.local.lic_step if blend is None else blend.step[idx, None]
             moved, ok = self.integrate(p[idx], sign * h, k[idx])
-            inside = ok & self.in_domain(moved)
+            inside = ok & self.in_flow(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], moved[inside]
             p[idx] = moved

@@ -17,6 +17,7 @@ from ..lighting import (
     shade,
     shade_line,
 )
+from ..obstacles import shade_body
 from ..options import (
     LEVEL_COLORS,
     RENDER_KEYWORDS,
@@ -88,6 +89,28 @@ def _color_at(base: np.ndarray, lum, opts) -> np.ndarray:
     return base * lum
 
 
+def _body(scene: Scene, opts, schedule, q, d, t0, u, i: int, ray, idx, t_i, p, acc) -> np.ndarray:
+    """``OBSTACLES_SHOW`` of raycast.frag for sample ``i`` of the rays ``idx`` (at distances
+    ``t_i``, points ``p``): where the sample is solid, the body's surface between the previous
+    sample (the ray's entry for the first) and this one (:meth:`lic3d.obstacles.Solid.hit`),
+    shaded there, composited into ``acc`` as opaque. Returns which rays ended (bool, like idx)."""
+    body = scene.solid.solid(p)
+    if not body.any():
+        return body
+    rays = idx[body]
+    if i == 0:
+        t_out = t0[rays]
+    else:
+        t_out = schedule.t(t0[rays], u[rays], i - 1, None if ray is None else ray.take(body))
+    t_in = t_i[body]
+    t_hit = scene.solid.hit(q[rays], d[rays], np.minimum(t_out, t_in), t_in)
+    hit = q[rays] + t_hit[:, None] * d[rays]
+    color = shade_body(opts.obstacle_color, scene.solid.normal(hit), -d[rays])
+    add = np.concatenate([color, np.ones((len(rays), 1))], axis=1)
+    acc[rays] += (1.0 - acc[rays, 3:4]) * add
+    return body
+
+
 def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Frame:
     """The ray caster of :meth:`lic3d.Renderer.render` in float64 NumPy.
 
@@ -137,6 +160,13 @@ def render(field: VectorField, *, camera=None, size=(64, 64), **options) -> Fram
         s_i = schedule.s(t_i, ray)
         ratio_i = schedule.step_ratio(t_i, ray)
         p = q[idx] + t_i[:, None] * d[idx]
+        if opts.obstacles_show:  # OBSTACLES_SHOW: a sample in the solid ends on the body
+            body = _body(scene, opts, schedule, q, d, t0, u, i, ray, idx, t_i, p, acc)
+            alive[idx[body]] = False
+            keep = ~body
+            idx, p, t_i, s_i, ratio_i = idx[keep], p[keep], t_i[keep], s_i[keep], ratio_i[keep]
+            if idx.size == 0:
+                continue
         f = scene.field_at(p)
         s = f[:, 3] if stored is None else interpolate(stored, p / scene.spacing)
         t = np.clip(mag_a * s + mag_b, 0.0, 1.0)

@@ -5,6 +5,10 @@
 // [u_first_slab, u_first_slab + u_slabs) (drivers that cap loop iterations need several).
 #include "ray.glsl"
 #include "counters.glsl"
+#ifdef OBSTACLES_SHOW
+// a solid sample is not empty: the ray ends on the body there
+#include "obstacles.glsl"
+#endif
 
 layout(r8ui, binding = 0) uniform writeonly uimage2DArray u_layers_out;
 uniform int u_first_slab;
@@ -23,6 +27,9 @@ void main() {
         for (; i < stop; ++i) {
             ++visited;
             vec3 p = sample_point(r, ray_sample(r, i));
+#ifdef OBSTACLES_SHOW
+            if (solid(p)) break;
+#endif
             if (importance(importance_t(p, field_texel(p))) > 0.0) break;
         }
         // a slab past the ray's end is all empty

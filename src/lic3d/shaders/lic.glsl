@@ -9,7 +9,15 @@
 //   SPEED_STEPS    normalize=False: steps of h v / vmax instead of h v / |v|;
 //   ORIENT_LINE    orientation="line": the field's sign is arbitrary; the 8 nodes around a
 //                  point are turned to agree with the previous direction before blending.
+//   OBSTACLES      obstacles="flow-stops"/"show": a step that ends in the solid is not taken,
+//                  as one that leaves the domain; a point in the solid has rho = N(r).
 #include "field.glsl"
+#ifdef OBSTACLES
+#include "obstacles.glsl"
+#define IN_FLOW(p) in_flow(p)
+#else
+#define IN_FLOW(p) in_domain(p)
+#endif
 #include "noise.glsl"
 #include "counters.glsl"
 
@@ -150,7 +158,7 @@ vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, ino
     for (int j = 1; j <= u_lic_steps; ++j) {
         if (k == vec3(0.0)) break;   // the flow stops here
         vec3 next;
-        if (!integrate(p, h, k, next) || !in_domain(next)) break;
+        if (!integrate(p, h, k, next) || !IN_FLOW(next)) break;
         p = next;
         float w = kernel_weight(sgn * j);
         acc += w * noise_at(p);
@@ -166,9 +174,9 @@ vec3 lic_side(vec3 r, vec3 k0, int sgn, inout NOISE_T acc, inout float wsum, ino
 // to agree with the one of largest weighted length.
 vec3 start_direction(vec3 r, vec3 v_r) {
 #ifdef ORIENT_LINE
-    return in_domain(r) ? unit_direction(field_line(r, vec3(0.0))) : vec3(0.0);
+    return IN_FLOW(r) ? unit_direction(field_line(r, vec3(0.0))) : vec3(0.0);
 #else
-    return in_domain(r) ? unit_direction(v_r) : vec3(0.0);
+    return IN_FLOW(r) ? unit_direction(v_r) : vec3(0.0);
 #endif
 }
 

@@ -5,6 +5,8 @@
 //   CULL_IMPORTANCE  skip the LIC of samples whose importance opacity is 0;
 //   ESS_BRICKS       jump over bricks that hold no visible sample;
 //   ESS_LAYERS       start each slab of LAYER_SAMPLES samples past its leading empty samples.
+//   OBSTACLES_SHOW   obstacles="show": a sample in the solid ends the ray on the opaque body
+//                    (obstacles.glsl), before the importance check (the solid has no speed).
 // LIC_VOLUME reads rho from a precomputed volume instead (the two-step pipeline the paper
 // argues against; kept for comparison).
 // One pass normally; where the driver caps the loop iterations of a shader invocation
@@ -161,6 +163,14 @@ void main() {
         }
 #endif
         ++samples;
+#ifdef OBSTACLES_SHOW
+        if (solid(p)) {  // the body: its surface between the previous sample and this one
+            float t_out = i > 0 ? ray_sample(r, i - 1).t : r.t0;
+            float t_hit = obstacle_hit(r.q, r.d, min(t_out, s.t), s.t);
+            acc += (1.0 - acc.a) * vec4(obstacle_shade(r.q + t_hit * r.d, r.d), 1.0);
+            break;
+        }
+#endif
         vec4 f = field_texel(p);
         float s_imp = importance_value(p, f);
         float t = importance_t_of(s_imp);

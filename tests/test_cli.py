@@ -478,7 +478,9 @@ def test_nonfinite_warning_is_one_line(tmp_path, capsys):
     lines = captured.err.splitlines()
     assert lines[0] == (
         f"lic3d: warning: {path}: 1 of 8 vectors have NaN or Inf components; they are treated as "
-        "zero velocity (no flow)"
+        "zero velocity (no flow); the 1 NaN nodes are kept as the obstacle mask "
+        "(VectorField.obstacles): pass obstacles='flow-stops' or 'show' to stop the streamlines "
+        "at them or to draw them as a body"
     )
     assert len(lines) == 2 and lines[1].startswith(f"wrote {out} "), captured.err
 

@@ -347,3 +347,86 @@ def test_sphere_dataset_with_an_obstacle():
     x = np.linspace(-1.0, 1.0, 16)
     z, y, x = np.meshgrid(x, x, x, indexing="ij")
     assert np.array_equal(body.obstacles, x**2 + y**2 + z**2 < 0.25**2)
+
+
+# -- command line ----------------------------------------------------------------------------------
+def test_cli_renders_the_sphere_with_its_body(tmp_path, capsys):
+    from PIL import Image
+
+    from lic3d import cli
+
+    base = [
+        "render",
+        "sphere_potential_flow",
+        "--shape",
+        "24",
+        "--size",
+        "32",
+        "--distance",
+        "2.5",
+        "--lic-steps",
+        "2",
+        "--noise-scale",
+        "0.05",
+        "--quiet",
+        "--background",
+        "none",
+        "--transfer",
+        "semi-transparent",
+    ]
+    out = tmp_path / "body.png"
+    assert (
+        cli.main([*base, "--obstacles", "show", "--obstacle-color", "1,0,0", "-o", str(out)]) == 0
+    )
+    body = np.asarray(Image.open(out))
+    none = tmp_path / "none.png"
+    assert cli.main([*base, "-o", str(none)]) == 0
+    flow = np.asarray(Image.open(none))
+    centre = body[14:18, 14:18].reshape(-1, 4).astype(int)
+    assert np.all(centre[:, 3] == 255) and np.all(centre[:, 0] > 2 * centre[:, 1] + 20)
+    assert flow[14:18, 14:18, 3].max() < 200
+    assert not np.array_equal(body, flow)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (
+            ["--obstacle-color", "red"],
+            "lic3d: error: --obstacle-color is a parameter of "
+            "--obstacles show; got --obstacles none: pass --obstacles show or no --obstacle-color",
+        ),
+        (
+            ["--obstacles", "show", "--obstacle-color", "1,2,0"],
+            "lic3d: error: --obstacle-color "
+            "must be a colour name such as 'grey', '#rrggbb' or R,G,B in [0, 1]; got '1,2,0'",
+        ),
+        (
+            ["--obstacles", "show", "--obstacle-color", "nocolour"],
+            "lic3d: error: "
+            "--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in [0, 1]; "
+            "got 'nocolour'",
+        ),
+    ],
+)
+def test_cli_obstacle_errors_are_one_line(tmp_path, capsys, monkeypatch, options, message):
+    from lic3d import cli
+
+    def load(args):
+        raise AssertionError("the field was loaded before the options were checked")
+
+    monkeypatch.setattr(cli, "_load_field", load)
+    assert (
+        cli.main(["render", "sphere_potential_flow", "-o", str(tmp_path / "x.png"), *options]) == 2
+    )
+    out, err = capsys.readouterr()
+    assert out == "" and err.splitlines() == [message]
+
+
+def test_cli_rejects_an_unknown_obstacle_mode(tmp_path, capsys):
+    from lic3d import cli
+
+    argv = ["render", "sphere_potential_flow", "-o", str(tmp_path / "x.png"), "--obstacles"]
+    assert cli.main([*argv, "solid"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "--obstacles: invalid choice: 'solid'" in err[0]

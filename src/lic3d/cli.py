@@ -34,6 +34,7 @@ from .gpu import ShaderCompileError
 from .importance import COLOR_BY, IMPORTANCES, check_color_range, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
+from .obstacles import OBSTACLE_MODES, resolve_obstacle_color
 from .options import (
     COLOR_MODES,
     INTEGRATORS,
@@ -352,6 +353,20 @@ def _parser() -> _Parser:
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
+    r.add_argument(
+        "--obstacles",
+        choices=OBSTACLE_MODES,
+        default="none",
+        help="the field's obstacle mask (its NaN nodes; sphere_potential_flow: the sphere): "
+        "flow-stops: streamlines stop at it; show: also drawn as an opaque body (none)",
+    )
+    r.add_argument(
+        "--obstacle-color",
+        default=None,
+        metavar="COLOUR",
+        help="colour of the body of --obstacles show: a name, #rrggbb or R,G,B in [0, 1] "
+        "(light grey)",
+    )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     i = sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
     for p in (r, i):  # after the command too; SUPPRESS keeps a --traceback given before it
@@ -415,6 +430,7 @@ def _check_options(args) -> None:
     _color(args)
     _contrast(args)
     _clipping(args)
+    _obstacles(args)
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -450,6 +466,31 @@ def _clipping(args) -> dict:
         raise ValueError(text) from None
     options = {"clip_planes": args.clip_plane, "clip_box": args.clip_box}
     return {k: v for k, v in options.items() if v is not None}
+
+
+def _obstacles(args) -> dict:
+    """The body colour of ``--obstacles show`` (validated, with the options' names)."""
+    if args.obstacle_color is None:
+        return {}
+    if args.obstacles != "show":
+        raise ValueError(
+            f"--obstacle-color is a parameter of --obstacles show; got --obstacles "
+            f"{args.obstacles}: pass --obstacles show or no --obstacle-color"
+        )
+    color = args.obstacle_color
+    if "," in color:
+        try:
+            color = tuple(float(p) for p in color.split(","))
+        except ValueError:
+            pass  # refused below, as given
+    try:
+        resolve_obstacle_color(color, "show")
+    except ValueError:
+        raise ValueError(
+            f"--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in "
+            f"[0, 1]; got {args.obstacle_color!r}"
+        ) from None
+    return {"obstacle_color": color}
 
 
 def _contrast(args) -> dict:
@@ -542,6 +583,8 @@ def _load_field(args) -> VectorField:
         shape = (args.shape,) * 3
         if args.source in TIMED:
             return DATASETS[args.source](shape, time=args.time)
+        if args.source == "sphere_potential_flow" and args.obstacles != "none":
+            return DATASETS[args.source](shape, obstacle=True)  # the sphere as the body
         return DATASETS[args.source](shape)
     path = Path(args.source)
     if path.suffix.lower() not in io.SUFFIXES:
@@ -571,6 +614,7 @@ def _lic(args) -> dict:
         "kernel": args.kernel,
         "normalize": args.normalize,
         "orientation": args.orientation,
+        "obstacles": args.obstacles,
     }
     return {k: v for k, v in options.items() if v is not None}
 
@@ -636,6 +680,7 @@ def _render(args) -> int:
                 **_color(args),
                 **_contrast(args),
                 **_clipping(args),
+                **_obstacles(args),
                 **options,
             )
     except ValueError as exc:  # a limit of the GL driver, say (--size)

@@ -239,10 +239,9 @@ class VectorField(Identified):
             n_nan = 0 if nan is None else int(np.count_nonzero(nan))
             warnings.warn(
                 f"{n_bad} of {arr.size // 3} vectors have NaN or Inf components; they are "
-                f"treated as zero velocity (no flow). The {n_nan} NaN nodes are kept as the "
-                "obstacle mask VectorField.obstacles: render or probe with "
-                "obstacles='flow-stops' (streamlines stop at them) or obstacles='show' (drawn "
-                "as a solid body)",
+                f"treated as zero velocity (no flow); the {n_nan} NaN nodes are kept as the "
+                "obstacle mask (VectorField.obstacles): pass obstacles='flow-stops' or 'show' "
+                "to stop the streamlines at them or to draw them as a body",
                 NonFiniteWarning,
                 stacklevel=2,
             )

@@ -786,6 +786,48 @@ CASES = {
         r"debug='levels' colours the samples by their noise level; got color_by='x': pass "
         r"color_by='importance' \(the default\) with it",
     ),
+    # obstacles
+    "obstacle mask dtype": (
+        lambda: VectorField(Z, obstacles=np.zeros((3, 3, 3))),
+        r"obstacles must be a bool array of the node shape \(nz, ny, nx\) = \(3, 3, 3\) "
+        r"\(True where a node lies in a solid body\) or None; got dtype float64",
+    ),
+    "obstacle mask shape": (
+        lambda: VectorField(Z, obstacles=np.zeros((3, 3), bool)),
+        r"obstacles must be a bool array of the node shape .*; got shape \(3, 3\)",
+    ),
+    "obstacles mode": (
+        lambda: resolve_lic(FIELD, obstacles="solid"),
+        r"obstacles must be one of 'none', 'flow-stops', 'show'; got 'solid'",
+    ),
+    "obstacle_color without show": (
+        lambda: resolve_render(FIELD, obstacles="flow-stops", obstacle_color="red"),
+        r"obstacle_color is a parameter of obstacles='show'; got obstacles='flow-stops': pass "
+        r"obstacles='show' or no obstacle_color",
+    ),
+    "obstacle_color value": (
+        lambda: resolve_render(FIELD, obstacles="show", obstacle_color=(1, 0)),
+        r"obstacle_color must be a colour name such as 'grey' or '#rrggbb', or 3 floats in "
+        r"\[0, 1\]; got \(1, 0\)",
+    ),
+    "obstacle_color name": (
+        lambda: resolve_render(FIELD, obstacles="show", obstacle_color="nocolour"),
+        r"obstacle_color must be a colour name .*; got 'nocolour'",
+    ),
+    "sphere obstacle flag": (
+        lambda: datasets.sphere_potential_flow(4, obstacle=1),
+        r"obstacle must be True or False; got 1",
+    ),
+    "cli obstacle_color without show": (
+        lambda: cli._check_options(_cli_args("--obstacle-color", "red")),
+        r"--obstacle-color is a parameter of --obstacles show; got --obstacles none: pass "
+        r"--obstacles show or no --obstacle-color",
+    ),
+    "cli obstacle_color value": (
+        lambda: cli._check_options(_cli_args("--obstacles", "show", "--obstacle-color", "1,2")),
+        r"--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in \[0, 1\]; "
+        r"got '1,2'",
+    ),
 }
 
 

@@ -430,3 +430,32 @@ def test_cli_rejects_an_unknown_obstacle_mode(tmp_path, capsys):
     assert cli.main([*argv, "solid"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and "--obstacles: invalid choice: 'solid'" in err[0]
+
+
+# -- file readers --------------------------------------------------------------------------------
+def test_file_readers_keep_nan_through_to_the_mask(tmp_path):
+    """The loaders hand NaN vectors to VectorField, which keeps them as the mask."""
+    data = np.ones((2, 3, 4, 3), np.float32)
+    data[1, 2, 3] = np.nan
+    data[0, 1, 2, 1] = np.nan
+    expected = np.zeros((2, 3, 4), bool)
+    expected[1, 2, 3] = expected[0, 1, 2] = True
+    np.save(tmp_path / "f.npy", data)
+    np.savez(tmp_path / "f.npz", velocity=data)
+    flat = " ".join("nan" if np.isnan(v) else "1" for v in data.reshape(-1))
+    (tmp_path / "f.vtk").write_text(
+        "# vtk DataFile Version 3.0\nnan\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS 4 3 2\n"
+        f"SPACING 1 1 1\nORIGIN 0 0 0\nPOINT_DATA 24\nVECTORS v float\n{flat}\n"
+    )
+    from _files import small_vti
+
+    small_vti(
+        tmp_path / "f.vti",
+        f'<DataArray type="Float32" Name="v" NumberOfComponents="3" format="ascii">{flat}'
+        "</DataArray>",
+        shape=(2, 3, 4),
+    )
+    for name in ("f.npy", "f.npz", "f.vtk", "f.vti"):
+        with pytest.warns(NonFiniteWarning, match="2 NaN nodes are kept"):
+            field = lic3d.io.load(tmp_path / name)
+        assert np.array_equal(field.obstacles, expected), name

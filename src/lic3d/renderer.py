@@ -228,11 +228,12 @@ class Renderer:
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
-            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``
-            (:func:`lic3d.options.resolve_render`) and the
+            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``,
+            ``obstacle_color`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
+            ``noise_mode``, ``normalize``, ``orientation``, ``obstacles``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -270,7 +271,7 @@ class Renderer:
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
             ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
-            ``normalize``, ``orientation`` (:func:`lic3d.options.resolve_lic`).
+            ``normalize``, ``orientation``, ``obstacles`` (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------

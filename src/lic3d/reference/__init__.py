@@ -16,7 +16,8 @@ where ``w_j`` (j = -n..n) are :func:`lic3d.kernels.weights` and ``p_j`` for ``j 
 are the points reached by ``|j|`` integrator steps of length ``h = lic_step`` along (against)
 the unit direction ``normalize(v(p))`` of the trilinearly interpolated field. A direction stops
 at the first point whose speed is at most ``MIN_SPEED * vmax``, before a step one of whose
-stages (midpoint, RK4) has no flow, or where the next point leaves the domain box; the samples
+stages (midpoint, RK4) has no flow, or where the next point leaves the domain box (or, with
+``obstacles="flow-stops"`` or ``"show"``, lies in the solid: :mod:`lic3d.obstacles`); the samples
 taken are those before the stop (p_0 always, provided x is inside the
 domain; outside it rho is N(x)). The field is read as the GPU reads it (:meth:`VectorField.decoded`
 for ``texture_format``, clamped at the domain edges), and the noise is the periodic trilinear

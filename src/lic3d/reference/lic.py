@@ -272,8 +272,8 @@ def probe(
 
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
     ``kernel``, ``integrator``, ``texture_format``, ``noise_format``, ``noise_mode``,
-    ``normalize``, ``orientation``, ``obstacles``) and ``s_depth``; returns shape (N,), or with ``gradient``
-    (N, 4): ``(LIC(grad N), rho)``.
+    ``normalize``, ``orientation``, ``obstacles``) and ``s_depth``; returns shape (N,), or with
+    ``gradient`` (N, 4): ``(LIC(grad N), rho)``.
     """
     check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
     scene, local, v = _scene_points(field, points, lic_options, gradient)

@@ -19,7 +19,7 @@ def main(path: str = "obstacle.png") -> None:
     field = lic3d.datasets.sphere_potential_flow((96, 96, 96), obstacle=True)
     # the middle of the box around the sphere (radius 0.25 in [-1, 1]^3), the free stream up
     box = ((-0.6, -0.6, -1.0), (0.6, 0.6, 1.0))
-    camera = lic3d.Camera.orbit(box, azimuth=20.0, elevation=15.0, distance=3.4)
+    camera = lic3d.Camera.orbit(box, azimuth=20.0, elevation=15.0, distance=3.8)
     common = dict(camera=camera, background="black", counters=True, obstacles="show", clip_box=box)
     views = {
         "translucent flow": dict(transfer="semi-transparent", obstacle_color=(0.85, 0.85, 0.8)),

@@ -2,15 +2,18 @@
 (show), against obstacles="none" on the same scene.
 
 Run: ``python benchmarks/obstacles.py [--quick]``. Writes ``benchmarks/results/obstacles.txt``
-(``--quick``: a 32^3 field at 96^2, written to ``benchmarks/results/quick/``).
+(``--quick``: a 32^3 field at 96^2, one repeat, written to ``benchmarks/results/quick/``).
 
-The potential flow past a sphere (``sphere_potential_flow(obstacle=True)``, 96^3, the sphere
-as the mask) at 256^2, the default camera, fixed noise, one run per variant after a warm-up
-render. Two transfer functions: the default one (the dense flow hides the body: "show" saves
-little) and the "semi-transparent" preset (rays reach the body and end there). Rows: render
-time and the counters (ray samples, LIC evaluations, LIC steps), each as a ratio to "none" with
-the same transfer function. "flow-stops" takes the same samples as "none" and fewer LIC steps
-(streamlines end at the body); its time ratio is the mask fetch per step less the steps saved.
+The potential flow past a sphere (``sphere_potential_flow(obstacle=True)``, 64^3, the sphere as
+the mask, the box [-1, 1]^3) at 192^2, a camera 2.5 from the centre, fixed noise; render time
+the best of 3 (the variants alternating in one Renderer, after a warm-up render each). Two
+transfer functions: the default one (the dense flow hides the body: "show" saves little) and the
+"semi-transparent" preset (rays reach the body and end there). Rows: render time and the
+counters (ray samples, LIC evaluations, LIC steps), each as a ratio to "none" with the same
+transfer function. "flow-stops" takes the same samples and about the same LIC steps as "none"
+(the zero flow of the NaN nodes stops those streamlines at the body too), so its time ratio is
+the cost of the mask fetch per LIC step; "show" adds the body's bisection and shading and saves
+the samples behind the body.
 """
 
 from __future__ import annotations
@@ -28,12 +31,14 @@ TRANSFERS = ("default", "semi-transparent")
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="32^3 at 96^2")
+    parser.add_argument("--quick", action="store_true", help="32^3 at 96^2, one repeat")
     args = parser.parse_args()
-    n, size = (32, 96) if args.quick else (96, 256)
+    n, size, repeats = (32, 96, 1) if args.quick else (64, 192, 3)
     field = lic3d.datasets.sphere_potential_flow(n, obstacle=True)
-    camera = lic3d.Camera.orbit(field, distance=4.0)
-    out = Report("obstacles", f"sphere_potential_flow {n}^3 at {size}^2, one run", quick=args.quick)
+    camera = lic3d.Camera.orbit(field, distance=2.5)
+    out = Report(
+        "obstacles", f"sphere_potential_flow {n}^3 at {size}^2, best of {repeats}", quick=args.quick
+    )
     out(
         f"{'transfer':>17s} {'obstacles':>11s} {'render ms':>10s} {'x time':>7s} "
         f"{'x samples':>10s} {'x LIC':>7s} {'x steps':>8s}"
@@ -41,12 +46,19 @@ def main() -> int:
     with lic3d.Renderer(size=size) as r:
         for transfer in TRANSFERS:
             opts = dict(camera=camera, noise_mode="fixed", transfer=transfer)
-            rows = {}
             for mode in MODES:
                 r.render(field, obstacles=mode, **opts)  # compile, upload
-                timed = r.render(field, obstacles=mode, **opts).stats["render_ms"]
-                counted = r.render(field, obstacles=mode, counters=True, **opts).stats
-                rows[mode] = (timed, counted)
+            times = {mode: [] for mode in MODES}
+            for _ in range(repeats):
+                for mode in MODES:
+                    times[mode].append(r.render(field, obstacles=mode, **opts).stats["render_ms"])
+            rows = {
+                mode: (
+                    min(times[mode]),
+                    r.render(field, obstacles=mode, counters=True, **opts).stats,
+                )
+                for mode in MODES
+            }
             base_ms, base = rows["none"]
             for mode, (ms, s) in rows.items():
                 out(

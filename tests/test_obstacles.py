@@ -459,3 +459,33 @@ def test_file_readers_keep_nan_through_to_the_mask(tmp_path):
         with pytest.warns(NonFiniteWarning, match="2 NaN nodes are kept"):
             field = lic3d.io.load(tmp_path / name)
         assert np.array_equal(field.obstacles, expected), name
+
+
+def test_flow_stops_with_a_periodic_axis(renderer):
+    """boundary="periodic" on x with the sphere centred on the seam x = 0 (half of it past the
+    last node): streamlines along +x stop in front of its far half, the mask read in the period
+    as the field is (GPU and reference)."""
+    n = 24
+    data = np.zeros((n, n, n, 3), np.float32)
+    data[..., 0] = 1.0
+    x = np.arange(n) / n  # one period of length 1: spacing 1 / n on x
+    yz = np.linspace(0.0, 1.0, n)
+    z, y, xx = np.meshgrid(yz, yz, x, indexing="ij")
+    dx = np.minimum(xx, 1.0 - xx)  # the periodic distance to x = 0
+    mask = dx**2 + (y - 0.5) ** 2 + (z - 0.5) ** 2 < 0.2**2
+    field = VectorField(data, spacing=(1.0 / n, 1.0 / (n - 1), 1.0 / (n - 1)), obstacles=mask)
+    points = np.array([[0.31, 0.5, 0.5], [0.45, 0.5, 0.5], [1.35, 0.5, 0.5]])  # the last: wraps
+    opts = {**LIC, "boundary": ("periodic", "clamp", "clamp"), "interpolation": "exact"}
+    for trace in (renderer.trace, reference.trace):
+        end, _ = trace(field, points, obstacles="flow-stops", **opts)
+        crossing = 19.5 / n  # between node 19 (fluid) and node 20 (solid) on the axis
+        assert np.all((end[:, 0] >= crossing - STEP) & (end[:, 0] < crossing)), end
+        through, _ = trace(field, points, **opts)
+        assert np.all(through[:, 0] < 0.5)  # without the solid: through the seam, wrapped
+    gpu_end, gpu_steps = renderer.trace(field, points, obstacles="flow-stops", **opts)
+    ref_end, ref_steps = reference.trace(field, points, obstacles="flow-stops", **opts)
+    assert np.array_equal(gpu_steps, ref_steps)
+    np.testing.assert_allclose(gpu_end, ref_end, atol=1e-5)
+    rho_gpu = renderer.probe(field, points, obstacles="flow-stops", **opts)
+    rho_ref = reference.probe(field, points, obstacles="flow-stops", **opts)
+    np.testing.assert_allclose(rho_gpu, rho_ref, atol=1e-5)

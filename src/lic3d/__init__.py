@@ -10,17 +10,22 @@ Ray casting with the LIC integral evaluated inline, only at samples that can rea
 """
 
 from . import (
+    animation,
     contrast,
     datasets,
+    distributed,
     features,
     importance,
+    interop,
     kernels,
     lighting,
     metrics,
     noise,
     reference,
     transfer,
+    viewing,
 )
+from .animation import animate
 from .camera import Camera
 from .field import NonFiniteWarning, VectorField
 from .frame import Frame
@@ -29,12 +34,15 @@ from .io import load
 from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
+from .sequence import FieldSequence
 from .transfer import TransferFunction
+from .viewing import Viewer, viewer
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Camera",
+    "FieldSequence",
     "Frame",
     "GLMemoryError",
     "GLUnavailableError",
@@ -45,10 +53,15 @@ __all__ = [
     "ShaderCompileError",
     "TransferFunction",
     "VectorField",
+    "Viewer",
+    "animate",
+    "animation",
     "contrast",
     "datasets",
+    "distributed",
     "features",
     "importance",
+    "interop",
     "kernels",
     "lighting",
     "load",
@@ -57,4 +70,6 @@ __all__ = [
     "reference",
     "render",
     "transfer",
+    "viewer",
+    "viewing",
 ]

@@ -114,12 +114,23 @@ class Solid:
     """The obstacle mask as the shaders read it, in float64 (for :mod:`lic3d.reference`):
     local positions (box-local units, as :class:`lic3d.derived.LocalLic`)."""
 
-    def __init__(self, field: VectorField, spacing: np.ndarray) -> None:
-        self.mask = field.obstacles.astype(np.float64)
+    def __init__(self, field: VectorField, spacing: np.ndarray, periodic=(False,) * 3) -> None:
+        mask = field.obstacles.astype(np.float64)
+        self.nodes = np.array(mask.shape[::-1], dtype=np.float64)  # (nx, ny, nz)
+        self.periodic = np.array(periodic, dtype=bool)
+        for axis, p in enumerate(self.periodic):  # node 0 repeated past node n - 1
+            if p:
+                along = 2 - axis
+                mask = np.concatenate([mask, np.take(mask, [0], axis=along)], axis=along)
+        self.mask = mask
         self.spacing = np.asarray(spacing, dtype=np.float64)
 
     def value_at_index(self, index: np.ndarray) -> np.ndarray:
-        """Trilinear mask at node-index coordinates (M, 3) in (x, y, z), clamped at the edges."""
+        """Trilinear mask at node-index coordinates (M, 3) in (x, y, z), clamped at the edges
+        (wrapped on the periodic axes of ``boundary="periodic"``, as the field)."""
+        if self.periodic.any():
+            n = self.nodes
+            index = np.where(self.periodic, index - n * np.floor(index / n), index)
         return ndimage.map_coordinates(
             self.mask, index[:, ::-1].T, order=1, mode="nearest", prefilter=False
         )

@@ -8,6 +8,7 @@ its :class:`~lic3d.gpu.resources.Resources` (cached textures) and a
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -114,6 +115,15 @@ class Renderer:
                 f"({info.get('GL_RENDERER')}); got {self.size}"
             )
 
+    def _check_smaller(self, size) -> tuple[int, int]:
+        w, h = _validate.size2("size", size)
+        if w > self.size[0] or h > self.size[1]:
+            raise ValueError(
+                f"size must fit within the Renderer's size {self.size} (its image targets); got "
+                f"{(w, h)}: make the Renderer as large as its largest image"
+            )
+        return w, h
+
     def _release(self) -> None:
         for part in ("programs", "resources"):
             if part in self.__dict__:
@@ -178,6 +188,14 @@ class Renderer:
             return Counter(self.resources.uploads)
 
     @property
+    def allocations(self) -> Counter[str]:
+        """GPU textures allocated so far, by kind (``field``): a copy. A new field of an
+        evicted one's shape and format (the next time step) is written into that texture, so
+        a sequence of same-shape fields allocates at most two."""
+        with self.session.lock:
+            return Counter(self.resources.allocations)
+
+    @property
     def loop_budget(self) -> int | None:
         """Loop iterations one shader invocation may run (software rasterisers), or None."""
         return self.session.loop_budget
@@ -205,6 +223,7 @@ class Renderer:
         camera=None,
         progress: Callable[[int, int], None] | None = None,
         lic_volume: np.ndarray | None = None,
+        size=None,
         **options,
     ) -> Frame:
         """Ray cast ``field`` with inline LIC.
@@ -214,6 +233,9 @@ class Renderer:
         field : VectorField
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
+        size : int or (width, height), optional
+            A smaller image than the renderer's own size (its default), drawn into the corner
+            of the same targets: previews and thumbnails share the textures and shaders.
         lic_volume : ndarray, shape (nz, ny, nx), optional
             rho precomputed at the field's nodes (:meth:`lic_volume`): the ray caster then
             interpolates it instead of integrating the LIC at each sample. This is the two-step
@@ -232,7 +254,7 @@ class Renderer:
             ``obstacle_color`` (:func:`lic3d.options.resolve_render`) and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation``, ``obstacles``
+            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``, ``obstacles``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns
@@ -244,7 +266,10 @@ class Renderer:
         opts = resolve_render(field, camera=camera, **options)
         rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
         options_ms = (time.perf_counter() - start) * 1e3
-        frame = raycast(self.gpu, field, opts, lic_volume=rho, progress=progress, start=start)
+        gpu = self.gpu
+        if size is not None:
+            gpu = dataclasses.replace(gpu, size=self._check_smaller(size))
+        frame = raycast(gpu, field, opts, lic_volume=rho, progress=progress, start=start)
         frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}
         return frame
 
@@ -271,7 +296,8 @@ class Renderer:
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
             ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
-            ``normalize``, ``orientation``, ``obstacles`` (:func:`lic3d.options.resolve_lic`).
+            ``normalize``, ``orientation``, ``boundary``, ``obstacles``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -353,6 +379,51 @@ class Renderer:
             return p if s is None else np.column_stack([p, s[a:b]])
 
         return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)
+
+    @exclusive
+    def render_frames(
+        self,
+        field: VectorField,
+        *,
+        cameras=None,
+        phases=None,
+        fps: float = 12.0,
+        progress=None,
+        **options,
+    ):
+        """Render a sweep of frames, in order, with this renderer (uploads and compiles happen
+        for the first frame only).
+
+        Parameters
+        ----------
+        field : VectorField or lic3d.FieldSequence
+            A sequence renders one frame per time step, with one importance value range (and
+            colour range for ``color_by="speed"``) over all of them
+            (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its own.
+        cameras : sequence of Camera, optional
+            One per frame (e.g. :func:`lic3d.animation.orbit`).
+        phases : sequence of float, radians, optional
+            One per frame: the phase of a ripple kernel (:func:`lic3d.kernels.ripple`, the
+            ``kernel=`` given or the default one), which makes a steady flow move
+            (:func:`lic3d.animation.phases`: a seamless loop). With ``cameras``, one length.
+        fps : float, default 12
+            The frame rate the returned animation is saved and shown at.
+        progress : None, bool or callable(done, total)
+            None: a tqdm bar when tqdm is installed and stderr is a terminal; True: always
+            (tqdm, or a line on stderr); False: none; a callable is called after each frame.
+        **options
+            The render keywords of :meth:`render` (``camera`` when ``cameras`` is not given).
+
+        Returns
+        -------
+        lic3d.animation.Animation
+            The frames (:class:`Frame`), with ``save(path)`` (GIF, APNG, WebP, MP4).
+        """
+        from .animation import render_frames
+
+        return render_frames(
+            self, field, cameras=cameras, phases=phases, fps=fps, progress=progress, **options
+        )
 
 
 def render(field: VectorField, *, camera=None, size=(512, 512), **options) -> Frame:

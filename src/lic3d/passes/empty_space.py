@@ -33,6 +33,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from ..boundary import periodic_brick_ranges
 from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..gpu import Gpu
@@ -176,9 +177,14 @@ def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl
         resources.timed("brick_ranges")(lambda: brick_ranges(gpu, field, fmt, importance)),
     )
 
+    periodic = opts.lic.periodic
+
     @resources.timed("bricks")
     def make() -> moderngl.Texture:
-        occ = brick_occupancy(lo, hi, opts.transfer, importance)
+        ranges = (lo, hi)
+        if any(periodic):  # the seam cells (lic3d.boundary)
+            ranges = periodic_brick_ranges(lo, hi, field.nodes, periodic, BRICK_CELLS)
+        occ = brick_occupancy(*ranges, opts.transfer, importance)
         if opts.obstacles_show:  # a brick that may hold solid holds the body's surface
             occ |= brick_solid(field.obstacles, BRICK_CELLS, occ.shape)
         tex = session.ctx.texture3d(occ.shape[::-1], 1, occ.tobytes(), dtype="u1")
@@ -186,6 +192,8 @@ def brick_texture(gpu: Gpu, field: VectorField, opts: RenderOptions) -> moderngl
         return tex
 
     key = (field.uid, fmt, opts.transfer.uid, importance.key)
+    if any(periodic):
+        key = (*key, periodic)
     if opts.obstacles_show:
         key += ("obstacles",)
     tex, made = resources.cached("bricks", key, make)
@@ -226,6 +234,7 @@ def layer_pass(
     layers.bind_to_image(0, read=False, write=True)
     program.set("u_slabs", per_draw)
     program.set("u_layers_out", 0)  # image unit 0 (its layout binding)
+    resources.fbos[1].viewport = (0, 0, width, height)
     resources.fbos[1].use()  # colour output unused; the layers are written as an image
     for first in range(0, slabs, per_draw):
         program.set("u_first_slab", first)

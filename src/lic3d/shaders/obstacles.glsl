@@ -28,16 +28,21 @@ bool solid(vec3 p) {
     return mask_at(p) >= 0.5;
 }
 
-// Inside the domain and outside the solid: where a LIC step may end.
+// Inside the domain and outside the solid: where a LIC step may end (the solid read in the
+// period on the axes of boundary="periodic").
 bool in_flow(vec3 p) {
-    return in_domain(p) && !solid(p);
+    if (!in_domain(p)) return false;
+#ifdef PERIODIC
+    p = wrap_position(p);
+#endif
+    return !solid(p);
 }
 
 #ifdef OBSTACLES_SHOW
 uniform vec3 u_obstacle_color;  // the body's colour, linear RGB
 
 // The body's surface on the ray q + t d between t_out (not solid) and t_in (solid):
-// OBSTACLE_BISECTIONS bisections, the middle of the last interval. Written out, not looped:
+// BISECTION_STEPS (lic3d/obstacles.py) bisections, the middle of the last interval. Written out, not looped:
 // loops would count against a driver's loop budget per invocation.
 #define OBSTACLE_BISECT { float m = 0.5 * (lo + hi); if (solid(q + m * d)) hi = m; else lo = m; }
 float obstacle_hit(vec3 q, vec3 d, float t_out, float t_in) {

@@ -38,6 +38,7 @@ from .gpu import ShaderCompileError
 from .importance import COLOR_BY, IMPORTANCES, check_color_range, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
+from .obstacles import OBSTACLE_MODES, resolve_obstacle_color
 from .options import (
     COLOR_MODES,
     INTEGRATORS,
@@ -450,6 +451,20 @@ def _parser() -> _Parser:
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
+    r.add_argument(
+        "--obstacles",
+        choices=OBSTACLE_MODES,
+        default="none",
+        help="the field's obstacle mask (its NaN nodes; sphere_potential_flow: the sphere): "
+        "flow-stops: streamlines stop at it; show: also drawn as an opaque body (none)",
+    )
+    r.add_argument(
+        "--obstacle-color",
+        default=None,
+        metavar="COLOUR",
+        help="colour of the body of --obstacles show: a name, #rrggbb or R,G,B in [0, 1] "
+        "(light grey)",
+    )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     a = sub.add_parser(
         "animate",
@@ -592,6 +607,7 @@ def _check_options(args) -> None:
     _color(args)
     _contrast(args)
     _clipping(args)
+    _obstacles(args)
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -639,6 +655,31 @@ def _clipping(args) -> dict:
             raise ValueError(text.replace("clip_caps", "--clip-cap")) from None
         options.update(slices=args.slice, clip_caps=args.clip_cap, cap_mode=args.cap_mode)
     return options
+
+
+def _obstacles(args) -> dict:
+    """The body colour of ``--obstacles show`` (validated, with the options' names)."""
+    if args.obstacle_color is None:
+        return {}
+    if args.obstacles != "show":
+        raise ValueError(
+            f"--obstacle-color is a parameter of --obstacles show; got --obstacles "
+            f"{args.obstacles}: pass --obstacles show or no --obstacle-color"
+        )
+    color = args.obstacle_color
+    if "," in color:
+        try:
+            color = tuple(float(p) for p in color.split(","))
+        except ValueError:
+            pass  # refused below, as given
+    try:
+        resolve_obstacle_color(color, "show")
+    except ValueError:
+        raise ValueError(
+            f"--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in "
+            f"[0, 1]; got {args.obstacle_color!r}"
+        ) from None
+    return {"obstacle_color": color}
 
 
 def _contrast(args) -> dict:
@@ -733,6 +774,8 @@ def _load_field(args) -> VectorField:
             return DATASETS[args.source](shape, time=args.time)
         if args.source in PERIODIC and args.boundary not in (None, "clamp"):
             return DATASETS[args.source](shape, endpoint=False)  # one period
+        if args.source == "sphere_potential_flow" and args.obstacles != "none":
+            return DATASETS[args.source](shape, obstacle=True)  # the sphere as the body
         return DATASETS[args.source](shape)
     path = Path(args.source)
     if path.suffix.lower() not in io.SUFFIXES:
@@ -763,6 +806,7 @@ def _lic(args) -> dict:
         "normalize": args.normalize,
         "orientation": args.orientation,
         "boundary": args.boundary,
+        "obstacles": args.obstacles,
     }
     return {k: v for k, v in options.items() if v is not None}
 
@@ -817,6 +861,7 @@ def _prepare(args, check_output) -> tuple[VectorField, Camera, dict]:
         **_color(args),
         **_contrast(args),
         **_clipping(args),
+        **_obstacles(args),
         **options,
     )
     return field, camera, keywords

@@ -35,6 +35,7 @@ from .importance import (
 )
 from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
+from .obstacles import DEFAULT_OBSTACLE_COLOR, resolve_obstacle_color, resolve_obstacles
 from .slices import NO_SLICES, Slices, resolve_slices
 from .transfer import PRESETS, TransferFunction
 
@@ -148,6 +149,8 @@ class LicOptions:
     boundary: tuple[str, str, str] = boundary_module.CLAMP
     #: "streamline" or "pathline" (through time: :class:`lic3d.sequence.PathlineFrames`)
     lines: str = "streamline"
+    #: the obstacle mode the scene uses: "none" also where the field has no obstacle mask
+    obstacles: str = "none"
 
     @property
     def periodic(self) -> tuple[bool, bool, bool]:
@@ -240,6 +243,7 @@ def resolve_lic(
     orientation: str = "vector",
     boundary="clamp",
     lines: str = "streamline",
+    obstacles: str = "none",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -327,6 +331,15 @@ def resolve_lic(
         field linear in time between steps (and held beyond them; the ends of the sequence
         hold too); the trace's time advances by the step's length over the local speed. A
         steady sequence gives the streamline LIC (``docs/math.md`` "Pathlines").
+    obstacles : {"none", "flow-stops", "show"}, default "none"
+        What the field's obstacle mask (:attr:`lic3d.VectorField.obstacles`: its NaN nodes, or
+        a mask given to it) means (:mod:`lic3d.obstacles`). ``"none"``: nothing (NaN vectors
+        are zero flow). ``"flow-stops"``: streamlines stop at the solid (a step whose end lies
+        in it is not taken, as one that leaves the box; a point inside it has ``rho = N(r)``).
+        ``"show"``: as ``"flow-stops"``, and a render draws the solid as an opaque lit body
+        (``obstacle_color``); a probe treats it as ``"flow-stops"``. A solid point is one where
+        the trilinearly interpolated 0/1 mask is >= 0.5. A field without a mask takes any
+        value and renders as with ``"none"`` (there is no solid to stop at or show).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -361,6 +374,7 @@ def resolve_lic(
             "lines='pathline' follows the flow forward in time; orientation='line' (a field of "
             "arbitrary sign) has no forward: pass orientation='vector' with pathlines"
         )
+    obstacle_mode = resolve_obstacles(field, obstacles)
     if isinstance(noise, str):  # made last: every other option is valid
         box = boundary_module.domain_extent(field, periodic)
         noise = noise_module.for_domain(box, scale, noise)
@@ -380,6 +394,7 @@ def resolve_lic(
         _cache={"w": w},
         boundary=boundary,
         lines=lines,
+        obstacles=obstacle_mode,
     )
 
 
@@ -529,6 +544,13 @@ class RenderOptions:
     #: the opaque slices, the clipping planes' caps included (:mod:`lic3d.slices`)
     slices: Slices = NO_SLICES
     clip_caps: bool = False
+    #: the colour of the body of obstacles="show" (lic3d.obstacles)
+    obstacle_color: tuple[float, float, float] = DEFAULT_OBSTACLE_COLOR
+
+    @property
+    def obstacles_show(self) -> bool:
+        """The ray caster draws the solid (``obstacles="show"`` on a field with a mask)."""
+        return self.lic.obstacles == "show"
 
     @property
     def cull_ert(self) -> bool:
@@ -645,6 +667,7 @@ def resolve_render(
     slices=None,
     clip_caps: bool = False,
     cap_mode: str = "volume",
+    obstacle_color=None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -758,6 +781,9 @@ def resolve_render(
         through the removed side), instead of leaving the cut open.
     cap_mode : {"volume", "surface"}, default "volume"
         The mode of the caps' LIC.
+    obstacle_color : colour name or 3 floats in [0, 1], optional
+        The colour of the solid body of ``obstacles="show"`` (before its headlight shading);
+        default a light grey, (0.8, 0.8, 0.8). Only with ``obstacles="show"``.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -797,6 +823,7 @@ def resolve_render(
     color_mode, weight = resolve_color_mode(color_mode, color_weight)
     clipping = resolve_clipping(clip_planes, clip_box)
     scene_slices = resolve_slices(field, slices, clipping, clip_caps, cap_mode)
+    body_color = resolve_obstacle_color(obstacle_color, lic_options.get("obstacles", "none"))
     check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
     if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
         raise ValueError(
@@ -847,6 +874,7 @@ def resolve_render(
         clipping,
         scene_slices,
         clip_caps,
+        body_color,
     )
 
 

@@ -262,10 +262,11 @@ class Renderer:
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
             ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``, ``slices``,
-            ``clip_caps``, ``cap_mode`` (:func:`lic3d.options.resolve_render`) and the
+            ``clip_caps``, ``cap_mode``, ``obstacle_color`` (:func:`lic3d.options.resolve_render`)
+            and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``
+            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``, ``obstacles``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns
@@ -415,7 +416,8 @@ class Renderer:
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
             ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
-            ``normalize``, ``orientation``, ``boundary`` (:func:`lic3d.options.resolve_lic`).
+            ``normalize``, ``orientation``, ``boundary``, ``obstacles``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------

@@ -39,6 +39,7 @@ from ..derived import (
 )
 from ..importance import COMPONENTS
 from ..lighting import BANKS_EXPONENT, LINE_LIGHTINGS, MALLO_TABLE
+from ..obstacles import OBSTACLE_AMBIENT
 from ..options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -205,6 +206,7 @@ class LicVariant(Variant):
     orientation_line: bool  # orientation="line": node signs aligned before blending
     periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
     pathline: bool  # lines="pathline": two more field textures, the trace's time
+    obstacles: bool  # obstacles="flow-stops" or "show" on a field with a mask
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -223,6 +225,7 @@ class LicVariant(Variant):
             orientation_line=lic.orientation == "line",
             periodic=lic.periodic,
             pathline=lic.lines == "pathline",
+            obstacles=lic.obstacles != "none",
         )
 
     def defines(self) -> dict[str, object]:
@@ -245,6 +248,7 @@ class LicVariant(Variant):
             "SPEED_TABLE": SPEED_TABLE,
             "SPEED_TABLE_SCALE": SPEED_TABLE_SCALE,
             "ORIENT_LINE": self.orientation_line,
+            "OBSTACLES": self.obstacles,
         }
 
 
@@ -263,6 +267,7 @@ class RayVariant(Variant):
     slices: int  # how many opaque slices, caps included (0: none compiled in)
     slices_only: bool  # the standalone slice: no volume samples
     periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
+    obstacles_show: bool  # obstacles="show": the solid drawn as an opaque body
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -279,6 +284,7 @@ class RayVariant(Variant):
             slices=len(opts.slices),
             slices_only=opts.slices.only,
             periodic=opts.lic.periodic,
+            obstacles_show=opts.obstacles_show,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -296,6 +302,8 @@ class RayVariant(Variant):
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "CLIP_PLANES": self.clip_planes,
             "COUNTERS": self.counters,
+            "OBSTACLES_SHOW": self.obstacles_show,
+            "OBSTACLE_AMBIENT": f"{OBSTACLE_AMBIENT!r}" if self.obstacles_show else None,
             **self.slice_defines(),
         }
 
@@ -321,6 +329,7 @@ class ProbeVariant(LicVariant):
         "u_kernel",
         "u_field_prev",
         "u_field_next",
+        "u_obstacles",
     )
     trace: bool
 
@@ -355,6 +364,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_color_volume",
         "u_field_prev",  # lines="pathline" only: units 15 and 16 (GL 4.5 guarantees 16)
         "u_field_next",
+        "u_obstacles",
     )
     cull_ert: bool
     cull_importance: bool
@@ -425,7 +435,13 @@ class LayerVariant(RayVariant):
     (no LIC), so one variant serves every integrator and noise."""
 
     FRAGMENT: ClassVar[str] = "empty.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_jitter", "u_opacity", "u_importance")
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_jitter",
+        "u_opacity",
+        "u_importance",
+        "u_obstacles",
+    )
 
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:

@@ -35,6 +35,16 @@ def field_uniforms(
     program.set("u_field_offset", tuple(0.5 / nodes))
     program.set("u_extent", tuple(local.extent))
     program.set("u_field_inv_spacing", tuple(1.0 / local.spacing))
+    if lic.obstacles != "none":  # obstacles.glsl: the solid mask, wrapped like the field
+        mask = resources.obstacles(field)
+        set_wrap(mask, lic.periodic)
+        program.texture("u_obstacles", mask)
+
+
+def obstacle_uniforms(program: Program, opts: RenderOptions) -> None:
+    """``obstacles.glsl`` with ``OBSTACLES_SHOW``: the body's colour."""
+    if opts.obstacles_show:
+        program.set("u_obstacle_color", tuple(opts.obstacle_color))
 
 
 def pathline_uniforms(program: Program, resources: Resources, frames, lic: LicOptions) -> None:

@@ -98,6 +98,7 @@ def raycast(
         bind.pathline_uniforms(program, resources, pathline, opts.lic)
     bind.ray_uniforms(program, resources, opts, view, size)
     bind.shading_uniforms(program, resources, opts, local)
+    bind.obstacle_uniforms(program, opts)
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if bricks is not None:

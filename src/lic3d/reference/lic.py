@@ -12,6 +12,7 @@ from scipy import ndimage
 from ..boundary import wrap
 from ..derived import LocalLic
 from ..field import VectorField
+from ..obstacles import Solid
 from ..options import (
     LIC_KEYWORDS,
     MIN_SPEED,
@@ -100,6 +101,9 @@ class Scene:
             pads = [pad_periodic(t, self.periodic) if any(self.periodic) else None for t in texels]
             self._neighbours = list(zip(texels, pads, strict=True))
         self._start_inv = np.zeros(0)  # 1 / |v| where each point of the last start began
+        # obstacles="flow-stops" / "show": the solid (lic3d.obstacles), else None
+        solid = lic.obstacles != "none"
+        self.solid = Solid(field, local.spacing, self.periodic) if solid else None
 
     def wrap(self, p: np.ndarray) -> np.ndarray:
         """Local points (M, 3) wrapped into the period on the periodic axes (``wrap_position``
@@ -189,6 +193,14 @@ class Scene:
     def in_domain(self, p: np.ndarray) -> np.ndarray:
         """Inside the box, a periodic axis having no faces."""
         return np.all((p >= 0.0) & (p <= self.extent) | np.array(self.periodic), axis=-1)
+
+    def in_flow(self, p: np.ndarray) -> np.ndarray:
+        """Inside the domain and, with obstacles, outside the solid (``in_flow`` of
+        shaders/obstacles.glsl)."""
+        inside = self.in_domain(p)
+        if self.solid is not None and len(p):
+            inside &= ~self.solid.solid(self.wrap(p))
+        return inside
 
     def unit(self, v: np.ndarray) -> np.ndarray:
         """The step direction of texel vectors v (M, 3): ``v / |v|``, or with
@@ -290,7 +302,7 @@ class Scene:
         if self.opts.orientation == "line":
             v_r = self.field_line(r, None) if len(r) else v_r
         self._start_inv = self.inverse_speed(v_r) if self.pathline is not None else None
-        return np.where(self.in_domain(r)[:, None], self.unit(v_r), 0.0)
+        return np.where(self.in_flow(r)[:, None], self.unit(v_r), 0.0)
 
     def side(self, r, k0, sign, acc, wsum, blend=None) -> tuple[np.ndarray, np.ndarray]:
         """One side of the streamline through r: adds to acc, wsum; returns (end, steps). With
@@ -313,7 +325,7 @@ class Scene:
             h = self.local.lic_step if blend is None else blend.step[idx, None]
             here_t = None if path is None else path.take(idx)
             moved, ok = self.integrate(p[idx], sign * h, k[idx], here_t)
-            inside = ok & self.in_domain(moved)
+            inside = ok & self.in_flow(moved)
             alive[idx[~inside]] = False
             idx, moved = idx[inside], self.wrap(moved[inside])
             p[idx] = moved
@@ -414,9 +426,9 @@ def probe(
 
     Accepts the same LIC keywords (``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``,
     ``kernel``, ``integrator``, ``texture_format``, ``noise_format``, ``noise_mode``,
-    ``normalize``, ``orientation``, ``boundary``, ``lines``), ``s_depth`` and ``frame`` (the
-    step of a FieldSequence); returns shape (N,), or with ``gradient`` (N, 4): ``(LIC(grad N),
-    rho)``.
+    ``normalize``, ``orientation``, ``boundary``, ``lines``, ``obstacles``), ``s_depth`` and
+    ``frame`` (the step of a FieldSequence); returns shape (N,), or with ``gradient`` (N, 4):
+    ``(LIC(grad N), rho)``.
     """
     check_keywords("lic3d.reference.probe", lic_options, LIC_KEYWORDS | {"gradient"})
     scene, local, v = _scene_points(field, points, lic_options, gradient, frame)

@@ -123,3 +123,33 @@ def test_a_surface_slice_of_pathlines_matches_the_reference():
     ref = lic3d.reference.render(TORNADO, frame=1, size=(32, 32), **opts)
     assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
     assert gpu.stats["lic_evaluations"] == ref.stats["lic_evaluations"]
+
+
+def test_pathlines_stop_at_obstacles_as_streamlines_do():
+    steps = []
+    for t in (0.0, 0.5, 1.0):
+        field = lic3d.datasets.sphere_potential_flow(16, obstacle=True)
+        steps.append(
+            VectorField(
+                field.data * (1.0 + t),
+                spacing=field.spacing,
+                origin=field.origin,
+                obstacles=field.obstacles,
+            )
+        )
+    seq = FieldSequence(steps, times=[0.0, 0.05, 0.1])
+    opts = dict(
+        lic_steps=12,
+        noise_mode="fixed",
+        lines="pathline",
+        obstacles="flow-stops",
+        interpolation="exact",
+    )
+    pts = np.random.default_rng(5).uniform(steps[0].bounds[0], steps[0].bounds[1], (200, 3))
+    with lic3d.Renderer(size=8) as r:
+        end, n = r.trace(seq, pts, frame=1, **opts)
+        _, m = r.trace(seq, pts, frame=1, **dict(opts, obstacles="none"))
+    ref_end, ref_n = lic3d.reference.trace(seq, pts, frame=1, **opts)
+    assert np.array_equal(n, ref_n)
+    np.testing.assert_allclose(end, ref_end, atol=1e-5)
+    assert (n < m).any()  # some pathlines ran into the body and stopped there

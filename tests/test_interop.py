@@ -139,3 +139,27 @@ def test_a_field_from_xarray_renders_as_the_field_itself():
     a = lic3d.render(field, **opts)
     b = lic3d.render(same, **opts)
     assert np.array_equal(a.pixels, b.pixels)
+
+
+class _FakePyvista:
+    """What to_pyvista uses of pyvista: ImageData keeps the arrays it is given (as pyvista's
+    shallow numpy -> VTK conversion does), so sharing memory with the field shows."""
+
+    class ImageData:
+        def __init__(self, dimensions, spacing, origin):
+            self.dimensions, self.spacing, self.origin = dimensions, spacing, origin
+            self.point_data = {}
+
+        def set_active_vectors(self, name):
+            self.active_vectors_name = name
+
+
+def test_to_pyvista_gives_the_grid_its_own_copy_of_the_data(monkeypatch):
+    monkeypatch.setitem(__import__("sys").modules, "pyvista", _FakePyvista)
+    for dtype in (np.float32, np.float64):
+        field = VectorField(_analytic().astype(dtype), spacing=SPACING, origin=ORIGIN)
+        grid = interop.to_pyvista(field)
+        vectors = grid.point_data["vectors"]
+        assert not np.shares_memory(vectors, field.data)  # VTK may write into its arrays
+        assert vectors.flags.writeable
+        np.testing.assert_array_equal(vectors, field.data.reshape(-1, 3))

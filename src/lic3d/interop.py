@@ -109,8 +109,11 @@ def from_pyvista(grid, vectors: str | None = None) -> VectorField:
 
 
 def to_pyvista(field: VectorField, name: str = "vectors"):
-    """The field as a ``pyvista.ImageData`` whose active point vectors ``name`` hold its data
-    (nx ny nz, 3), VTK order; spacing and origin in world units. Needs pyvista."""
+    """The field as a ``pyvista.ImageData`` whose active point vectors ``name`` hold a copy of
+    its data (nx ny nz, 3), VTK order; spacing and origin in world units. Needs pyvista.
+
+    The grid's array is its own: pyvista and VTK write into point arrays in place, and the
+    field, like every data object the renderer caches textures for, must not change."""
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
     try:
@@ -123,7 +126,8 @@ def to_pyvista(field: VectorField, name: str = "vectors"):
     grid = pyvista.ImageData(
         dimensions=(nx, ny, nz), spacing=tuple(field.spacing), origin=tuple(field.origin)
     )
-    grid.point_data[name] = np.ascontiguousarray(field.data).reshape(-1, 3)
+    # a copy: pyvista wraps a numpy array without copying, and the field's data is frozen
+    grid.point_data[name] = np.array(field.data, order="C", copy=True).reshape(-1, 3)
     grid.set_active_vectors(name)
     return grid
 

@@ -116,3 +116,46 @@ def test_the_widget_shows_the_image_and_its_sliders_drive_the_view():
         assert v.state["azimuth"] == 100.0
         got = np.asarray(Image.open(io.BytesIO(image.value)).convert("RGBA"))
         np.testing.assert_array_equal(got, v.frame.rgba)
+
+
+def test_a_state_set_during_a_failing_render_is_still_rendered():
+    with lic3d.viewer(FIELD, size=32, coarse=1, settle=0.0, **FAST) as v:
+        assert v.wait(60)
+        original = v.renderer.render
+        failed = []
+
+        def render(field, **opts):  # the render of azimuth 10 fails; 45 arrives meanwhile
+            if not failed:
+                failed.append(True)
+                v.set(azimuth=45)
+                raise RuntimeError("driver lost")
+            return original(field, **opts)
+
+        v.renderer.render = render
+        v.set(azimuth=10)
+        assert v.wait(60)
+        assert v.stats["errors"] == 1 and isinstance(v.error, RuntimeError)
+        assert v.state["azimuth"] == 45.0 and v.frame is not None
+        np.testing.assert_array_equal(v.frame.pixels, _direct(v.state, size=32).pixels)
+
+
+def test_close_aborts_the_full_image_being_drawn():
+    v = lic3d.viewer(FIELD, size=256, coarse=1, **FAST)
+    assert v.wait(60)
+    original = v.renderer.render
+    drawing = __import__("threading").Event()
+
+    def render(field, progress=None, **opts):
+        def slow(done, total):  # hold the draw at its first band until close() has begun
+            drawing.set()
+            while not v._closed:
+                time.sleep(0.001)
+            progress(done, total)
+
+        return original(field, progress=slow, **opts)
+
+    v.renderer.render = render
+    v.set(azimuth=80)
+    assert drawing.wait(60)
+    v.close()
+    assert v.stats["aborted"] == 1 and v.stats["images"] == 1  # the first image only

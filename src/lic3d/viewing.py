@@ -198,6 +198,8 @@ class Viewer:
             preview = self._render(
                 field, dict(opts, ray_step=self._coarse_step, size=small), generation, abort=False
             )
+            if preview is None:  # closed meanwhile
+                return True
             self._show(preview.to_image().resize(self.size, Image.Resampling.BILINEAR), "coarse")
             if self._newer(generation, wait=self._thread is not None):
                 return True
@@ -223,10 +225,11 @@ class Viewer:
         """A render of ``generation``'s state, drawn in bands of rows; with ``abort``, None if
         a newer state arrived while it was drawn (stopped at the next band). The bands also let
         other threads run (moderngl holds the GIL while the driver draws), so slider events
-        keep arriving. Previews are not aborted: during a long drag they are what shows."""
+        keep arriving. Previews are not aborted by newer states: during a long drag they are
+        what shows. Either is aborted (None) once :meth:`close` has been called."""
 
         def stale(done: int, total: int) -> None:
-            if abort and self._generation != generation:
+            if self._closed or (abort and self._generation != generation):
                 raise _Stale
 
         try:
@@ -256,7 +259,8 @@ class Viewer:
                 self.stats["errors"] += 1
                 self.error = exc
                 with self._lock:
-                    self._shown = self._generation  # do not retry the same state forever
+                    # do not retry the failed state forever, but do render one set meanwhile
+                    self._shown = max(self._shown, self._taken)
                     self._lock.notify_all()
 
     def wait(self, timeout: float = 60.0) -> bool:
@@ -269,7 +273,8 @@ class Viewer:
             return self._lock.wait_for(lambda: self._shown == self._generation, timeout)
 
     def close(self) -> None:
-        """Stop the worker and release the renderer."""
+        """Stop the worker (a render in progress stops at its next band) and release the
+        renderer."""
         with self._lock:
             self._closed = True
             self._lock.notify_all()

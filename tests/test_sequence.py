@@ -96,3 +96,22 @@ def test_cameras_and_phases_go_with_the_time_steps():
         with pytest.raises(ValueError, match="got 2 time steps and 3 phases"):
             r.render_frames(seq, phases=[0, 1, 2], **FAST)
     assert not np.array_equal(anim[0].pixels, anim[1].pixels)
+
+
+@pytest.mark.parametrize("color_by", ["x", "lambda2"])
+def test_every_colour_scalar_shares_one_range_over_the_sequence(color_by):
+    """Not only the speed: a component's or a feature's default colour range differs per frame
+    too (it scales with the field), so a sequence colours every frame with their union."""
+    seq = FieldSequence([_scaled(k) for k in range(2)])
+    ranges = [lic3d.importance.resolve_color(f, color_by).value_range for f in seq]
+    union = (min(r[0] for r in ranges), max(r[1] for r in ranges))
+    assert ranges[0] != ranges[1]
+    assert seq.color_range(color_by) == pytest.approx(union)
+    shared = TransferFunction(value_range=seq.value_range())
+    with lic3d.Renderer(size=24) as r:
+        anim = r.render_frames(seq, color_by=color_by, **FAST)
+        direct = [
+            r.render(f, transfer=shared, color_by=color_by, color_range=union, **FAST) for f in seq
+        ]
+    for a, b in zip(anim, direct, strict=True):
+        np.testing.assert_array_equal(a.pixels, b.pixels)

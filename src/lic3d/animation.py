@@ -311,7 +311,8 @@ def _sweep(cameras, phase_list, options: dict, frames: int | None = None) -> lis
 
 def _shared_ranges(sequence: FieldSequence, options: dict) -> dict:
     """The options with one importance value range (the transfer function's, unless it has
-    one) and, for ``color_by="speed"``, one colour range (unless given) over the sequence."""
+    one) and, for a named ``color_by`` scalar (the speed, a component, a feature), one colour
+    range (unless given) over the sequence."""
     from .options import _transfer
 
     opts = dict(options)
@@ -321,9 +322,10 @@ def _shared_ranges(sequence: FieldSequence, options: dict) -> dict:
         tf = dataclasses.replace(tf, value_range=sequence.value_range(importance))
     opts["transfer"] = tf
     color_by = opts.get("color_by")
-    if isinstance(color_by, str) and color_by in ("speed", "magnitude"):
-        if opts.get("color_range") is None:
-            opts["color_range"] = sequence.value_range("magnitude")
+    if opts.get("color_range") is None:
+        shared = sequence.color_range(color_by)
+        if shared is not None:
+            opts["color_range"] = shared
     return opts
 
 

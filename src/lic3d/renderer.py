@@ -396,9 +396,11 @@ class Renderer:
         Parameters
         ----------
         field : VectorField or lic3d.FieldSequence
-            A sequence renders one frame per time step, with one importance value range (and
-            colour range for ``color_by="speed"``) over all of them
-            (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its own.
+            A sequence renders one frame per time step, with one importance value range over
+            all of them (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its
+            own, and one colour range for a named ``color_by`` scalar (the speed, a component,
+            ``"lambda2"``, ``"q"``: :meth:`lic3d.FieldSequence.color_range`) unless
+            ``color_range`` is given.
         cameras : sequence of Camera, optional
             One per frame (e.g. :func:`lic3d.animation.orbit`).
         phases : sequence of float, radians, optional

@@ -4,8 +4,9 @@
 ``(nt, nz, ny, nx, 3)``, or a function ``t -> VectorField`` (e.g. ``lambda t:
 lic3d.datasets.tornado(64, time=t)``), and makes each frame's field only when it is asked for
 (the last few are kept). :meth:`lic3d.Renderer.render_frames` renders one frame per time step
-with one value range for the importance and the colour across the whole sequence
-(:meth:`FieldSequence.value_range`), so colours do not flicker from frame to frame. The renderer
+with one value range for the importance and one for the ``color_by`` scalar across the whole
+sequence (:meth:`FieldSequence.value_range`, :meth:`FieldSequence.color_range`), so colours do
+not flicker from frame to frame. The renderer
 writes each new field into the texture of an evicted one of the same shape (no reallocation:
 ``lic3d.gpu.resources``), and the noise stays fixed in object space, so consecutive frames are
 coherent.
@@ -186,6 +187,24 @@ class FieldSequence(Sequence):
             lo, hi = min(lo, a), max(hi, b)
         if not hi > lo:
             hi = lo + max(1.0, abs(lo))  # all still: any range shows nothing
+        return float(lo), float(hi)
+
+    def color_range(self, color_by, frames=None) -> tuple[float, float] | None:
+        """One ``(lo, hi)`` for ``color_by`` over ``frames`` (indices, default all): the union
+        of each frame's default colour range (:func:`lic3d.importance.resolve_color`: the
+        speed's ``(0, vmax)``, a component's ``(-m, m)``, a feature's ``(0, p)``), in the
+        scalar's units; None where every frame has the same range anyway (``"importance"``,
+        which follows the transfer function's ``value_range``, or an array). Visits each frame
+        once."""
+        from .importance import _by_importance, resolve_color
+
+        if _by_importance(color_by) or not isinstance(color_by, str):
+            return None
+        indices = range(len(self)) if frames is None else list(frames)
+        lo, hi = np.inf, -np.inf
+        for k in indices:
+            a, b = resolve_color(self[k], color_by).value_range
+            lo, hi = min(lo, a), max(hi, b)
         return float(lo), float(hi)
 
     def __repr__(self) -> str:

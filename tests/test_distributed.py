@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import time
 
 import cloudpickle
 import distributed
@@ -84,3 +85,30 @@ def test_a_worker_that_dies_has_its_frames_rerun(client, tmp_path):
 def test_bad_client():
     with pytest.raises(ValueError, match=r"client must be a dask\.distributed\.Client or None"):
         ldist.render_frames(FIELD, phases=[0.0], client="tcp://x:1")
+
+
+def _tasks_left(client, timeout: float = 10.0) -> int:
+    """Tasks (frames, scattered data) the scheduler still holds once they settle."""
+    deadline = time.monotonic() + timeout
+    while True:
+        n = client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks))
+        if n == 0 or time.monotonic() > deadline:
+            return n
+        time.sleep(0.05)
+
+
+def test_a_failed_sweep_leaves_nothing_on_the_given_cluster(client):
+    assert _tasks_left(client) == 0
+
+    def stop(done, total):  # the user gives up after the first frame (an error, ^C)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt) as info:  # its traceback keeps the call's locals
+        ldist.render_frames(
+            FIELD, phases=animation.phases(6), client=client, size=16, progress=stop, **FAST
+        )
+    assert _tasks_left(client) == 0  # the other frames were cancelled, the field released
+    with pytest.raises(ValueError, match="progress must be None, True, False"):
+        ldist.render_frames(FIELD, phases=[0.0], client=client, progress="yes")
+    assert _tasks_left(client, timeout=0.5) == 0  # refused before anything was sent
+    del info

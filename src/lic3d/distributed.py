@@ -68,7 +68,11 @@ def _client(client):
     cluster = distributed.LocalCluster(
         n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True
     )
-    return distributed.Client(cluster), cluster
+    try:
+        return distributed.Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
 
 
 def render_frames(
@@ -93,7 +97,9 @@ def render_frames(
         back (in any order).
     client : dask.distributed.Client, optional
         Where to render. Default: a ``LocalCluster`` with one single-threaded worker process
-        per CPU, closed afterwards. On a multi-GPU node start one worker per GPU (each with
+        per CPU, closed afterwards. On a given client, a sweep that fails (a frame's error, the
+        progress callback's, an interrupt) cancels its remaining frames and data there. On a
+        multi-GPU node start one worker per GPU (each with
         its own ``CUDA_VISIBLE_DEVICES`` or EGL device) and ``threads_per_worker=1``.
     size : int or (int, int), default (512, 512)
         Pixels of each frame.
@@ -114,8 +120,14 @@ def render_frames(
     if sequence is not None:
         options = _shared_ranges(sequence, options)
     per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
-    client, cluster = _client(client)
+    report, end = _progress(progress, len(per_frame))  # checked before a cluster starts
+    try:
+        client, cluster = _client(client)
+    except BaseException:
+        end()
+        raise
     token = secrets.token_hex(4)
+    sent = []  # what went to the cluster: cancelled should the sweep not complete
     try:
         if sequence is None:
             sources = [(client.scatter(field, broadcast=True, hash=False), None)] * len(per_frame)
@@ -124,22 +136,27 @@ def render_frames(
             sources = [(shared, k) for k in range(len(sequence))]
         else:
             sources = [(f, None) for f in client.scatter(list(sequence), hash=False)]
+        sent += {id(src): src for src, _ in sources}.values()
         futures = [
             client.submit(_render, src, k, size, opts, key=f"lic3d-frame-{i}-{token}", pure=False)
             for i, ((src, k), opts) in enumerate(zip(sources, per_frame, strict=True))
         ]
-        report, end = _progress(progress, len(futures))
-        try:
-            if report is not None:
-                import distributed
+        sent += futures
+        if report is not None:
+            import distributed
 
-                for done, _ in enumerate(distributed.as_completed(futures), start=1):
-                    report(done, len(futures))
-            frames = client.gather(futures)
-        finally:
-            end()
+            for done, _ in enumerate(distributed.as_completed(futures), start=1):
+                report(done, len(futures))
+        frames = client.gather(futures)
+        sent.clear()
     finally:
-        if cluster is not None:
-            client.close()
-            cluster.close()
+        end()
+        try:
+            if sent and cluster is None:  # a failure (a frame's error, the callback's, ^C)
+                client.cancel(sent, force=True)  # on the caller's cluster: stop the rest
+        finally:
+            sent.clear()
+            if cluster is not None:
+                client.close()
+                cluster.close()
     return Animation(frames, fps)

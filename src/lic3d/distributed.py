@@ -99,8 +99,8 @@ def render_frames(
         Where to render. Default: a ``LocalCluster`` with one single-threaded worker process
         per CPU, closed afterwards. On a given client, a sweep that fails (a frame's error, the
         progress callback's, an interrupt) cancels its remaining frames and data there. On a
-        multi-GPU node start one worker per GPU (each with
-        its own ``CUDA_VISIBLE_DEVICES`` or EGL device) and ``threads_per_worker=1``.
+        multi-GPU node start one worker per GPU (each with its own ``CUDA_VISIBLE_DEVICES``
+        or EGL device) and ``threads_per_worker=1``.
     size : int or (int, int), default (512, 512)
         Pixels of each frame.
 

@@ -180,3 +180,31 @@ def test_every_phase_shares_one_unresolved_layer_table():
         r.render(FIELD, kernel=kernels.ripple(0.5), lic_steps=8)
         again = r.render(FIELD, kernel=kernels.ripple(2.5), lic_steps=8)
     assert "coverage" not in again.stats["prepare_ms"]
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".png", ".webp"])
+def test_loop_false_plays_once_in_every_format(anim, tmp_path, suffix):
+    path = tmp_path / f"once{suffix}"
+    anim.save(path, loop=False)  # GIF: no loop extension; APNG/WebP: a play count of 1
+    assert _read(path)[1].get("loop") == (None if suffix == ".gif" else 1)
+    anim.save(path)
+    assert _read(path)[1].get("loop") == 0  # forever
+
+
+def test_save_of_an_animation_takes_the_fps_given(anim, tmp_path):
+    animation.save(anim, tmp_path / "a.png", fps=10)  # anim has 5 fps
+    assert _read(tmp_path / "a.png")[1]["duration"] == 100
+    animation.save(anim, tmp_path / "b.png")  # by default its own
+    assert _read(tmp_path / "b.png")[1]["duration"] == 200
+
+
+def test_animate_checks_what_the_file_needs_before_rendering(tmp_path, monkeypatch):
+    rendered = []
+    monkeypatch.setattr(animation, "render_frames", lambda *a, **k: rendered.append(1))
+    with pytest.raises(ValueError, match="background must be an opaque colour"):
+        lic3d.animate(FIELD, tmp_path / "a.gif", frames=2, size=8, background=(1, 1, 1, 0.5))
+    monkeypatch.setitem(sys.modules, "imageio", None)
+    monkeypatch.setitem(sys.modules, "imageio.v3", None)
+    with pytest.raises(ImportError, match=r"pip install 'lic3d\[video\]'"):
+        lic3d.animate(FIELD, tmp_path / "a.mp4", frames=2, size=8)
+    assert not rendered

@@ -166,12 +166,8 @@ def _images(frames: Sequence[Frame], background, keep_alpha: bool) -> list[Image
 
     if keep_alpha and background is None:
         return [f.to_image() for f in frames]
+    _check_file("PNG" if keep_alpha else "GIF", background)
     bg = resolve_background("black" if background is None else background)
-    if not keep_alpha and bg[3] < 1.0:
-        raise ValueError(
-            f"background must be an opaque colour for a format without alpha (GIF, MP4); got "
-            f"{background!r} (save as .png or .webp to keep transparency)"
-        )
     images = [Image.fromarray(to_uint8(over(f.pixels, bg))) for f in frames]
     return images if keep_alpha else [im.convert("RGB") for im in images]
 
@@ -184,6 +180,8 @@ def _write_pillow(file, frames, fmt: str, fps: float, background, loop: bool) ->
     options: dict[str, Any] = {"duration": max(1, round(1000.0 / fps))}
     if loop:
         options["loop"] = 0
+    elif fmt != "GIF":  # Pillow's APNG and WebP loop forever unless given a play count
+        options["loop"] = 1
     if fmt == "WEBP":
         options["lossless"] = True
     images[0].save(file, format=fmt, save_all=True, append_images=images[1:], **options)
@@ -193,23 +191,26 @@ def save(
     frames: Sequence[Frame],
     path: str | os.PathLike,
     *,
-    fps: float = 12.0,
+    fps: float | None = None,
     background=None,
     loop: bool = True,
 ) -> None:
-    """Write ``frames`` as an animation (see :meth:`Animation.save`)."""
-    anim = frames if isinstance(frames, Animation) else Animation(frames, fps)
+    """Write ``frames`` as an animation (see :meth:`Animation.save`) at ``fps`` frames per
+    second (default: an :class:`Animation`'s own, else 12)."""
+    if fps is None:
+        fps = frames.fps if isinstance(frames, Animation) else 12.0
+    anim = Animation(frames, fps)
     fmt = _format(path)
     if fmt == "MP4":
         _write_mp4(path, anim.frames, anim.fps, background)
         return
-    _images(anim.frames[:1], background, fmt != "GIF")  # a bad background before any work
+    _check_file(fmt, background)  # a bad background before any work
     _replace_atomically(
         path, lambda file: _write_pillow(file, anim.frames, fmt, anim.fps, background, loop)
     )
 
 
-def _write_mp4(path, frames, fps: float, background) -> None:
+def _imageio():
     try:
         import imageio.v3 as iio
     except ImportError as exc:
@@ -217,6 +218,26 @@ def _write_mp4(path, frames, fps: float, background) -> None:
             "writing .mp4 needs imageio with ffmpeg: pip install 'lic3d[video]' (or save as "
             ".gif, .png or .webp, which need nothing more)"
         ) from exc
+    return iio
+
+
+def _check_file(fmt: str, background) -> None:
+    """What writing ``fmt`` over ``background`` needs, checked before frames are made: an
+    opaque background for GIF and MP4, imageio for MP4."""
+    from .options import resolve_background
+
+    if fmt == "MP4":
+        _imageio()
+    bg = resolve_background("black" if background is None else background)
+    if fmt in ("GIF", "MP4") and bg[3] < 1.0:
+        raise ValueError(
+            f"background must be an opaque colour for a format without alpha (GIF, MP4); got "
+            f"{background!r} (save as .png or .webp to keep transparency)"
+        )
+
+
+def _write_mp4(path, frames, fps: float, background) -> None:
+    iio = _imageio()
     images = np.stack([np.asarray(im) for im in _images(frames, background, False)])
     h, w = images.shape[1:3]
     if h % 2 or w % 2:  # H.264 in yuv420p needs even sizes
@@ -400,8 +421,8 @@ def animate(
 
     n = _validate.integer("frames", frames, low=1, high=MAX_FRAMES)
     _validate.choice("motion", motion, MOTIONS)
-    if path is not None:
-        _format(path)
+    if path is not None:  # what the file needs, before the frames are rendered
+        _check_file(_format(path), options.get("background"))
     cameras = orbit(field, n, elevation=elevation) if motion in ("orbit", "both") else None
     phase_list = phases(n) if motion in ("flow", "both") else None
     with Renderer(size=size) as renderer:

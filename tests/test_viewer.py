@@ -159,3 +159,34 @@ def test_close_aborts_the_full_image_being_drawn():
     assert drawing.wait(60)
     v.close()
     assert v.stats["aborted"] == 1 and v.stats["images"] == 1  # the first image only
+
+
+def test_bad_render_options_are_refused_at_once_not_on_the_worker():
+    with pytest.raises(ValueError, match="lic_steps"):
+        lic3d.viewer(FIELD, size=16, lic_steps=-1)
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'lic_stpes'"):
+        lic3d.viewer(FIELD, size=16, lic_stpes=4)
+    with pytest.raises(TypeError, match="'progress'"):  # the viewer's own, for its bands
+        lic3d.viewer(FIELD, size=16, progress=print)
+
+
+@pytest.mark.parametrize("threaded", [True, False])
+def test_wait_after_close_says_nothing_more_will_show(threaded):
+    v = lic3d.viewer(FIELD, size=16, threaded=threaded, **FAST)
+    assert v.wait(60)
+    v.close()
+    v.set(azimuth=50)
+    start = time.monotonic()
+    assert v.wait(30) is False  # at once: a closed viewer renders nothing
+    assert time.monotonic() - start < 5
+
+
+def test_close_from_the_image_callback_on_the_worker_thread():
+    v = lic3d.viewer(FIELD, size=16, **FAST)
+    assert v.wait(60)
+    v.on_image = lambda image, kind: v.close()  # e.g. a notebook's "done" hook
+    v.set(azimuth=5)
+    v._thread.join(60)
+    assert not v._thread.is_alive() and v.stats["errors"] == 0, v.error
+    with pytest.raises(RuntimeError):
+        _ = v.renderer.ctx  # released

@@ -87,7 +87,7 @@ class Viewer:
         **options,
     ) -> None:
         from .animation import _shared_ranges
-        from .options import default_noise_scale
+        from .options import RENDER_KEYWORDS, check_keywords, default_noise_scale, resolve_render
         from .renderer import Renderer
 
         if not isinstance(field, (VectorField, FieldSequence)):
@@ -98,6 +98,8 @@ class Viewer:
         for name in ("camera", "clip_planes"):
             if name in options:
                 raise ValueError(f"{name} is set by the viewer's sliders; do not pass {name}=")
+        # progress is the viewer's own (its bands); the rest is checked here, not on the worker
+        check_keywords("lic3d.viewer", options, RENDER_KEYWORDS | {"lic_volume"})
         self.size = _validate.size2("size", size)
         self.coarse = _validate.integer("coarse", coarse, low=1, high=16)
         self.settle = _validate.real("settle", settle, low=0.0, high=60.0)
@@ -106,6 +108,7 @@ class Viewer:
         self.sequence = field if isinstance(field, FieldSequence) else None
         self.options = _shared_ranges(self.sequence, options) if self.sequence else options
         first = self.sequence[0] if self.sequence is not None else field
+        resolve_render(first, **{k: v for k, v in self.options.items() if k != "lic_volume"})
         self._field = field
         step = options.get("ray_step") or options.get("noise_scale") or default_noise_scale(first)
         self._coarse_step = 2.0 * float(step)
@@ -215,11 +218,14 @@ class Viewer:
         return True
 
     def _newer(self, generation: int, *, wait: bool) -> bool:
-        """Whether a newer state exists, waiting up to ``settle`` seconds for one."""
+        """Whether a newer state exists (or the viewer was closed), waiting up to ``settle``
+        seconds for one."""
         with self._lock:
             if wait and self.settle > 0:
-                self._lock.wait_for(lambda: self._generation != generation, self.settle)
-            return self._generation != generation
+                self._lock.wait_for(
+                    lambda: self._closed or self._generation != generation, self.settle
+                )
+            return self._closed or self._generation != generation
 
     def _render(self, field, opts: dict, generation: int, abort: bool = True) -> Frame | None:
         """A render of ``generation``'s state, drawn in bands of rows; with ``abort``, None if
@@ -264,13 +270,15 @@ class Viewer:
                     self._lock.notify_all()
 
     def wait(self, timeout: float = 60.0) -> bool:
-        """Block until the latest state's full image is shown (True) or ``timeout`` passes."""
+        """Block until the latest state's full image is shown (True), or ``timeout`` passes or
+        the viewer is closed with a change not shown (False)."""
         if self._thread is None:
             while self.process():
                 pass
-            return True
+            return self._shown == self._generation  # False once closed with a change pending
         with self._lock:
-            return self._lock.wait_for(lambda: self._shown == self._generation, timeout)
+            self._lock.wait_for(lambda: self._closed or self._shown == self._generation, timeout)
+            return self._shown == self._generation
 
     def close(self) -> None:
         """Stop the worker (a render in progress stops at its next band) and release the
@@ -278,8 +286,8 @@ class Viewer:
         with self._lock:
             self._closed = True
             self._lock.notify_all()
-        if self._thread is not None:
-            self._thread.join(timeout=60)
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=60)  # (from the worker itself: it stops on return)
         self.renderer.close()
 
     def __enter__(self) -> Viewer:

@@ -115,3 +115,29 @@ def test_every_colour_scalar_shares_one_range_over_the_sequence(color_by):
         ]
     for a, b in zip(anim, direct, strict=True):
         np.testing.assert_array_equal(a.pixels, b.pixels)
+
+
+def test_threads_asking_for_one_frame_make_it_once():
+    """A viewer's worker and the notebook thread, or the threads of one dask worker sharing a
+    broadcast sequence, index it at once: the kept frames are guarded, so each is made once."""
+    import pickle
+    import threading
+    import time
+
+    calls = []
+
+    def make(t):
+        calls.append(t)
+        time.sleep(0.2)  # both threads arrive while the frame is being made
+        return _scaled(int(t))
+
+    seq = FieldSequence(make, times=[0.0, 1.0])
+    got = []
+    threads = [threading.Thread(target=lambda: got.append(seq[1])) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert calls == [1.0] and got[0] is got[1]
+    copy = pickle.loads(pickle.dumps(FieldSequence([BASE, BASE])))  # the lock is not pickled
+    assert copy[1] is not None and len(copy) == 2

@@ -14,6 +14,7 @@ coherent.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 
@@ -43,7 +44,8 @@ class FieldSequence(Sequence):
     Notes
     -----
     Every frame must have frame 0's shape, spacing and origin (checked as each is made, with a
-    ``ValueError`` naming the frame).
+    ``ValueError`` naming the frame). Threads may share a sequence: a frame asked for by two
+    at once is made once (frames are made one at a time).
     """
 
     def __init__(self, fields, times=None) -> None:
@@ -66,6 +68,7 @@ class FieldSequence(Sequence):
             n = len(items)
         self.times = self._times(times, n)
         self._kept: OrderedDict[int, VectorField] = OrderedDict()
+        self._lock = threading.RLock()
         self._grid = None
         for k, f in enumerate(self._list or ()):
             self._check(k, f)
@@ -92,7 +95,12 @@ class FieldSequence(Sequence):
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_kept"] = OrderedDict()  # made frames stay here: a copy makes its own
+        del state["_lock"]
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
 
     @staticmethod
     def _times(times, n: int | None) -> np.ndarray:
@@ -131,6 +139,7 @@ class FieldSequence(Sequence):
         seq._array = (data, spacing, origin)
         seq.times = cls._times(times, int(shape[0]))
         seq._kept = OrderedDict()
+        seq._lock = threading.RLock()
         seq._grid = None
         return seq
 
@@ -146,15 +155,16 @@ class FieldSequence(Sequence):
         if not -n <= k < n:
             raise IndexError(f"frame {k} is out of range for a sequence of {n} frames")
         k = int(k) % n
-        if k in self._kept:
-            self._kept.move_to_end(k)
-            return self._kept[k]
-        field = self._make(k)
-        self._check(k, field)
-        self._kept[k] = field
-        while len(self._kept) > KEEP:
-            self._kept.popitem(last=False)
-        return field
+        with self._lock:
+            if k in self._kept:
+                self._kept.move_to_end(k)
+                return self._kept[k]
+            field = self._make(k)
+            self._check(k, field)
+            self._kept[k] = field
+            while len(self._kept) > KEEP:
+                self._kept.popitem(last=False)
+            return field
 
     def __iter__(self):
         for k in range(len(self)):

@@ -208,3 +208,16 @@ def test_animate_checks_what_the_file_needs_before_rendering(tmp_path, monkeypat
     with pytest.raises(ImportError, match=r"pip install 'lic3d\[video\]'"):
         lic3d.animate(FIELD, tmp_path / "a.mp4", frames=2, size=8)
     assert not rendered
+
+
+def test_phases_that_could_not_move_anything_are_refused():
+    """With 0 or 1 LIC steps (the Hann window is 0 at the ends) or waves=0 every phase gives
+    the same weights: the 'flow' would be a still image."""
+    for lic_steps, waves in ((0, 2.0), (1, 2.0), (8, 0.0)):
+        w0 = kernels.weights(kernels.Ripple(0.0, waves), lic_steps)
+        w1 = kernels.weights(kernels.Ripple(2.0, waves), lic_steps)
+        np.testing.assert_allclose(w0 / w0.sum(), w1 / w1.sum(), atol=1e-12)  # all alike
+        with lic3d.Renderer(size=8) as r, pytest.raises(ValueError, match="for phases to move"):
+            r.render_frames(
+                FIELD, phases=[0.0, 2.0], lic_steps=lic_steps, kernel=kernels.ripple(waves=waves)
+            )

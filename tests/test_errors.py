@@ -932,6 +932,16 @@ CASES = {
         lambda: animation._sweep([1], None, {}),
         r"cameras must be lic3d.Camera objects; got \[1\]",
     ),
+    "animation static ripple steps": (
+        lambda: animation._sweep(None, [0.0, 1.0], {"lic_steps": 1}),
+        r"lic_steps must be at least 2 for phases to move the ripple \(its window is 0 at the "
+        r"ends: 0 or 1 steps weigh the centre alone, every frame alike\); got 1",
+    ),
+    "animation static ripple waves": (
+        lambda: animation._sweep(None, [0.0, 1.0], {"kernel": kernels.ripple(waves=0)}),
+        r"kernel must have waves > 0 for phases to move it \(waves=0 is the plain Hann "
+        r"window: every frame alike\); got lic3d.kernels.ripple\(waves=0\)",
+    ),
     "animation camera and cameras": (
         lambda: animation.render_frames(None, FIELD, cameras=[], camera=Camera.orbit(FIELD)),
         r"give camera= \(one for all frames\) or cameras=, not both",

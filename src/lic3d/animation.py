@@ -316,6 +316,18 @@ def _sweep(cameras, phase_list, options: dict, frames: int | None = None) -> lis
                 f"{_validate._show(kernel)}: pass kernel=lic3d.kernels.ripple(waves=...) or none"
             )
         base = kernel if kernel is not None else base
+        if base.waves == 0.0:
+            raise ValueError(
+                f"kernel must have waves > 0 for phases to move it (waves=0 is the plain Hann "
+                f"window: every frame alike); got lic3d.kernels.ripple(waves={base.waves:g})"
+            )
+        steps = options.get("lic_steps")
+        if isinstance(steps, (int, np.integer)) and not isinstance(steps, bool) and steps < 2:
+            raise ValueError(
+                f"lic_steps must be at least 2 for phases to move the ripple (its window is 0 "
+                f"at the ends: 0 or 1 steps weigh the centre alone, every frame alike); got "
+                f"{steps}"
+            )
         phase_list = [_validate.real("phases", p) for p in phase_list]
     if cameras is not None and not all(isinstance(c, Camera) for c in cameras):
         raise ValueError(f"cameras must be lic3d.Camera objects; got {_validate._show(cameras)}")

@@ -174,7 +174,8 @@ def ripple(phase: float = 0.0, *, waves: float = RIPPLE_WAVES) -> Ripple:
         per frame.
     waves : float >= 0, default 2
         Ripple periods across the kernel's length ``2 * lic_steps * lic_step``; 0 is the plain
-        Hann window.
+        Hann window (which no phase moves). The phase moves the pattern only with
+        ``lic_steps >= 2`` (the window is 0 at the ends); sweeps refuse less.
 
     Returns
     -------

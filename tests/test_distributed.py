@@ -112,3 +112,14 @@ def test_a_failed_sweep_leaves_nothing_on_the_given_cluster(client):
         ldist.render_frames(FIELD, phases=[0.0], client=client, progress="yes")
     assert _tasks_left(client, timeout=0.5) == 0  # refused before anything was sent
     del info
+
+
+def test_a_worker_thread_keeps_one_renderer_and_closes_the_last_size():
+    a = ldist.worker_renderer((8, 8))
+    assert ldist.worker_renderer((8, 8)) is a  # textures and shaders stay between frames
+    b = ldist.worker_renderer((12, 10))  # a sweep of another size: the first is released
+    assert a.session.closed and not b.session.closed
+    b.close()  # closed by someone else: a fresh one next time
+    c = ldist.worker_renderer((12, 10))
+    assert c is not b and not c.session.closed
+    c.close()

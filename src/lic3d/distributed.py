@@ -31,16 +31,20 @@ _LOCAL = threading.local()
 
 
 def worker_renderer(size: tuple[int, int]):
-    """The :class:`~lic3d.Renderer` of this thread for images of ``size`` (made on first use
-    and kept for the thread's life: textures and shaders stay between frames)."""
+    """The :class:`~lic3d.Renderer` of this thread for images of ``size``: made on first use
+    and kept (textures and shaders stay between frames) until a sweep of another size, which
+    closes it and makes its own, so a long-lived worker holds one EGL context per thread."""
     from .renderer import Renderer
 
-    renderers = getattr(_LOCAL, "renderers", None)
-    if renderers is None:
-        renderers = _LOCAL.renderers = {}
-    if size not in renderers:
-        renderers[size] = Renderer(size=size)
-    return renderers[size]
+    size = tuple(size)
+    kept = getattr(_LOCAL, "renderer", None)
+    if kept is not None and kept.size == size and not kept.session.closed:
+        return kept
+    _LOCAL.renderer = None
+    if kept is not None:
+        kept.close()
+    _LOCAL.renderer = Renderer(size=size)
+    return _LOCAL.renderer
 
 
 def _render(field, k: int | None, size, options: dict):

@@ -9,6 +9,8 @@ from pathlib import Path
 import nbformat
 from nbclient import NotebookClient
 
+import lic3d
+
 TOUR = Path(__file__).parent.parent / "examples" / "tour.ipynb"
 
 
@@ -21,7 +23,12 @@ def test_the_tour_is_stored_without_outputs():
 
 def test_the_tour_runs_and_shows_its_images(tmp_path):
     nb = nbformat.read(TOUR, as_version=4)
+    # the kernel's lic3d must be the one under test, whatever PYTHONPATH says (relative paths
+    # such as PYTHONPATH=src mean nothing in the kernel's tmp_path)
+    nb.cells.append(nbformat.v4.new_code_cell("import lic3d\nprint(lic3d.__file__)"))
     env = dict(os.environ)
+    here = str(Path(lic3d.__file__).resolve().parents[1])  # the directory holding lic3d/
+    env["PYTHONPATH"] = os.pathsep.join([here, *filter(None, [env.get("PYTHONPATH")])])
     client = NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
     )
@@ -38,3 +45,4 @@ def test_the_tour_runs_and_shows_its_images(tmp_path):
     assert all(img[:8] == b"\x89PNG\r\n\x1a\n" and len(img) > 1000 for img in images)
     animated = [img for img in images if b"acTL" in img]
     assert len(animated) == 2
+    assert nb.cells[-1].outputs[0]["text"].strip() == str(Path(lic3d.__file__).resolve())

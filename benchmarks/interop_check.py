@@ -12,7 +12,8 @@ Checks, each printed with its largest difference (0 means bit for bit):
   4. a raw ``vtkImageData`` wrapped by ``pyvista.wrap`` converts the same way;
   5. the field of ``from_xarray`` on ``to_pyvista``'s coordinates renders the same image;
   6. an animation saved as MP4 (``lic3d[video]``: imageio's ffmpeg) reads back with every frame
-     (mean |difference| in 8-bit levels: H.264 is lossy).
+     (mean |difference| in 8-bit levels: H.264 is lossy);
+  7. writing into the array of ``to_pyvista``'s grid leaves the field as it was (a copy).
 """
 
 from __future__ import annotations
@@ -71,6 +72,9 @@ def main() -> int:
     a = lic3d.render(tornado, **opts).pixels
     b = lic3d.render(interop.from_xarray(da), **opts).pixels
     worst["5 render of from_xarray(...)"] = float(np.abs(a - b).max())
+    before = tornado.data.copy()
+    pv.point_data["vectors"][:] = 0.0  # pyvista writes into its arrays in place
+    worst["7 field after writing its grid's array"] = float(np.abs(tornado.data - before).max())
     anim = lic3d.animate(tornado, frames=6, motion="flow", size=(33, 20), lic_steps=6)
     import imageio.v3 as iio
 

@@ -6,7 +6,10 @@ ripple phases, the time steps of a :class:`~lic3d.FieldSequence`) with one
 the frames in order. A static field is sent to each worker once (``scatter(broadcast=True)``);
 the frames of a sequence go to the worker that renders them, once each, or, for a sequence made
 by a function, the function is sent and each worker makes its own frames. A worker that dies
-mid-sweep has its frames re-run elsewhere by the scheduler, so none is lost.
+mid-sweep has its frames re-run elsewhere by the scheduler, so none is lost. The one value
+range a sequence's frames share (:meth:`lic3d.FieldSequence.value_range`, ``color_range``) is
+found here first, making every frame once in this process, unless ``transfer`` has a
+``value_range`` (and ``color_range`` is given for a named ``color_by``).
 
 Needs ``dask[distributed]`` (``pip install 'lic3d[distributed]'``). With no ``client`` a
 ``LocalCluster`` of one single-threaded worker process per CPU is started for the call.

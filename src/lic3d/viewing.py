@@ -261,7 +261,7 @@ class Viewer:
                     return
             try:
                 self.process()
-            except Exception as exc:  # keep serving; the notebook shows the error
+            except Exception as exc:  # keep serving; viewer.error and stats['errors'] tell
                 self.stats["errors"] += 1
                 self.error = exc
                 with self._lock:

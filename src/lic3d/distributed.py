@@ -6,7 +6,10 @@ ripple phases, the time steps of a :class:`~lic3d.FieldSequence`) with one
 the frames in order. A static field is sent to each worker once (``scatter(broadcast=True)``);
 the frames of a sequence go to the worker that renders them, once each, or, for a sequence made
 by a function, the function is sent and each worker makes its own frames. A worker that dies
-mid-sweep has its frames re-run elsewhere by the scheduler, so none is lost.
+mid-sweep has its frames re-run elsewhere by the scheduler, so none is lost. The one value
+range a sequence's frames share (:meth:`lic3d.FieldSequence.value_range`, ``color_range``) is
+found here first, making every frame once in this process, unless ``transfer`` has a
+``value_range`` (and ``color_range`` is given for a named ``color_by``).
 
 Needs ``dask[distributed]`` (``pip install 'lic3d[distributed]'``). With no ``client`` a
 ``LocalCluster`` of one single-threaded worker process per CPU is started for the call.
@@ -31,16 +34,20 @@ _LOCAL = threading.local()
 
 
 def worker_renderer(size: tuple[int, int]):
-    """The :class:`~lic3d.Renderer` of this thread for images of ``size`` (made on first use
-    and kept for the thread's life: textures and shaders stay between frames)."""
+    """The :class:`~lic3d.Renderer` of this thread for images of ``size``: made on first use
+    and kept (textures and shaders stay between frames) until a sweep of another size, which
+    closes it and makes its own, so a long-lived worker holds one EGL context per thread."""
     from .renderer import Renderer
 
-    renderers = getattr(_LOCAL, "renderers", None)
-    if renderers is None:
-        renderers = _LOCAL.renderers = {}
-    if size not in renderers:
-        renderers[size] = Renderer(size=size)
-    return renderers[size]
+    size = tuple(size)
+    kept = getattr(_LOCAL, "renderer", None)
+    if kept is not None and kept.size == size and not kept.session.closed:
+        return kept
+    _LOCAL.renderer = None
+    if kept is not None:
+        kept.close()
+    _LOCAL.renderer = Renderer(size=size)
+    return _LOCAL.renderer
 
 
 def _render(field, k: int | None, size, options: dict):
@@ -67,7 +74,11 @@ def _client(client):
     cluster = distributed.LocalCluster(
         n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True
     )
-    return distributed.Client(cluster), cluster
+    try:
+        return distributed.Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
 
 
 def render_frames(
@@ -92,8 +103,10 @@ def render_frames(
         back (in any order).
     client : dask.distributed.Client, optional
         Where to render. Default: a ``LocalCluster`` with one single-threaded worker process
-        per CPU, closed afterwards. On a multi-GPU node start one worker per GPU (each with
-        its own ``CUDA_VISIBLE_DEVICES`` or EGL device) and ``threads_per_worker=1``.
+        per CPU, closed afterwards. On a given client, a sweep that fails (a frame's error, the
+        progress callback's, an interrupt) cancels its remaining frames and data there. On a
+        multi-GPU node start one worker per GPU (each with its own ``CUDA_VISIBLE_DEVICES``
+        or EGL device) and ``threads_per_worker=1``.
     size : int or (int, int), default (512, 512)
         Pixels of each frame.
 
@@ -113,8 +126,14 @@ def render_frames(
     if sequence is not None:
         options = _shared_ranges(sequence, options)
     per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
-    client, cluster = _client(client)
+    report, end = _progress(progress, len(per_frame))  # checked before a cluster starts
+    try:
+        client, cluster = _client(client)
+    except BaseException:
+        end()
+        raise
     token = secrets.token_hex(4)
+    sent = []  # what went to the cluster: cancelled should the sweep not complete
     try:
         if sequence is None:
             sources = [(client.scatter(field, broadcast=True, hash=False), None)] * len(per_frame)
@@ -124,22 +143,27 @@ def render_frames(
             sources = [(shared, k) for k in range(len(sequence))]
         else:
             sources = [(f, None) for f in client.scatter(list(sequence), hash=False)]
+        sent += {id(src): src for src, _ in sources}.values()
         futures = [
             client.submit(_render, src, k, size, opts, key=f"lic3d-frame-{i}-{token}", pure=False)
             for i, ((src, k), opts) in enumerate(zip(sources, per_frame, strict=True))
         ]
-        report, end = _progress(progress, len(futures))
-        try:
-            if report is not None:
-                import distributed
+        sent += futures
+        if report is not None:
+            import distributed
 
-                for done, _ in enumerate(distributed.as_completed(futures), start=1):
-                    report(done, len(futures))
-            frames = client.gather(futures)
-        finally:
-            end()
+            for done, _ in enumerate(distributed.as_completed(futures), start=1):
+                report(done, len(futures))
+        frames = client.gather(futures)
+        sent.clear()
     finally:
-        if cluster is not None:
-            client.close()
-            cluster.close()
+        end()
+        try:
+            if sent and cluster is None:  # a failure (a frame's error, the callback's, ^C)
+                client.cancel(sent, force=True)  # on the caller's cluster: stop the rest
+        finally:
+            sent.clear()
+            if cluster is not None:
+                client.close()
+                cluster.close()
     return Animation(frames, fps)

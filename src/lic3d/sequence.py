@@ -4,8 +4,9 @@
 ``(nt, nz, ny, nx, 3)``, or a function ``t -> VectorField`` (e.g. ``lambda t:
 lic3d.datasets.tornado(64, time=t)``), and makes each frame's field only when it is asked for
 (the last few are kept). :meth:`lic3d.Renderer.render_frames` renders one frame per time step
-with one value range for the importance and the colour across the whole sequence
-(:meth:`FieldSequence.value_range`), so colours do not flicker from frame to frame. The renderer
+with one value range for the importance and one for the ``color_by`` scalar across the whole
+sequence (:meth:`FieldSequence.value_range`, :meth:`FieldSequence.color_range`), so colours do
+not flicker from frame to frame. The renderer
 writes each new field into the texture of an evicted one of the same shape (no reallocation:
 ``lic3d.gpu.resources``), and the noise stays fixed in object space, so consecutive frames are
 coherent.
@@ -13,6 +14,7 @@ coherent.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -43,7 +45,8 @@ class FieldSequence(Sequence):
     Notes
     -----
     Every frame must have frame 0's shape, spacing and origin (checked as each is made, with a
-    ``ValueError`` naming the frame).
+    ``ValueError`` naming the frame). Threads may share a sequence: a frame asked for by two
+    at once is made once (frames are made one at a time).
     """
 
     def __init__(self, fields, times=None) -> None:
@@ -66,6 +69,7 @@ class FieldSequence(Sequence):
             n = len(items)
         self.times = self._times(times, n)
         self._kept: OrderedDict[int, VectorField] = OrderedDict()
+        self._lock = threading.RLock()
         self._grid = None
         for k, f in enumerate(self._list or ()):
             self._check(k, f)
@@ -95,7 +99,12 @@ class FieldSequence(Sequence):
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_kept"] = OrderedDict()  # made frames stay here: a copy makes its own
+        del state["_lock"]
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
 
     @staticmethod
     def _times(times, n: int | None) -> np.ndarray:
@@ -134,6 +143,7 @@ class FieldSequence(Sequence):
         seq._array = (data, spacing, origin)
         seq.times = cls._times(times, int(shape[0]))
         seq._kept = OrderedDict()
+        seq._lock = threading.RLock()
         seq._grid = None
         return seq
 
@@ -164,6 +174,7 @@ class FieldSequence(Sequence):
         seq.times = cls._times(times, n)
         seq._kept = OrderedDict()
         seq._grid = None
+        seq._lock = threading.RLock()
         return seq
 
     def __len__(self) -> int:
@@ -178,15 +189,16 @@ class FieldSequence(Sequence):
         if not -n <= k < n:
             raise IndexError(f"frame {k} is out of range for a sequence of {n} frames")
         k = int(k) % n
-        if k in self._kept:
-            self._kept.move_to_end(k)
-            return self._kept[k]
-        field = self._make(k)
-        self._check(k, field)
-        self._kept[k] = field
-        while len(self._kept) > KEEP:
-            self._kept.popitem(last=False)
-        return field
+        with self._lock:
+            if k in self._kept:
+                self._kept.move_to_end(k)
+                return self._kept[k]
+            field = self._make(k)
+            self._check(k, field)
+            self._kept[k] = field
+            while len(self._kept) > KEEP:
+                self._kept.popitem(last=False)
+            return field
 
     def __iter__(self):
         for k in range(len(self)):
@@ -219,6 +231,24 @@ class FieldSequence(Sequence):
             lo, hi = min(lo, a), max(hi, b)
         if not hi > lo:
             hi = lo + max(1.0, abs(lo))  # all still: any range shows nothing
+        return float(lo), float(hi)
+
+    def color_range(self, color_by, frames=None) -> tuple[float, float] | None:
+        """One ``(lo, hi)`` for ``color_by`` over ``frames`` (indices, default all): the union
+        of each frame's default colour range (:func:`lic3d.importance.resolve_color`: the
+        speed's ``(0, vmax)``, a component's ``(-m, m)``, a feature's ``(0, p)``), in the
+        scalar's units; None where every frame has the same range anyway (``"importance"``,
+        which follows the transfer function's ``value_range``, or an array). Visits each frame
+        once."""
+        from .importance import _by_importance, resolve_color
+
+        if _by_importance(color_by) or not isinstance(color_by, str):
+            return None
+        indices = range(len(self)) if frames is None else list(frames)
+        lo, hi = np.inf, -np.inf
+        for k in indices:
+            a, b = resolve_color(self[k], color_by).value_range
+            lo, hi = min(lo, a), max(hi, b)
         return float(lo), float(hi)
 
     def __repr__(self) -> str:

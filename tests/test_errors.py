@@ -561,6 +561,95 @@ CASES = {
         lambda: resolve_render(FIELD, clip_box=((0, 0, 0), (1, 0, 1))),
         r"clip_box must have lo < hi on every axis; got lo \[0.0, 0.0, 0.0\], hi",
     ),
+    # slices (lic3d.slices)
+    "slice mode": (
+        lambda: lic3d.Slice((0, 0, 0), (1, 0, 0), mode="flat"),
+        r"slice mode must be one of 'volume', 'surface'; got 'flat'",
+    ),
+    "slice axis": (
+        lambda: lic3d.Slice.axis("w"),
+        r"slice axis must be one of 'x', 'y', 'z'; got 'w'",
+    ),
+    "slice position": (
+        lambda: lic3d.Slice.axis("z", 1.5),
+        r"slice position must be <= 1; got 1.5",
+    ),
+    "slice point": (
+        lambda: lic3d.Slice("a", (1, 0, 0)),
+        r"slice point must be 3 real numbers",
+    ),
+    "slice normal": (
+        lambda: lic3d.Slice((0, 0, 0), (0, 0, 0)),
+        r"slice normal must be a non-zero vector; got \[0, 0, 0\]",
+    ),
+    "slices single": (
+        lambda: resolve_render(FIELD, slices=lic3d.Slice.axis("z")),
+        r"slices must be a list of slices \(lic3d.Slice, \(point, normal\) or dict\); got "
+        r"Slice\(.*\): wrap a single slice in a list",
+    ),
+    "slices type": (
+        lambda: resolve_render(FIELD, slices=5),
+        r"slices must be a list of slices \(lic3d.Slice, \(point, normal\) or dict\); got 5$",
+    ),
+    "slices count": (
+        lambda: resolve_render(FIELD, slices=[lic3d.Slice.axis("z")] * 5),
+        r"slices takes at most 4 slices; got 5",
+    ),
+    "slices item": (
+        lambda: resolve_render(FIELD, slices=[(1, 2, 3)]),
+        r"slices\[0\] must be a lic3d.Slice, a \(point, normal\) pair or a dict with 'axis' "
+        r"and 'position' \(or 'point' and 'normal'\), and optionally 'mode'; got \(1, 2, 3\)",
+    ),
+    "clip caps flag": (
+        lambda: resolve_render(FIELD, clip_caps=1),
+        r"clip_caps must be True or False; got 1",
+    ),
+    "cap mode": (
+        lambda: resolve_render(FIELD, cap_mode="solid"),
+        r"cap_mode must be one of 'volume', 'surface'; got 'solid'",
+    ),
+    "standalone slice mode": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", mode="flat"),
+        r"mode must be one of 'volume', 'surface'; got 'flat'",
+    ),
+    "standalone slice axis and normal": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", normal=(0, 0, 1)),
+        r"give either axis \(with position\) or origin and normal, not both; got axis='z' and "
+        r"origin=None, normal=\(0, 0, 1\)",
+    ),
+    "standalone slice position": (
+        lambda: lic3d.slices.slice_view(FIELD, normal=(0, 0, 1), position=0.5),
+        r"position is the fraction of the box along axis=; got position=0.5 without axis",
+    ),
+    "standalone slice plane": (
+        lambda: lic3d.slices.slice_view(FIELD),
+        r"a slice needs axis= \(with position=\) or normal= \(with origin=\); got neither",
+    ),
+    "standalone slice misses": (
+        lambda: lic3d.slices.slice_view(FIELD, origin=(5, 0, 0), normal=(1, 0, 0)),
+        r"the slice plane \(point \[5.0, 0.0, 0.0\], normal \[1.0, 0.0, 0.0\]\) misses the "
+        r"field's box \[0.0, 0.0, 0.0\] to \[2.0, 2.0, 2.0\]",
+    ),
+    "standalone slice extent": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", extent=3),
+        r"extent must be \(width, height\) in world units; got 3",
+    ),
+    "standalone slice extent sign": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", extent=(1, 0)),
+        r"extent\[1\] must be > 0; got 0",
+    ),
+    "standalone slice axis": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="w"),
+        r"axis must be one of 'x', 'y', 'z'; got 'w'",
+    ),
+    "standalone slice position range": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="x", position=-0.5),
+        r"position must be >= 0; got -0.5",
+    ),
+    "standalone slice size": (
+        lambda: lic3d.slices.slice_view(FIELD, axis="z", size=0),
+        r"size must be an integer >= 1; got 0",
+    ),
     "halo": (lambda: TransferFunction(halo=2), r"halo must be <= 1; got 2"),
     "halo width": (lambda: TransferFunction(halo_width=0), r"halo_width must be > 0; got 0"),
     "edge profile mask": (
@@ -932,6 +1021,16 @@ CASES = {
         lambda: animation._sweep([1], None, {}),
         r"cameras must be lic3d.Camera objects; got \[1\]",
     ),
+    "animation static ripple steps": (
+        lambda: animation._sweep(None, [0.0, 1.0], {"lic_steps": 1}),
+        r"lic_steps must be at least 2 for phases to move the ripple \(its window is 0 at the "
+        r"ends: 0 or 1 steps weigh the centre alone, every frame alike\); got 1",
+    ),
+    "animation static ripple waves": (
+        lambda: animation._sweep(None, [0.0, 1.0], {"kernel": kernels.ripple(waves=0)}),
+        r"kernel must have waves > 0 for phases to move it \(waves=0 is the plain Hann "
+        r"window: every frame alike\); got lic3d.kernels.ripple\(waves=0\)",
+    ),
     "animation camera and cameras": (
         lambda: animation.render_frames(None, FIELD, cameras=[], camera=Camera.orbit(FIELD)),
         r"give camera= \(one for all frames\) or cameras=, not both",
@@ -1008,6 +1107,45 @@ CASES = {
         lambda: lic3d.Renderer(size=8).render(FIELD, size=9),
         r"size must fit within the Renderer's size \(8, 8\) \(its image targets\); got \(9, 9\)",
     ),
+    # lines="pathline" and FieldSequence steps
+    "lines": (
+        lambda: resolve_lic(FIELD, lines="streak"),
+        r"lines must be one of 'streamline', 'pathline'; got 'streak'",
+    ),
+    "pathline orientation": (
+        lambda: resolve_lic(FIELD, lines="pathline", orientation="line"),
+        r"lines='pathline' follows the flow forward in time; orientation='line' .*pass "
+        r"orientation='vector' with pathlines",
+    ),
+    "pathline without sequence": (
+        lambda: lic3d.Renderer(size=4).probe(FIELD, [[0, 0, 0]], lines="pathline"),
+        r"lines='pathline' integrates along the flow through time: pass a lic3d.FieldSequence "
+        r"as the field and frame=<step>",
+    ),
+    "sequence without frame": (
+        lambda: lic3d.reference.probe(lic3d.FieldSequence([FIELD, FIELD]), [[0, 0, 0]]),
+        r"frame must be given with a FieldSequence: the index of the time step to draw, 0 \.\. 1",
+    ),
+    "frame without sequence": (
+        lambda: lic3d.reference.trace(FIELD, [[0, 0, 0]], frame=0),
+        r"frame picks a time step of a lic3d.FieldSequence; field is a VectorField: pass the "
+        r"sequence, or no frame",
+    ),
+    "frame range": (
+        lambda: lic3d.reference.probe(lic3d.FieldSequence([FIELD, FIELD]), [[0, 0, 0]], frame=2),
+        r"frame must be an integer in \[0, 1\]; got 2",
+    ),
+    "pathline lic_volume": (
+        lambda: lic3d.Renderer(size=4).render(
+            lic3d.FieldSequence([FIELD, FIELD]), frame=0, lines="pathline", lic_volume=Z[..., 0]
+        ),
+        r"lic_volume holds rho of one field; lines='pathline' integrates through time: pass one "
+        r"of them",
+    ),
+    "sequence xarray time": (
+        lambda: lic3d.FieldSequence.from_xarray(_xr(), time="t"),
+        r"time must name a dimension of the data \(its dimensions: 'z', 'y', 'x', 'c'\); got 't'",
+    ),
     "animate motion": (
         lambda: lic3d.animate(FIELD, motion="zoom"),
         r"motion must be one of 'orbit', 'flow', 'both'; got 'zoom'",
@@ -1025,6 +1163,48 @@ CASES = {
     "dataset endpoint": (
         lambda: datasets.abc(8, endpoint="no"),
         r"endpoint must be True or False; got 'no'",
+    ),
+    # obstacles
+    "obstacle mask dtype": (
+        lambda: VectorField(Z, obstacles=np.zeros((3, 3, 3))),
+        r"obstacles must be a bool array of the node shape \(nz, ny, nx\) = \(3, 3, 3\) "
+        r"\(True where a node lies in a solid body\) or None; got dtype float64",
+    ),
+    "obstacle mask shape": (
+        lambda: VectorField(Z, obstacles=np.zeros((3, 3), bool)),
+        r"obstacles must be a bool array of the node shape .*; got shape \(3, 3\)",
+    ),
+    "obstacles mode": (
+        lambda: resolve_lic(FIELD, obstacles="solid"),
+        r"obstacles must be one of 'none', 'flow-stops', 'show'; got 'solid'",
+    ),
+    "obstacle_color without show": (
+        lambda: resolve_render(FIELD, obstacles="flow-stops", obstacle_color="red"),
+        r"obstacle_color is a parameter of obstacles='show'; got obstacles='flow-stops': pass "
+        r"obstacles='show' or no obstacle_color",
+    ),
+    "obstacle_color value": (
+        lambda: resolve_render(FIELD, obstacles="show", obstacle_color=(1, 0)),
+        r"obstacle_color must be a colour name such as 'grey' or '#rrggbb', or 3 floats in "
+        r"\[0, 1\]; got \(1, 0\)",
+    ),
+    "obstacle_color name": (
+        lambda: resolve_render(FIELD, obstacles="show", obstacle_color="nocolour"),
+        r"obstacle_color must be a colour name .*; got 'nocolour'",
+    ),
+    "sphere obstacle flag": (
+        lambda: datasets.sphere_potential_flow(4, obstacle=1),
+        r"obstacle must be True or False; got 1",
+    ),
+    "cli obstacle_color without show": (
+        lambda: cli._check_options(_cli_args("--obstacle-color", "red")),
+        r"--obstacle-color is a parameter of --obstacles show; got --obstacles none: pass "
+        r"--obstacles show or no --obstacle-color",
+    ),
+    "cli obstacle_color value": (
+        lambda: cli._check_options(_cli_args("--obstacles", "show", "--obstacle-color", "1,2")),
+        r"--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in \[0, 1\]; "
+        r"got '1,2'",
     ),
 }
 
@@ -1146,7 +1326,8 @@ def test_cli_argument_messages(parse, text, pattern):
         (
             lambda r: lic3d.render(FIELD, lic_stpes=3),
             r"lic3d.render\(\) got an unexpected keyword argument 'lic_stpes'; did you mean "
-            r"'lic_steps' or 'lic_step'\? \(its options: background, (boundary, )?camera, .*, "
+            r"'lic_steps' or 'lic_step'( or 'slices')?\? \(its options: background, (boundary, )?"
+            r"camera, .*, "
             r"transfer\)",
         ),
         (

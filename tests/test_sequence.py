@@ -96,3 +96,79 @@ def test_cameras_and_phases_go_with_the_time_steps():
         with pytest.raises(ValueError, match="got 2 time steps and 3 phases"):
             r.render_frames(seq, phases=[0, 1, 2], **FAST)
     assert not np.array_equal(anim[0].pixels, anim[1].pixels)
+
+
+def test_from_xarray_reads_one_step_at_a_time():
+    import xarray as xr
+
+    steps = [lic3d.datasets.tornado(12, time=t) for t in (0, 20, 40)]
+    nz, ny, nx = steps[0].shape
+    coords = {d: np.arange(n) / (n - 1) for d, n in zip("zyx", (nz, ny, nx), strict=True)}
+    when = np.array(["2026-01-01T00:00", "2026-01-01T00:10", "2026-01-01T01:00"], "datetime64[s]")
+    da = xr.DataArray(
+        np.stack([s.data for s in steps]),
+        dims=("time", "z", "y", "x", "c"),
+        coords={"time": when, **coords},
+    )
+    read = []
+
+    class Counting:  # what the sequence reads of the data: one step per frame made
+        def __init__(self, da):
+            self.da, self.dims, self.sizes, self.coords = da, da.dims, da.sizes, da.coords
+
+        def isel(self, sel):
+            read.append(sel["time"])
+            return self.da.isel(sel)
+
+    seq = FieldSequence.from_xarray(Counting(da))
+    assert seq.times.tolist() == [0.0, 600.0, 3600.0] and read == []
+    np.testing.assert_array_equal(seq[2].data, steps[2].data)
+    assert read == [2] and seq.made_by_function
+    np.testing.assert_array_equal(seq[0].data, steps[0].data)
+    with pytest.raises(ValueError, match="time must name a dimension of the data"):
+        FieldSequence.from_xarray(da, time="t")
+
+
+@pytest.mark.parametrize("color_by", ["x", "lambda2"])
+def test_every_colour_scalar_shares_one_range_over_the_sequence(color_by):
+    """Not only the speed: a component's or a feature's default colour range differs per frame
+    too (it scales with the field), so a sequence colours every frame with their union."""
+    seq = FieldSequence([_scaled(k) for k in range(2)])
+    ranges = [lic3d.importance.resolve_color(f, color_by).value_range for f in seq]
+    union = (min(r[0] for r in ranges), max(r[1] for r in ranges))
+    assert ranges[0] != ranges[1]
+    assert seq.color_range(color_by) == pytest.approx(union)
+    shared = TransferFunction(value_range=seq.value_range())
+    with lic3d.Renderer(size=24) as r:
+        anim = r.render_frames(seq, color_by=color_by, **FAST)
+        direct = [
+            r.render(f, transfer=shared, color_by=color_by, color_range=union, **FAST) for f in seq
+        ]
+    for a, b in zip(anim, direct, strict=True):
+        np.testing.assert_array_equal(a.pixels, b.pixels)
+
+
+def test_threads_asking_for_one_frame_make_it_once():
+    """A viewer's worker and the notebook thread, or the threads of one dask worker sharing a
+    broadcast sequence, index it at once: the kept frames are guarded, so each is made once."""
+    import pickle
+    import threading
+    import time
+
+    calls = []
+
+    def make(t):
+        calls.append(t)
+        time.sleep(0.2)  # both threads arrive while the frame is being made
+        return _scaled(int(t))
+
+    seq = FieldSequence(make, times=[0.0, 1.0])
+    got = []
+    threads = [threading.Thread(target=lambda: got.append(seq[1])) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert calls == [1.0] and got[0] is got[1]
+    copy = pickle.loads(pickle.dumps(FieldSequence([BASE, BASE])))  # the lock is not pickled
+    assert copy[1] is not None and len(copy) == 2

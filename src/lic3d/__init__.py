@@ -22,6 +22,7 @@ from . import (
     metrics,
     noise,
     reference,
+    slices,
     transfer,
     viewing,
 )
@@ -35,6 +36,7 @@ from .lighting import Light
 from .noise import NoiseTemplate
 from .renderer import Renderer, render
 from .sequence import FieldSequence
+from .slices import Slice, slice
 from .transfer import TransferFunction
 from .viewing import Viewer, viewer
 
@@ -51,6 +53,7 @@ __all__ = [
     "NonFiniteWarning",
     "Renderer",
     "ShaderCompileError",
+    "Slice",
     "TransferFunction",
     "VectorField",
     "Viewer",
@@ -69,6 +72,8 @@ __all__ = [
     "noise",
     "reference",
     "render",
+    "slice",
+    "slices",
     "transfer",
     "viewer",
     "viewing",

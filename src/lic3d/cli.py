@@ -20,11 +20,14 @@ import time
 import traceback
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import moderngl
 import numpy as np
 
 from . import _validate, datasets, io, kernels, transfer
+from .animation import ANIMATION_FORMATS, MAX_FRAMES, MOTIONS
+from .animation import _format as animation_format
 from .boundary import BOUNDARIES, framed
 from .camera import Camera
 from .clipping import resolve_clipping
@@ -35,6 +38,7 @@ from .gpu import ShaderCompileError
 from .importance import COLOR_BY, IMPORTANCES, check_color_range, resolve_importance
 from .kernels import KERNELS
 from .lighting import LIGHTINGS
+from .obstacles import OBSTACLE_MODES, resolve_obstacle_color
 from .options import (
     COLOR_MODES,
     INTEGRATORS,
@@ -45,6 +49,7 @@ from .options import (
     resolve_color_mode,
     resolve_render,
 )
+from .slices import AXES, DEFAULT_SLICE_SIDE, SLICE_MODES, resolve_slices, slice_view
 from .transfer import PRESETS
 
 DATASETS = {name: getattr(datasets, name) for name in datasets.NAMES}
@@ -101,6 +106,59 @@ def _floats6(text: str) -> tuple[tuple[float, float, float], tuple[float, float,
     if len(values) != 6 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected 6 comma-separated finite numbers; got {text!r}")
     return values[:3], values[3:]
+
+
+def _floats_n(text: str, n: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"expected {n} comma-separated finite numbers; got {text!r}"
+        )
+    return values
+
+
+def _extent(text: str) -> tuple[float, ...]:
+    """``lic3d slice --extent W,H``."""
+    return _floats_n(text, 2)
+
+
+def _slice_size(text: str) -> int | tuple[int, int]:
+    """``lic3d slice --size``: N (the longer side) or WxH."""
+    if "x" in text.lower() or "," in text:
+        return _size(text)
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"size must be N or WxH with positive N; got {text!r}")
+    return value
+
+
+def _slice_spec(text: str) -> dict:
+    """``--slice``: ``AXIS=F`` or ``PX,PY,PZ,NX,NY,NZ``, optionally ``:MODE``."""
+    spec, _, mode = text.partition(":")
+    mode = mode or "volume"
+    if mode not in SLICE_MODES:
+        raise argparse.ArgumentTypeError(
+            f"the mode after ':' must be one of {', '.join(SLICE_MODES)}; got {text!r}"
+        )
+    axis, eq, position = spec.partition("=")
+    if eq:
+        try:
+            fraction = float(position)
+        except ValueError:
+            fraction = math.nan
+        if axis not in AXES or not 0.0 <= fraction <= 1.0:
+            raise argparse.ArgumentTypeError(
+                f"expected AXIS=F with AXIS x, y or z and F in [0, 1]; got {text!r}"
+            )
+        return {"axis": axis, "position": fraction, "mode": mode}
+    point, normal = _floats6(spec)
+    return {"point": point, "normal": normal, "mode": mode}
 
 
 def _tiles(text: str) -> int | tuple[int, int]:
@@ -371,16 +429,127 @@ def _parser() -> _Parser:
         help="keep only the inside of the box from L to H (world units)",
     )
     r.add_argument(
+        "--slice",
+        type=_slice_spec,
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="an opaque LIC slice in the scene: AXIS=F (x, y or z at the fraction F of the box, "
+        "e.g. z=0.5) or PX,PY,PZ,NX,NY,NZ (point and normal, world units), optionally :surface "
+        "(the LIC of the field's in-plane part); repeat for up to 4",
+    )
+    r.add_argument(
+        "--clip-cap",
+        action="store_true",
+        help="draw each --clip-plane's cut as an opaque LIC face (default: left open)",
+    )
+    r.add_argument(
+        "--cap-mode", choices=SLICE_MODES, default="volume", help="mode of the caps' LIC (volume)"
+    )
+    r.add_argument(
         "--background",
         default="black",
         help="colour name, #rrggbb or 'none' for transparent (needs an --out with alpha)",
     )
+    r.add_argument(
+        "--obstacles",
+        choices=OBSTACLE_MODES,
+        default="none",
+        help="the field's obstacle mask (its NaN nodes; sphere_potential_flow: the sphere): "
+        "flow-stops: streamlines stop at it; show: also drawn as an opaque body (none)",
+    )
+    r.add_argument(
+        "--obstacle-color",
+        default=None,
+        metavar="COLOUR",
+        help="colour of the body of --obstacles show: a name, #rrggbb or R,G,B in [0, 1] "
+        "(light grey)",
+    )
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    a = sub.add_parser(
+        "animate",
+        help="render an animation (an orbit, flowing streaks or time steps) to an animated PNG, "
+        "GIF, WebP or MP4",
+        description="Takes every option of 'render' (the camera's --azimuth is where the orbit "
+        "starts) and these.",
+    )
+    for action in r._actions:  # every option of render, shared (one definition)
+        if action.dest not in ("help", "out"):
+            a._add_action(action)
+    a.add_argument(
+        "--out",
+        "-o",
+        required=True,
+        help=f"output animation: {', '.join(ANIMATION_FORMATS)} (.png/.apng/.webp keep "
+        "transparency; .mp4 needs lic3d[video]); checked before rendering; written atomically",
+    )
+    a.add_argument("--frames", type=int, default=36, help="number of frames; loops (36)")
+    a.add_argument(
+        "--motion",
+        choices=MOTIONS + ("time",),
+        default="orbit",
+        help="orbit: the camera turns once around; flow: a ripple kernel makes the streaks "
+        "flow downstream (--kernel is replaced); both; time: the time steps of tornado or "
+        "double_gyre from --time, --time-step apart (orbit)",
+    )
+    a.add_argument("--fps", type=float, default=12.0, help="frames per second (12)")
+    a.add_argument(
+        "--waves", type=float, default=2.0, help="ripple periods along a streak, --motion flow (2)"
+    )
+    a.add_argument(
+        "--time-step", type=float, default=5.0, help="time between frames, --motion time (5)"
+    )
     i = sub.add_parser("info", help="print the OpenGL vendor, renderer, version and limits")
-    for p in (r, i):  # after the command too; SUPPRESS keeps a --traceback given before it
+    sl = _slice_parser(sub, r)
+    for p in (r, a, i, sl):  # after the command too; SUPPRESS keeps a --traceback given before it
         p.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=tb_help)
-    parser.commands = {"render": r, "info": i}
+    parser.commands = {"render": r, "animate": a, "info": i, "slice": sl}
     return parser
+
+
+#: The options of ``lic3d render`` that ``lic3d slice`` shares (input, LIC, colour, output).
+_SLICE_SHARED = (
+    "source out shape time array spacing origin lic_steps lic_step noise_scale integrator kernel "
+    "normalize orientation texture_format transfer colormap noise noise_mode importance color_by "
+    "color_range color_mode color_weight contrast contrast_limits contrast_tiles contrast_clip "
+    "background quiet boundary"
+).split()
+
+
+def _slice_parser(sub, render: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``lic3d slice``: the 2D LIC image of one plane (:func:`lic3d.slice`), with the input,
+    LIC, colour and output options of ``lic3d render`` (the same argument objects)."""
+    sl = sub.add_parser("slice", help="the 2D LIC image of one plane through the field")
+    for action in render._actions:  # as argparse's parents= does, for the shared options only
+        if action.dest in _SLICE_SHARED:
+            sl._add_action(action)
+    sl.add_argument("--axis", choices=AXES, default=None, help="the plane perpendicular to it")
+    sl.add_argument(
+        "--position", type=float, default=None,
+        help="with --axis: where along it, a fraction of the box in [0, 1] (0.5)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--point", type=_floats3, default=None, metavar="PX,PY,PZ",
+        help="a point of the plane, world units (the box centre)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--normal", type=_floats3, default=None, metavar="NX,NY,NZ", help="the plane's normal"
+    )
+    sl.add_argument("--mode", choices=SLICE_MODES, default="volume", help="volume or surface LIC")
+    sl.add_argument(
+        "--size", type=_slice_size, default=None,
+        help="N (the longer side; the other follows the plane's aspect ratio) or WxH (512)",
+    )  # fmt: skip
+    sl.add_argument(
+        "--extent", type=_extent, default=None, metavar="W,H",
+        help="world size of the rectangle shown (the plane's cross-section with the box)",
+    )  # fmt: skip
+    # what _check_options reads of the render options that a slice does not have
+    sl.set_defaults(
+        azimuth=30.0, elevation=20.0, distance=None, fov=30.0, orthographic=False,
+        ray_step=None, lighting="none", clip_plane=None, clip_box=None,
+    )  # fmt: skip
+    return sl
 
 
 #: keyword names of the library -> the options that set them. A name with an underscore is an
@@ -438,6 +607,7 @@ def _check_options(args) -> None:
     _color(args)
     _contrast(args)
     _clipping(args)
+    _obstacles(args)
     if args.background.lower() != "none":
         try:
             resolve_background(args.background)
@@ -464,6 +634,10 @@ def _color(args) -> dict:
     return {k: v for k, v in options.items() if v is not None}
 
 
+#: A box to validate --slice with before the field is loaded (only its geometry is read).
+_UNIT_BOX = SimpleNamespace(origin=np.zeros(3), extent=np.ones(3))
+
+
 def _clipping(args) -> dict:
     """The clipping keywords of the options (validated, with the options' names)."""
     try:
@@ -472,7 +646,40 @@ def _clipping(args) -> dict:
         text = str(exc).replace("clip_planes", "--clip-plane").replace("clip_box", "--clip-box")
         raise ValueError(text) from None
     options = {"clip_planes": args.clip_plane, "clip_box": args.clip_box}
-    return {k: v for k, v in options.items() if v is not None}
+    options = {k: v for k, v in options.items() if v is not None}
+    if getattr(args, "slice", None) or getattr(args, "clip_cap", False):  # lic3d render only
+        try:
+            resolve_slices(_UNIT_BOX, args.slice, None, args.clip_cap, args.cap_mode)
+        except ValueError as exc:
+            text = re.sub(r"^slices\b", "--slice", str(exc))
+            raise ValueError(text.replace("clip_caps", "--clip-cap")) from None
+        options.update(slices=args.slice, clip_caps=args.clip_cap, cap_mode=args.cap_mode)
+    return options
+
+
+def _obstacles(args) -> dict:
+    """The body colour of ``--obstacles show`` (validated, with the options' names)."""
+    if args.obstacle_color is None:
+        return {}
+    if args.obstacles != "show":
+        raise ValueError(
+            f"--obstacle-color is a parameter of --obstacles show; got --obstacles "
+            f"{args.obstacles}: pass --obstacles show or no --obstacle-color"
+        )
+    color = args.obstacle_color
+    if "," in color:
+        try:
+            color = tuple(float(p) for p in color.split(","))
+        except ValueError:
+            pass  # refused below, as given
+    try:
+        resolve_obstacle_color(color, "show")
+    except ValueError:
+        raise ValueError(
+            f"--obstacle-color must be a colour name such as 'grey', '#rrggbb' or R,G,B in "
+            f"[0, 1]; got {args.obstacle_color!r}"
+        ) from None
+    return {"obstacle_color": color}
 
 
 def _contrast(args) -> dict:
@@ -567,6 +774,8 @@ def _load_field(args) -> VectorField:
             return DATASETS[args.source](shape, time=args.time)
         if args.source in PERIODIC and "periodic" in (args.boundary or ()):
             return DATASETS[args.source](shape, endpoint=False)  # one period
+        if args.source == "sphere_potential_flow" and args.obstacles != "none":
+            return DATASETS[args.source](shape, obstacle=True)  # the sphere as the body
         return DATASETS[args.source](shape)
     path = Path(args.source)
     if path.suffix.lower() not in io.SUFFIXES:
@@ -597,6 +806,7 @@ def _lic(args) -> dict:
         "normalize": args.normalize,
         "orientation": args.orientation,
         "boundary": args.boundary,
+        "obstacles": args.obstacles,
     }
     return {k: v for k, v in options.items() if v is not None}
 
@@ -625,11 +835,11 @@ class _Stderr:
 _STDERR = _Stderr()
 
 
-def _render(args) -> int:
-    from .renderer import Renderer
-
+def _prepare(args, check_output) -> tuple[VectorField, Camera, dict]:
+    """What ``render`` and ``animate`` share: the checks, the field, the camera and the render
+    keywords (without ``progress``)."""
     _check_options(args)
-    _check_output(args.out, args.background)
+    check_output()
     field = _load_field(args)
     camera = _camera(args, field)
     _check_lengths(args, field, camera)
@@ -637,37 +847,179 @@ def _render(args) -> int:
     if args.ray_step is not None:
         options["ray_step"] = args.ray_step
     background = None if args.background.lower() == "none" else args.background
+    for feature in sorted({args.importance, args.color_by} & {"lambda2", "q"}):
+        if not args.quiet:  # computed once per field; the render reuses it
+            _STDERR.line(f"computing {feature} on {field.shape} nodes ...")
+        resolve_importance(field, feature)
+    keywords = dict(
+        integrator=args.integrator,
+        texture_format=args.texture_format,
+        background=background,
+        noise=args.noise,
+        importance=args.importance,
+        lighting=args.lighting,
+        **_color(args),
+        **_contrast(args),
+        **_clipping(args),
+        **_obstacles(args),
+        **options,
+    )
+    return field, camera, keywords
+
+
+def _render(args) -> int:
+    from .renderer import Renderer
+
+    start = time.perf_counter()
+    field, camera, keywords = _prepare(args, lambda: _check_output(args.out, args.background))
     show = not args.quiet and sys.stderr.isatty()
 
     def progress(done: int, total: int) -> None:
         _STDERR.progress(f"rendering {done * 100 // total:3d}%")
 
-    start = time.perf_counter()
-    for feature in sorted({args.importance, args.color_by} & {"lambda2", "q"}):
-        if not args.quiet:  # computed once per field; the render reuses it
-            _STDERR.line(f"computing {feature} on {field.shape} nodes ...")
-        resolve_importance(field, feature)
     try:
         with Renderer(size=args.size) as renderer:
             frame = renderer.render(
-                field,
-                camera=camera,
-                integrator=args.integrator,
-                texture_format=args.texture_format,
-                background=background,
-                noise=args.noise,
-                importance=args.importance,
-                lighting=args.lighting,
-                progress=progress if show else None,
-                **_color(args),
-                **_contrast(args),
-                **_clipping(args),
-                **options,
+                field, camera=camera, progress=progress if show else None, **keywords
             )
     except ValueError as exc:  # a limit of the GL driver, say (--size)
         raise ValueError(_as_options(str(exc))) from exc
     finally:
         _STDERR.end()  # end the progress line, also before an error message
+    frame.save(args.out)
+    if not args.quiet:
+        w, h = frame.size
+        _STDERR.line(
+            f"wrote {args.out} ({w}x{h}, {time.perf_counter() - start:.2f} s, "
+            f"{frame.stats['gl_renderer']})"
+        )
+    return 0
+
+
+def _check_animation(args) -> None:
+    """The animation's own options and its --out, before anything is loaded."""
+    _validate.integer("--frames", args.frames, low=1, high=MAX_FRAMES)
+    _validate.real("--fps", args.fps, low=0.0, high=100.0, low_open=True)
+    _validate.real("--waves", args.waves, low=0.0)
+    _validate.real("--time-step", args.time_step, low=0.0, low_open=True)
+    if args.motion == "time" and args.source not in TIMED:
+        raise ValueError(
+            f"--motion time animates the time steps of {' or '.join(TIMED)}; got {args.source!r}"
+        )
+    if args.motion in ("flow", "both") and args.kernel != "gaussian":
+        raise ValueError(
+            f"--motion {args.motion} animates a ripple kernel, which replaces --kernel; got "
+            f"--kernel {args.kernel}: drop it (--waves sets the ripple)"
+        )
+    try:
+        animation_format(args.out)
+    except ValueError:
+        raise ValueError(
+            f"--out must end in one of {', '.join(ANIMATION_FORMATS)} (an animation); got "
+            f"{args.out!r}"
+        ) from None
+    _check_output(os.path.splitext(args.out)[0] + ".png", args.background)  # directory
+    if args.out.lower().endswith((".gif", ".mp4")) and args.background.lower() == "none":
+        raise ValueError(
+            f"--out {args.out!r} has no alpha channel, so --background must be an opaque "
+            f"colour; got 'none' (or write .png, .apng or .webp)"
+        )
+
+
+def _animate(args) -> int:
+    from . import animation
+    from .renderer import Renderer
+    from .sequence import FieldSequence
+
+    start = time.perf_counter()
+    field, camera, keywords = _prepare(args, lambda: _check_animation(args))
+    n = args.frames
+    cameras = phases = None
+    if args.motion in ("orbit", "both", "time"):
+        az, el = Camera.orbit_angles(camera.position - camera.focal_point)
+        cameras = animation.orbit(
+            field, n, azimuth=az, elevation=el, distance=camera.distance, fov=camera.fov
+        )
+        if args.motion == "time":
+            cameras = [camera] * n  # the time steps from one view
+    if args.motion in ("flow", "both"):
+        phases = animation.phases(n)
+        keywords["kernel"] = kernels.ripple(waves=args.waves)
+    source = field
+    if args.motion == "time":
+        make = DATASETS[args.source]
+        shape = (args.shape,) * 3
+        source = FieldSequence(
+            lambda t: make(shape, time=t), times=args.time + args.time_step * np.arange(n)
+        )
+    show = not args.quiet and sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        _STDERR.progress(f"frame {done}/{total}")
+
+    try:
+        with Renderer(size=args.size) as renderer:
+            anim = renderer.render_frames(
+                source,
+                cameras=cameras,
+                phases=phases,
+                fps=args.fps,
+                progress=progress if show else False,
+                **keywords,
+            )
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from exc
+    finally:
+        _STDERR.end()
+    anim.save(args.out, background=keywords["background"])
+    if not args.quiet:
+        w, h = anim.size
+        _STDERR.line(
+            f"wrote {args.out} ({len(anim)} frames, {w}x{h}, "
+            f"{time.perf_counter() - start:.2f} s, {anim[0].stats['gl_renderer']})"
+        )
+    return 0
+
+
+def _slice(args) -> int:
+    from .renderer import Renderer
+
+    size = args.size if args.size is not None else DEFAULT_SLICE_SIDE
+    _check_options(argparse.Namespace(**{**vars(args), "size": size}))
+    _check_output(args.out, args.background)
+    field = _load_field(args)
+    options = _lic(args)
+    background = None if args.background.lower() == "none" else args.background
+    place = dict(
+        origin=args.point, normal=args.normal, axis=args.axis, position=args.position,
+        size=args.size, extent=args.extent, mode=args.mode,
+    )  # fmt: skip
+    names = {"origin": "--point", "normal": "--normal", "axis": "--axis", "extent": "--extent",
+             "position": "--position", "size": "--size", "mode": "--mode"}  # fmt: skip
+    try:
+        view = slice_view(field, **place)
+    except ValueError as exc:
+        # the keywords, not the prose of "the slice plane (point [...], normal [...])"
+        keyword = r"\b(origin|normal|axis|extent|position|size|mode)\b(?:(=)(?=[^\s);,])|=)?(?! \[)"
+        text = re.sub(keyword, lambda m: names[m.group(1)] + " " * bool(m.group(2)), str(exc))
+        raise ValueError(text) from None
+    start = time.perf_counter()
+    try:
+        with Renderer(size=view.size) as renderer:
+            frame = renderer.slice(
+                field,
+                integrator=args.integrator,
+                texture_format=args.texture_format,
+                background=background,
+                noise=args.noise,
+                importance=args.importance,
+                **place,
+                **_color(args),
+                **_contrast(args),
+                **options,
+            )
+    except ValueError as exc:
+        raise ValueError(_as_options(str(exc))) from exc
     frame.save(args.out)
     if not args.quiet:
         w, h = frame.size
@@ -752,7 +1104,8 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():  # restores showwarning: the library's warnings stay as they are
         warnings.showwarning = _show_warning_in_full if debug else _show_warning
         try:
-            return _render(args) if args.command == "render" else _info()
+            commands = {"render": _render, "animate": _animate, "slice": _slice}
+            return commands[args.command](args) if args.command in commands else _info()
         except (Exception, KeyboardInterrupt) as exc:
             _STDERR.end()
             if debug:

@@ -36,6 +36,8 @@ from .importance import (
 )
 from .lighting import GRADIENT_LIGHTINGS, LIGHTINGS, Light
 from .noise import NOISE_FORMATS, NoiseTemplate
+from .obstacles import DEFAULT_OBSTACLE_COLOR, resolve_obstacle_color, resolve_obstacles
+from .slices import NO_SLICES, Slices, resolve_slices
 from .transfer import PRESETS, TransferFunction
 
 Integrator = Literal["euler", "midpoint", "rk4"]
@@ -45,6 +47,9 @@ INTERPOLATIONS: tuple[str, ...] = ("hardware", "exact")
 NOISE_MODES: tuple[str, ...] = ("adaptive", "fixed")
 Orientation = Literal["vector", "line"]
 ORIENTATIONS: tuple[str, ...] = ("vector", "line")
+#: What the LIC integrates along (``lines=``): streamlines of one field, or pathlines through
+#: time of a :class:`lic3d.FieldSequence`.
+LINES: tuple[str, ...] = ("streamline", "pathline")
 #: The default noise_mode (``resolve_lic``).
 DEFAULT_NOISE_MODE = "adaptive"
 DEBUGS: tuple[str, ...] = ("none", "levels")
@@ -143,6 +148,10 @@ class LicOptions:
     _cache: dict = field(default_factory=dict, repr=False)
     #: per axis (x, y, z): "clamp" or "periodic" (:mod:`lic3d.boundary`)
     boundary: tuple[str, str, str] = boundary_module.CLAMP
+    #: "streamline" or "pathline" (through time: :class:`lic3d.sequence.PathlineFrames`)
+    lines: str = "streamline"
+    #: the obstacle mode the scene uses: "none" also where the field has no obstacle mask
+    obstacles: str = "none"
 
     @property
     def periodic(self) -> tuple[bool, bool, bool]:
@@ -248,6 +257,8 @@ def resolve_lic(
     normalize: bool = True,
     orientation: str = "vector",
     boundary="clamp",
+    lines: str = "streamline",
+    obstacles: str = "none",
 ) -> LicOptions:
     """Validate the LIC keywords and fill in defaults.
 
@@ -332,6 +343,22 @@ def resolve_lic(
         periodic axis only, with the default ``noise_scale``). With
         ``noise_mode="adaptive"`` only the finest level is used (the coarser ones do not tile
         the period): zoomed-out periodic renders get the fixed noise's LIC.
+    lines : {"streamline", "pathline"}, default "streamline"
+        ``"pathline"`` (for a :class:`lic3d.FieldSequence` and the index ``frame=`` of a time
+        step): the LIC integrates along the pathline through each point at that step's time,
+        ``dx/dt = v(x, t)``, forward to the next step and backward to the previous one, the
+        field linear in time between steps (and held beyond them; the ends of the sequence
+        hold too); the trace's time advances by the step's length over the local speed. A
+        steady sequence gives the streamline LIC (``docs/math.md`` "Pathlines").
+    obstacles : {"none", "flow-stops", "show"}, default "none"
+        What the field's obstacle mask (:attr:`lic3d.VectorField.obstacles`: its NaN nodes, or
+        a mask given to it) means (:mod:`lic3d.obstacles`). ``"none"``: nothing (NaN vectors
+        are zero flow). ``"flow-stops"``: streamlines stop at the solid (a step whose end lies
+        in it is not taken, as one that leaves the box; a point inside it has ``rho = N(r)``).
+        ``"show"``: as ``"flow-stops"``, and a render draws the solid as an opaque lit body
+        (``obstacle_color``); a probe treats it as ``"flow-stops"``. A solid point is one where
+        the trilinearly interpolated 0/1 mask is >= 0.5. A field without a mask takes any
+        value and renders as with ``"none"`` (there is no solid to stop at or show).
     """
     if not isinstance(field, VectorField):
         raise ValueError(f"field must be a lic3d.VectorField; got {type(field).__name__}")
@@ -360,6 +387,13 @@ def resolve_lic(
     if not isinstance(normalize, (bool, np.bool_)):
         raise ValueError(f"normalize must be True or False; got {_validate._show(normalize)}")
     _validate.choice("orientation", orientation, ORIENTATIONS)
+    _validate.choice("lines", lines, LINES)
+    if lines == "pathline" and orientation == "line":
+        raise ValueError(
+            "lines='pathline' follows the flow forward in time; orientation='line' (a field of "
+            "arbitrary sign) has no forward: pass orientation='vector' with pathlines"
+        )
+    obstacle_mode = resolve_obstacles(field, obstacles)
     if isinstance(noise, str):  # made last: every other option is valid
         box = boundary_module.domain_extent(field, periodic)
         noise = noise_module.for_domain(box, scale, noise)
@@ -378,6 +412,8 @@ def resolve_lic(
         orientation,
         _cache={"w": w},
         boundary=boundary,
+        lines=lines,
+        obstacles=obstacle_mode,
     )
 
 
@@ -524,6 +560,16 @@ class RenderOptions:
     color_mode: str = "multiply"
     color_weight: float = DEFAULT_COLOR_WEIGHT
     clipping: Clipping = NO_CLIPPING
+    #: the opaque slices, the clipping planes' caps included (:mod:`lic3d.slices`)
+    slices: Slices = NO_SLICES
+    clip_caps: bool = False
+    #: the colour of the body of obstacles="show" (lic3d.obstacles)
+    obstacle_color: tuple[float, float, float] = DEFAULT_OBSTACLE_COLOR
+
+    @property
+    def obstacles_show(self) -> bool:
+        """The ray caster draws the solid (``obstacles="show"`` on a field with a mask)."""
+        return self.lic.obstacles == "show"
 
     @property
     def cull_ert(self) -> bool:
@@ -637,6 +683,10 @@ def resolve_render(
     contrast_clip=None,
     clip_planes=None,
     clip_box=None,
+    slices=None,
+    clip_caps: bool = False,
+    cap_mode: str = "volume",
+    obstacle_color=None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -739,6 +789,20 @@ def resolve_render(
         (:mod:`lic3d.clipping`). Rays start on the cut; the LIC is not cut.
     clip_box : (lo, hi), optional
         Keep only what lies inside this axis-aligned box, world units.
+    slices : list, optional
+        Up to 4 opaque LIC slices in the scene (:mod:`lic3d.slices`): ``lic3d.Slice(point,
+        normal, mode)``, ``(point, normal)`` (world units), ``lic3d.Slice.axis("z", 0.5)`` or
+        ``{"axis": "z", "position": 0.5, "mode": "surface"}`` (position: a fraction of the
+        box). Each ray stops at the nearest slice in its kept interval and takes its colour
+        behind the volume in front of it; no sample is taken behind a slice.
+    clip_caps : bool, default False
+        Draw each clipping plane's cut as an opaque slice of that plane (one-sided: seen
+        through the removed side), instead of leaving the cut open.
+    cap_mode : {"volume", "surface"}, default "volume"
+        The mode of the caps' LIC.
+    obstacle_color : colour name or 3 floats in [0, 1], optional
+        The colour of the solid body of ``obstacles="show"`` (before its headlight shading);
+        default a light grey, (0.8, 0.8, 0.8). Only with ``obstacles="show"``.
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -777,6 +841,8 @@ def resolve_render(
     )
     color_mode, weight = resolve_color_mode(color_mode, color_weight)
     clipping = resolve_clipping(clip_planes, clip_box)
+    scene_slices = resolve_slices(field, slices, clipping, clip_caps, cap_mode)
+    body_color = resolve_obstacle_color(obstacle_color, lic_options.get("obstacles", "none"))
     check_color_range(color_by, color_range)  # cheap: before the LIC options and any volume
     if debug == "levels" and not (color_by is None or _is_name(color_by, "importance")):
         raise ValueError(
@@ -825,6 +891,9 @@ def resolve_render(
         color_mode,
         weight,
         clipping,
+        scene_slices,
+        clip_caps,
+        body_color,
     )
 
 

@@ -34,8 +34,14 @@ from .options import (
 )
 from .passes.points import evaluate
 from .passes.raycast import raycast, samples_per_pass
+from .sequence import pathline_frames as _pathline
+from .sequence import time_step as _time_step
+from .slices import SLICE_KEYWORDS as _SLICE_RENDER_KEYWORDS
+from .slices import slice_options, slice_view
 
 _RENDER_CALL = RENDER_KEYWORDS | {"progress", "lic_volume"}  # what Renderer.render takes
+#: The render keywords of a standalone slice (:meth:`Renderer.slice`), besides its placement.
+SLICE_KEYWORDS = LIC_KEYWORDS | _SLICE_RENDER_KEYWORDS
 
 
 class Renderer:
@@ -225,13 +231,18 @@ class Renderer:
         progress: Callable[[int, int], None] | None = None,
         lic_volume: np.ndarray | None = None,
         size=None,
+        frame: int | None = None,
         **options,
     ) -> Frame:
         """Ray cast ``field`` with inline LIC.
 
         Parameters
         ----------
-        field : VectorField
+        field : VectorField or lic3d.FieldSequence
+            A sequence renders its step ``frame`` (with ``lines="pathline"``, the LIC along
+            the pathlines through that step's time).
+        frame : int, optional
+            The time step of a sequence.
         camera : Camera, optional
             Default ``Camera.orbit(field)``.
         size : int or (width, height), optional
@@ -251,11 +262,12 @@ class Renderer:
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
-            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``
-            (:func:`lic3d.options.resolve_render`) and the
+            ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``, ``slices``,
+            ``clip_caps``, ``cap_mode``, ``obstacle_color`` (:func:`lic3d.options.resolve_render`)
+            and the
             LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``
+            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``, ``obstacles``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns
@@ -264,19 +276,127 @@ class Renderer:
         """
         start = time.perf_counter()
         check_keywords("Renderer.render", options, _RENDER_CALL)
+        field, sequence, k = _time_step(field, frame)
         opts = resolve_render(field, camera=camera, **options)
+        pathline = _pathline(field, sequence, k, opts.lic)
+        if pathline is not None and lic_volume is not None:
+            raise ValueError(
+                "lic_volume holds rho of one field; lines='pathline' integrates through time: "
+                "pass one of them"
+            )
         rho = check_lic_volume(lic_volume, field, opts.lighting, opts.debug)
+        if rho is not None and len(opts.slices):
+            raise ValueError(
+                f"slices and clip_caps need the inline LIC; got lic_volume with "
+                f"{len(opts.slices)} slice(s): pass lic_volume=None or no slices"
+            )
         options_ms = (time.perf_counter() - start) * 1e3
         gpu = self.gpu
         if size is not None:
             gpu = dataclasses.replace(gpu, size=self._check_smaller(size))
-        frame = raycast(gpu, field, opts, lic_volume=rho, progress=progress, start=start)
-        frame.stats["prepare_ms"] = {"options": options_ms, **frame.stats["prepare_ms"]}
-        return frame
+        image = raycast(
+            gpu, field, opts, lic_volume=rho, progress=progress, start=start, pathline=pathline
+        )
+        image.stats["prepare_ms"] = {"options": options_ms, **image.stats["prepare_ms"]}
+        return image
+
+    @exclusive
+    def slice(
+        self,
+        field: VectorField,
+        *,
+        origin=None,
+        normal=None,
+        axis: str | None = None,
+        position: float | None = None,
+        size=None,
+        extent=None,
+        mode: str = "volume",
+        **options,
+    ) -> Frame:
+        """The 2D LIC image of one plane through ``field`` (:mod:`lic3d.slices`).
+
+        Rendered by the ray caster's shader: an orthographic camera looks along ``-normal`` at
+        the plane, which is an opaque slice in an otherwise empty scene (no volume sample: one
+        LIC per pixel inside the box, ``Frame.stats["lic_evaluations"]`` with ``counters``).
+        Pixel ``(row, col)`` shows the point :func:`lic3d.slices.pixel_points` gives; pixels
+        outside the box are transparent (the background).
+
+        Parameters
+        ----------
+        field : VectorField
+        origin : (3,) floats, optional
+            A point of the plane, world units; default the box centre.
+        normal : (3,) floats, optional
+            The plane's normal (any length). Or ``axis``.
+        axis : {"x", "y", "z"}, optional
+            The plane perpendicular to this axis, at ``position``.
+        position : float in [0, 1], optional
+            With ``axis``: where along it, a fraction of the box (default 0.5, the middle).
+        size : None, int or (width, height), optional
+            Pixels. None: the longer side 512, the other one following the rectangle's aspect
+            ratio; an int: that longer side; a pair: exactly that (square pixels, the whole
+            rectangle in view, centred).
+        extent : (width, height), optional
+            World size of the rectangle shown, centred on the plane's cross-section with the
+            box; default that cross-section's bounding rectangle in the image axes (a z slice
+            shows x to the right and y up, an x slice y and z, a y slice -x and z; other planes
+            z up, or y for planes facing z).
+        mode : {"volume", "surface"}, default "volume"
+            ``"volume"``: rho of the 3D streamline through each point (``probe`` at the
+            plane's points); ``"surface"``: the LIC of the field less its normal component.
+        **options
+            ``transfer``, ``colormap``, ``color_by``, ``color_range``, ``color_mode``,
+            ``color_weight``, ``importance``, ``background``, ``counters``, ``contrast``,
+            ``contrast_limits``, ``contrast_tiles``, ``contrast_clip`` and the LIC keywords
+            (:meth:`render`). The colour is the slice colour of a render (not lit).
+
+        Returns
+        -------
+        Frame
+            ``size`` pixels.
+        """
+        start = time.perf_counter()
+        check_keywords("Renderer.slice", options, SLICE_KEYWORDS)
+        view = slice_view(
+            field, origin=origin, normal=normal, axis=axis, position=position, size=size,
+            extent=extent, mode=mode,
+        )  # fmt: skip
+        opts = slice_options(field, view, options)
+        gpu, targets = dataclasses.replace(self.gpu, size=view.size), None
+        if view.size[0] > self.size[0] or view.size[1] > self.size[1]:  # targets of its own
+            targets = self._targets(view.size)
+        return raycast(gpu, field, opts, start=start, targets=targets)
+
+    def _targets(self, size: tuple[int, int]) -> tuple[list, list]:
+        """Ping-pong targets of another image size (the last one kept)."""
+        ctx = self.session.ctx
+
+        def make() -> dict[str, object]:
+            made: dict[str, object] = {}
+            for k in range(2):
+                made[f"tex{k}"] = tex = self.session.allocate(
+                    lambda: ctx.texture(size, 4, dtype="f4"),
+                    f"a slice of {size[0]} x {size[1]} pixels needs {{bytes}} of GPU memory",
+                    2 * size[0] * size[1] * 16,
+                    "choose a smaller size",
+                )
+                made[f"fbo{k}"] = ctx.framebuffer(color_attachments=[tex])
+            return made
+
+        made, _ = self.resources.cached("slice targets", size, make, capacity=1)
+        return [made["fbo0"], made["fbo1"]], [made["tex0"], made["tex1"]]
 
     @exclusive
     def probe(
-        self, field: VectorField, points, *, gradient: bool = False, s_depth=None, **lic_options
+        self,
+        field: VectorField,
+        points,
+        *,
+        gradient: bool = False,
+        s_depth=None,
+        frame: int | None = None,
+        **lic_options,
     ) -> np.ndarray:
         """Evaluate the LIC value rho at world points with the ray caster's GLSL code.
 
@@ -297,7 +417,8 @@ class Renderer:
         **lic_options
             ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
             ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
-            ``normalize``, ``orientation``, ``boundary`` (:func:`lic3d.options.resolve_lic`).
+            ``normalize``, ``orientation``, ``boundary``, ``obstacles``
+            (:func:`lic3d.options.resolve_lic`).
 
         Returns
         -------
@@ -314,10 +435,14 @@ class Renderer:
         check_keywords("Renderer.probe", lic_options, LIC_KEYWORDS | {"gradient"})
         if not isinstance(gradient, bool):
             raise ValueError(f"gradient must be True or False; got {gradient!r}")
+        field, sequence, k = _time_step(field, frame)
         lic = resolve_lic(field, **lic_options)
         if gradient:
             lic = lic.with_gradient()
-        values = self._at_points(field, lic, points, trace=False, s_depth=s_depth)
+        pathline = _pathline(field, sequence, k, lic)
+        values = self._at_points(
+            field, lic, points, trace=False, s_depth=s_depth, pathline=pathline
+        )
         values = values.astype(np.float64)
         if not gradient:
             return values[:, 0]
@@ -346,7 +471,9 @@ class Renderer:
         return rho[:, 0].astype(np.float64).reshape(field.shape)
 
     @exclusive
-    def trace(self, field: VectorField, points, **lic_options) -> tuple[np.ndarray, np.ndarray]:
+    def trace(
+        self, field: VectorField, points, *, frame: int | None = None, **lic_options
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Follow the streamline forward from each point as the LIC does.
 
         Up to ``lic_steps`` steps of ``lic_step`` with the chosen ``integrator``, stopping where
@@ -360,13 +487,15 @@ class Renderer:
             Steps taken (``lic_steps`` unless the trace stopped early).
         """
         check_keywords("Renderer.trace", lic_options, LIC_KEYWORDS)
+        field, sequence, k = _time_step(field, frame)
         lic = resolve_lic(field, **lic_options)
-        out = self._at_points(field, lic, points, trace=True)
+        pathline = _pathline(field, sequence, k, lic)
+        out = self._at_points(field, lic, points, trace=True, pathline=pathline)
         end = LocalLic.of(field, lic).to_world(out[:, :3])
         return end, np.rint(out[:, 3]).astype(np.int64)
 
     def _at_points(
-        self, field: VectorField, lic, points, *, trace: bool, s_depth=None
+        self, field: VectorField, lic, points, *, trace: bool, s_depth=None, pathline=None
     ) -> np.ndarray:
         """The probe pass at world ``points`` (N, 3), with footprint ratios ``s_depth`` (N,)
         or None: float32 (N, 1 or 4), box-local units."""
@@ -379,7 +508,7 @@ class Renderer:
             p = wrap(local.to_local(pts[a:b]), local.extent, local.periodic)
             return p if s is None else np.column_stack([p, s[a:b]])
 
-        return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace)
+        return evaluate(self.gpu, field, lic, len(pts), chunk, trace=trace, pathline=pathline)
 
     @exclusive
     def render_frames(
@@ -398,9 +527,11 @@ class Renderer:
         Parameters
         ----------
         field : VectorField or lic3d.FieldSequence
-            A sequence renders one frame per time step, with one importance value range (and
-            colour range for ``color_by="speed"``) over all of them
-            (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its own.
+            A sequence renders one frame per time step, with one importance value range over
+            all of them (:meth:`lic3d.FieldSequence.value_range`) unless ``transfer`` has its
+            own, and one colour range for a named ``color_by`` scalar (the speed, a component,
+            ``"lambda2"``, ``"q"``: :meth:`lic3d.FieldSequence.color_range`) unless
+            ``color_range`` is given.
         cameras : sequence of Camera, optional
             One per frame (e.g. :func:`lic3d.animation.orbit`).
         phases : sequence of float, radians, optional

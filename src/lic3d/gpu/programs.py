@@ -39,6 +39,7 @@ from ..derived import (
 )
 from ..importance import COMPONENTS
 from ..lighting import BANKS_EXPONENT, LINE_LIGHTINGS, MALLO_TABLE
+from ..obstacles import OBSTACLE_AMBIENT
 from ..options import (
     BRICK_CELLS,
     LAYER_SAMPLES,
@@ -49,6 +50,7 @@ from ..options import (
     LicOptions,
     RenderOptions,
 )
+from ..slices import SLICE_TOLERANCE
 from ..transfer import LUT_SIZE, Z_RANGE
 
 #: Uniform blocks, by binding point.
@@ -203,6 +205,8 @@ class LicVariant(Variant):
     speed_steps: bool  # normalize=False: steps proportional to the speed
     orientation_line: bool  # orientation="line": node signs aligned before blending
     periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
+    pathline: bool  # lines="pathline": two more field textures, the trace's time
+    obstacles: bool  # obstacles="flow-stops" or "show" on a field with a mask
 
     @staticmethod
     def lic_fields(lic: LicOptions, counters: bool = False) -> dict[str, object]:
@@ -220,12 +224,15 @@ class LicVariant(Variant):
             speed_steps=not lic.normalize,
             orientation_line=lic.orientation == "line",
             periodic=lic.periodic,
+            pathline=lic.lines == "pathline",
+            obstacles=lic.obstacles != "none",
         )
 
     def defines(self) -> dict[str, object]:
         """``lic.glsl``, ``noise.glsl`` and ``counters.glsl``."""
         return {
             **_field_defines(self.texture_format, self.interpolation, self.periodic),
+            "PATHLINE": self.pathline,
             "KERNEL_TEXTURE": self.kernel_texture,
             "KERNEL_VEC4": KERNEL_VEC4,
             f"INTEGRATOR_{self.integrator.upper()}": True,
@@ -241,6 +248,7 @@ class LicVariant(Variant):
             "SPEED_TABLE": SPEED_TABLE,
             "SPEED_TABLE_SCALE": SPEED_TABLE_SCALE,
             "ORIENT_LINE": self.orientation_line,
+            "OBSTACLES": self.obstacles,
         }
 
 
@@ -256,7 +264,10 @@ class RayVariant(Variant):
     importance_volume: bool
     adaptive_steps: bool  # noise_mode="adaptive": ray steps follow the footprint
     clip_planes: int  # how many clipping planes (0: none compiled in)
+    slices: int  # how many opaque slices, caps included (0: none compiled in)
+    slices_only: bool  # the standalone slice: no volume samples
     periodic: tuple[bool, bool, bool]  # boundary="periodic" on the axes x, y, z
+    obstacles_show: bool  # obstacles="show": the solid drawn as an opaque body
 
     @staticmethod
     def ray_fields(opts: RenderOptions) -> dict[str, object]:
@@ -270,7 +281,10 @@ class RayVariant(Variant):
             importance_volume=opts.importance.is_volume,
             adaptive_steps=opts.lic.noise_mode == "adaptive",
             clip_planes=len(opts.clipping.planes),
+            slices=len(opts.slices),
+            slices_only=opts.slices.only,
             periodic=opts.lic.periodic,
+            obstacles_show=opts.obstacles_show,
         )
 
     def ray_defines(self) -> dict[str, object]:
@@ -288,6 +302,19 @@ class RayVariant(Variant):
             "MIN_RAY_SAMPLES": MIN_RAY_SAMPLES,
             "CLIP_PLANES": self.clip_planes,
             "COUNTERS": self.counters,
+            "OBSTACLES_SHOW": self.obstacles_show,
+            "OBSTACLE_AMBIENT": f"{OBSTACLE_AMBIENT!r}" if self.obstacles_show else None,
+            **self.slice_defines(),
+        }
+
+    def slice_defines(self) -> dict[str, object]:
+        """``ray.glsl``'s slices: nothing where there are none."""
+        if not self.slices:
+            return {}
+        return {
+            "SLICES": self.slices,
+            "SLICES_ONLY": self.slices_only,
+            "SLICE_TOLERANCE": f"{SLICE_TOLERANCE:g}",
         }
 
 
@@ -296,7 +323,14 @@ class ProbeVariant(LicVariant):
     """probe.frag: rho (or (LIC(grad N), rho), or the forward trace) at a list of points."""
 
     FRAGMENT: ClassVar[str] = "probe.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_noise", "u_kernel")
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_noise",
+        "u_kernel",
+        "u_field_prev",
+        "u_field_next",
+        "u_obstacles",
+    )
     trace: bool
 
     @classmethod
@@ -328,6 +362,9 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_cover",
         "u_mallo",
         "u_color_volume",
+        "u_field_prev",  # lines="pathline" only: units 15 and 16 (GL 4.5 guarantees 16)
+        "u_field_next",
+        "u_obstacles",
     )
     cull_ert: bool
     cull_importance: bool
@@ -338,6 +375,7 @@ class RaycastVariant(LicVariant, RayVariant):
     #: where the colour scalar is read (:attr:`lic3d.options.RenderOptions.color_source`)
     color_source: str
     color_blend: bool  # color_mode="blend"
+    surface_slices: bool  # a "surface" slice: the projection in lic.glsl's step direction
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool) -> RaycastVariant:
@@ -351,6 +389,7 @@ class RaycastVariant(LicVariant, RayVariant):
             debug_levels=opts.debug == "levels",
             color_source=opts.color_source,
             color_blend=opts.color_mode == "blend",
+            surface_slices=opts.slices.surface,
         )
 
     def defines(self) -> dict[str, object]:
@@ -386,6 +425,7 @@ class RaycastVariant(LicVariant, RayVariant):
             "COLOR_IMPORTANCE_VALUE": source == "importance-value",
             "COLOR_VOLUME": source == "volume",
             "COLOR_BLEND": self.color_blend,
+            "SURFACE_SLICES": self.surface_slices,
         }
 
 
@@ -395,7 +435,13 @@ class LayerVariant(RayVariant):
     (no LIC), so one variant serves every integrator and noise."""
 
     FRAGMENT: ClassVar[str] = "empty.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = ("u_field", "u_jitter", "u_opacity", "u_importance")
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_jitter",
+        "u_opacity",
+        "u_importance",
+        "u_obstacles",
+    )
 
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:

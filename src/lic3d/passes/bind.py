@@ -35,6 +35,28 @@ def field_uniforms(
     program.set("u_field_offset", tuple(0.5 / nodes))
     program.set("u_extent", tuple(local.extent))
     program.set("u_field_inv_spacing", tuple(1.0 / local.spacing))
+    if lic.obstacles != "none":  # obstacles.glsl: the solid mask, wrapped like the field
+        mask = resources.obstacles(field)
+        set_wrap(mask, lic.periodic)
+        program.texture("u_obstacles", mask)
+
+
+def obstacle_uniforms(program: Program, opts: RenderOptions) -> None:
+    """``obstacles.glsl`` with ``OBSTACLES_SHOW``: the body's colour."""
+    if opts.obstacles_show:
+        program.set("u_obstacle_color", tuple(opts.obstacle_color))
+
+
+def pathline_uniforms(program: Program, resources: Resources, frames, lic: LicOptions) -> None:
+    """``field.glsl``/``lic.glsl`` with ``PATHLINE``: the neighbouring steps' textures, their
+    scales and the time rates (:class:`lic3d.sequence.PathlineFrames`)."""
+    resources.hold_fields(3)
+    for name, field in (("u_field_prev", frames.previous), ("u_field_next", frames.next)):
+        texture = resources.field(field, lic.texture_format)
+        set_wrap(texture, lic.periodic)
+        program.texture(name, texture)
+    program.set("u_time_scale", tuple(float(x) for x in frames.scale))
+    program.set("u_time_speed", tuple(float(x) for x in frames.speed))
 
 
 def lic_uniforms(program: Program, resources: Resources, lic: LicOptions, local: LocalLic) -> None:
@@ -78,6 +100,9 @@ def ray_uniforms(
     program.set("u_level_scale", view.level_scale)
     if len(view.clip_planes):
         program.set("u_clip_planes", [tuple(p) for p in view.clip_planes])
+    if len(view.slice_planes):
+        program.set("u_slices", [tuple(p) for p in view.slice_planes])
+        program.set("u_slice_info", [tuple(i) for i in view.slice_info])
     program.set("u_box_lo", tuple(view.box[0]))
     program.set("u_box_hi", tuple(view.box[1]))
     schedule = view.schedule

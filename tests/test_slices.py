@@ -8,7 +8,7 @@ import pytest
 from scipy import ndimage
 
 import lic3d
-from lic3d import Camera, Slice, VectorField
+from lic3d import Camera, Slice, VectorField, cli
 from lic3d.derived import LocalLic
 from lic3d.options import resolve_lic
 from lic3d.slices import pixel_points, slice_view
@@ -457,3 +457,10 @@ def test_the_accepted_forms_of_a_slice():
     np.testing.assert_allclose(resolved.planes[:, 1], [[0, 0, 1], [1, 0, 0], [1, 0, 0],
                                                        [0, 2**-0.5, 2**-0.5]])  # fmt: skip
     np.testing.assert_allclose(resolved.planes[2, 0], (-0.5, 0.5, 0.5))
+
+
+def test_cli_slice_takes_the_obstacle_option(tmp_path):
+    out = tmp_path / "s.png"
+    argv = ["slice", "sphere_potential_flow", "--shape", "12", "--axis", "z", "--size", "24"]
+    assert cli.main([*argv, "--obstacles", "flow-stops", "-o", str(out), "-q"]) == 0
+    assert out.exists()

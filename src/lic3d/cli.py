@@ -512,7 +512,7 @@ _SLICE_SHARED = (
     "source out shape time array spacing origin lic_steps lic_step noise_scale integrator kernel "
     "normalize orientation texture_format transfer colormap noise noise_mode importance color_by "
     "color_range color_mode color_weight contrast contrast_limits contrast_tiles contrast_clip "
-    "background quiet boundary"
+    "background quiet boundary obstacles"
 ).split()
 
 
@@ -547,7 +547,7 @@ def _slice_parser(sub, render: argparse.ArgumentParser) -> argparse.ArgumentPars
     # what _check_options reads of the render options that a slice does not have
     sl.set_defaults(
         azimuth=30.0, elevation=20.0, distance=None, fov=30.0, orthographic=False,
-        ray_step=None, lighting="none", clip_plane=None, clip_box=None,
+        ray_step=None, lighting="none", clip_plane=None, clip_box=None, obstacle_color=None,
     )  # fmt: skip
     return sl
 

@@ -362,6 +362,19 @@ def _shared_ranges(sequence: FieldSequence, options: dict) -> dict:
     return opts
 
 
+def plan(field, cameras, phases, fps, options: dict) -> tuple[FieldSequence | None, list, float]:
+    """What a sweep renders, checked: ``(the sequence or None, the options of each frame, the
+    frame rate)`` (:func:`render_frames`, :func:`lic3d.distributed.render_frames`)."""
+    if "camera" in options and cameras is not None:
+        raise ValueError("give camera= (one for all frames) or cameras=, not both")
+    fps = _validate.real("fps", fps, low=0.0, high=100.0, low_open=True)
+    sequence = field if isinstance(field, FieldSequence) else None
+    if sequence is not None:
+        options = _shared_ranges(sequence, options)
+    per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
+    return sequence, per_frame, fps
+
+
 def render_frames(
     renderer: Renderer,
     field: VectorField,
@@ -373,13 +386,7 @@ def render_frames(
     **options,
 ) -> Animation:
     """The frames of a sweep, in order (:meth:`lic3d.Renderer.render_frames`)."""
-    if "camera" in options and cameras is not None:
-        raise ValueError("give camera= (one for all frames) or cameras=, not both")
-    fps = _validate.real("fps", fps, low=0.0, high=100.0, low_open=True)
-    sequence = field if isinstance(field, FieldSequence) else None
-    if sequence is not None:
-        options = _shared_ranges(sequence, options)
-    per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
+    sequence, per_frame, fps = plan(field, cameras, phases, fps, options)
     report, end = _progress(progress, len(per_frame))
     frames = []
     try:

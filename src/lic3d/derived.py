@@ -561,21 +561,26 @@ class RaySchedule:
         s = self.s(t, ray)
         return s if ray is None else np.minimum(s, ray.cap)
 
-    def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray, ray=None) -> np.ndarray:
-        """Samples of rays entering at ``t0`` and leaving at ``t1`` (0 where ``t0 > t1``)."""
+    def index(self, t: np.ndarray, t0: np.ndarray, ray=None) -> np.ndarray:
+        """The continuous sample index of distances ``t`` on rays entering at ``t0``, counted
+        from ``t0`` (``ray_index`` of shaders/ray.glsl; ``ray`` as for :meth:`t`)."""
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             if ray is None:
-                x1 = (t1 - t0) / self.step
-            else:
-                x1 = np.where(
-                    t1 <= ray.t_s,
-                    (t1 - t0) / ray.step,
-                    np.where(
-                        t1 <= ray.t_c,
-                        ray.kb + np.log1p((t1 - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
-                        ray.kc + (t1 - ray.t_c) / (ray.step * ray.cap),
-                    ),
-                )
+                return (t - t0) / self.step
+            return np.where(
+                t <= ray.t_s,
+                (t - t0) / ray.step,
+                np.where(
+                    t <= ray.t_c,
+                    ray.kb + np.log1p((t - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
+                    ray.kc + (t - ray.t_c) / (ray.step * ray.cap),
+                ),
+            )
+
+    def count(self, t0: np.ndarray, t1: np.ndarray, u: np.ndarray, ray=None) -> np.ndarray:
+        """Samples of rays entering at ``t0`` and leaving at ``t1`` (0 where ``t0 > t1``)."""
+        x1 = self.index(t1, t0, ray)
+        with np.errstate(invalid="ignore"):
             n = np.where(t0 <= t1, np.floor(x1 - u) + 1.0, 0.0)
         return np.clip(n, 0, self.max_samples).astype(np.int64)
 

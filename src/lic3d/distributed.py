@@ -23,7 +23,7 @@ import threading
 from collections.abc import Sequence
 
 from . import _validate
-from .animation import Animation, _progress, _shared_ranges, _sweep
+from .animation import Animation, _progress, plan
 from .camera import Camera
 from .field import VectorField
 from .sequence import FieldSequence
@@ -119,13 +119,7 @@ def render_frames(
         raise ValueError(
             f"field must be a lic3d.VectorField or lic3d.FieldSequence; got {type(field).__name__}"
         )
-    if "camera" in options and cameras is not None:
-        raise ValueError("give camera= (one for all frames) or cameras=, not both")
-    fps = _validate.real("fps", fps, low=0.0, high=100.0, low_open=True)
-    sequence = field if isinstance(field, FieldSequence) else None
-    if sequence is not None:
-        options = _shared_ranges(sequence, options)
-    per_frame = _sweep(cameras, phases, options, None if sequence is None else len(sequence))
+    sequence, per_frame, fps = plan(field, cameras, phases, fps, options)
     report, end = _progress(progress, len(per_frame))  # checked before a cluster starts
     try:
         client, cluster = _client(client)

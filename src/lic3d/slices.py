@@ -480,18 +480,7 @@ def samples_before(schedule, t0, u, t, ray=None) -> np.ndarray:
     its :meth:`~lic3d.derived.RaySchedule.along` (None for the constant step)."""
     from .derived import SKIP_BIAS
 
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        if ray is None:
-            x = (t - t0) / schedule.step
-        else:
-            x = np.where(
-                t <= ray.t_s,
-                (t - t0) / ray.step,
-                np.where(
-                    t <= ray.t_c,
-                    ray.kb + np.log1p((t - ray.t_s) / ray.tau_s) / (ray.a * ray.step),
-                    ray.kc + (t - ray.t_c) / (ray.step * ray.cap),
-                ),
-            )
+    x = schedule.index(t, t0, ray)
+    with np.errstate(invalid="ignore"):
         n = np.ceil(x - u - SKIP_BIAS)
     return np.maximum(np.nan_to_num(n, nan=0.0, posinf=0.0, neginf=0.0), 0).astype(np.int64)

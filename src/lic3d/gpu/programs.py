@@ -362,7 +362,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_cover",
         "u_mallo",
         "u_color_volume",
-        "u_field_prev",  # lines="pathline" only: units 15 and 16 (GL 4.5 guarantees 16)
+        "u_field_prev",  # pathlines and obstacles only: units 15-17, past the 16 GL 4.5 guarantees
         "u_field_next",
         "u_obstacles",
     )

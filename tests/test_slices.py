@@ -319,6 +319,37 @@ def test_a_cap_is_never_lost_to_rounding(renderer):
         assert np.all(alpha[on_cut] == 1.0)
 
 
+def test_a_clip_box_is_capped_on_the_faces_that_cut_the_domain(renderer):
+    """A clip box keeping x < 0.5 (its other faces outside the box) seen from +x: the face
+    x = 0.5 is the only cap, every ray enters through it, so every pixel is opaque with no
+    volume sample, as the same cut by a clipping plane; a box face beyond the domain is none."""
+    camera = Camera((3.0, 0.5, 0.5), (0.5, 0.5, 0.5), projection="orthographic",
+                    parallel_scale=0.45)  # fmt: skip
+    box = dict(clip_box=((-1.0, -1.0, -1.0), (0.5, 2.0, 2.0)))
+    opts = dict(camera=camera, lic_steps=4, counters=True)
+    capped = renderer.render(FIELD, clip_caps=True, **box, **opts)
+    assert len(lic3d.options.resolve_render(FIELD, clip_caps=True, **box).slices) == 1
+    assert capped.rgba[..., 3].min() == 255 and capped.stats["ray_samples"] == 0
+    plane = renderer.render(
+        FIELD, clip_caps=True, clip_planes=[((0.5, 0.5, 0.5), (1, 0, 0))], **opts
+    )
+    assert np.abs(plane.pixels - capped.pixels).max() < 2e-3
+
+
+@pytest.mark.parametrize("mode", ["fixed", "adaptive"])
+def test_box_caps_match_the_reference_from_an_orbit(renderer, mode):
+    box = dict(clip_box=((0.2, 0.1, 0.0), (0.8, 0.7, 0.6)), clip_caps=True)
+    opts = dict(camera=CAMERA, lic_steps=4, counters=True, noise_mode=mode, **box)
+    gpu = renderer.render(FIELD, **opts)
+    assert len(lic3d.options.resolve_render(FIELD, **box).slices) == 5  # z = 0 is the domain's
+    ref = lic3d.reference.render(FIELD, size=(48, 48), **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 1e-3
+    assert gpu.stats["lic_evaluations"] == ref.stats["lic_evaluations"]
+    open_ = renderer.render(FIELD, **dict(opts, clip_caps=False))
+    covered = gpu.rgba[..., 3] == 255
+    assert covered.sum() > open_.rgba[..., 3].__eq__(255).sum() + 100  # the faces show
+
+
 def test_a_camera_inside_the_clipped_region_sees_the_cap(renderer):
     """The eye at x = 0.85 inside the box, in the removed part x > 0.6, looking along -x: the
     cap fills the view, no sample is taken."""

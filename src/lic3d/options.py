@@ -796,8 +796,9 @@ def resolve_render(
         box). Each ray stops at the nearest slice in its kept interval and takes its colour
         behind the volume in front of it; no sample is taken behind a slice.
     clip_caps : bool, default False
-        Draw each clipping plane's cut as an opaque slice of that plane (one-sided: seen
-        through the removed side), instead of leaving the cut open.
+        Draw each clipping plane's cut, and each face of ``clip_box`` that cuts the domain,
+        as an opaque slice of that plane (one-sided: seen through the removed side), instead
+        of leaving the cut open.
     cap_mode : {"volume", "surface"}, default "volume"
         The mode of the caps' LIC.
     obstacle_color : colour name or 3 floats in [0, 1], optional

@@ -213,13 +213,35 @@ def resolve_slices(
         modes.append(item.mode)
         caps.append(False)
     if clip_caps and clipping is not None:
-        for point, normal in clipping.planes:
+        for point, normal in [*clipping.planes, *box_faces(clipping.box, lo, hi)]:
             planes.append((point, normal))
             modes.append(cap_mode)
             caps.append(True)
     if not planes:
         return NO_SLICES
     return Slices(np.array(planes, dtype=np.float64).reshape(-1, 2, 3), tuple(modes), tuple(caps))
+
+
+def box_faces(box, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The faces of a clip box (world ``(lo, hi)`` or None) that cut the domain ``[lo, hi]``,
+    as ``(point, normal)`` with the normal pointing out of the box (into what the box
+    removes, as a clipping plane's): the caps of ``clip_caps`` for a clip box. A face on or
+    beyond the domain's own face cuts nothing and gets no cap."""
+    faces: list[tuple[np.ndarray, np.ndarray]] = []
+    if box is None:
+        return faces
+    for k in range(3):
+        for value, side, inside in (
+            (box[0][k], -1.0, box[0][k] > lo[k]),
+            (box[1][k], 1.0, box[1][k] < hi[k]),
+        ):
+            if inside:
+                point = np.zeros(3)
+                point[k] = value
+                normal = np.zeros(3)
+                normal[k] = side
+                faces.append((point, normal))
+    return faces
 
 
 def local_planes(slices: Slices, origin: np.ndarray, unit: float) -> np.ndarray:

@@ -211,6 +211,24 @@ void slice_hits(inout Ray r, float t1) {
 #if SLICES > 9
     slice_by(9, r, t1);
 #endif
+#if SLICES > 10
+    slice_by(10, r, t1);
+#endif
+#if SLICES > 11
+    slice_by(11, r, t1);
+#endif
+#if SLICES > 12
+    slice_by(12, r, t1);
+#endif
+#if SLICES > 13
+    slice_by(13, r, t1);
+#endif
+#if SLICES > 14
+    slice_by(14, r, t1);
+#endif
+#if SLICES > 15
+    slice_by(15, r, t1);
+#endif
 }
 
 int first_sample_at(Ray r, float t);

@@ -190,3 +190,17 @@ def test_close_from_the_image_callback_on_the_worker_thread():
     assert not v._thread.is_alive() and v.stats["errors"] == 0, v.error
     with pytest.raises(RuntimeError):
         _ = v.renderer.ctx  # released
+
+
+def test_a_periodic_view_frames_the_period():
+    """With boundary="periodic" the renderer draws one spacing more per axis; the viewer's and
+    the orbit's cameras frame that box, as render's default camera does."""
+    field = lic3d.datasets.abc(12, endpoint=False)
+    want = lic3d.options.resolve_render(field, boundary="periodic").camera
+    with lic3d.viewer(field, size=16, threaded=False, boundary="periodic", **FAST) as v:
+        cam = v.camera()
+    np.testing.assert_allclose(cam.focal_point, want.focal_point)
+    np.testing.assert_allclose(cam.position, want.position)
+    orbit = lic3d.animation.orbit(field, 1, boundary="periodic")[0]
+    np.testing.assert_allclose(orbit.position, want.position)
+    assert not np.allclose(lic3d.animation.orbit(field, 1)[0].position, want.position)

@@ -29,6 +29,7 @@ import numpy as np
 from PIL import Image
 
 from . import _validate, kernels
+from .boundary import framed
 from .camera import Camera
 from .field import VectorField
 from .frame import Frame, _replace_atomically, over, to_uint8
@@ -72,18 +73,21 @@ def orbit(
     elevation: float = 20.0,
     azimuth: float = 30.0,
     turns: float = 1.0,
+    boundary="clamp",
     **camera_options,
 ) -> list[Camera]:
     """Cameras of ``frames`` equal steps around the field, :meth:`lic3d.Camera.orbit` at
     azimuths ``azimuth + 360 turns k / frames`` degrees (k = 0 .. frames - 1): a whole turn
-    loops seamlessly. ``camera_options`` (``distance``, ``fov``, ``projection``) go to
-    :meth:`~lic3d.Camera.orbit`."""
+    loops seamlessly. ``boundary`` frames the box a render with that ``boundary=`` draws (one
+    spacing longer on a periodic axis, :func:`lic3d.boundary.framed`). ``camera_options``
+    (``distance``, ``fov``, ``projection``) go to :meth:`~lic3d.Camera.orbit`."""
     n = _validate.integer("frames", frames, low=1, high=MAX_FRAMES)
     turns = _validate.real("turns", turns)
     az0 = _validate.real("azimuth", azimuth)
+    box = framed(field, boundary)
     return [
         Camera.orbit(
-            field, azimuth=az0 + 360.0 * turns * k / n, elevation=elevation, **camera_options
+            box, azimuth=az0 + 360.0 * turns * k / n, elevation=elevation, **camera_options
         )
         for k in range(n)
     ]
@@ -443,7 +447,12 @@ def animate(
     _validate.choice("motion", motion, MOTIONS)
     if path is not None:  # what the file needs, before the frames are rendered
         _check_file(_format(path), options.get("background"))
-    cameras = orbit(field, n, elevation=elevation) if motion in ("orbit", "both") else None
+    boundary = options.get("boundary", "clamp")
+    cameras = (
+        orbit(field, n, elevation=elevation, boundary=boundary)
+        if motion in ("orbit", "both")
+        else None
+    )
     phase_list = phases(n) if motion in ("flow", "both") else None
     with Renderer(size=size) as renderer:
         anim = render_frames(

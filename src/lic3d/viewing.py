@@ -31,6 +31,7 @@ import numpy as np
 from PIL import Image
 
 from . import _validate
+from .boundary import framed
 from .camera import Camera
 from .field import VectorField
 from .frame import Frame
@@ -112,7 +113,8 @@ class Viewer:
         self._field = field
         step = options.get("ray_step") or options.get("noise_scale") or default_noise_scale(first)
         self._coarse_step = 2.0 * float(step)
-        self._framing = Camera.orbit(first)
+        self._boundary = options.get("boundary", "clamp")
+        self._framing = Camera.orbit(framed(first, self._boundary))  # the box a render draws
         self.renderer = Renderer(size=self.size)
         self.stats: Counter[str] = Counter()
         self.state = dict(DEFAULT_STATE)
@@ -159,7 +161,7 @@ class Viewer:
         """The camera of a state (default the current one)."""
         s = self.state if state is None else state
         return Camera.orbit(
-            self._field_at(s),
+            framed(self._field_at(s), self._boundary),
             azimuth=s["azimuth"],
             elevation=s["elevation"],
             distance=s["distance"] * self._framing.distance,
@@ -172,8 +174,10 @@ class Viewer:
         opts = dict(self.options, camera=cam)
         if s["clip"] > 0.0:
             field = self._field_at(s)
-            radius = 0.5 * float(np.linalg.norm(field.extent))
-            point = field.center + cam.forward * radius * (2.0 * s["clip"] - 1.0)
+            box = framed(field, self._boundary)
+            lo, hi = np.asarray(getattr(box, "bounds", box), dtype=np.float64)
+            radius = 0.5 * float(np.linalg.norm(hi - lo))
+            point = 0.5 * (lo + hi) + cam.forward * radius * (2.0 * s["clip"] - 1.0)
             opts["clip_planes"] = [(point, -cam.forward)]  # removes the side facing the eye
         return opts
 

@@ -862,3 +862,13 @@ def test_animate_errors_are_one_line_before_loading(tmp_path, capsys, no_loading
     argv = [*ANIM, *(a.replace("{tmp}", str(tmp_path)) for a in args)]
     assert cli.main(argv) == 2
     assert expected.replace("{tmp}", str(tmp_path)) in _one_error_line(capsys)
+
+
+def test_info_prints_the_drivers_answers(capsys):
+    """lic3d info queries the context while it is current: real names and limits, not the
+    empty strings and zeros a context that is current nowhere gives."""
+    assert cli.main(["info"]) == 0
+    lines = dict(line.split(": ", 1) for line in capsys.readouterr().out.splitlines())
+    assert lines["GL_RENDERER"].strip() and lines["GL_VERSION"].strip()
+    assert int(lines["GL_MAX_TEXTURE_SIZE"]) >= 1024
+    assert int(lines["GL_MAX_TEXTURE_IMAGE_UNITS"]) >= 16

@@ -1031,11 +1031,13 @@ def _slice(args) -> int:
 
 
 def _info() -> int:
-    from .gpu import create_context, describe
+    from .gpu import create_context, current, describe
 
     ctx = create_context()
     try:
-        for key, value in describe(ctx).items():
+        with current(ctx):  # the driver answers queries only in a current context
+            described = describe(ctx)
+        for key, value in described.items():
             print(f"{key}: {value}")
     finally:
         ctx.release()

@@ -153,3 +153,24 @@ def test_pathlines_stop_at_obstacles_as_streamlines_do():
     assert np.array_equal(n, ref_n)
     np.testing.assert_allclose(end, ref_end, atol=1e-5)
     assert (n < m).any()  # some pathlines ran into the body and stopped there
+
+
+def test_a_program_takes_only_the_texture_units_it_samples():
+    """Pathlines with obstacles shown and a colour volume: 13 samplers in use, numbered from 0
+    without gaps, within the 16 units GL 4.5 guarantees (the variants' sampler lists name 18)."""
+    from lic3d.gpu.programs import RaycastVariant
+
+    steps = [lic3d.datasets.sphere_potential_flow(12, obstacle=True) for _ in range(3)]
+    seq = FieldSequence(steps)
+    opts = dict(
+        lic_steps=4, noise_mode="fixed", lines="pathline", obstacles="show", color_by="lambda2"
+    )
+    with lic3d.Renderer(size=16) as r:
+        frame = r.render(seq, frame=1, **opts)
+        resolved = lic3d.options.resolve_render(seq[1], **opts)
+        program = r.programs.get(RaycastVariant.of(resolved, lic_volume=False))
+    units = program.units
+    assert sorted(units.values()) == list(range(len(units))) and len(units) <= 16
+    assert {"u_field_prev", "u_field_next", "u_obstacles", "u_color_volume"} <= set(units)
+    assert len(RaycastVariant.SAMPLERS) > 16
+    assert frame.pixels[..., 3].max() > 0.5

@@ -162,9 +162,13 @@ class Variant:
         raise NotImplementedError
 
     @classmethod
-    def units(cls) -> dict[str, int]:
-        """Texture unit of each sampler of this program."""
-        return {name: unit for unit, name in enumerate(cls.SAMPLERS)}
+    def units(cls, active=None) -> dict[str, int]:
+        """Texture unit of each sampler of this program, or of those in ``active`` (the
+        samplers a compiled variant really reads), numbered without gaps: a program takes as
+        many units as it samples textures, whatever else other variants may bind (GL 4.5
+        guarantees 16 per stage)."""
+        names = cls.SAMPLERS if active is None else [n for n in cls.SAMPLERS if n in active]
+        return {name: unit for unit, name in enumerate(names)}
 
 
 def _field_defines(
@@ -362,7 +366,7 @@ class RaycastVariant(LicVariant, RayVariant):
         "u_cover",
         "u_mallo",
         "u_color_volume",
-        "u_field_prev",  # pathlines and obstacles only: units 15-17, past the 16 GL 4.5 guarantees
+        "u_field_prev",  # lines="pathline" only
         "u_field_next",
         "u_obstacles",
     )
@@ -505,7 +509,7 @@ class Program:
         self.ctx = ctx
         self.gl = gl
         self.variant = variant
-        self.units = variant.units()
+        self.units = variant.units(active=gl)
         self.declared = declared_uniforms(variant.FRAGMENT, None if variant.COMPUTE else VERTEX)
         self._set: set[str] = set()  # for the STRICT check that every active uniform is set
         for name, unit in self.units.items():
@@ -534,8 +538,14 @@ class Program:
             self._set.add(name)
 
     def texture(self, name: str, texture) -> None:
-        """Bind ``texture`` to the unit of sampler ``name``."""
-        texture.use(self.units[name])
+        """Bind ``texture`` to the unit of sampler ``name`` (nothing where this variant does
+        not sample it)."""
+        unit = self.units.get(name)
+        if unit is None:
+            if name not in self.variant.SAMPLERS:
+                raise KeyError(f"{self.variant.FRAGMENT} has no sampler {name!r}")
+            return
+        texture.use(unit)
 
     def block(self, name: str, buffer) -> None:
         """Bind ``buffer`` to the uniform block ``name`` (binding point: its index in

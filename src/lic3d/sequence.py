@@ -50,45 +50,36 @@ class FieldSequence(Sequence):
     """
 
     def __init__(self, fields, times=None) -> None:
-        self._function = self._list = self._array = None
         if callable(fields) and not isinstance(fields, VectorField):
             if times is None:
                 raise ValueError(
                     "times must be given with a function of t: the times to call it at"
                 )
-            self._function = fields
-            n = None
-        else:
-            items = list(fields) if not isinstance(fields, VectorField) else [fields]
-            if not items or not all(isinstance(f, VectorField) for f in items):
-                raise ValueError(
-                    f"fields must be a non-empty sequence of lic3d.VectorField or a function "
-                    f"t -> VectorField; got {_validate._show(fields)}"
-                )
-            self._list = items
-            n = len(items)
-        self.times = self._times(times, n)
+            t = self._times(times, None)
+            self._setup(_FunctionStep(fields, t), t, lazy=True)
+            return
+        items = list(fields) if not isinstance(fields, VectorField) else [fields]
+        if not items or not all(isinstance(f, VectorField) for f in items):
+            raise ValueError(
+                f"fields must be a non-empty sequence of lic3d.VectorField or a function "
+                f"t -> VectorField; got {_validate._show(fields)}"
+            )
+        self._setup(items.__getitem__, self._times(times, len(items)), lazy=False)
+        for k, f in enumerate(items):
+            self._check(k, f)
+
+    def _setup(self, make, times: np.ndarray, *, lazy: bool) -> None:
+        """The state of every sequence: ``make(k)`` the field of step k (list, array, function
+        or xarray step), its times, and whether the steps are made on demand."""
+        self._make_step = make
+        self.times = times
+        self.made_by_function = lazy
         self._kept: OrderedDict[int, VectorField] = OrderedDict()
         self._lock = threading.RLock()
         self._grid = None
-        for k, f in enumerate(self._list or ()):
-            self._check(k, f)
-
-    @property
-    def made_by_function(self) -> bool:
-        """Whether frames are made on demand (a function of t, or an xarray object read step
-        by step): cheap to send, the maker rather than the data."""
-        return self._function is not None or getattr(self, "_step", None) is not None
 
     def _make(self, k: int) -> VectorField:
-        if getattr(self, "_step", None) is not None:
-            return self._step(k)
-        if self._list is not None:
-            return self._list[k]
-        if self._array is not None:
-            data, spacing, origin = self._array
-            return VectorField(np.asarray(data[k]), spacing=spacing, origin=origin)
-        field = self._function(float(self.times[k]))
+        field = self._make_step(k)
         if not isinstance(field, VectorField):
             raise ValueError(
                 f"the function must return a lic3d.VectorField; at t = {self.times[k]:g} it "
@@ -139,12 +130,7 @@ class FieldSequence(Sequence):
                 f"{tuple(shape)}"
             )
         seq = cls.__new__(cls)
-        seq._function = seq._list = None
-        seq._array = (data, spacing, origin)
-        seq.times = cls._times(times, int(shape[0]))
-        seq._kept = OrderedDict()
-        seq._lock = threading.RLock()
-        seq._grid = None
+        seq._setup(_ArrayStep(data, spacing, origin), cls._times(times, int(shape[0])), lazy=False)
         return seq
 
     @classmethod
@@ -169,12 +155,7 @@ class FieldSequence(Sequence):
                 t = (t - t[0]) / np.timedelta64(1, "s")
             times = t.astype(np.float64)
         seq = cls.__new__(cls)
-        seq._function = seq._list = seq._array = None
-        seq._step = _XarrayStep(data, time, vectors, dims)
-        seq.times = cls._times(times, n)
-        seq._kept = OrderedDict()
-        seq._grid = None
-        seq._lock = threading.RLock()
+        seq._setup(_XarrayStep(data, time, vectors, dims), cls._times(times, n), lazy=True)
         return seq
 
     def __len__(self) -> int:
@@ -329,6 +310,29 @@ def pathline_frames(field: VectorField, sequence, k, lic) -> PathlineFrames | No
     from .derived import LocalLic
 
     return PathlineFrames.of(sequence, k, LocalLic.of(field, lic).unit)
+
+
+@dataclass(frozen=True, eq=False)
+class _FunctionStep:
+    """Step k of a sequence made by a function of t (called at the sequence's times)."""
+
+    function: object
+    times: np.ndarray
+
+    def __call__(self, k: int) -> VectorField:
+        return self.function(float(self.times[k]))
+
+
+@dataclass(frozen=True, eq=False)
+class _ArrayStep:
+    """Step k of an array (nt, nz, ny, nx, 3) with a grid (FieldSequence.from_array)."""
+
+    data: object
+    spacing: object
+    origin: object
+
+    def __call__(self, k: int) -> VectorField:
+        return VectorField(np.asarray(self.data[k]), spacing=self.spacing, origin=self.origin)
 
 
 @dataclass(frozen=True, eq=False)

@@ -123,3 +123,13 @@ def test_a_worker_thread_keeps_one_renderer_and_closes_the_last_size():
     c = ldist.worker_renderer((12, 10))
     assert c is not b and not c.session.closed
     c.close()
+
+
+def test_options_common_to_every_frame_reach_each_worker_once(client):
+    """The transfer function (and any array option) is sent once per worker, not pickled into
+    every task: a worker's renderer uploads its tables for its first frame only."""
+    cams = animation.orbit(FIELD, 6)
+    tf = TransferFunction(value_range=(0.0, 0.5))
+    got = ldist.render_frames(FIELD, cameras=cams, client=client, size=16, transfer=tf, **FAST)
+    uploads = sum("transfer" in f.stats["uploads"] for f in got)
+    assert uploads <= 2  # one per worker (2 single-threaded workers), not one per frame

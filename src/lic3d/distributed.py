@@ -50,11 +50,20 @@ def worker_renderer(size: tuple[int, int]):
     return _LOCAL.renderer
 
 
-def _render(field, k: int | None, size, options: dict):
+def _render(field, k: int | None, size, common: dict, options: dict):
     """One frame on a worker: ``field`` is a VectorField, or a FieldSequence and ``k`` the
-    time step to draw of it."""
+    time step to draw of it; ``common`` the options every frame shares (sent once per worker,
+    so their objects, and the textures cached by them, stay the same from frame to frame),
+    ``options`` this frame's own."""
     step = {} if k is None else {"frame": k}
-    return worker_renderer(size).render(field, **step, **options)
+    return worker_renderer(size).render(field, **step, **common, **options)
+
+
+def _split(per_frame: list[dict]) -> tuple[dict, list[dict]]:
+    """``(the options that are the same object in every frame, each frame's others)``."""
+    first = per_frame[0]
+    common = {k: v for k, v in first.items() if all(k in o and o[k] is v for o in per_frame)}
+    return common, [{k: v for k, v in o.items() if k not in common} for o in per_frame]
 
 
 def _client(client):
@@ -138,9 +147,21 @@ def render_frames(
         else:
             sources = [(f, None) for f in client.scatter(list(sequence), hash=False)]
         sent += {id(src): src for src, _ in sources}.values()
+        common, own = _split(per_frame)
+        [shared_options] = client.scatter([common], broadcast=True, hash=False)
+        sent.append(shared_options)
         futures = [
-            client.submit(_render, src, k, size, opts, key=f"lic3d-frame-{i}-{token}", pure=False)
-            for i, ((src, k), opts) in enumerate(zip(sources, per_frame, strict=True))
+            client.submit(
+                _render,
+                src,
+                k,
+                size,
+                shared_options,
+                opts,
+                key=f"lic3d-frame-{i}-{token}",
+                pure=False,
+            )
+            for i, ((src, k), opts) in enumerate(zip(sources, own, strict=True))
         ]
         sent += futures
         if report is not None:

@@ -88,7 +88,7 @@ class Viewer:
         **options,
     ) -> None:
         from .animation import _shared_ranges
-        from .options import RENDER_KEYWORDS, check_keywords, default_noise_scale, resolve_render
+        from .options import RENDER_KEYWORDS, check_keywords, resolve_render
         from .renderer import Renderer
 
         if not isinstance(field, (VectorField, FieldSequence)):
@@ -109,12 +109,13 @@ class Viewer:
         self.sequence = field if isinstance(field, FieldSequence) else None
         self.options = _shared_ranges(self.sequence, options) if self.sequence else options
         first = self.sequence[0] if self.sequence is not None else field
-        resolve_render(first, **{k: v for k, v in self.options.items() if k != "lic_volume"})
+        resolved = resolve_render(
+            first, **{k: v for k, v in self.options.items() if k != "lic_volume"}
+        )
         self._field = field
-        step = options.get("ray_step") or options.get("noise_scale") or default_noise_scale(first)
-        self._coarse_step = 2.0 * float(step)
+        self._coarse_step = 2.0 * resolved.ray_step
         self._boundary = options.get("boundary", "clamp")
-        self._framing = Camera.orbit(framed(first, self._boundary))  # the box a render draws
+        self._framing = resolved.camera  # render's default: the box it draws
         self.renderer = Renderer(size=self.size)
         self.stats: Counter[str] = Counter()
         self.state = dict(DEFAULT_STATE)

@@ -128,6 +128,35 @@ vec3 central_gradient(vec3 p, float s) {
 
 out vec4 frag_color;          // premultiplied RGBA accumulated so far (background: lic3d/frame.py)
 
+#ifndef LIC_VOLUME
+// z = rho / rho_std of the LIC at p (field texel f) at footprint ratio s >= 1 (adaptive noise:
+// its levels; normalize=False: the std at the speed, lic.glsl), and rho itself.
+float lic_z(vec3 p, vec4 f, float s, out NOISE_T rho) {
+#ifdef NOISE_ADAPTIVE
+    set_levels(s);
+    float inv_rho_std = 1.0 / rho_std_here();
+#else
+    float inv_rho_std = u_inv_rho_std;
+#endif
+    rho = lic(p, f.xyz);
+#ifdef SPEED_STEPS
+    inv_rho_std = 1.0 / speed_rho_std();  // normalize=False: at the sample's speed
+#endif
+    return NOISE_VALUE(rho) * inv_rho_std;
+}
+#endif
+
+// The colormap colour of a point p (field texel f, stored importance s_imp and its t): at t,
+// or with COLOR_SCALAR at the colour scalar's t_c.
+vec3 base_color(vec3 p, vec4 f, float s_imp, float t) {
+#ifdef COLOR_SCALAR
+    float t_c = clamp(u_color_map.x * color_value(p, f, s_imp) + u_color_map.y, 0.0, 1.0);
+    return textureLod(u_colors, lut_coord(t_c), 0.0).rgb;
+#else
+    return textureLod(u_colors, lut_coord(t), 0.0).rgb;
+#endif
+}
+
 #if defined(SLICES) && !defined(LIC_VOLUME)
 // The opaque colour of the slice the ray met (lic3d/slices.py): the colormap at the
 // importance's t (COLOR_SCALAR: t_c) with the density luminance of z = rho / rho_std at the
@@ -141,32 +170,20 @@ vec3 slice_color(Ray r) {
 #ifdef SURFACE_SLICES
     g_plane_normal = r.slice_info.x > 0.0 ? r.slice_plane.xyz : vec3(0.0);
 #endif
-#ifdef NOISE_ADAPTIVE
-#ifdef PERSPECTIVE
-    set_levels(max(r.a * (r.t_hit - r.t_eye), 1.0));  // the footprint ratio there (ray.glsl)
+#if defined(NOISE_ADAPTIVE) && defined(PERSPECTIVE)
+    float s = max(r.a * (r.t_hit - r.t_eye), 1.0);  // the footprint ratio there (ray.glsl)
+#elif defined(NOISE_ADAPTIVE)
+    float s = max(u_level_scale, 1.0);
 #else
-    set_levels(max(u_level_scale, 1.0));
+    float s = 1.0;
 #endif
-    float inv_rho_std = 1.0 / rho_std_here();
-#else
-    float inv_rho_std = u_inv_rho_std;
-#endif
-    NOISE_T rho = lic(p, f.xyz);
-#ifdef SPEED_STEPS
-    inv_rho_std = 1.0 / speed_rho_std();
-#endif
+    NOISE_T rho;
+    float z = lic_z(p, f, s, rho);
 #ifdef SURFACE_SLICES
     g_plane_normal = vec3(0.0);
 #endif
-    float z = NOISE_VALUE(rho) * inv_rho_std;
     float lum = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).r;
-#if defined(COLOR_SCALAR) && !defined(DEBUG_LEVELS)
-    float t_c = clamp(u_color_map.x * color_value(p, f, s_imp) + u_color_map.y, 0.0, 1.0);
-    vec3 base = textureLod(u_colors, lut_coord(t_c), 0.0).rgb;
-#else
-    vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
-#endif
-    return color_at(base, lum);
+    return color_at(base_color(p, f, s_imp, t), lum);
 }
 #endif
 
@@ -236,17 +253,8 @@ void main() {
 #endif
         float z = rho_p * u_inv_rho_std;
 #else
-#ifdef NOISE_ADAPTIVE
-        set_levels(s.s);  // the footprint ratio of the sample (ray.glsl)
-        float inv_rho_std = 1.0 / rho_std_here();
-#else
-        float inv_rho_std = u_inv_rho_std;
-#endif
-        NOISE_T rho = lic(p, f.xyz);
-#ifdef SPEED_STEPS
-        inv_rho_std = 1.0 / speed_rho_std();  // normalize=False: at the sample's speed (lic.glsl)
-#endif
-        float z = NOISE_VALUE(rho) * inv_rho_std;
+        NOISE_T rho;
+        float z = lic_z(p, f, s.s, rho);  // at the sample's footprint ratio (ray.glsl)
 #endif
         // (luminance, opacity, specular weight of line lighting) at the density z
         vec3 lum_op = textureLod(u_density, lut_coord(z / (2.0 * Z_RANGE) + 0.5), 0.0).rgb;
@@ -256,11 +264,8 @@ void main() {
         const vec3 palette[LEVEL_COLORS] = vec3[](LEVEL_PALETTE);
         vec3 base = mix(palette[g_level % LEVEL_COLORS], palette[(g_level + 1) % LEVEL_COLORS],
                         g_phi);
-#elif defined(COLOR_SCALAR)
-        float t_c = clamp(u_color_map.x * color_value(p, f, s_imp) + u_color_map.y, 0.0, 1.0);
-        vec3 base = textureLod(u_colors, lut_coord(t_c), 0.0).rgb;
 #else
-        vec3 base = textureLod(u_colors, lut_coord(t), 0.0).rgb;
+        vec3 base = base_color(p, f, s_imp, t);
 #endif
         vec3 c = color_at(base, lum_op.x);
 #if defined(LIGHTING_GRADIENT)

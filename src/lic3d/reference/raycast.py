@@ -113,6 +113,31 @@ def _body(scene: Scene, opts, schedule, q, d, t0, u, i: int, ray, idx, t_i, p, a
     return body
 
 
+def _lic_z(scene: Scene, opts, p, f, s) -> tuple[np.ndarray, np.ndarray, object]:
+    """``lic_z`` of raycast.frag: ``(z, rho, blend)`` of the LIC at points p (field texels f)
+    at footprint ratios ``s`` (M,) (adaptive noise: its levels; ``normalize=False``: the std at
+    each point's speed)."""
+    blend = None
+    if scene.local.levels is None:
+        rho = scene.lic(p, f[:, :3])
+        z = (rho if rho.ndim == 1 else rho[:, 3]) / opts.lic.rho_std
+    else:
+        blend = scene.blend(s)
+        rho = scene.lic(p, f[:, :3], blend)
+        z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
+    if not opts.lic.normalize:  # the std at each point's speed (Scene.speed_rho_std)
+        z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.speed_rho_std(blend)
+    return z, rho, blend
+
+
+def _base_color(opts, tables, color_map, f, p, t, scene: Scene, color_stored) -> np.ndarray:
+    """``base_color`` of raycast.frag: the colormap at the importance's ``t``, or at the
+    colour scalar's ``t_c``."""
+    if color_map is None:
+        return sample_lut(tables["colors"], t)
+    return sample_lut(tables["colors"], _color_t(opts.color, color_map, f, p, scene, color_stored))
+
+
 def _slice_colors(scene, opts, view, tables, q, d, t_hit, k, shape, stored, color_stored):
     """``slice_color`` of raycast.frag: the opaque colour (M, 3) of the slices ``k`` (M,) that
     rays ``q + t d`` meet at ``t_hit`` (local)."""
@@ -128,27 +153,14 @@ def _slice_colors(scene, opts, view, tables, q, d, t_hit, k, shape, stored, colo
         t = np.clip(mag_a * s + mag_b, 0.0, 1.0)
         surface = view.slice_info[j, 0] > 0.0
         scene.plane_normal = view.slice_planes[j, :3] if surface else None
-        blend = None
+        # the footprint ratio at the hit (only adaptive noise reads it)
+        ratio = np.ones(len(at)) if shape is None else view.schedule.s(t_hit[at], shape.take(at))
         try:
-            if scene.local.levels is None:
-                rho = scene.lic(p, f[:, :3])
-                z = (rho if rho.ndim == 1 else rho[:, 3]) / opts.lic.rho_std
-            else:  # the footprint ratio at the hit
-                ray = shape.take(at)
-                blend = scene.blend(view.schedule.s(t_hit[at], ray))
-                rho = scene.lic(p, f[:, :3], blend)
-                z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
-            if not opts.lic.normalize:
-                z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.speed_rho_std(blend)
+            z, _, _ = _lic_z(scene, opts, p, f, ratio)
         finally:
             scene.plane_normal = None
         lum = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)[:, :1]
-        if color_map is None:
-            base = sample_lut(tables["colors"], t)
-        else:
-            base = sample_lut(
-                tables["colors"], _color_t(color, color_map, f, p, scene, color_stored)
-            )
+        base = _base_color(opts, tables, color_map, f, p, t, scene, color_stored)
         out[at] = _color_at(base, lum, opts)
     return out
 
@@ -215,7 +227,6 @@ def _render(field: VectorField, opts, width: int, height: int, pathline=None) ->
     color = opts.color
     color_map = None if color.source == "importance" else color.value_map()
     color_stored = color.volume.values.astype(np.float64) if color.source == "volume" else None
-    inv_std = 1.0 / opts.lic.rho_std
     coverage = None if scene.local.levels is None else Coverage.of(opts.lic, opts.transfer)
     acc = np.zeros((width * height, 4))
     alive = count > 0
@@ -247,17 +258,7 @@ def _render(field: VectorField, opts, width: int, height: int, pathline=None) ->
             s_i, ratio_i = s_i[lit], ratio_i[lit]
         if idx.size == 0:
             continue
-        blend = None
-        if scene.local.levels is None:
-            rho = scene.lic(p, f[:, :3])
-            z = (rho if rho.ndim == 1 else rho[:, 3]) * inv_std
-        else:  # adaptive noise: the levels of each sample's footprint
-            blend = scene.blend(s_i)
-            rho = scene.lic(p, f[:, :3], blend)
-            z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.local.levels.rho_std(blend.phi)
-        if not opts.lic.normalize:  # the std at each sample's speed (Scene.speed_rho_std)
-            levels = None if scene.local.levels is None else blend
-            z = (rho if rho.ndim == 1 else rho[:, 3]) / scene.speed_rho_std(levels)
+        z, rho, blend = _lic_z(scene, opts, p, f, s_i)  # at each sample's footprint ratio
         lum_op = sample_lut(tables["density"], z / (2.0 * Z_RANGE) + 0.5)
         a = 1.0 - (1.0 - a_imp * lum_op[:, 1]) ** (schedule.exponent * ratio_i)
         if opts.debug == "levels":  # the colour of the sample's level, as DEBUG_LEVELS
@@ -266,12 +267,8 @@ def _render(field: VectorField, opts, width: int, height: int, pathline=None) ->
             base = (1.0 - phi) * palette[level % len(palette)] + phi * palette[
                 (level + 1) % len(palette)
             ]
-        elif color_map is None:
-            base = sample_lut(tables["colors"], t)
-        else:  # COLOR_SCALAR: the colour scalar's own t_c
-            base = sample_lut(
-                tables["colors"], _color_t(color, color_map, f, p, scene, color_stored)
-            )
+        else:
+            base = _base_color(opts, tables, color_map, f, p, t, scene, color_stored)
         view = -d[idx]
         grad = None
         if opts.lighting == "gradient":

@@ -94,6 +94,10 @@ Culling = Literal["none", "ert", "full"]
 CULLINGS: tuple[str, ...] = ("none", "ert", "full")
 EmptySpace = Literal["none", "bricks", "layers"]
 EMPTY_SPACES: tuple[str, ...] = ("none", "bricks", "layers")
+#: The volume renderers: single-pass ray casting, or 3D texture slicing with early-z culling.
+METHODS: tuple[str, ...] = ("raycast", "slicing")
+#: Formats of the slicing renderer's blending target (the ray caster accumulates in float32).
+TARGET_FORMATS: tuple[str, ...] = ("rgba16f", "rgba8", "rgba32f")
 #: Empty-space skipping used by ``culling="full"`` unless told otherwise (chosen from
 #: benchmarks/output_sensitivity.py).
 DEFAULT_EMPTY_SPACE = "bricks"
@@ -565,6 +569,11 @@ class RenderOptions:
     clip_caps: bool = False
     #: the colour of the body of obstacles="show" (lic3d.obstacles)
     obstacle_color: tuple[float, float, float] = DEFAULT_OBSTACLE_COLOR
+    #: the volume renderer: "raycast" or "slicing" (lic3d.passes.slicing)
+    method: str = "raycast"
+    #: the accumulation target's format: "rgba32f" (the ray caster's), or the slicing
+    #: renderer's blending target "rgba16f" (default), "rgba8" or "rgba32f"
+    target_format: str = "rgba32f"
 
     @property
     def obstacles_show(self) -> bool:
@@ -687,6 +696,8 @@ def resolve_render(
     clip_caps: bool = False,
     cap_mode: str = "volume",
     obstacle_color=None,
+    method: str = "raycast",
+    target_format: str | None = None,
     **lic_options,
 ) -> RenderOptions:
     """Validate the render keywords and fill in defaults.
@@ -804,6 +815,19 @@ def resolve_render(
     obstacle_color : colour name or 3 floats in [0, 1], optional
         The colour of the solid body of ``obstacles="show"`` (before its headlight shading);
         default a light grey, (0.8, 0.8, 0.8). Only with ``obstacles="show"``.
+    method : {"raycast", "slicing"}, default "raycast"
+        The volume renderer (paper sec. 6.2). ``"raycast"``: one fragment-shader loop per
+        pixel. ``"slicing"``: view-aligned slices through the box drawn front to back and
+        blended; a mask pass per slice writes depth so that the early depth test skips the
+        LIC of fragments that are transparent or whose pixel is already opaque
+        (:mod:`lic3d.passes.slicing`). Same options and image conventions; the samples lie
+        on planes of equal eye depth instead of at equal steps from each ray's entry
+        (docs/math.md section 14). ``culling`` means the same; its empty-space skipping is
+        the mask's importance test, so ``empty_space`` must be left out (or ``"none"``).
+    target_format : {"rgba16f", "rgba8", "rgba32f"}, optional
+        The slicing renderer's blending target: 16-bit float (default), 8-bit fixed point (the
+        paper's standard framebuffer, for comparison: coarser) or 32-bit float. Only with
+        ``method="slicing"`` (the ray caster accumulates in float32).
     **lic_options
         The LIC keywords of :func:`resolve_lic`.
     """
@@ -824,6 +848,25 @@ def resolve_render(
     if not isinstance(counters, bool):
         raise ValueError(f"counters must be True or False; got {counters!r}")
     _validate.choice("culling", culling, CULLINGS)
+    _validate.choice("method", method, METHODS)
+    if method == "slicing":
+        if empty_space not in (None, "none"):
+            raise ValueError(
+                f"empty_space={empty_space!r} is the ray caster's; method='slicing' skips empty "
+                f"space with its mask pass (culling='full'): leave empty_space out"
+            )
+        empty_space = "none"
+        if target_format is None:
+            target_format = "rgba16f"
+        _validate.choice("target_format", target_format, TARGET_FORMATS)
+    elif target_format is not None:
+        raise ValueError(
+            f"target_format is the blending target of method='slicing' (the ray caster "
+            f"accumulates in float32); got target_format={target_format!r} with "
+            f"method={method!r}"
+        )
+    else:
+        target_format = "rgba32f"
     if empty_space is None:
         empty_space = DEFAULT_EMPTY_SPACE if culling == "full" else "none"
     _validate.choice("empty_space", empty_space, EMPTY_SPACES)
@@ -895,6 +938,8 @@ def resolve_render(
         scene_slices,
         clip_caps,
         body_color,
+        method,
+        target_format,
     )
 
 

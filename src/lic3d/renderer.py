@@ -33,6 +33,7 @@ from .options import (
     resolve_render,
 )
 from .passes.points import evaluate
+from .passes.slicing import slicing
 from .passes.raycast import raycast, samples_per_pass
 from .sequence import pathline_frames as _pathline
 from .sequence import time_step as _time_step
@@ -294,9 +295,18 @@ class Renderer:
         gpu = self.gpu
         if size is not None:
             gpu = dataclasses.replace(gpu, size=self._check_smaller(size))
-        image = raycast(
-            gpu, field, opts, lic_volume=rho, progress=progress, start=start, pathline=pathline
-        )
+        if opts.method == "slicing":
+            if rho is not None:
+                raise ValueError(
+                    "lic_volume is the ray caster's two-step comparison; method='slicing' "
+                    "evaluates the LIC inline: pass method='raycast' with it"
+                )
+            image = slicing(gpu, field, opts, progress=progress, start=start, pathline=pathline)
+        else:
+            image = raycast(
+                gpu, field, opts, lic_volume=rho, progress=progress, start=start,
+                pathline=pathline,
+            )
         image.stats["prepare_ms"] = {"options": options_ms, **image.stats["prepare_ms"]}
         return image
 

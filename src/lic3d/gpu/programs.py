@@ -16,6 +16,7 @@ of its concern (:mod:`lic3d.passes.bind`).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import time
@@ -157,6 +158,13 @@ class Variant:
     SAMPLERS: ClassVar[tuple[str, ...]]
     #: whether FRAGMENT is a compute shader (run over a grid of work groups, not drawn)
     COMPUTE: ClassVar[bool] = False
+    #: the vertex shader of a drawing program: the fullscreen triangle, or the slicing
+    #: renderer's polygons (``POLYGONS``: a vertex buffer of NDC positions ``a_ndc``)
+    VERTEX: ClassVar[str] = VERTEX
+    POLYGONS: ClassVar[bool] = False
+    #: the first texture unit: programs drawn alternately (the slicing renderer's mask and
+    #: colour passes) keep their textures bound on units of their own
+    UNIT_BASE: ClassVar[int] = 0
 
     def defines(self) -> dict[str, object]:
         raise NotImplementedError
@@ -168,7 +176,7 @@ class Variant:
         many units as it samples textures, whatever else other variants may bind (GL 4.5
         guarantees 16 per stage)."""
         names = cls.SAMPLERS if active is None else [n for n in cls.SAMPLERS if n in active]
-        return {name: unit for unit, name in enumerate(names)}
+        return {name: unit for unit, name in enumerate(names, cls.UNIT_BASE)}
 
 
 def _field_defines(
@@ -434,6 +442,67 @@ class RaycastVariant(LicVariant, RayVariant):
 
 
 @dataclass(frozen=True)
+class SlicingVariant(RaycastVariant):
+    """slicing.frag: the slicing renderer's pass per slab (lic3d/passes/slicing.py), the
+    colour of each fragment's sample by the ray caster's sample.glsl, blended front to back.
+    Its culling is the mask pass's (:class:`SlabMaskVariant`), through the early depth test:
+    the pass itself compiles in no importance check and no early termination, so the LICs it
+    counts are those of the fragments the mask kept."""
+
+    FRAGMENT: ClassVar[str] = "slicing.frag"
+    VERTEX: ClassVar[str] = "slab.vert"
+    POLYGONS: ClassVar[bool] = True
+    masked: bool  # a mask pass precedes each slab (culling "ert" or "full")
+
+    @classmethod
+    def of(cls, opts: RenderOptions, *, lic_volume: bool = False) -> SlicingVariant:
+        base = RaycastVariant.of(opts, lic_volume=lic_volume)
+        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+        fields.update(cull_ert=False, cull_importance=False, empty_space="none")
+        return cls(**fields, masked=opts.culling != "none")
+
+    def defines(self) -> dict[str, object]:
+        return {**super().defines(), "SLICING": True, "MASKED": self.masked}
+
+
+@dataclass(frozen=True)
+class SlabMaskVariant(RayVariant):
+    """slicing.frag with ``MASK``: the depth mask of one slab (or of the opaque slices),
+    written before its colour pass: 0 where the fragment is culled, 1 where it is drawn."""
+
+    FRAGMENT: ClassVar[str] = "slicing.frag"
+    VERTEX: ClassVar[str] = "slab.vert"
+    POLYGONS: ClassVar[bool] = True
+    #: past the colour pass's units (at most 16 per stage), which stay bound between its draws
+    UNIT_BASE: ClassVar[int] = 16
+    SAMPLERS: ClassVar[tuple[str, ...]] = (
+        "u_field",
+        "u_jitter",
+        "u_opacity",
+        "u_importance",
+        "u_obstacles",
+        "u_accum",
+    )
+    mask_ert: bool  # culled once the pixel's alpha reaches early_termination
+    mask_importance: bool  # culled where the importance opacity is 0 (culling="full")
+
+    @classmethod
+    def of(cls, opts: RenderOptions) -> SlabMaskVariant:
+        return cls(
+            **cls.ray_fields(opts), mask_ert=opts.cull_ert, mask_importance=opts.cull_importance
+        )
+
+    def defines(self) -> dict[str, object]:
+        return {
+            **self.ray_defines(),
+            "SLICING": True,
+            "MASK": True,
+            "MASK_ERT": self.mask_ert,
+            "MASK_IMPORTANCE": self.mask_importance,
+        }
+
+
+@dataclass(frozen=True)
 class LayerVariant(RayVariant):
     """empty.frag: the layered empty-space pass. It reads only the field and the importance
     (no LIC), so one variant serves every integrator and noise."""
@@ -501,23 +570,26 @@ class BrickRangeVariant(Variant):
 
 # -- compiled programs -----------------------------------------------------------------------
 class Program:
-    """A compiled variant: its GL program, an empty vertex array (the shaders draw one
-    fullscreen triangle from ``gl_VertexID``; none for a compute shader) and its texture
-    units."""
+    """A compiled variant: its GL program, its vertex array (empty for the shaders that draw
+    one fullscreen triangle from ``gl_VertexID``; none for a compute shader; for a
+    ``POLYGONS`` variant, made per vertex buffer by :meth:`polygons`) and its texture units."""
 
     def __init__(self, ctx: moderngl.Context, gl, variant: Variant) -> None:
         self.ctx = ctx
         self.gl = gl
         self.variant = variant
         self.units = variant.units(active=gl)
-        self.declared = declared_uniforms(variant.FRAGMENT, None if variant.COMPUTE else VERTEX)
+        self.declared = declared_uniforms(
+            variant.FRAGMENT, None if variant.COMPUTE else variant.VERTEX
+        )
         self._set: set[str] = set()  # for the STRICT check that every active uniform is set
         for name, unit in self.units.items():
             self.set(name, unit)
         for binding, name in enumerate(BLOCKS):
             if name in gl:
                 gl[name].binding = binding
-        self.vao = None if variant.COMPUTE else ctx.vertex_array(gl, [])
+        self.vao = None if variant.COMPUTE or variant.POLYGONS else ctx.vertex_array(gl, [])
+        self._buffer = None  # the vertex buffer self.vao reads (POLYGONS)
 
     def set(self, name: str, value) -> None:
         """Set a uniform if this variant uses it (the compiler drops unused ones). An array
@@ -567,6 +639,18 @@ class Program:
         self._check_set()
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
+    def polygons(self, buffer, first: int, count: int) -> None:
+        """Draw ``count`` vertices from ``first`` of ``buffer`` (2 floats each: NDC x, y) as
+        triangles: a ``POLYGONS`` variant's proxy geometry. The vertex array is remade only
+        when the buffer changes."""
+        self._check_set()
+        if buffer is not self._buffer:
+            if self.vao is not None:
+                self.vao.release()
+            self.vao = self.ctx.vertex_array(self.gl, [(buffer, "2f", "a_ndc")])
+            self._buffer = buffer
+        self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+
     def run(self, size: tuple[int, int, int]) -> None:
         """Run a compute shader over ``size`` invocations (x, y, z), in work groups of the
         variant's ``GROUP``, and make its writes visible to what runs next."""
@@ -595,23 +679,28 @@ class ProgramCache:
     def get(self, variant: Variant) -> Program:
         program = self._programs.get(variant)
         if program is None:
-            compile_ = self.compile_compute if variant.COMPUTE else self.compile
             start = time.perf_counter()
-            program = Program(self._ctx, compile_(variant.FRAGMENT, variant.defines()), variant)
+            if variant.COMPUTE:
+                gl = self.compile_compute(variant.FRAGMENT, variant.defines())
+            else:
+                gl = self.compile(variant.FRAGMENT, variant.defines(), vertex=variant.VERTEX)
+            program = Program(self._ctx, gl, variant)
             self.compile_ms += (time.perf_counter() - start) * 1e3
             self._programs[variant] = program
         return program
 
-    def compile(self, fragment: str, defines: dict[str, object]) -> moderngl.Program:
-        """Compile ``VERTEX`` + ``fragment`` with ``defines``; a failure raises
+    def compile(
+        self, fragment: str, defines: dict[str, object], *, vertex: str = VERTEX
+    ) -> moderngl.Program:
+        """Compile ``vertex`` + ``fragment`` with ``defines``; a failure raises
         :class:`ShaderCompileError` carrying the defines and the numbered source."""
-        vs = preprocess(self.VERTEX, defines)
+        vs = preprocess(vertex, defines)
         fs = preprocess(fragment, defines)
         try:
             program = self._ctx.program(vertex_shader=vs, fragment_shader=fs)
         except Exception as exc:
             raise ShaderCompileError(
-                f"compiling {self.VERTEX} + {fragment} with defines {dict(defines)} failed:\n"
+                f"compiling {vertex} + {fragment} with defines {dict(defines)} failed:\n"
                 f"{exc}\n--- {fragment} ---\n{numbered(fs)}"
             ) from exc
         self.compiles += 1

@@ -32,7 +32,13 @@ from .programs import KERNEL_VEC4, EncodeVariant, ProgramCache, kernel_in_block
 from .session import Session
 
 #: Counters the shaders can fill (shaders/counters.glsl), in buffer order.
-COUNTERS = ("ray_samples", "lic_evaluations", "lic_steps", "empty_space_work")
+COUNTERS = (
+    "ray_samples",
+    "lic_evaluations",
+    "lic_steps",
+    "empty_space_work",
+    "culled_fragments",
+)
 #: Nodes per upload of the field's float32 vectors to the encoding pass (12 MiB).
 ENCODE_SLAB_NODES = 1 << 20
 #: Bytes per texel of each field format.

@@ -51,6 +51,50 @@ def _prepared(made: dict[str, float], compile_ms: float) -> dict[str, float]:
     return steps
 
 
+def bind_samples(
+    program, resources, field: VectorField, opts: RenderOptions, local, view, size, *,
+    pathline=None, lic: bool = True
+) -> None:
+    """The uniforms and textures of sample.glsl and ray.glsl that every pass drawing volume
+    samples reads (the ray caster, the slicing renderer's colour pass): the field, the LIC
+    (not for a LIC volume: ``lic=False``), the neighbouring steps of a pathline, the camera and
+    schedule, the shading and the obstacles."""
+    bind.field_uniforms(program, resources, field, opts.lic, local)
+    if lic:
+        bind.lic_uniforms(program, resources, opts.lic, local)
+    if pathline is not None:
+        bind.pathline_uniforms(program, resources, pathline, opts.lic)
+    bind.ray_uniforms(program, resources, opts, view, size)
+    bind.shading_uniforms(program, resources, opts, local)
+    bind.obstacle_uniforms(program, opts)
+
+
+def frame_stats(gpu: Gpu, opts: RenderOptions, render_ms: float, start: float, before) -> dict:
+    """The ``Frame.stats`` every render has: times, renderer, size, culling, what was uploaded
+    and prepared since ``before`` (:func:`mark`)."""
+    resources = gpu.resources
+    uploads_before, prepared_before, compile_before = before
+    compile_ms = gpu.programs.compile_ms - compile_before
+    return {
+        "render_ms": render_ms,
+        "gpu_time_ms": resources.query.elapsed / 1e6,
+        "wall_time_ms": (time.perf_counter() - start) * 1e3,
+        "gl_renderer": gpu.session.info["GL_RENDERER"],
+        "size": gpu.size,
+        "method": opts.method,
+        "culling": opts.culling,
+        "empty_space": opts.empty_space,
+        "uploads": sorted((resources.uploads - uploads_before).elements()),
+        "prepare_ms": _prepared(resources.prepare_ms - prepared_before, compile_ms),
+    }
+
+
+def mark(gpu: Gpu) -> tuple:
+    """What :func:`frame_stats` counts from: the uploads, preparation and compile times so far."""
+    resources = gpu.resources
+    return resources.uploads.copy(), resources.prepare_ms.copy(), gpu.programs.compile_ms
+
+
 def raycast(
     gpu: Gpu,
     field: VectorField,
@@ -73,8 +117,7 @@ def raycast(
     """
     start = time.perf_counter() if start is None else start
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
-    uploads_before = resources.uploads.copy()
-    prepared_before, compile_before = resources.prepare_ms.copy(), programs.compile_ms
+    before = mark(gpu)
     ctx = session.ctx
     width, height = size
     local = LocalLic.of(field, opts.lic)
@@ -91,14 +134,10 @@ def raycast(
     # the brick passes (compute, image unit 1) run before the draw binds anything
     bricks = brick_texture(gpu, field, opts) if opts.empty_space == "bricks" else None
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
-    bind.field_uniforms(program, resources, field, opts.lic, local)
-    if lic_volume is None:  # a LIC volume replaces the inline LIC: no noise, no kernel
-        bind.lic_uniforms(program, resources, opts.lic, local)
-    if pathline is not None:
-        bind.pathline_uniforms(program, resources, pathline, opts.lic)
-    bind.ray_uniforms(program, resources, opts, view, size)
-    bind.shading_uniforms(program, resources, opts, local)
-    bind.obstacle_uniforms(program, opts)
+    bind_samples(
+        program, resources, field, opts, local, view, size, pathline=pathline,
+        lic=lic_volume is None,  # a LIC volume replaces the inline LIC: no noise, no kernel
+    )
     if opts.empty_space == "layers":
         program.texture("u_layers", layers)
     if bricks is not None:
@@ -119,7 +158,6 @@ def raycast(
     band = PROGRESS_ROWS if progress is not None else height
     query = resources.query
     ctx.finish()
-    compile_ms = programs.compile_ms - compile_before
     draw_start = time.perf_counter()
     try:
         with query:
@@ -144,18 +182,8 @@ def raycast(
         ctx.scissor = None
     session.check_error()
     acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
-    stats: dict[str, object] = {
-        "render_ms": render_ms,
-        "gpu_time_ms": query.elapsed / 1e6,
-        "wall_time_ms": (time.perf_counter() - start) * 1e3,
-        "gl_renderer": session.info["GL_RENDERER"],
-        "size": size,
-        "passes": passes,
-        "culling": opts.culling,
-        "empty_space": opts.empty_space,
-        "uploads": sorted((resources.uploads - uploads_before).elements()),
-        "prepare_ms": _prepared(resources.prepare_ms - prepared_before, compile_ms),
-    }
+    stats = frame_stats(gpu, opts, render_ms, start, before)
+    stats["passes"] = passes
     if opts.counters:
         stats.update(resources.read_counters())
     frame = Frame.from_premultiplied(acc, opts.background, stats, contrast=opts.contrast)

@@ -42,6 +42,7 @@ struct Ray {
     vec3 d;      // unit direction
     vec3 inv_d;  // 1 / d, with tiny components instead of zero (no 0 * inf = NaN)
     float t0;    // where the ray enters the box (or the eye, if inside)
+    float t1;    // where it leaves the kept part of the box (t1 < t0: it misses it)
     float u;     // jitter in [0, 1)
     int n;       // number of samples
 #ifdef ADAPTIVE_STEPS
@@ -259,6 +260,7 @@ Ray make_ray() {
 #if CLIP_PLANES > 0
     clip(r.q, r.d, r.t0, t1);
 #endif
+    r.t1 = t1;
 #ifdef JITTER
     r.u = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) % textureSize(u_jitter, 0), 0).r;
 #else
@@ -397,5 +399,72 @@ bool in_empty_brick(Ray r, vec3 p, out float t_exit) {
     vec3 tmax = max(ta, tb);
     t_exit = min(min(tmax.x, tmax.y), tmax.z);
     return true;
+}
+#endif
+
+#ifdef SLICING
+// The slicing renderer's samples (lic3d/slabs.py SlabStack, docs/math.md section 14): sample k
+// of every pixel lies at the depth w_k = (p - focal) . forward that the axis schedule gives at
+// the continuous index k + u (u: the pixel's jitter), the schedule of a ray along forward from
+// the box's nearest depth u_slab_w0 (adaptive noise: its footprint ratio is a function of the
+// depth alone, s = max(1, u_level_scale (w + u_eye_distance)), capped by one cap for the whole
+// stack). On the pixel's ray the sample is at t = w_k / cos, cos = d . forward, and stands for
+// a length of the depth step over cos: its opacity exponent.
+uniform float u_slab_w0;
+#ifdef ADAPTIVE_STEPS
+uniform vec4 u_axis_a;  // the axis schedule (RayShape): (step, a, kb, t_s)
+uniform vec4 u_axis_b;  // (tau_s, cap, kc, t_c)
+#endif
+
+float slab_depth(float x) {
+#ifdef ADAPTIVE_STEPS
+    Ray a;
+    a.t0 = u_slab_w0;
+    a.step = u_axis_a.x;
+    a.a = u_axis_a.y;
+    a.kb = u_axis_a.z;
+    a.t_s = u_axis_a.w;
+    a.tau_s = u_axis_b.x;
+    a.cap = u_axis_b.y;
+    a.kc = u_axis_b.z;
+    a.t_c = u_axis_b.w;
+    return ray_distance(a, x);
+#else
+    return u_slab_w0 + x * u_ray_step;
+#endif
+}
+
+Sample slab_sample(Ray r, int k) {
+    Sample s;
+    s.i = k;
+    float w = slab_depth(float(k) + r.u);
+#ifdef PERSPECTIVE
+    float c = dot(r.d, u_forward);
+#else
+    float c = 1.0;
+#endif
+    s.t = w / c;
+#ifdef ADAPTIVE_STEPS
+#ifdef PERSPECTIVE
+    s.s = max(u_level_scale * (w + u_eye_distance), 1.0);
+#else
+    s.s = max(u_level_scale, 1.0);
+#endif
+    s.ratio = min(s.s, u_axis_b.y);
+#else
+    s.s = 1.0;
+    s.ratio = 1.0;
+#endif
+    s.exponent = u_opacity_exponent * s.ratio / c;
+    return s;
+}
+
+// Whether sample s lies in ray r's kept interval, in front of the opaque slice it meets.
+bool slab_taken(Ray r, Sample s) {
+    bool taken = s.t >= r.t0 && s.t <= r.t1;
+#ifdef SLICES
+    if (r.slice >= 0) taken = taken && s.t < r.t_hit;
+#endif
+    return taken;
 }
 #endif

@@ -872,3 +872,22 @@ def test_info_prints_the_drivers_answers(capsys):
     assert lines["GL_RENDERER"].strip() and lines["GL_VERSION"].strip()
     assert int(lines["GL_MAX_TEXTURE_SIZE"]) >= 1024
     assert int(lines["GL_MAX_TEXTURE_IMAGE_UNITS"]) >= 16
+
+
+def test_render_method_slicing_and_target_format(tmp_path, capsys):
+    """--method slicing renders the image the library's slicing renderer draws; --target-format
+    is the slicing renderer's and names itself when misused."""
+    out = tmp_path / "slab.png"
+    argv = ["render", "abc", "--shape", "12", "--size", "24", "--lic-steps", "4", "-q"]
+    assert cli.main([*argv, "--method", "slicing", "--out", str(out)]) == 0
+    field = lic3d.datasets.abc(12)
+    with lic3d.Renderer(size=(24, 24)) as r:
+        direct = r.render(field, method="slicing", lic_steps=4, background="black")
+        ray = r.render(field, lic_steps=4, background="black")
+    with Image.open(out) as image:
+        written = np.asarray(image.convert("RGBA"))
+    assert np.abs(written.astype(int) - np.asarray(direct.rgba, int)).max() <= 1
+    assert np.abs(written.astype(int) - np.asarray(ray.rgba, int)).max() > 1  # not the ray caster
+    assert cli.main([*argv, "--target-format", "rgba8", "--out", str(out)]) == 2
+    line = _one_error_line(capsys)
+    assert "--target-format is the blending target of method='slicing'" in line

@@ -1142,6 +1142,29 @@ CASES = {
         r"lic_volume holds rho of one field; lines='pathline' integrates through time: pass one "
         r"of them",
     ),
+    "method": (
+        lambda: resolve_render(FIELD, method="splatting"),
+        r"method must be one of 'raycast', 'slicing'; got 'splatting'",
+    ),
+    "target_format": (
+        lambda: resolve_render(FIELD, method="slicing", target_format="rgba16"),
+        r"target_format must be one of 'rgba16f', 'rgba8', 'rgba32f'; got 'rgba16'",
+    ),
+    "target_format with raycast": (
+        lambda: resolve_render(FIELD, target_format="rgba8"),
+        r"target_format is the blending target of method='slicing' \(the ray caster accumulates "
+        r"in float32\); got target_format='rgba8' with method='raycast'",
+    ),
+    "empty_space with slicing": (
+        lambda: resolve_render(FIELD, method="slicing", empty_space="bricks"),
+        r"empty_space='bricks' is the ray caster's; method='slicing' skips empty space with its "
+        r"mask pass \(culling='full'\): leave empty_space out",
+    ),
+    "slicing lic_volume": (
+        lambda: lic3d.Renderer(size=4).render(FIELD, method="slicing", lic_volume=Z[..., 0]),
+        r"lic_volume is the ray caster's two-step comparison; method='slicing' evaluates the LIC "
+        r"inline: pass method='raycast' with it",
+    ),
     "sequence xarray time": (
         lambda: lic3d.FieldSequence.from_xarray(_xr(), time="t"),
         r"time must name a dimension of the data \(its dimensions: 'z', 'y', 'x', 'c'\); got 't'",

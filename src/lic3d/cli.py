@@ -43,8 +43,10 @@ from .options import (
     COLOR_MODES,
     INTEGRATORS,
     MAX_LIC_STEPS,
+    METHODS,
     NOISE_MODES,
     ORIENTATIONS,
+    TARGET_FORMATS,
     resolve_background,
     resolve_color_mode,
     resolve_render,
@@ -387,6 +389,20 @@ def _parser() -> _Parser:
     )
     r.add_argument("--lighting", choices=LIGHTINGS, default="none", help="gradient: shaded streaks")
     r.add_argument(
+        "--method",
+        choices=METHODS,
+        default="raycast",
+        help="volume renderer: raycast (one loop per pixel) or slicing (view-aligned slices "
+        "blended front to back, early-z culling)",
+    )
+    r.add_argument(
+        "--target-format",
+        choices=TARGET_FORMATS,
+        default=None,
+        help="--method slicing: the blending target, 16-bit float (rgba16f, default), 8-bit "
+        "(rgba8, as the paper's framebuffer) or rgba32f",
+    )
+    r.add_argument(
         "--contrast",
         choices=CONTRASTS,
         default="none",
@@ -566,6 +582,7 @@ _OPTIONS = {
     "elevation": "--elevation",
     "colormap": "--colormap",
     "size": "--size",
+    "target_format": "--target-format",
 }
 _IDENTIFIER = re.compile(r"\b(" + "|".join(k for k in _OPTIONS if "_" in k) + r")\b")
 _FIRST_WORD = re.compile(r"^(" + "|".join(k for k in _OPTIONS if "_" not in k) + r")\b")
@@ -858,6 +875,8 @@ def _prepare(args, check_output) -> tuple[VectorField, Camera, dict]:
         noise=args.noise,
         importance=args.importance,
         lighting=args.lighting,
+        method=args.method,
+        target_format=args.target_format,
         **_color(args),
         **_contrast(args),
         **_clipping(args),

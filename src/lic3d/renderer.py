@@ -235,7 +235,8 @@ class Renderer:
         frame: int | None = None,
         **options,
     ) -> Frame:
-        """Ray cast ``field`` with inline LIC.
+        """Render ``field`` with inline LIC: ray casting, or texture slicing
+        (``method="slicing"``, :mod:`lic3d.passes.slicing`).
 
         Parameters
         ----------
@@ -257,16 +258,17 @@ class Renderer:
             The volume is uploaded at every call (arrays are mutable, so it is not cached).
         progress : callable(done, total), optional
             Called after each band of 64 rows of each pass with the rows done so far and the
-            total (rows times passes); the image is then drawn band by band.
+            total (rows times passes); the image is then drawn band by band. With
+            ``method="slicing"``: after groups of slabs, with the slabs drawn and their number.
         **options
             ``ray_step``, ``transfer`` (a TransferFunction or a preset name), ``colormap``,
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
             ``jitter``, ``early_termination``, ``counters``, ``culling``, ``empty_space``,
             ``importance``, ``lighting``, ``light``, ``debug``, ``contrast``, ``contrast_limits``,
             ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``, ``slices``,
-            ``clip_caps``, ``cap_mode``, ``obstacle_color`` (:func:`lic3d.options.resolve_render`)
-            and the
-            LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
+            ``clip_caps``, ``cap_mode``, ``obstacle_color``, ``method`` (``"raycast"`` or
+            ``"slicing"``, the volume renderer), ``target_format`` (the slicing renderer's
+            blending target) (:func:`lic3d.options.resolve_render`) and the LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
             ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
             ``noise_mode``, ``normalize``, ``orientation``, ``boundary``, ``obstacles``
             (:func:`lic3d.options.resolve_lic`).

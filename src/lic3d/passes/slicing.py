@@ -76,6 +76,19 @@ def targets(gpu: Gpu, target_format: str) -> dict[str, object]:
     return resources.cached("slicing", (size, target_format), make)[0]
 
 
+def _geometry_buffer(gpu: Gpu, target: dict, geometry: np.ndarray):
+    """The vertex buffer of the targets, holding ``geometry`` (the view's proxy polygons):
+    rewritten in place, and remade only when it is too small (to twice the size)."""
+    data = geometry.tobytes()
+    buffer = target.get("geometry")
+    if buffer is None or buffer.size < len(data):
+        if buffer is not None:
+            buffer.release()
+        buffer = target["geometry"] = gpu.session.ctx.buffer(reserve=2 * len(data))
+    buffer.write(data)
+    return buffer
+
+
 def slicing(
     gpu: Gpu,
     field: VectorField,
@@ -102,7 +115,8 @@ def slicing(
     stack = SlabStack.of(view)
     vertices, first, count = stack.polygons(view, width, height)
     geometry = np.concatenate([vertices.reshape(-1, 2), FULLSCREEN]).astype(np.float32)
-    buffer = ctx.buffer(geometry.tobytes())
+    target = targets(gpu, opts.target_format)
+    buffer = _geometry_buffer(gpu, target, geometry)
     proxy_ms = (time.perf_counter() - proxy_start) * 1e3
     program = programs.get(SlicingVariant.of(opts))
     bind_samples(program, resources, field, opts, local, view, size, pathline=pathline)
@@ -118,7 +132,6 @@ def slicing(
         prog.set("u_slab_w0", axis["w0"])
         prog.set("u_axis_a", (axis["step"], axis["a"], axis["kb"], axis["t_s"]))
         prog.set("u_axis_b", (axis["tau_s"], axis["cap"], axis["kc"], axis["t_c"]))
-    target = targets(gpu, opts.target_format)
     if mask is not None:
         bind.field_uniforms(mask, resources, field, opts.lic, local)
         bind.ray_uniforms(mask, resources, opts, view, size)
@@ -159,7 +172,6 @@ def slicing(
     finally:  # however the draw ends (a progress callback may raise)
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
         draw.depth_mask = True
-        buffer.release()
     session.check_error()
     acc = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1]
     stats = frame_stats(gpu, opts, render_ms, start, before)

@@ -235,7 +235,10 @@ void slice_hits(inout Ray r, float t1) {
 int first_sample_at(Ray r, float t);
 #endif
 
-Ray make_ray() {
+// The pixel's ray: q, d, the kept interval [t0, t1] (box, eye, clip planes), the jitter and
+// (SLICES) the slice it meets; not its sample schedule (make_ray). The slicing renderer's
+// fragments need no more (their samples come from the slab stack).
+Ray pixel_ray() {
     Ray r;
     vec2 ndc = gl_FragCoord.xy / u_viewport * 2.0 - 1.0;
     r.q = u_focal + ndc.x * u_half_right + ndc.y * u_half_up;
@@ -267,15 +270,32 @@ Ray make_ray() {
     r.u = 0.0;
 #endif
 #ifdef ADAPTIVE_STEPS
+    r.t_eye = t_eye;
+#ifdef PERSPECTIVE
+    r.a = u_level_scale * dot(r.d, u_forward);
+#else
+    r.a = 0.0;
+#endif
+#endif
+#ifdef SLICES
+    slice_hits(r, t1);
+#endif
+    return r;
+}
+
+// The pixel's ray with its sample schedule: r.n samples (ray_sample), none past the nearest
+// slice (SLICES_ONLY: none, the standalone slice).
+Ray make_ray() {
+    Ray r = pixel_ray();
+    float t1 = r.t1;
+#ifdef ADAPTIVE_STEPS
     r.cap = max((t1 - r.t0) / (float(MIN_RAY_SAMPLES) * u_ray_step), 1.0);
 #ifdef PERSPECTIVE
     r.step = u_ray_step;
-    r.a = u_level_scale * dot(r.d, u_forward);
 #else
     r.step = u_ray_step * min(max(u_level_scale, 1.0), r.cap);
-    r.a = 0.0;
 #endif
-    r.t_eye = t_eye;
+    float t_eye = r.t_eye;
     // s = 1 at t - t_eye = 1 / a: kb samples of the constant step past t0 (never, orthographic
     // or where a underflows)
     float tau0 = r.t0 - t_eye;
@@ -297,8 +317,6 @@ Ray make_ray() {
         : 0;
 #endif
 #ifdef SLICES
-    // the samples before the nearest slice only (SLICES_ONLY: none, the standalone slice)
-    slice_hits(r, t1);
 #ifdef SLICES_ONLY
     r.n = 0;
 #else

@@ -34,7 +34,7 @@ uniform int u_slab;           // the slab of this draw (-1: the opaque slices)
 
 #ifdef MASK
 void main() {
-    Ray r = make_ray();
+    Ray r = pixel_ray();
     bool keep;
     bool sampled = false;
     Sample s;
@@ -70,7 +70,7 @@ void main() {
 }
 #else
 void main() {
-    Ray r = make_ray();
+    Ray r = pixel_ray();
     frag_color = vec4(0.0);
     if (u_slab < 0) {
 #if defined(SLICES) && !defined(LIC_VOLUME)

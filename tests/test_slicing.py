@@ -178,15 +178,15 @@ def test_no_reupload_smaller_size_and_progress(renderer, abc):
 
 
 def test_degenerate_views_are_finite(renderer, abc):
-    inside = Camera((0.5, 0.5, 0.5), (0.5, 0.9, 0.5), view_up=(0, 0, 1))
+    inside = Camera((3.0, 3.0, 3.0), (3.0, 4.0, 3.0), view_up=(0, 0, 1))
     frame = renderer.render(abc, camera=inside, lic_steps=4, method="slicing")
     ray = renderer.render(abc, camera=inside, lic_steps=4)
     assert np.asarray(frame.rgba)[..., 3].mean() > 100  # the box surrounds the eye
     assert _mean_diff(rgba(frame), rgba(ray)) < 0.05
-    empty = renderer.render(abc, clip_box=((2, 2, 2), (3, 3, 3)), method="slicing", counters=True)
+    empty = renderer.render(abc, clip_box=((10, 10, 10), (11, 11, 11)), method="slicing", counters=True)
     assert empty.stats["slabs"] == 0 and empty.stats["lic_evaluations"] == 0
     assert not np.asarray(empty.rgba)[..., 3].any()
-    behind = Camera((0.5, -1.0, 0.5), (0.5, -2.0, 0.5), view_up=(0, 0, 1))  # looking away
+    behind = Camera((3.0, -1.0, 3.0), (3.0, -2.0, 3.0), view_up=(0, 0, 1))  # looking away
     assert not np.asarray(renderer.render(abc, camera=behind, method="slicing").rgba)[..., 3].any()
 
 

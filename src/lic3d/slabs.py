@@ -211,7 +211,7 @@ class SlabStack:
         poly, n_poly = _dilate(hull, n_hull, 1.0 / width, 1.0 / height)
         for axis, sign in ((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)):
             poly, n_poly = _clip(poly, n_poly, axis, sign)
-        return _fans(poly, n_poly)
+        return _fans(*_simplify(poly, n_poly))
 
 
 def _corners(box: np.ndarray) -> np.ndarray:
@@ -362,11 +362,38 @@ def _clip(poly, n, axis: int, sign: float) -> tuple[np.ndarray, np.ndarray]:
     else:
         point[..., 1] = np.where(cut, sign, point[..., 1])
     out = np.stack([poly, point], axis=2).reshape(n_slabs, 2 * size, 2)
-    mask = np.stack([keep, cut], axis=2).reshape(n_slabs, 2 * size)
+    return _compact(out, np.stack([keep, cut], axis=2).reshape(n_slabs, 2 * size))
+
+
+def _compact(points, mask) -> tuple[np.ndarray, np.ndarray]:
+    """The entries of ``points`` (K, C, 2) where ``mask`` (K, C), moved to the front in order;
+    and their counts."""
     order = np.argsort(~mask, axis=1, kind="stable")
     count = mask.sum(axis=1)
     width = max(int(count.max(initial=0)), 1)
-    return np.take_along_axis(out, order[:, :width, None], axis=1), count
+    return np.take_along_axis(points, order[:, :width, None], axis=1), count
+
+
+def _simplify(poly, n) -> tuple[np.ndarray, np.ndarray]:
+    """Convex polygons (K, C, 2) without repeated vertices and without vertices on a straight
+    edge (exactly: the half-pixel box's edges merged with the hull's parallel ones, the points
+    the clip put on the square's sides)."""
+    size = poly.shape[1]
+    j = np.arange(size)[None, :]
+    valid = j < n[:, None]
+    last = np.maximum(n - 1, 0)[:, None]
+    prev = np.take_along_axis(poly, np.where(j > 0, j - 1, last)[..., None], axis=1)
+    keep = valid & np.any(poly != prev, axis=2)
+    keep[:, 0] |= n > 0  # a polygon of one repeated point keeps it
+    poly, n = _compact(poly, keep)
+    size = poly.shape[1]
+    j = np.arange(size)[None, :]
+    valid = j < n[:, None]
+    last = np.maximum(n - 1, 0)[:, None]
+    prev = np.take_along_axis(poly, np.where(j > 0, j - 1, last)[..., None], axis=1)
+    nxt = np.take_along_axis(poly, np.where(j + 1 < n[:, None], j + 1, 0)[..., None], axis=1)
+    keep = valid & (_cross(prev, poly, nxt) != 0.0)
+    return _compact(poly, keep)
 
 
 def _fans(poly, n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

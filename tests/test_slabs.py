@@ -12,6 +12,7 @@ from lic3d import Camera, reference
 from lic3d.derived import MIN_RAY_SAMPLES, LocalView
 from lic3d.options import jitter_offsets, resolve_render
 from lic3d.slabs import SlabStack
+from lic3d.slices import Slice
 
 FIELD = lic3d.datasets.tornado(12)
 ABC = lic3d.datasets.abc(12)
@@ -45,6 +46,45 @@ def test_face_on_orthographic_slicing_is_ray_casting(culling, mode):
     ray = reference.render(FIELD, **opts)
     slab = reference.render(FIELD, method="slicing", **opts)
     assert (ray.pixels[..., 3] >= 0.5).mean() > 0.2  # terminated rays (with "ert", "full")
+    assert np.abs(ray.pixels - slab.pixels).max() < 1e-12
+    for key in ("ray_samples", "lic_evaluations", "lic_steps"):
+        assert slab.stats[key] == ray.stats[key], key
+
+
+#: a faint volume in front of the body
+FAINT = lic3d.TransferFunction(opacity=[0.01, 0.01])
+
+
+def _sphere() -> lic3d.VectorField:
+    """Uniform flow +x on the unit cube around a solid sphere (a user mask)."""
+    n = 12
+    data = np.zeros((n, n, n, 3), np.float32)
+    data[..., 0] = 1.0
+    x = np.linspace(0.0, 1.0, n)
+    z, y, x = np.meshgrid(x, x, x, indexing="ij")
+    mask = (x - 0.5) ** 2 + (y - 0.5) ** 2 + (z - 0.5) ** 2 < 0.2**2
+    return lic3d.VectorField(data, spacing=1.0 / (n - 1), obstacles=mask)
+
+
+@pytest.mark.parametrize(
+    "scene",
+    [
+        dict(field=_sphere(), obstacles="show", transfer=FAINT),
+        dict(field=_sphere(), obstacles="show", transfer=FAINT, noise_mode="fixed"),
+        dict(slices=[Slice((0.5, 0.5, 0.5), (1, 1, 0.3), "surface"), Slice.axis("z", 0.3)]),
+        dict(clip_planes=[((0.5, 0.5, 0.5), (1, 0.3, 0.2))], clip_caps=True, noise_mode="fixed"),
+        dict(lighting="central", orientation="line", color_by="speed"),
+    ],
+)
+def test_face_on_slicing_is_ray_casting_with_bodies_and_slices(scene):
+    """The body between two samples, the opaque slices and caps behind them, lighting and
+    colour: the same as the ray caster's where the samples are the same (measured: identical)."""
+    scene = dict(scene)
+    field = scene.pop("field", FIELD)
+    opts = dict(camera=FACE, size=(16, 16), lic_steps=2, **scene)
+    ray = reference.render(field, **opts)
+    slab = reference.render(field, method="slicing", **opts)
+    assert ray.pixels[..., 3].mean() > 0.2
     assert np.abs(ray.pixels - slab.pixels).max() < 1e-12
     for key in ("ray_samples", "lic_evaluations", "lic_steps"):
         assert slab.stats[key] == ray.stats[key], key

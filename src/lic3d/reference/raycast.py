@@ -280,7 +280,10 @@ def render(
     ``lic_evaluations`` and ``lic_steps`` counts. ``empty_space`` is accepted and changes no
     pixel (it only skips samples that cannot contribute), so the reference visits every sample:
     its ``ray_samples`` are those of ``empty_space="none"``. A FieldSequence draws its step
-    ``frame`` (with ``lines="pathline"``, its pathline LIC).
+    ``frame`` (with ``lines="pathline"``, its pathline LIC). ``method="slicing"`` draws the
+    slicing renderer's samples instead (:class:`lic3d.slabs.SlabStack`, ``docs/math.md``
+    section 14: slab by slab, at the same depths for every pixel), with the same work per
+    sample; ``target_format`` changes nothing here (float64).
     """
     check_keywords("lic3d.reference.render", options, RENDER_KEYWORDS | {"size"})
     width, height = _validate.size2("size", size)

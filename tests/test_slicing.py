@@ -193,3 +193,35 @@ def test_degenerate_views_are_finite(renderer, abc):
 def test_bad_combinations(renderer, abc):
     with pytest.raises(ValueError, match="lic_volume is the ray caster's"):
         renderer.render(abc, method="slicing", lic_volume=np.zeros(abc.shape, np.float32))
+
+
+REFERENCE_CASES = {
+    "perspective-adaptive": dict(),
+    "orthographic-oblique": dict(camera="ortho"),
+    "fixed-gradient-lit": dict(noise_mode="fixed", lighting="gradient"),
+    "clip-cap-slice": dict(
+        clip_planes=[((3.0, 3.0, 3.0), (1.0, 0.4, 0.2))],
+        clip_caps=True,
+        slices=[lic3d.Slice.axis("z", 0.3)],
+    ),
+    "ert-semi": dict(culling="ert", transfer="semi-transparent"),
+}
+
+
+@pytest.mark.parametrize("case", REFERENCE_CASES)
+def test_gpu_slicing_matches_the_reference(renderer, abc, case):
+    """Where the samples do not coincide with the ray caster's (any oblique view), the GPU's
+    slicing renderer draws the float64 reference's slabs: the same samples, the same image to
+    float32 precision, the same counts (measured: equal; float32 ties at an interval's end
+    could move one)."""
+    opts = dict(REFERENCE_CASES[case])
+    camera = Camera.orbit(abc, azimuth=40, elevation=25)
+    if opts.pop("camera", None) == "ortho":
+        camera = Camera.orbit(abc, azimuth=-30, elevation=50, projection="orthographic")
+    opts.update(camera=camera, lic_steps=6, counters=True, method="slicing")
+    gpu = renderer.render(abc, **opts, target_format="rgba32f")
+    ref = lic3d.reference.render(abc, size=(48, 48), **opts)
+    assert gpu.rgba[..., 3].any()
+    assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4  # measured 1e-5 to 7e-5
+    for key in ("ray_samples", "lic_evaluations"):
+        assert abs(gpu.stats[key] - ref.stats[key]) <= 2 + 1e-4 * ref.stats[key], key

@@ -320,3 +320,29 @@ def test_opacity_is_corrected_by_the_ray_length_between_slices():
     oblique = (cos < 0.9) & (length > 0.5)  # long rays at an angle to the slices
     assert oblique.sum() > 30
     assert depth[oblique].mean() == pytest.approx(expected[oblique].mean(), rel=0.02)
+
+
+@pytest.mark.parametrize("mode", ["fixed", "adaptive"])
+@pytest.mark.parametrize(
+    "eye, focal",
+    [((1.0, 1.0, 1.0), C), ((1.0, -0.3, 1.2), (0.7, 0.5, 0.2))],
+    ids=["eye-on-a-corner", "eye-on-a-face-plane"],
+)
+def test_polygons_cover_the_slabs_with_the_eye_on_a_face_plane(eye, focal, mode):
+    """A face whose plane holds the eye projects to a line: its corners' projections are
+    collinear only to rounding. Every slab whose samples are valid still gets its polygon
+    (the dilation starts from the hull's lowest vertex, not from the edge of least rounded
+    angle, which put whole slabs off screen)."""
+    width, height = 24, 20
+    view, stack = _view(FIELD, (width, height), camera=Camera(eye, focal), noise_mode=mode)
+    vertices, first, count = stack.polygons(view, width, height)
+    q, d, t_eye = view.rays(width, height)
+    t0, t1 = view.interval(q, d, t_eye)
+    u = _jitter(width, height)
+    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+    y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
+    centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    for k in range(stack.count):
+        valid = stack.samples(q, d, t0, t1, u, k).valid
+        triangles = vertices[first[k] : first[k] + count[k]].astype(np.float64).reshape(-1, 3, 2)
+        assert _inside(centres[valid], triangles).all(), k

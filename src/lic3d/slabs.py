@@ -328,7 +328,10 @@ def _dilate(hull, n, hx: float, hy: float) -> tuple[np.ndarray, np.ndarray]:
     used = valid & ((edges[..., 0] != 0.0) | (edges[..., 1] != 0.0))
     edges = np.where(used[..., None], edges, 0.0)
     angle = np.where(used, np.mod(np.arctan2(edges[..., 1], edges[..., 0]), 2.0 * np.pi), np.inf)
-    start = np.where(used.any(axis=1), np.argmin(angle, axis=1), 0)
+    # the lowest vertex (then the leftmost): its outgoing edge has the least angle, but the
+    # rounded angles of nearly collinear edges (a face whose plane holds the eye) may not say so
+    y_low = np.where(valid, hull[..., 1], np.inf).min(axis=1, keepdims=True)
+    start = np.argmin(np.where(valid & (hull[..., 1] == y_low), hull[..., 0], np.inf), axis=1)
     origin = hull[np.arange(n_slabs), start] + np.array([-hx, -hy])
     box = np.array([[2.0 * hx, 0.0], [0.0, 2.0 * hy], [-2.0 * hx, 0.0], [0.0, -2.0 * hy]])
     box_angle = np.array([0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi])

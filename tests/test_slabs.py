@@ -346,3 +346,16 @@ def test_polygons_cover_the_slabs_with_the_eye_on_a_face_plane(eye, focal, mode)
         valid = stack.samples(q, d, t0, t1, u, k).valid
         triangles = vertices[first[k] : first[k] + count[k]].astype(np.float64).reshape(-1, 3, 2)
         assert _inside(centres[valid], triangles).all(), k
+
+
+def test_polygons_of_an_eye_on_a_face_looking_out():
+    """The eye on a face, looking away from the box: its depths end at the eye's, so the one
+    slab there has nothing in front of the eye to draw, and no NumPy warning (the polygons of
+    empty slabs and of corners at the eye are masked, not computed from inf - inf, 0 inf)."""
+    camera = Camera((0.5, 0.0, 0.5), (0.5, -1.0, 0.5), view_up=(0, 0, 1))
+    view, stack = _view(FIELD, (8, 8), camera=camera)
+    vertices, _, count = stack.polygons(view, 8, 8)  # warnings are errors here
+    assert len(vertices) == 0 and not count.any()
+    corner = Camera((1.0, 1.0, 1.0), C)  # a corner at the eye's depth
+    view, stack = _view(FIELD, (8, 8), camera=corner)
+    assert stack.polygons(view, 8, 8)[2].all()

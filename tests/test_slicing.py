@@ -183,7 +183,9 @@ def test_degenerate_views_are_finite(renderer, abc):
     ray = renderer.render(abc, camera=inside, lic_steps=4)
     assert np.asarray(frame.rgba)[..., 3].mean() > 100  # the box surrounds the eye
     assert _mean_diff(rgba(frame), rgba(ray)) < 0.05
-    empty = renderer.render(abc, clip_box=((10, 10, 10), (11, 11, 11)), method="slicing", counters=True)
+    empty = renderer.render(
+        abc, clip_box=((10, 10, 10), (11, 11, 11)), method="slicing", counters=True
+    )
     assert empty.stats["slabs"] == 0 and empty.stats["lic_evaluations"] == 0
     assert not np.asarray(empty.rgba)[..., 3].any()
     behind = Camera((3.0, -1.0, 3.0), (3.0, -2.0, 3.0), view_up=(0, 0, 1))  # looking away
@@ -225,3 +227,15 @@ def test_gpu_slicing_matches_the_reference(renderer, abc, case):
     assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4  # measured 1e-5 to 7e-5
     for key in ("ray_samples", "lic_evaluations"):
         assert abs(gpu.stats[key] - ref.stats[key]) <= 2 + 1e-4 * ref.stats[key], key
+
+
+def test_eye_on_a_box_corner_draws_every_slab(renderer, abc):
+    """The eye on a corner of the box (three face planes through it): every slab is drawn, as
+    the reference draws it (its polygons were lost to rounding: whole slabs missing)."""
+    corner = np.array(abc.origin) + (np.array(abc.shape[:3]) - 1) * np.array(abc.spacing)
+    camera = Camera(tuple(corner), tuple(corner / 2.0), view_up=(0, 0, 1))
+    opts = dict(camera=camera, lic_steps=2, counters=True, method="slicing")
+    gpu = renderer.render(abc, **opts, target_format="rgba32f", size=(24, 20))
+    ref = lic3d.reference.render(abc, size=(24, 20), **opts)
+    assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4
+    assert abs(gpu.stats["ray_samples"] - ref.stats["ray_samples"]) <= 2

@@ -208,10 +208,11 @@ class SlabStack:
         ndc = _project(view, points, self.perspective)
         ndc[~mask] = np.inf
         hull, n_hull = _hulls(ndc, mask.sum(axis=1))
-        poly, n_poly = _dilate(hull, n_hull, 1.0 / width, 1.0 / height)
-        for axis, sign in ((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)):
-            poly, n_poly = _clip(poly, n_poly, axis, sign)
-        return _fans(*_simplify(poly, n_poly))
+        with np.errstate(invalid="ignore"):  # the empty slabs' hulls are inf (counted 0)
+            poly, n_poly = _dilate(hull, n_hull, 1.0 / width, 1.0 / height)
+            for axis, sign in ((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)):
+                poly, n_poly = _clip(poly, n_poly, axis, sign)
+            return _fans(*_simplify(poly, n_poly))
 
 
 def _corners(box: np.ndarray) -> np.ndarray:
@@ -253,9 +254,9 @@ def _project(view: LocalView, p: np.ndarray, perspective: bool) -> np.ndarray:
         return np.stack([rel @ right / r_len, rel @ up / u_len], axis=-1)
     forward = np.asarray(view.forward, dtype=np.float64)
     rel = p - (view.focal - view.eye_distance * forward)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # points at the eye's depth: masked
         scale = view.eye_distance / (rel @ forward)
-    return np.stack([(rel @ right) * scale / r_len, (rel @ up) * scale / u_len], axis=-1)
+        return np.stack([(rel @ right) * scale / r_len, (rel @ up) * scale / u_len], axis=-1)
 
 
 def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -33,8 +33,8 @@ from .options import (
     resolve_render,
 )
 from .passes.points import evaluate
-from .passes.slicing import slicing
 from .passes.raycast import raycast, samples_per_pass
+from .passes.slicing import slicing
 from .sequence import pathline_frames as _pathline
 from .sequence import time_step as _time_step
 from .slices import SLICE_KEYWORDS as _SLICE_RENDER_KEYWORDS
@@ -259,7 +259,9 @@ class Renderer:
         progress : callable(done, total), optional
             Called after each band of 64 rows of each pass with the rows done so far and the
             total (rows times passes); the image is then drawn band by band. With
-            ``method="slicing"``: after groups of slabs, with the slabs drawn and their number.
+            ``method="slicing"``: after groups of slabs, with the layers drawn so far and
+            their number (the slabs on screen, and one for the opaque slices if any:
+            ``stats["passes"]``).
         **options
             ``ray_step``, ``transfer`` (a TransferFunction or a preset name), ``colormap``,
             ``color_by``, ``color_range``, ``color_mode``, ``color_weight``, ``background``,
@@ -268,9 +270,10 @@ class Renderer:
             ``contrast_tiles``, ``contrast_clip``, ``clip_planes``, ``clip_box``, ``slices``,
             ``clip_caps``, ``cap_mode``, ``obstacle_color``, ``method`` (``"raycast"`` or
             ``"slicing"``, the volume renderer), ``target_format`` (the slicing renderer's
-            blending target) (:func:`lic3d.options.resolve_render`) and the LIC keywords ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``,
-            ``integrator``, ``texture_format``, ``interpolation``, ``noise_format``,
-            ``noise_mode``, ``normalize``, ``orientation``, ``boundary``, ``obstacles``
+            blending target) (:func:`lic3d.options.resolve_render`) and the LIC keywords
+            ``noise``, ``noise_scale``, ``lic_steps``, ``lic_step``, ``kernel``, ``integrator``,
+            ``texture_format``, ``interpolation``, ``noise_format``, ``noise_mode``,
+            ``normalize``, ``orientation``, ``boundary``, ``obstacles``
             (:func:`lic3d.options.resolve_lic`).
 
         Returns
@@ -306,7 +309,12 @@ class Renderer:
             image = slicing(gpu, field, opts, progress=progress, start=start, pathline=pathline)
         else:
             image = raycast(
-                gpu, field, opts, lic_volume=rho, progress=progress, start=start,
+                gpu,
+                field,
+                opts,
+                lic_volume=rho,
+                progress=progress,
+                start=start,
                 pathline=pathline,
             )
         image.stats["prepare_ms"] = {"options": options_ms, **image.stats["prepare_ms"]}

@@ -116,7 +116,8 @@ def slicing(
     """Draw ``field`` under ``opts`` (``method="slicing"``) into a :class:`Frame` (see
     :meth:`lic3d.Renderer.render`; ``pathline`` and ``start`` as for
     :func:`lic3d.passes.raycast.raycast`). ``progress(done, total)`` is called after groups of
-    slabs, with the slabs drawn so far."""
+    slabs, with the layers drawn so far and their number (the slabs on screen, and the opaque
+    slices' layer: ``stats["passes"]``)."""
     start = time.perf_counter() if start is None else start
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
     before = mark(gpu)

@@ -239,22 +239,3 @@ def test_eye_on_a_box_corner_draws_every_slab(renderer, abc):
     ref = lic3d.reference.render(abc, size=(24, 20), **opts)
     assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4
     assert abs(gpu.stats["ray_samples"] - ref.stats["ray_samples"]) <= 2
-
-
-def test_the_body_ends_the_pixel_without_culling(renderer):
-    """obstacles="show" ends a pixel on the body whatever the culling: with culling="none"
-    too, the slabs behind it run no LIC (the ray caster's loop breaks there), so the counts
-    are the ray caster's (they counted every sample behind the body)."""
-    field = lic3d.datasets.sphere_potential_flow((16, 16, 16), obstacle=True)
-    cam = Camera.orbit(field, azimuth=0, elevation=0, projection="orthographic")
-    kw = dict(camera=cam, lic_steps=4, obstacles="show", counters=True, culling="none")
-    ray, slab = renderer.render(field, **kw), renderer.render(field, **kw, **SLICING)
-    np.testing.assert_allclose(rgba(slab), rgba(ray), atol=1.5 / 255)
-    assert counts(slab) == counts(ray)
-    oblique = Camera.orbit(field, azimuth=40, elevation=25)
-    kw.update(camera=oblique, method="slicing")
-    gpu = renderer.render(field, **kw, target_format="rgba32f", size=(32, 32))
-    ref = lic3d.reference.render(field, size=(32, 32), **kw)
-    assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4
-    for key in ("ray_samples", "lic_evaluations"):
-        assert abs(gpu.stats[key] - ref.stats[key]) <= 2, key

@@ -452,31 +452,17 @@ class SlicingVariant(RaycastVariant):
     FRAGMENT: ClassVar[str] = "slicing.frag"
     VERTEX: ClassVar[str] = "slab.vert"
     POLYGONS: ClassVar[bool] = True
-    masked: bool  # a mask pass precedes each slab (culling "ert" or "full", or body_mark)
-    body_mark: bool  # writes where the body ended the pixel (obstacles="show", culling="none")
+    masked: bool  # a mask pass precedes each slab (culling "ert" or "full")
 
     @classmethod
     def of(cls, opts: RenderOptions, *, lic_volume: bool = False) -> SlicingVariant:
         base = RaycastVariant.of(opts, lic_volume=lic_volume)
         fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
         fields.update(cull_ert=False, cull_importance=False, empty_space="none")
-        mark = body_mark(opts)
-        return cls(**fields, masked=opts.culling != "none" or mark, body_mark=mark)
+        return cls(**fields, masked=opts.culling != "none")
 
     def defines(self) -> dict[str, object]:
-        return {
-            **super().defines(),
-            "SLICING": True,
-            "MASKED": self.masked,
-            "BODY_MARK": self.body_mark,
-        }
-
-
-def body_mark(opts: RenderOptions) -> bool:
-    """Whether the slicing renderer marks the pixels the body ended (a second target the mask
-    reads): obstacles="show" without early termination, which otherwise culls them (the body
-    makes the pixel opaque)."""
-    return opts.obstacles_show and not opts.cull_ert
+        return {**super().defines(), "SLICING": True, "MASKED": self.masked}
 
 
 @dataclass(frozen=True)
@@ -496,19 +482,14 @@ class SlabMaskVariant(RayVariant):
         "u_importance",
         "u_obstacles",
         "u_accum",
-        "u_body",
     )
     mask_ert: bool  # culled once the pixel's alpha reaches early_termination
     mask_importance: bool  # culled where the importance opacity is 0 (culling="full")
-    mask_body: bool  # culled where the body ended the pixel (body_mark)
 
     @classmethod
     def of(cls, opts: RenderOptions) -> SlabMaskVariant:
         return cls(
-            **cls.ray_fields(opts),
-            mask_ert=opts.cull_ert,
-            mask_importance=opts.cull_importance,
-            mask_body=body_mark(opts),
+            **cls.ray_fields(opts), mask_ert=opts.cull_ert, mask_importance=opts.cull_importance
         )
 
     def defines(self) -> dict[str, object]:
@@ -518,7 +499,6 @@ class SlabMaskVariant(RayVariant):
             "MASK": True,
             "MASK_ERT": self.mask_ert,
             "MASK_IMPORTANCE": self.mask_importance,
-            "MASK_BODY": self.mask_body,
         }
 
 

@@ -14,9 +14,7 @@ slab's proxy polygon (the projection of the box's part in it) is drawn twice:
    counters count what runs, so ``lic_evaluations`` equals the ray caster's for the same
    samples, and ``culled_fragments`` counts what the mask removed.
 
-``culling="none"`` draws no mask: every fragment in the box runs the colour pass (but with
-``obstacles="show"``, where the body ends the pixel whatever the culling: the colour pass marks
-the body in a second target and a mask culls what lies behind it). The opaque
+``culling="none"`` draws no mask: every fragment in the box runs the colour pass. The opaque
 slices (``slices``, ``clip_caps``) are one more layer behind every slab, masked the same way.
 The target is 16-bit float (``target_format``; 8-bit as the paper's standard framebuffer, or
 32-bit float). Each fragment takes its pixel's jittered sample, so the Monte Carlo offsets are
@@ -78,19 +76,6 @@ def targets(gpu: Gpu, target_format: str) -> dict[str, object]:
     return resources.cached("slicing", (size, target_format), make)[0]
 
 
-def _body_target(gpu: Gpu, target: dict):
-    """The framebuffer of ``BODY_MARK`` (made on first use, kept with the targets): the
-    blending target, an 8-bit texture "body" the colour pass marks where the body ended the
-    pixel (the mask reads it), and the depth mask."""
-    if "body_draw" not in target:
-        ctx = gpu.session.ctx
-        body = target["body"] = ctx.texture(target["color"].size, 4, dtype="f1")
-        target["body_draw"] = ctx.framebuffer(
-            color_attachments=[target["color"], body], depth_attachment=target["depth"]
-        )
-    return target["body_draw"]
-
-
 def _geometry_buffer(gpu: Gpu, target: dict, geometry: np.ndarray):
     """The vertex buffer of the targets, holding ``geometry`` (the view's proxy polygons):
     rewritten in place, and remade only when it is too small (to twice the size)."""
@@ -134,11 +119,10 @@ def slicing(
     target = targets(gpu, opts.target_format)
     buffer = _geometry_buffer(gpu, target, geometry)
     proxy_ms = (time.perf_counter() - proxy_start) * 1e3
-    variant = SlicingVariant.of(opts)
-    program = programs.get(variant)
-    draw = _body_target(gpu, target) if variant.body_mark else target["draw"]
+    program = programs.get(SlicingVariant.of(opts))
     bind_samples(program, resources, field, opts, local, view, size, pathline=pathline)
-    mask = programs.get(SlabMaskVariant.of(opts)) if variant.masked else None
+    masked = opts.culling != "none"
+    mask = programs.get(SlabMaskVariant.of(opts)) if masked else None
     layers = [(k, int(first[k]), int(count[k])) for k in range(stack.count) if count[k] > 0]
     if len(opts.slices):  # the opaque slices behind everything
         layers.append((-1, len(geometry) - len(FULLSCREEN), len(FULLSCREEN)))
@@ -154,9 +138,7 @@ def slicing(
         bind.ray_uniforms(mask, resources, opts, view, size)
         mask.set("u_ert", opts.early_termination)
         mask.texture("u_accum", target["color"])
-        if variant.body_mark:
-            mask.texture("u_body", target["body"])
-    depth_fbo = target["mask"]
+    draw, depth_fbo = target["draw"], target["mask"]
     every = max(1, -(-len(layers) // PROGRESS_REPORTS)) if progress is not None else 0
     query = resources.query
     ctx.finish()

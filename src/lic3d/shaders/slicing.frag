@@ -7,13 +7,11 @@
 // Two programs come from this file:
 //   MASK  once per slab, before it: writes depth 0 where the fragment is culled (its sample
 //         outside the interval; MASK_ERT: its pixel's alpha, read from u_accum, already at
-//         u_ert; MASK_IMPORTANCE: the sample transparent under the importance; MASK_BODY:
-//         its pixel ended on the body, read from u_body) and 1 where it is drawn; no colour.
+//         u_ert; MASK_IMPORTANCE: the sample transparent under the importance) and 1 where it
+//         is drawn; no colour.
 //   else  the colour pass, drawn at depth 0.5 with the test LESS, no depth writes and early
 //         fragment tests forced: a culled fragment never runs it, so it runs no LIC (the
-//         counters count what runs). It compiles in no culling of its own; BODY_MARK: it
-//         also writes alpha 1 to a second target where it draws the body (obstacles="show"
-//         with culling="none", where no early termination ends the pixel there).
+//         counters count what runs). It compiles in no culling of its own.
 // u_slab = -1 draws the opaque slices (SLICES) behind everything, as the ray caster's last
 // pass does, masked where the pixel was terminated.
 // (Includes are textual and each file is taken once, whatever #ifdef it sits in: the shared
@@ -26,16 +24,10 @@
 #ifdef MASK
 uniform float u_ert;          // early termination threshold on the pixel's alpha
 uniform sampler2D u_accum;    // the target so far (premultiplied RGBA, slabs in front)
-#ifdef MASK_BODY
-uniform sampler2D u_body;     // alpha 1 where the body ended the pixel (BODY_MARK)
-#endif
 #else
 layout(early_fragment_tests) in;
 #include "sample.glsl"
-layout(location = 0) out vec4 frag_color;  // premultiplied RGBA this sample adds (blended)
-#ifdef BODY_MARK
-layout(location = 1) out vec4 body_mark;   // alpha 1 on the body: the pixel ends (MASK_BODY)
-#endif
+out vec4 frag_color;          // premultiplied RGBA this sample adds (blended front to back)
 #endif
 
 uniform int u_slab;           // the slab of this draw (-1: the opaque slices)
@@ -61,10 +53,6 @@ void main() {
     if (keep) keep = texelFetch(u_accum, ivec2(gl_FragCoord.xy), 0).a < u_ert;
     sampled = sampled && keep;
 #endif
-#ifdef MASK_BODY  // obstacles="show" without early termination: the body ends the pixel
-    if (keep) keep = texelFetch(u_body, ivec2(gl_FragCoord.xy), 0).a < 0.5;
-    sampled = sampled && keep;
-#endif
 #ifdef MASK_IMPORTANCE
     if (sampled) {
         vec3 p = sample_point(r, s);
@@ -84,9 +72,6 @@ void main() {
 void main() {
     Ray r = pixel_ray();
     frag_color = vec4(0.0);
-#ifdef BODY_MARK
-    body_mark = vec4(0.0);
-#endif
     if (u_slab < 0) {
 #if defined(SLICES) && !defined(LIC_VOLUME)
         if (r.slice >= 0) frag_color = vec4(slice_color(r), 1.0);
@@ -104,9 +89,6 @@ void main() {
         float t_out = u_slab > 0 ? max(slab_sample(r, u_slab - 1).t, r.t0) : r.t0;
         float t_hit = obstacle_hit(r.q, r.d, min(t_out, s.t), s.t);
         frag_color = vec4(obstacle_shade(r.q + t_hit * r.d, r.d), 1.0);
-#ifdef BODY_MARK
-        body_mark = vec4(1.0);
-#endif
         return;
     }
 #endif

@@ -67,6 +67,11 @@ def test_obstacles_and_pathlines_face_on(renderer):
     np.testing.assert_allclose(rgba(slab), rgba(ray), atol=1.5 / 255)
     assert counts(slab) == counts(ray)
     base = lic3d.datasets.abc(12)
+    # culling="none" has no mask: the LIC also behind the body (unseen), where rays stop
+    kw["culling"] = "none"
+    ray, slab = renderer.render(field, **kw), renderer.render(field, **kw, **SLICING)
+    np.testing.assert_allclose(rgba(slab), rgba(ray), atol=1.5 / 255)
+    assert slab.stats["lic_evaluations"] > ray.stats["lic_evaluations"]
     seq = lic3d.FieldSequence.from_array(
         np.stack([base.data * (1 + 0.3 * k) for k in range(3)]),
         times=[0.0, 0.5, 1.0],

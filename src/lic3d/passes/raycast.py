@@ -52,8 +52,16 @@ def _prepared(made: dict[str, float], compile_ms: float) -> dict[str, float]:
 
 
 def bind_samples(
-    program, resources, field: VectorField, opts: RenderOptions, local, view, size, *,
-    pathline=None, lic: bool = True
+    program,
+    resources,
+    field: VectorField,
+    opts: RenderOptions,
+    local,
+    view,
+    size,
+    *,
+    pathline=None,
+    lic: bool = True,
 ) -> None:
     """The uniforms and textures of sample.glsl and ray.glsl that every pass drawing volume
     samples reads (the ray caster, the slicing renderer's colour pass): the field, the LIC
@@ -135,7 +143,14 @@ def raycast(
     bricks = brick_texture(gpu, field, opts) if opts.empty_space == "bricks" else None
     program = programs.get(RaycastVariant.of(opts, lic_volume=lic_volume is not None))
     bind_samples(
-        program, resources, field, opts, local, view, size, pathline=pathline,
+        program,
+        resources,
+        field,
+        opts,
+        local,
+        view,
+        size,
+        pathline=pathline,
         lic=lic_volume is None,  # a LIC volume replaces the inline LIC: no noise, no kernel
     )
     if opts.empty_space == "layers":

@@ -14,7 +14,9 @@ slab's proxy polygon (the projection of the box's part in it) is drawn twice:
    counters count what runs, so ``lic_evaluations`` equals the ray caster's for the same
    samples, and ``culled_fragments`` counts what the mask removed.
 
-``culling="none"`` draws no mask: every fragment in the box runs the colour pass. The opaque
+``culling="none"`` draws no mask: every fragment in the box runs the colour pass, the paper's
+non-optimised renderer (behind the opaque body of ``obstacles="show"`` too, where the ray caster
+stops: the same image, more LIC evaluations). The opaque
 slices (``slices``, ``clip_caps``) are one more layer behind every slab, masked the same way.
 The target is 16-bit float (``target_format``; 8-bit as the paper's standard framebuffer, or
 32-bit float). Each fragment takes its pixel's jittered sample, so the Monte Carlo offsets are

@@ -36,6 +36,17 @@ def _jitter(width: int, height: int) -> np.ndarray:
     return jit[ys % jit.shape[0], xs % jit.shape[1]].reshape(-1)
 
 
+def _pixels(view, width, height):
+    """The pixels' rays ``q, d``, intervals ``t0, t1``, jitter ``u`` and NDC centres (GL order,
+    as the shader's make_ray)."""
+    q, d, t_eye = view.rays(width, height)
+    t0, t1 = view.interval(q, d, t_eye)
+    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+    y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
+    centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    return q, d, t0, t1, _jitter(width, height), centres
+
+
 @pytest.mark.parametrize("culling", ["full", "ert", "none"])
 @pytest.mark.parametrize("mode", ["fixed", "adaptive"])
 def test_face_on_orthographic_slicing_is_ray_casting(culling, mode):
@@ -174,12 +185,7 @@ def test_polygons_cover_every_valid_sample_and_little_more(case, mode):
     assert first.dtype == count.dtype == np.int64 and first.shape == count.shape == (stack.count,)
     assert np.all(count % 3 == 0) and np.array_equal(first, np.cumsum(count) - count)
     assert len(vertices) == count.sum() and np.abs(vertices).max() <= 1.0
-    q, d, t_eye = view.rays(width, height)
-    t0, t1 = view.interval(q, d, t_eye)
-    u = _jitter(width, height)
-    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-    y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
-    centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    q, d, t0, t1, u, centres = _pixels(view, width, height)
     area = 0.0
     valid_pixels = 0
     for k in range(stack.count):
@@ -336,12 +342,7 @@ def test_polygons_cover_the_slabs_with_the_eye_on_a_face_plane(eye, focal, mode)
     width, height = 24, 20
     view, stack = _view(FIELD, (width, height), camera=Camera(eye, focal), noise_mode=mode)
     vertices, first, count = stack.polygons(view, width, height)
-    q, d, t_eye = view.rays(width, height)
-    t0, t1 = view.interval(q, d, t_eye)
-    u = _jitter(width, height)
-    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-    y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
-    centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    q, d, t0, t1, u, centres = _pixels(view, width, height)
     for k in range(stack.count):
         valid = stack.samples(q, d, t0, t1, u, k).valid
         triangles = vertices[first[k] : first[k] + count[k]].astype(np.float64).reshape(-1, 3, 2)

@@ -441,6 +441,11 @@ class RaycastVariant(LicVariant, RayVariant):
         }
 
 
+#: The samplers of a ray pass without LIC (the layer pass, the slicing renderer's mask): the
+#: field, the jitter, the importance and its opacity table, the obstacles.
+RAY_SAMPLERS = ("u_field", "u_jitter", "u_opacity", "u_importance", "u_obstacles")
+
+
 @dataclass(frozen=True)
 class SlicingVariant(RaycastVariant):
     """slicing.frag: the slicing renderer's pass per slab (lic3d/passes/slicing.py), the
@@ -475,14 +480,7 @@ class SlabMaskVariant(RayVariant):
     POLYGONS: ClassVar[bool] = True
     #: past the colour pass's units (at most 16 per stage), which stay bound between its draws
     UNIT_BASE: ClassVar[int] = 16
-    SAMPLERS: ClassVar[tuple[str, ...]] = (
-        "u_field",
-        "u_jitter",
-        "u_opacity",
-        "u_importance",
-        "u_obstacles",
-        "u_accum",
-    )
+    SAMPLERS: ClassVar[tuple[str, ...]] = (*RAY_SAMPLERS, "u_accum")
     mask_ert: bool  # culled once the pixel's alpha reaches early_termination
     mask_importance: bool  # culled where the importance opacity is 0 (culling="full")
 
@@ -508,13 +506,7 @@ class LayerVariant(RayVariant):
     (no LIC), so one variant serves every integrator and noise."""
 
     FRAGMENT: ClassVar[str] = "empty.frag"
-    SAMPLERS: ClassVar[tuple[str, ...]] = (
-        "u_field",
-        "u_jitter",
-        "u_opacity",
-        "u_importance",
-        "u_obstacles",
-    )
+    SAMPLERS: ClassVar[tuple[str, ...]] = RAY_SAMPLERS
 
     @classmethod
     def of(cls, opts: RenderOptions) -> LayerVariant:

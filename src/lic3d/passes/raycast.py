@@ -97,6 +97,16 @@ def frame_stats(gpu: Gpu, opts: RenderOptions, render_ms: float, start: float, b
     }
 
 
+def begin(gpu: Gpu, field: VectorField, opts: RenderOptions, start: float | None):
+    """What a render pass starts from: ``(start, before, local, view)``, the call's time (now,
+    if None), :func:`mark`, the box-local LIC and view; the counters cleared if counted."""
+    start = time.perf_counter() if start is None else start
+    before = mark(gpu)
+    if opts.counters:
+        gpu.resources.clear_counters()
+    return start, before, LocalLic.of(field, opts.lic), LocalView.of(field, opts, gpu.size)
+
+
 def mark(gpu: Gpu) -> tuple:
     """What :func:`frame_stats` counts from: the uploads, preparation and compile times so far."""
     resources = gpu.resources
@@ -123,15 +133,10 @@ def raycast(
     ``targets`` the ping-pong ``(framebuffers, textures)`` of ``gpu.size`` when it is not the
     renderer's size (the standalone slice).
     """
-    start = time.perf_counter() if start is None else start
+    start, before, local, view = begin(gpu, field, opts, start)
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
-    before = mark(gpu)
     ctx = session.ctx
     width, height = size
-    local = LocalLic.of(field, opts.lic)
-    view = LocalView.of(field, opts, size)
-    if opts.counters:
-        resources.clear_counters()
     layer_ms = 0.0
     if opts.empty_space == "layers":
         ctx.finish()

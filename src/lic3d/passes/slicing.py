@@ -31,7 +31,6 @@ from collections.abc import Callable
 import moderngl
 import numpy as np
 
-from ..derived import LocalLic, LocalView
 from ..field import VectorField
 from ..frame import Frame
 from ..gpu import Gpu
@@ -39,7 +38,7 @@ from ..gpu.programs import SlabMaskVariant, SlicingVariant
 from ..options import RenderOptions
 from ..slabs import SlabStack
 from . import bind
-from .raycast import bind_samples, frame_stats, mark
+from .raycast import begin, bind_samples, frame_stats
 
 #: moderngl dtype and bytes per texel of each blending target format.
 TARGET_DTYPES = {"rgba16f": ("f2", 8), "rgba8": ("nu1", 4), "rgba32f": ("f4", 16)}
@@ -105,15 +104,10 @@ def slicing(
     :func:`lic3d.passes.raycast.raycast`). ``progress(done, total)`` is called after groups of
     slabs, with the layers drawn so far and their number (the slabs on screen, and the opaque
     slices' layer: ``stats["passes"]``)."""
-    start = time.perf_counter() if start is None else start
+    start, before, local, view = begin(gpu, field, opts, start)
     session, resources, programs, size = gpu.session, gpu.resources, gpu.programs, gpu.size
-    before = mark(gpu)
     ctx = session.ctx
     width, height = size
-    local = LocalLic.of(field, opts.lic)
-    view = LocalView.of(field, opts, size)
-    if opts.counters:
-        resources.clear_counters()
     proxy_start = time.perf_counter()
     stack = SlabStack.of(view)
     vertices, first, count = stack.polygons(view, width, height)

@@ -1,7 +1,7 @@
 """Output sensitivity: the cost must follow what is visible, not the data size (paper sec. 7).
 
 Run: ``python benchmarks/output_sensitivity.py [--quick] [--parts table1,table2,...]``. Each
-part prints a table, appends it to ``benchmarks/results/output_sensitivity.txt`` and, when
+part prints a table, writes it to ``benchmarks/results/output_sensitivity.txt`` and, when
 matplotlib is installed, writes ``benchmarks/results/output_sensitivity_<part>.png``. Ratios
 compare measurements of this run only.
 
@@ -10,10 +10,16 @@ Parts
 ``table1``   LIC evaluations and render time for culling none / ert / full (no empty-space
              skipping, bricks, layers), almost opaque and semi-transparent transfer functions
              (paper table 1: opaque 31x fewer evaluations with ert, semi-transparent 7.5x with
-             ert + empty space).
+             ert + empty space), for ray casting and slicing (``method="slicing"``, whose
+             "full" is its mask pass's importance test: shown on each full row).
 ``table2``   render time of the same view of the tornado resampled at 32^3 .. 256^3 (512^3 with
-             ``--big``), upload excluded (paper table 2: 32^3 -> 256^3 costs 1.24x).
-``viewport`` time against viewport size 128^2 .. 1024^2 (paper fig. 8b).
+             ``--big``), upload excluded (paper table 2: 32^3 -> 256^3 costs 1.24x), ray
+             casting and slicing.
+``viewport`` time against viewport size 128^2 .. 1024^2 (paper fig. 8b), ray casting and
+             slicing.
+
+A run of some of the parts replaces their sections in ``output_sensitivity.txt`` and keeps the
+others' from the earlier run (the header says which).
 ``steps``    time against lic_steps (paper fig. 8c): linear, constant cost per LIC step.
 ``cameras``  render time over 120 camera positions on a sphere (Halton), box plot (fig. 8d).
 ``twostep``  against the two-step pipeline (LIC at every node, then ray cast the LIC volume):
@@ -61,13 +67,19 @@ def part_table1(out, args):
         ("full + layers", "full", "layers"),
     ]
     out(f"\n## table1: culling, tornado {field.shape[0]}^3, {size}x{size}")
+    out(
+        "   slicing: view-aligned slabs, a depth mask pass per slab (no mask for none); its full "
+        "is the mask's importance test (no bricks or layers), repeated on each full row"
+    )
     results = {}
     with lic3d.Renderer(size=(size, size)) as r:
         for tf_name, tf in (("almost opaque", OPAQUE), ("semi-transparent", SEMI)):
             out(f"   {tf_name} transfer function")
+            out(f"   {'':24s} {'ray casting':-^63s} | {'slicing':-^35s} |")
             out(
                 f"   {'mode':24s} {'LIC evals':>11s} {'ray samples':>12s} {'ms':>9s} "
-                f"{'evals: none/x':>14s} {'time: none/x':>13s}"
+                f"{'evals: none/x':>14s} {'time: none/x':>13s} | {'LIC evals':>11s} {'ms':>9s} "
+                f"{'time: none/x':>13s} | {'slicing / ray casting':>21s}"
             )
             rows = []
             for name, culling, ess in modes:
@@ -75,26 +87,38 @@ def part_table1(out, args):
                 counted = r.render(field, counters=True, **opts).stats
                 ms, _ = median_ms(r, field, args.repeats, **opts)
                 rows.append((name, counted["lic_evaluations"], counted["ray_samples"], ms))
+            sliced = {}
+            for culling in ("none", "ert", "full"):
+                opts = dict(transfer=tf, culling=culling, method="slicing")
+                counted = r.render(field, counters=True, **opts).stats
+                ms, _ = median_ms(r, field, args.repeats, **opts)
+                sliced[culling] = (counted["lic_evaluations"], ms)
             none_evals, none_ms = rows[0][1], rows[0][3]
             visible = rows[2][1] / rows[1][2]
             out(f"   ({visible:.0%} of the samples before termination are visible)")
-            for name, evals, samples, ms in rows:
+            for (name, evals, samples, ms), (_, culling, _) in zip(rows, modes, strict=True):
+                s_evals, s_ms = sliced[culling]
                 out(
                     f"   {name:24s} {evals:11d} {samples:12d} {ms:9.1f} "
-                    f"{none_evals / max(evals, 1):13.1f}x {none_ms / ms:12.1f}x"
+                    f"{none_evals / max(evals, 1):13.1f}x {none_ms / ms:12.1f}x | "
+                    f"{s_evals:11d} {s_ms:9.1f} {sliced['none'][1] / s_ms:12.1f}x | "
+                    f"{s_ms / ms:20.2f}x"
                 )
-            results[tf_name] = rows
+            results[tf_name] = (rows, sliced)
     plt = pyplot()
     if plt:
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-        for ax, (tf_name, rows) in zip(axes, results.items(), strict=True):
-            names = [row[0] for row in rows]
-            ax.barh(names, [row[1] for row in rows], color="C0")
+        for ax, (tf_name, (rows, sliced)) in zip(axes, results.items(), strict=True):
+            names = [row[0] for row in rows] + [f"slicing {c}" for c in sliced]
+            evals = [row[1] for row in rows] + [v[0] for v in sliced.values()]
+            times = [row[3] for row in rows] + [v[1] for v in sliced.values()]
+            colors = ["C0"] * len(rows) + ["C1"] * len(sliced)
+            ax.barh(names, evals, color=colors)
             ax.set_xscale("log")
             ax.set_xlabel("LIC evaluations")
             ax.set_title(tf_name)
-            for i, row in enumerate(rows):
-                ax.text(row[1], i, f" {row[3]:.0f} ms", va="center", fontsize=8)
+            for i, (value, ms) in enumerate(zip(evals, times, strict=True)):
+                ax.text(value, i, f" {ms:.0f} ms", va="center", fontsize=8)
         fig.tight_layout()
         fig.savefig(out.path("output_sensitivity_table1.png"), dpi=110)
 
@@ -105,31 +129,46 @@ def part_table2(out, args):
     if args.big:
         shapes.append(512)
     out(f"\n## table2: data size, same view of the tornado, {size}x{size}, upload excluded")
-    out(f"   {'nodes':>7s} {'texture MiB':>12s} {'ms':>9s} {'x 32^3':>8s} {'LIC evals':>10s}")
+    out(f"   {'':20s} {'ray casting':-^29s} | {'slicing':-^29s} |")
+    out(
+        f"   {'nodes':>7s} {'texture MiB':>12s} {'ms':>9s} {'x 32^3':>8s} {'LIC evals':>10s} | "
+        f"{'ms':>9s} {'x 32^3':>8s} {'LIC evals':>10s} | {'slicing / ray casting':>21s}"
+    )
     rows = []
     with lic3d.Renderer(size=(size, size)) as r:
         for n in shapes:
             field = lic3d.datasets.tornado((n, n, n))
             ms, _ = median_ms(r, field, args.repeats)
             evals = r.render(field, counters=True).stats["lic_evaluations"]
-            rows.append((n, n**3 * 8 / 2**20, ms, evals))
+            s_ms, _ = median_ms(r, field, args.repeats, method="slicing")
+            s_evals = r.render(field, counters=True, method="slicing").stats["lic_evaluations"]
+            rows.append((n, n**3 * 8 / 2**20, ms, evals, s_ms, s_evals))
             del field
-    base = rows[0][2]
-    for n, mib, ms, evals in rows:
-        out(f"   {n:5d}^3 {mib:12.1f} {ms:9.1f} {ms / base:8.2f} {evals:10d}")
+    base, s_base = rows[0][2], rows[0][4]
+    for n, mib, ms, evals, s_ms, s_evals in rows:
+        out(
+            f"   {n:5d}^3 {mib:12.1f} {ms:9.1f} {ms / base:8.2f} {evals:10d} | "
+            f"{s_ms:9.1f} {s_ms / s_base:8.2f} {s_evals:10d} | {s_ms / ms:20.2f}x"
+        )
     big = [row for row in rows if row[0] == 256]
     if big:
-        out(f"   32^3 -> 256^3: {big[0][2] / base:.2f}x (paper 1.24x, target <= 1.15x)")
+        out(
+            f"   32^3 -> 256^3: ray casting {big[0][2] / base:.2f}x, slicing "
+            f"{big[0][4] / s_base:.2f}x (paper 1.24x, target <= 1.15x)"
+        )
     plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.plot([f"{r[0]}^3" for r in rows], [r[2] for r in rows], "o-")
+        labels = [f"{r[0]}^3" for r in rows]
+        ax.plot(labels, [r[2] for r in rows], "o-", label="ray casting")
+        ax.plot(labels, [r[4] for r in rows], "s-", label="slicing")
         ax.set(
             ylabel="render time [ms]",
             xlabel="field size",
             ylim=(0, None),
             title="render time vs data size",
         )
+        ax.legend()
         fig.tight_layout()
         fig.savefig(out.path("output_sensitivity_table2.png"), dpi=110)
 
@@ -138,21 +177,33 @@ def part_viewport(out, args):
     sizes = [128, 256, 512] if args.quick else [128, 256, 512, 1024]
     field = lic3d.datasets.tornado((96, 96, 96))
     out("\n## viewport: time against viewport size (tornado 96^3, default settings)")
-    out(f"   {'pixels':>10s} {'ms':>9s} {'ms / Mpixel':>12s} {'x previous':>11s}")
+    out(f"   {'':10s} {'ray casting':-^34s} | {'slicing':-^34s} |")
+    out(
+        f"   {'pixels':>10s} {'ms':>9s} {'ms / Mpixel':>12s} {'x previous':>11s} | "
+        f"{'ms':>9s} {'ms / Mpixel':>12s} {'x previous':>11s} | {'slicing / ray casting':>21s}"
+    )
     rows = []
     for s in sizes:
         with lic3d.Renderer(size=(s, s)) as r:
             ms, _ = median_ms(r, field, args.repeats)
-        rows.append((s, ms))
-    for i, (s, ms) in enumerate(rows):
+            s_ms, _ = median_ms(r, field, args.repeats, method="slicing")
+        rows.append((s, ms, s_ms))
+    for i, (s, ms, s_ms) in enumerate(rows):
         prev = f"{ms / rows[i - 1][1]:11.2f}" if i else f"{'':11s}"
-        out(f"   {s:4d}x{s:<5d} {ms:9.1f} {ms / (s * s / 1e6):12.1f} {prev}")
+        s_prev = f"{s_ms / rows[i - 1][2]:11.2f}" if i else f"{'':11s}"
+        mpix = s * s / 1e6
+        out(
+            f"   {s:4d}x{s:<5d} {ms:9.1f} {ms / mpix:12.1f} {prev} | {s_ms:9.1f} "
+            f"{s_ms / mpix:12.1f} {s_prev} | {s_ms / ms:20.2f}x"
+        )
     out("   (4x the pixels; the paper measured 2.3x from 512^2 to 1024^2)")
     plt = pyplot()
     if plt:
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.loglog([s * s for s, _ in rows], [ms for _, ms in rows], "o-")
+        ax.loglog([s * s for s, _, _ in rows], [ms for _, ms, _ in rows], "o-", label="ray casting")
+        ax.loglog([s * s for s, _, _ in rows], [ms for _, _, ms in rows], "s-", label="slicing")
         ax.set(xlabel="pixels", ylabel="render time [ms]", title="time vs viewport")
+        ax.legend()
         fig.tight_layout()
         fig.savefig(out.path("output_sensitivity_viewport.png"), dpi=110)
 
@@ -295,10 +346,45 @@ def main() -> int:
     if unknown:
         parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
     out = Report("output_sensitivity", f"parts: {', '.join(parts)}", quick=args.quick)
+    header = len(out.lines)
     for part in parts:
         PARTS[part](out, args)
+    earlier = out.path("output_sensitivity.txt")
+    kept = earlier_sections(earlier, set(parts)) if earlier.exists() else {}
+    if kept:
+        date = kept.pop("_date")
+        sections = {**kept, **sections_of(out.lines[header:])}
+        out.lines[header:] = [
+            f"(sections {', '.join(p for p in PARTS if p in kept)} kept from the earlier run of "
+            f"{date})",
+            *[line for p in PARTS if p in sections for line in sections[p]],
+        ]
     out.save("output_sensitivity.txt")
     return 0
+
+
+def sections_of(lines: list[str]) -> dict[str, list[str]]:
+    """The lines of each part's section (from the blank line before its ``## part:`` title)."""
+    sections: dict[str, list[str]] = {}
+    current = None
+    for line in (part for text in lines for part in text.split("\n")):  # out("\n## ...")
+        if line.startswith("## ") and ":" in line:
+            current = line[3:].split(":", 1)[0]
+            sections[current] = [""]
+        if current is not None and (line or sections[current][-1:] != [""]):
+            sections[current].append(line)
+    return {name: body if body[-1] else body[:-1] for name, body in sections.items()}
+
+
+def earlier_sections(path, replaced: set[str]) -> dict[str, list[str]]:
+    """The sections of the results file ``path`` of the parts not in ``replaced``, and its date
+    (``"_date"``), or nothing when it holds none."""
+    lines = path.read_text().splitlines()
+    kept = {p: body for p, body in sections_of(lines).items() if p in PARTS and p not in replaced}
+    if kept:
+        dates = [line.split(" | ")[0].removeprefix("date: ") for line in lines[:5]]
+        kept["_date"] = next((d for d in dates if d[:1].isdigit()), "an unknown date")
+    return kept
 
 
 if __name__ == "__main__":

@@ -46,6 +46,7 @@ class Report:
         self(f"GL_RENDERER: {info['GL_RENDERER']} | GL_VERSION: {info['GL_VERSION']}")
         quick_note = ["quick (smaller scenes)"] if quick else []
         self(" | ".join([f"date: {time.strftime('%Y-%m-%d %H:%M:%S')}", *extra, *quick_note]))
+        self.header = len(self.lines)
 
     def __call__(self, text: str = "") -> None:
         print(text, flush=True)
@@ -59,6 +60,46 @@ class Report:
         path = self.path(name)
         path.write_text("\n".join(self.lines) + "\n")
         return path
+
+    def save_parts(self, name: str, run: list[str], parts: list[str]) -> Path:
+        """Save as :meth:`save`, keeping the sections (``## part: ...``) of the ``parts`` not
+        ``run`` from the file already there, in the order of ``parts``, with a line naming
+        them and the date of the run they come from."""
+        earlier = self.path(name)
+        kept = earlier_sections(earlier, set(parts) - set(run)) if earlier.exists() else {}
+        if kept:
+            date = kept.pop("_date")
+            sections = {**kept, **sections_of(self.lines[self.header :])}
+            self.lines[self.header :] = [
+                f"(sections {', '.join(p for p in parts if p in kept)} kept from the earlier "
+                f"run of {date})",
+                *[line for p in parts if p in sections for line in sections[p]],
+            ]
+        return self.save(name)
+
+
+def sections_of(lines: list[str]) -> dict[str, list[str]]:
+    """The lines of each part's section (from the blank line before its ``## part:`` title)."""
+    sections: dict[str, list[str]] = {}
+    current = None
+    for line in (part for text in lines for part in text.split("\n")):  # out("\n## ...")
+        if line.startswith("## ") and ":" in line:
+            current = line[3:].split(":", 1)[0]
+            sections[current] = [""]
+        if current is not None and (line or sections[current][-1:] != [""]):
+            sections[current].append(line)
+    return {name: body if body[-1] else body[:-1] for name, body in sections.items()}
+
+
+def earlier_sections(path: Path, wanted: set[str]) -> dict[str, list[str]]:
+    """The sections of the results file ``path`` of the parts in ``wanted``, and its date
+    (``"_date"``), or nothing when it holds none."""
+    lines = path.read_text().splitlines()
+    kept = {p: body for p, body in sections_of(lines).items() if p in wanted}
+    if kept:
+        dates = [line.split(" | ")[0].removeprefix("date: ") for line in lines[:5]]
+        kept["_date"] = next((d for d in dates if d[:1].isdigit()), "an unknown date")
+    return kept
 
 
 def pyplot():

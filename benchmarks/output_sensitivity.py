@@ -346,45 +346,10 @@ def main() -> int:
     if unknown:
         parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
     out = Report("output_sensitivity", f"parts: {', '.join(parts)}", quick=args.quick)
-    header = len(out.lines)
     for part in parts:
         PARTS[part](out, args)
-    earlier = out.path("output_sensitivity.txt")
-    kept = earlier_sections(earlier, set(parts)) if earlier.exists() else {}
-    if kept:
-        date = kept.pop("_date")
-        sections = {**kept, **sections_of(out.lines[header:])}
-        out.lines[header:] = [
-            f"(sections {', '.join(p for p in PARTS if p in kept)} kept from the earlier run of "
-            f"{date})",
-            *[line for p in PARTS if p in sections for line in sections[p]],
-        ]
-    out.save("output_sensitivity.txt")
+    out.save_parts("output_sensitivity.txt", parts, list(PARTS))
     return 0
-
-
-def sections_of(lines: list[str]) -> dict[str, list[str]]:
-    """The lines of each part's section (from the blank line before its ``## part:`` title)."""
-    sections: dict[str, list[str]] = {}
-    current = None
-    for line in (part for text in lines for part in text.split("\n")):  # out("\n## ...")
-        if line.startswith("## ") and ":" in line:
-            current = line[3:].split(":", 1)[0]
-            sections[current] = [""]
-        if current is not None and (line or sections[current][-1:] != [""]):
-            sections[current].append(line)
-    return {name: body if body[-1] else body[:-1] for name, body in sections.items()}
-
-
-def earlier_sections(path, replaced: set[str]) -> dict[str, list[str]]:
-    """The sections of the results file ``path`` of the parts not in ``replaced``, and its date
-    (``"_date"``), or nothing when it holds none."""
-    lines = path.read_text().splitlines()
-    kept = {p: body for p, body in sections_of(lines).items() if p in PARTS and p not in replaced}
-    if kept:
-        dates = [line.split(" | ")[0].removeprefix("date: ") for line in lines[:5]]
-        kept["_date"] = next((d for d in dates if d[:1].isdigit()), "an unknown date")
-    return kept
 
 
 if __name__ == "__main__":

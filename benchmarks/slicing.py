@@ -1,10 +1,11 @@
 """The slicing renderer (``method="slicing"``, paper sec. 6.2): early-z culling on llvmpipe.
 
 Run: ``python benchmarks/slicing.py [--quick] [--parts earlyz,llvmpipe,...]``. Each part prints
-a table; the whole run is saved to ``benchmarks/results/slicing.txt``
-(``benchmarks/results/quick/`` with ``--quick``). Ratios compare measurements of this run only
-(median of a few renders after a warm-up that compiles and uploads; counters from one more
-render with ``counters=True``).
+a table; the run is saved to ``benchmarks/results/slicing.txt``
+(``benchmarks/results/quick/`` with ``--quick``), keeping the sections of the parts not run.
+Ratios compare measurements of one run only (median of a few renders after a warm-up that
+compiles and uploads, in rounds over the configurations; counters from one more render with
+``counters=True``).
 
 Parts
 -----
@@ -32,11 +33,30 @@ Parts
               viewport the proxy polygons cover per slab (from the counters: mask fragments per
               slab over the pixels; 100% for fullscreen quads).
 
-Findings (llvmpipe, LLVM 15, 256 bits, 2 shared cores; with the TEMPORARY stub
-``lic3d.slabs`` whose proxy polygons are fullscreen quads; see benchmarks/results/slicing.txt)
--------------------------------------------------------------------------------------------
-See the ``conclusion`` lines the ``llvmpipe`` part prints; they are computed from the
-measurements, not written in advance.
+Findings (llvmpipe, LLVM 15, 256 bits, 2 shared cores, 2026-12-17; with the TEMPORARY stub
+``lic3d.slabs`` whose proxy polygons are fullscreen quads; benchmarks/results/slicing.txt)
+------------------------------------------------------------------------------------------
+- Early-z works on llvmpipe: a fragment the mask pass culls does not run the colour pass.
+  With every pixel culled the render costs the mask passes alone, some 3% of the unmasked
+  render (71 ms against 2211 ms, 128^2, 129 slabs), and the counters agree (0 LIC
+  evaluations).
+- It works per block, not per pixel: llvmpipe shades 4x4-pixel blocks in SIMD lanes, and a
+  block with one drawn pixel costs about as much as a fully drawn one. Half the pixels culled
+  as a 1-pixel checkerboard saved 12% of the ideal, 2x2 squares 31%, 1-pixel columns or rows
+  20-30%; 4x4 squares and larger 100% (8% / 18% / ~90% in an earlier run). Culling that is
+  coherent in the image (early termination behind opaque regions, transparent regions of the
+  importance) pays; a speckled importance does not.
+- The mask passes are not free: where they cull nothing they cost one more draw per slab
+  (+28% in both full runs, within the noise in the quick ones), and the importance test of
+  ``culling="full"`` makes the mask dearer than ``"ert"``'s. With the stub's fullscreen
+  quads the mask runs over the whole viewport for every slab, so slicing trails the ray
+  caster (about 12x with the almost opaque transfer function, 2x with the semi-transparent
+  one); the real proxy polygons shrink that mask work to the box's projection.
+- The 16-bit target matches rgba32f closely (mean |difference| ~1e-4 of the 0..1 range); the
+  8-bit one is coarser (~4e-3 mean, up to 0.7 in single pixels of the semi-transparent
+  scene, where many faint slabs add up); the format's time is within the noise.
+- The proxy geometry (schedule and polygons) costs well under 1 ms for up to ~1900 slabs
+  with the stub, under 0.1% of the render.
 """
 
 from __future__ import annotations
@@ -258,12 +278,14 @@ def part_llvmpipe(out, args):
         f"{mask_ms / base['ms']:.1%} of the unmasked render); where it culls nothing the mask "
         f"costs {full_ms / base['ms'] - 1:+.0%}"
     )
+    columns, rows_1px = realised[names[-2]], realised[names[-1]]
     out(
         f"   - but only whole blocks: a 1-pixel checkerboard realises {fine:.0%} and 2x2 "
         f"squares {fine2:.0%} of the ideal saving, squares of "
         + ", ".join(f"{b}: {x:.0%}" for b, x in coarse)
-        + "; llvmpipe runs the shader over 4x4-pixel blocks in SIMD lanes, and a block costs "
-        "the same while any of its pixels is drawn (1-pixel columns and rows too)"
+        + f", 1-pixel columns {columns:.0%}, rows {rows_1px:.0%}; llvmpipe runs the shader "
+        "over 4x4-pixel blocks in SIMD lanes, and a block costs about the same while any of "
+        "its pixels is drawn (single timings vary by some 30% on these shared cores)"
     )
 
 
@@ -344,7 +366,7 @@ def main() -> int:
     out = Report("slicing", f"parts: {', '.join(parts)}", quick=args.quick)
     for part in parts:
         PARTS[part](out, args)
-    out.save("slicing.txt")
+    out.save_parts("slicing.txt", parts, list(PARTS))
     return 0
 
 

@@ -34,6 +34,14 @@ uniform int u_slab;           // the slab of this draw (-1: the opaque slices)
 
 #ifdef MASK
 void main() {
+#ifdef MASK_ERT
+    // a terminated pixel first: one fetch, no ray (behind an opaque region, most fragments)
+    if (texelFetch(u_accum, ivec2(gl_FragCoord.xy), 0).a >= u_ert) {
+        COUNT(c_culled_fragments, 1);
+        gl_FragDepth = 0.0;
+        return;
+    }
+#endif
     Ray r = pixel_ray();
     bool keep;
     bool sampled = false;
@@ -49,10 +57,6 @@ void main() {
         keep = slab_taken(r, s);
         sampled = keep;
     }
-#ifdef MASK_ERT
-    if (keep) keep = texelFetch(u_accum, ivec2(gl_FragCoord.xy), 0).a < u_ert;
-    sampled = sampled && keep;
-#endif
 #ifdef MASK_IMPORTANCE
     if (sampled) {
         vec3 p = sample_point(r, s);

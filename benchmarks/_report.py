@@ -102,6 +102,14 @@ def earlier_sections(path: Path, wanted: set[str]) -> dict[str, list[str]]:
     return kept
 
 
+def frame_ms(stats: dict) -> float:
+    """What a render cost per frame, ms: ``render_ms`` plus the slicing renderer's proxy
+    geometry (``prepare_ms["slabs"]``: the slab schedule and polygons, NumPy, remade for every
+    view before the first draw), so that both renderers are timed with their per-view work
+    (the ray caster's ``render_ms`` includes its layer pass)."""
+    return stats["render_ms"] + stats["prepare_ms"].get("slabs", 0.0)
+
+
 def pyplot():
     """matplotlib.pyplot with the Agg backend, or None when matplotlib is not installed."""
     try:

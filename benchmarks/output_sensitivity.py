@@ -17,13 +17,16 @@ Parts
              casting and slicing.
 ``viewport`` time against viewport size 128^2 .. 1024^2 (paper fig. 8b), ray casting and
              slicing.
-
-A run of some of the parts replaces their sections in ``output_sensitivity.txt`` and keeps the
-others' from the earlier run (the header says which).
 ``steps``    time against lic_steps (paper fig. 8c): linear, constant cost per LIC step.
 ``cameras``  render time over 120 camera positions on a sphere (Halton), box plot (fig. 8d).
 ``twostep``  against the two-step pipeline (LIC at every node, then ray cast the LIC volume):
              time and memory at 64^3 .. 256^3 for the same image; where they cross.
+
+A run of some of the parts replaces their sections in ``output_sensitivity.txt`` and keeps the
+others' from the earlier run (the header says which). Times are medians of ``repeats`` renders
+after a warm-up render (compile, upload) of ``Frame.stats["render_ms"]``; the slicing
+renderer's include its proxy geometry, made for every view on the CPU before the first draw
+(``_report.frame_ms``), as the ray caster's include its layer pass.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import sys
 import time
 
 import numpy as np
-from _report import Report, pyplot
+from _report import Report, frame_ms, pyplot
 
 import lic3d
 from lic3d import Camera, TransferFunction
@@ -52,7 +55,7 @@ def median_ms(renderer, field, repeats, **opts) -> tuple[float, lic3d.Frame]:
     times = []
     for _ in range(repeats):
         frame = renderer.render(field, **opts)
-        times.append(frame.stats["render_ms"])
+        times.append(frame_ms(frame.stats))
     return statistics.median(times), frame
 
 

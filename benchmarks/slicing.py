@@ -11,8 +11,9 @@ Parts
 -----
 ``earlyz``    the same scene (tornado, the opaque and the semi-transparent transfer functions of
               ``output_sensitivity.py``) with slicing ``culling="none"`` (no mask pass), ``"ert"``
-              and ``"full"`` (the mask's importance test), and the ray caster's ``"full"``: time,
-              LIC evaluations, culled mask fragments.
+              and ``"full"`` (the mask's importance test), and the ray caster's ``"full"`` (with
+              its default empty-space skipping, bricks): time, LIC evaluations, culled mask
+              fragments.
 ``llvmpipe``  does a fragment that fails the early depth test skip the shader's work here?
               A scene whose pixels map one to one onto nodes of an importance array (an
               orthographic view straight down z, ``2 W + 1`` nodes across a ``W``-pixel-wide
@@ -33,30 +34,33 @@ Parts
               viewport the proxy polygons cover per slab (from the counters: mask fragments per
               slab over the pixels; 100% for fullscreen quads).
 
-Findings (llvmpipe, LLVM 15, 256 bits, 2 shared cores, 2026-12-17; with the TEMPORARY stub
-``lic3d.slabs`` whose proxy polygons are fullscreen quads; benchmarks/results/slicing.txt)
-------------------------------------------------------------------------------------------
+Findings (llvmpipe, LLVM 15, 256 bits, 2 shared cores, 2026-12-17; benchmarks/results/slicing.txt)
+------------------------------------------------------------------------------------------------
 - Early-z works on llvmpipe: a fragment the mask pass culls does not run the colour pass.
-  With every pixel culled the render costs the mask passes alone, some 3% of the unmasked
-  render (71 ms against 2211 ms, 128^2, 129 slabs), and the counters agree (0 LIC
+  With every pixel culled the render costs the mask passes alone, some 5% of the unmasked
+  render (52 ms against 1145 ms, 128^2, 129 slabs), and the counters agree (0 LIC
   evaluations).
 - It works per block, not per pixel: llvmpipe shades 4x4-pixel blocks in SIMD lanes, and a
   block with one drawn pixel costs about as much as a fully drawn one. Half the pixels culled
-  as a 1-pixel checkerboard saved 12% of the ideal, 2x2 squares 31%, 1-pixel columns or rows
-  20-30%; 4x4 squares and larger 100% (8% / 18% / ~90% in an earlier run). Culling that is
-  coherent in the image (early termination behind opaque regions, transparent regions of the
-  importance) pays; a speckled importance does not.
+  as a 1-pixel checkerboard, 2x2 squares, 1-pixel columns or rows saved 4-6% of the ideal;
+  4x4 squares and larger 94-99%. Culling that is coherent in the image (early termination
+  behind opaque regions, transparent regions of the importance) pays; a speckled importance
+  does not.
 - The mask passes are not free: where they cull nothing they cost one more draw per slab
-  (+28% in both full runs, within the noise in the quick ones), and the importance test of
-  ``culling="full"`` makes the mask dearer than ``"ert"``'s. With the stub's fullscreen
-  quads the mask runs over the whole viewport for every slab, so slicing trails the ray
-  caster (about 12x with the almost opaque transfer function, 2x with the semi-transparent
-  one); the real proxy polygons shrink that mask work to the box's projection.
-- The 16-bit target matches rgba32f closely (mean |difference| ~1e-4 of the 0..1 range); the
-  8-bit one is coarser (~4e-3 mean, up to 0.7 in single pixels of the semi-transparent
-  scene, where many faint slabs add up); the format's time is within the noise.
-- The proxy geometry (schedule and polygons) costs well under 1 ms for up to ~1900 slabs
-  with the stub, under 0.1% of the render.
+  (+13%), and the importance test of ``culling="full"`` makes the mask dearer than
+  ``"ert"``'s. The mask still runs over every slab's polygon behind the terminated pixels
+  (one texel fetch each), so with the almost opaque transfer function slicing trails the ray
+  caster's 34 ms by about 6x; with the semi-transparent one, where most samples are drawn, by
+  1.3x.
+- The 16-bit target matches rgba32f closely (mean |difference| 5e-5 opaque, 2e-4
+  semi-transparent, of the 0..1 range); the 8-bit one is coarser (5e-4 and 4e-3 mean, up to
+  0.7 in single nearly transparent pixels of the semi-transparent scene); the format's time
+  is within the noise. Early termination reads the target's alpha, so the formats evaluate
+  slightly different numbers of LICs (16-bit: 1.8% more in the semi-transparent scene).
+- The proxy geometry (schedule and polygons, NumPy) costs 14-34 us per slab, 2-4% of the
+  render for 94 .. 1878 slabs; the polygons cover 17% of the viewport per slab. The times of
+  ``earlyz`` and ``formats`` include it (``_report.frame_ms``: it is made for every view, as
+  the ray caster's layer pass is), those of ``llvmpipe`` (the shader's work) do not.
 """
 
 from __future__ import annotations
@@ -66,7 +70,7 @@ import statistics
 import sys
 
 import numpy as np
-from _report import Report
+from _report import Report, frame_ms
 
 import lic3d
 from lic3d import Camera, TransferFunction
@@ -82,11 +86,12 @@ STEP = TransferFunction(
 )
 
 
-def measure(renderer, configs, repeats) -> list[dict]:
+def measure(renderer, configs, repeats, *, proxy: bool = True) -> list[dict]:
     """Each ``(field, options)`` of ``configs`` rendered once with counters and once to warm up
     (compile, upload), then timed ``repeats`` times in rounds over all of them (so that the
-    load of the shared cores falls on every configuration alike): its median render ms, last
-    frame and counters."""
+    load of the shared cores falls on every configuration alike): its median ms, last frame
+    and counters. The ms are ``render_ms`` plus, with ``proxy``, the slicing renderer's proxy
+    geometry (``_report.frame_ms``)."""
     results = []
     for field, opts in configs:
         counted = renderer.render(field, counters=True, **opts).stats
@@ -104,7 +109,8 @@ def measure(renderer, configs, repeats) -> list[dict]:
     for _ in range(repeats):
         for (field, opts), result in zip(configs, results, strict=True):
             frame = renderer.render(field, **opts)
-            result["times"].append(frame.stats["render_ms"])
+            ms = frame_ms(frame.stats) if proxy else frame.stats["render_ms"]
+            result["times"].append(ms)
             result["frame"] = frame
             result["proxy_ms"] = frame.stats["prepare_ms"].get("slabs")
     for result in results:
@@ -132,7 +138,7 @@ def part_earlyz(out, args):
         ("slicing none (no mask)", dict(method="slicing", culling="none")),
         ("slicing ert", dict(method="slicing", culling="ert")),
         ("slicing full", dict(method="slicing", culling="full")),
-        ("ray casting full", dict(method="raycast", culling="full")),
+        ("ray casting full+bricks", dict(method="raycast", culling="full")),
     ]
     with lic3d.Renderer(size=(size, size)) as r:
         out(f"   {proxy_kind(r, field, size)}")
@@ -155,7 +161,7 @@ def part_earlyz(out, args):
                     f"{none['ms'] / m['ms']:12.1f}x"
                 )
             full, cast = measured[2][1], measured[3][1]
-            out(f"   slicing full / ray casting full: time {full['ms'] / cast['ms']:.2f}x")
+            out(f"   slicing full / ray casting full+bricks: time {full['ms'] / cast['ms']:.2f}x")
 
 
 def pattern_scene(width: int, depth_nodes: int):
@@ -229,7 +235,7 @@ def part_llvmpipe(out, args):
         for culling in ("none", "full")
     ]
     with lic3d.Renderer(size=(width, width)) as r:
-        measured = measure(r, configs + clear, args.repeats)
+        measured = measure(r, configs + clear, args.repeats, proxy=False)
         kind = proxy_kind(r, field, width)
     base, full, culled = measured[:3]
     full_ms, mask_ms = full["ms"], culled["ms"]

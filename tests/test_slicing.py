@@ -244,3 +244,42 @@ def test_eye_on_a_box_corner_draws_every_slab(renderer, abc):
     ref = lic3d.reference.render(abc, size=(24, 20), **opts)
     assert np.abs(gpu.pixels - ref.pixels).max() < 5e-4
     assert abs(gpu.stats["ray_samples"] - ref.stats["ray_samples"]) <= 2
+
+
+def test_a_smaller_render_and_the_viewer_abort():
+    """``size=`` smaller than the renderer (the viewer's preview) draws the same slabs as a
+    renderer of that size, and the viewer's progress callback stops a slicing render at a
+    group of slabs, after which the next render is whole."""
+    field = lic3d.datasets.tornado(16)
+    kw = dict(lic_steps=4, noise_mode="fixed", method="slicing", counters=True)
+    with lic3d.Renderer(size=(40, 32)) as big:
+        whole = big.render(field, **kw)
+        small = big.render(field, size=(20, 12), **kw)
+        again = big.render(field, **kw)
+    with lic3d.Renderer(size=(20, 12)) as r:
+        want = r.render(field, **kw)
+    np.testing.assert_array_equal(small.pixels, want.pixels)
+    assert small.stats["lic_evaluations"] == want.stats["lic_evaluations"]
+    np.testing.assert_array_equal(again.pixels, whole.pixels)
+    with lic3d.viewer(field, size=64, threaded=False, coarse=1, **kw) as v:
+        original, calls = v.renderer.render, []
+
+        def render(f, progress=None, **opts):  # a change arrives as the full image starts
+            v.set(azimuth=45)
+
+            def counted(done, total):
+                calls.append((done, total))
+                progress(done, total)
+
+            return original(f, progress=counted, **opts)
+
+        v.renderer.render = render
+        v.process()
+        assert v.stats["aborted"] == 1 and v.frame is None
+        assert len(calls) == 1 and calls[0][0] < calls[0][1]  # stopped at the first group
+        v.renderer.render = original
+        v.wait()
+        cam = v.camera()
+        np.testing.assert_array_equal(
+            v.frame.pixels, lic3d.render(field, camera=cam, size=64, **kw).pixels
+        )

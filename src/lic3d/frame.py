@@ -178,7 +178,10 @@ class Frame:
         image cost on any driver), ``gpu_time_ms`` (the GL timer query around the draw calls;
         exact on hardware GPUs, but Mesa's llvmpipe rasterises later and reports only command
         submission), ``wall_time_ms`` (the whole call, uploads included), ``gl_renderer``,
-        ``size``, ``passes`` (ray segments drawn; 1 unless the driver caps loop iterations),
+        ``size``, ``method`` (``"raycast"`` or ``"slicing"``), ``culling``, ``empty_space``,
+        ``passes`` (ray segments drawn, 1 unless the driver caps loop iterations; slicing: the
+        layers drawn, the slabs on screen and the opaque slices' layer), with slicing also
+        ``slabs`` (the slab stack's size) and ``target_format``,
         ``uploads`` (what had to be sent to the GPU), ``prepare_ms`` (where the time before
         the first draw went, in ms, by step: ``options`` (validating the options, which makes
         the noise template and computes feature importances such as lambda2 the first time),
@@ -187,9 +190,11 @@ class Frame:
         (empty-space skipping), ``coverage`` (measuring and uploading the rate table of
         ``noise_mode="adaptive"``'s unresolved layers, :class:`lic3d.derived.Coverage`);
         shaders compiled within a step count under ``compile`` only; the steps a cached render
-        skips are absent), ``contrast_ms`` (the time a ``contrast=`` other than ``"none"``
-        took, :mod:`lic3d.contrast`) and, when the render asked for ``counters=True``,
-        ``ray_samples``, ``lic_evaluations`` and ``lic_steps``.
+        skips are absent; slicing adds ``slabs``, its proxy polygons), ``contrast_ms`` (the
+        time a ``contrast=`` other than ``"none"`` took, :mod:`lic3d.contrast`) and, when the
+        render asked for ``counters=True``,
+        ``ray_samples``, ``lic_evaluations``, ``lic_steps``, ``empty_space_work`` and
+        ``culled_fragments`` (slicing: the fragments its mask passes culled; 0 otherwise).
     foreground : ndarray, shape (H, W, 4), float, or None
         Premultiplied RGBA of the volume alone, before it was put over ``background`` (after
         any contrast enhancement): what :func:`lic3d.contrast.enhance` works on. None for a

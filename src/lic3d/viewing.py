@@ -10,7 +10,8 @@ showing it in a notebook (its last line, or ``display(v)``) draws an image and s
 - the worker first renders a quick preview (``coarse`` times fewer pixels per side, twice the
   ray step: about ``2 coarse^2`` times less work), shows it scaled up, and, once no change has
   come for ``settle`` seconds, the full image; a change during the full image aborts it at the
-  next band of 64 rows (``stats["aborted"]``), while a preview always completes (during a
+  next band of 64 rows (``method="slicing"``: the next of 32 groups of slabs;
+  ``stats["aborted"]``), while a preview always completes (during a
   long drag the previews are what shows). Both draw in bands: moderngl holds Python's GIL
   while the driver draws, and between bands the notebook's own thread takes slider events;
 - one :class:`~lic3d.Renderer` serves every update (the preview is drawn into a corner of its

@@ -5,6 +5,7 @@ matplotlib."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import platform
@@ -76,6 +77,28 @@ class Report:
                 *[line for p in parts if p in sections for line in sections[p]],
             ]
         return self.save(name)
+
+
+def run_parts(name: str, parts: dict, doc: str, *, repeats: tuple[int, int], extra=None) -> int:
+    """The command line of a benchmark made of parts: ``--quick``, ``--parts a,b`` (each
+    ``parts[p](out, args)``, ``args.repeats`` from ``repeats`` = (quick, full)), ``extra(parser)``
+    for more options; the report goes to ``results/<name>.txt``, keeping the parts not run."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller scenes, fewer repeats")
+    if extra is not None:
+        extra(parser)
+    parser.add_argument("--parts", default=",".join(parts), help="comma-separated parts")
+    args = parser.parse_args()
+    args.repeats = repeats[0] if args.quick else repeats[1]
+    chosen = [p.strip() for p in args.parts.split(",") if p.strip()]
+    unknown = set(chosen) - set(parts)
+    if unknown:
+        parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(parts)}")
+    out = Report(name, f"parts: {', '.join(chosen)}", quick=args.quick)
+    for part in chosen:
+        parts[part](out, args)
+    out.save_parts(f"{name}.txt", chosen, list(parts))
+    return 0
 
 
 def sections_of(lines: list[str]) -> dict[str, list[str]]:

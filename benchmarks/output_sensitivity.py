@@ -31,13 +31,12 @@ renderer's include its proxy geometry, made for every view on the CPU before the
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
 
 import numpy as np
-from _report import Report, frame_ms, pyplot
+from _report import frame_ms, pyplot, run_parts
 
 import lic3d
 from lic3d import Camera, TransferFunction
@@ -337,22 +336,12 @@ PARTS = {
 }
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller scenes, fewer repeats")
+def _big(parser) -> None:
     parser.add_argument("--big", action="store_true", help="table2 also at 512^3 (~2 GB RAM)")
-    parser.add_argument("--parts", default=",".join(PARTS), help="comma-separated parts")
-    args = parser.parse_args()
-    args.repeats = 2 if args.quick else 3
-    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
-    unknown = set(parts) - set(PARTS)
-    if unknown:
-        parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
-    out = Report("output_sensitivity", f"parts: {', '.join(parts)}", quick=args.quick)
-    for part in parts:
-        PARTS[part](out, args)
-    out.save_parts("output_sensitivity.txt", parts, list(PARTS))
-    return 0
+
+
+def main() -> int:
+    return run_parts("output_sensitivity", PARTS, __doc__, repeats=(2, 3), extra=_big)
 
 
 if __name__ == "__main__":

@@ -65,12 +65,11 @@ Findings (llvmpipe, LLVM 15, 256 bits, 2 shared cores, 2026-12-17; benchmarks/re
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 
 import numpy as np
-from _report import Report, frame_ms
+from _report import frame_ms, run_parts
 
 import lic3d
 from lic3d import Camera, TransferFunction
@@ -360,20 +359,7 @@ PARTS = {
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller scenes, fewer repeats")
-    parser.add_argument("--parts", default=",".join(PARTS), help="comma-separated parts")
-    args = parser.parse_args()
-    args.repeats = 3 if args.quick else 5
-    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
-    unknown = set(parts) - set(PARTS)
-    if unknown:
-        parser.error(f"unknown parts {sorted(unknown)}; choose from {', '.join(PARTS)}")
-    out = Report("slicing", f"parts: {', '.join(parts)}", quick=args.quick)
-    for part in parts:
-        PARTS[part](out, args)
-    out.save_parts("slicing.txt", parts, list(PARTS))
-    return 0
+    return run_parts("slicing", PARTS, __doc__, repeats=(3, 5))
 
 
 if __name__ == "__main__":

@@ -117,8 +117,7 @@ def slicing(
     proxy_ms = (time.perf_counter() - proxy_start) * 1e3
     program = programs.get(SlicingVariant.of(opts))
     bind_samples(program, resources, field, opts, local, view, size, pathline=pathline)
-    masked = opts.culling != "none"
-    mask = programs.get(SlabMaskVariant.of(opts)) if masked else None
+    mask = programs.get(SlabMaskVariant.of(opts)) if program.variant.masked else None
     layers = [(k, int(first[k]), int(count[k])) for k in range(stack.count) if count[k] > 0]
     if len(opts.slices):  # the opaque slices behind everything
         layers.append((-1, len(geometry) - len(FULLSCREEN), len(FULLSCREEN)))

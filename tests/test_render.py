@@ -326,3 +326,13 @@ def test_two_step_pipeline_matches_on_the_fly(renderer):
     assert lic3d.metrics.ssim(two_step, on_the_fly) > 0.9
     with pytest.raises(ValueError, match=r"lic_volume must be finite with the field's shape"):
         renderer.render(field, lic_volume=volume[:-1])
+
+
+def test_gpu_time_is_a_time_or_none():
+    """moderngl reads a timer query's result in 32 bits: a saturated value (4.29 s; llvmpipe
+    gives it for the first query of a context) is no time at all, so it is reported as None."""
+    field = lic3d.datasets.abc(8)
+    with lic3d.Renderer(size=(16, 16)) as r:
+        for method in ("raycast", "slicing", "raycast"):
+            ms = r.render(field, lic_steps=2, method=method).stats["gpu_time_ms"]
+            assert ms is None or 0.0 <= ms < 4294.0

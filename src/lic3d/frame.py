@@ -177,7 +177,9 @@ class Frame:
         ``render_ms`` (wall time from the first draw call until the GPU finished: what the
         image cost on any driver), ``gpu_time_ms`` (the GL timer query around the draw calls;
         exact on hardware GPUs, but Mesa's llvmpipe rasterises later and reports only command
-        submission), ``wall_time_ms`` (the whole call, uploads included), ``gl_renderer``,
+        submission; None where the query gave no usable time: its 32-bit result saturates at
+        4.29 s, and llvmpipe's first query of a context reads saturated), ``wall_time_ms``
+        (the whole call, uploads included), ``gl_renderer``,
         ``size``, ``method`` (``"raycast"`` or ``"slicing"``), ``culling``, ``empty_space``,
         ``passes`` (ray segments drawn, 1 unless the driver caps loop iterations; slicing: the
         layers drawn, the slabs on screen and the opaque slices' layer), with slicing also

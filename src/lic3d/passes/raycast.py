@@ -77,6 +77,18 @@ def bind_samples(
     bind.obstacle_uniforms(program, opts)
 
 
+#: What moderngl's 32-bit read of a timer query gives when the time does not fit (or the driver
+#: has no result): 2^32 - 1 ns, 4.29 s.
+QUERY_SATURATED = 2**32 - 1
+
+
+def gpu_ms(query) -> float | None:
+    """The GPU time of ``query`` in ms, or None where the driver gave no usable result: the
+    32-bit value saturated (a longer time, or llvmpipe's first query of a context)."""
+    elapsed = query.elapsed
+    return None if elapsed >= QUERY_SATURATED else elapsed / 1e6
+
+
 def frame_stats(gpu: Gpu, opts: RenderOptions, render_ms: float, start: float, before) -> dict:
     """The ``Frame.stats`` every render has: times, renderer, size, culling, what was uploaded
     and prepared since ``before`` (:func:`mark`)."""
@@ -85,7 +97,7 @@ def frame_stats(gpu: Gpu, opts: RenderOptions, render_ms: float, start: float, b
     compile_ms = gpu.programs.compile_ms - compile_before
     return {
         "render_ms": render_ms,
-        "gpu_time_ms": resources.query.elapsed / 1e6,
+        "gpu_time_ms": gpu_ms(resources.query),
         "wall_time_ms": (time.perf_counter() - start) * 1e3,
         "gl_renderer": gpu.session.info["GL_RENDERER"],
         "size": gpu.size,

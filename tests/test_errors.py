@@ -1165,6 +1165,12 @@ CASES = {
         r"lic_volume is the ray caster's two-step comparison; method='slicing' evaluates the LIC "
         r"inline: pass method='raycast' with it",
     ),
+    "xarray component labels": (
+        lambda: interop.from_xarray(_xr().assign_coords(c=["x", "u", "z"])),
+        r"the component labels \('x', 'u', 'z'\) must name each of x, y, z once \(x/u/vx/ux; "
+        r"y/v/vy/uy; z/w/vz/uz\), or none of them \(then the components are read in x, y, z "
+        r"order\)",
+    ),
     "sequence xarray time": (
         lambda: lic3d.FieldSequence.from_xarray(_xr(), time="t"),
         r"time must name a dimension of the data \(its dimensions: 'z', 'y', 'x', 'c'\); got 't'",

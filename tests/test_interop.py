@@ -163,3 +163,22 @@ def test_to_pyvista_gives_the_grid_its_own_copy_of_the_data(monkeypatch):
         assert not np.shares_memory(vectors, field.data)  # VTK may write into its arrays
         assert vectors.flags.writeable
         np.testing.assert_array_equal(vectors, field.data.reshape(-1, 3))
+
+
+def test_labelled_components_are_read_by_label():
+    """A component dimension whose coordinate labels the components is read by label, in any
+    order; unlabelled (or numbered) components are read in x, y, z order; labels that name
+    no axis, or one axis twice, are an error that says so."""
+    data = _analytic()
+    x, y, z = _axes()
+    for labels, axes in ((["z", "y", "x"], [2, 1, 0]), (["vz", "vx", "vy"], [2, 0, 1]),
+                         (["W", "U", "V"], [2, 0, 1])):  # fmt: skip
+        da = xr.DataArray(
+            data[..., axes],  # component j holds the axis labels[j] names
+            dims=("z", "y", "x", "component"),
+            coords={"z": z, "y": y, "x": x, "component": labels},
+        )
+        _check(interop.from_xarray(da))
+    _check(interop.from_xarray(_data_array(component=[0, 1, 2])))
+    with pytest.raises(ValueError, match=r"labels \('x', 'x', 'z'\) must name each of x, y, z"):
+        interop.from_xarray(_data_array(component=["x", "x", "z"]))

@@ -31,6 +31,12 @@ COMPONENT_NAMES: tuple[tuple[str, str, str], ...] = (
     ("U", "V", "W"),
     ("ux", "uy", "uz"),
 )
+#: Labels of a DataArray's component coordinate that name the axis x, y or z (case-insensitive).
+COMPONENT_LABELS: tuple[tuple[str, ...], ...] = (
+    ("x", "u", "vx", "ux"),
+    ("y", "v", "vy", "uy"),
+    ("z", "w", "vz", "uz"),
+)
 #: Relative tolerance on the steps of a coordinate, as a fraction of the mean step.
 UNIFORM_RTOL = 1e-5
 
@@ -191,7 +197,8 @@ def from_xarray(
     ----------
     data : xarray.DataArray or xarray.Dataset
         A DataArray with the three spatial dimensions and one component dimension of length 3
-        (components in x, y, z order), or a Dataset with one variable per component on the
+        (components in x, y, z order, or in any order where its coordinate labels them:
+        :data:`COMPONENT_LABELS`), or a Dataset with one variable per component on the
         three spatial dimensions. Spatial coordinates, where present, must be uniformly spaced
         (they give the spacing and origin, world units; descending coordinates are flipped);
         a dimension without a coordinate has spacing 1 and origin 0. Other dimensions (a time
@@ -235,6 +242,8 @@ def from_xarray(
                 f"select them first, e.g. .isel({extra[0]}=0)"
             )
         values = np.asarray(data.transpose(*zyx, comp).values)
+        if comp in data.coords:  # labelled components: read by label, in any order
+            values = values[..., _component_order(data.coords[comp].values)]
     origin, spacing = np.zeros(3), np.ones(3)
     for axis, dim in enumerate(zyx):  # axis 0 is z, world index 2
         if dim not in data.coords:
@@ -263,6 +272,26 @@ def _dataset_components(data, vectors) -> tuple[str, str, str]:
             f"{_names(present)}); got {_validate._show(vectors)}"
         )
     return tuple(vectors)  # type: ignore[return-value]
+
+
+def _component_order(labels) -> list[int]:
+    """Where x, y and z are among a component coordinate's ``labels``: by
+    :data:`COMPONENT_LABELS` where the labels name each axis once, in order where they name
+    none (numbers, say)."""
+    axes = [
+        next((i for i, names in enumerate(COMPONENT_LABELS) if str(label).lower() in names), None)
+        for label in labels
+    ]
+    if all(a is None for a in axes):
+        return [0, 1, 2]
+    if sorted(a for a in axes if a is not None) != [0, 1, 2]:
+        shown = ", ".join(repr(str(label)) for label in labels)
+        raise ValueError(
+            f"the component labels ({shown}) must name each of x, y, z once "
+            f"({'; '.join('/'.join(n) for n in COMPONENT_LABELS)}), or none of them (then the "
+            f"components are read in x, y, z order)"
+        )
+    return [axes.index(k) for k in range(3)]
 
 
 def _component_dim(data, vectors, zyx) -> str:

@@ -8,13 +8,19 @@ uniform vec3 u_extent;        // (nodes - 1) * spacing; nodes * spacing on perio
 #include "filter.glsl"
 uniform vec3 u_field_inv_spacing;  // local position -> node index (interpolation="exact")
 
+// The value of a volume of the field's nodes (the field, importance, colour, LIC or obstacle
+// volume) at local p, interpolated like the field (interpolation="exact": in the shader).
+vec4 node_volume(sampler3D volume, vec3 p) {
+#ifdef INTERP_EXACT
+    return trilinear_exact(volume, p * u_field_inv_spacing, false);
+#else
+    return textureLod(volume, p * u_field_scale + u_field_offset, 0.0);
+#endif
+}
+
 // The decoded texel of a field texture at local p (every field texture has one geometry).
 vec4 fetch_field(sampler3D field, vec3 p) {
-#ifdef INTERP_EXACT
-    vec4 t = trilinear_exact(field, p * u_field_inv_spacing, false);
-#else
-    vec4 t = textureLod(field, p * u_field_scale + u_field_offset, 0.0);
-#endif
+    vec4 t = node_volume(field, p);
 #ifdef FIELD_RGBA8
     // stored as round(127 v) + 128 in a normalised byte: undo the affine encoding
     t.xyz = t.xyz * (255.0 / 127.0) - (128.0 / 127.0);

@@ -17,11 +17,7 @@ float mask_at_index(vec3 x) {
 
 // The mask at local point p, read as the field is (field_texel).
 float mask_at(vec3 p) {
-#ifdef INTERP_EXACT
-    return trilinear_exact(u_obstacles, p * u_field_inv_spacing, false).r;
-#else
-    return textureLod(u_obstacles, p * u_field_scale + u_field_offset, 0.0).r;
-#endif
+    return node_volume(u_obstacles, p).r;
 }
 
 bool solid(vec3 p) {

@@ -370,11 +370,7 @@ uniform sampler3D u_importance;
 #endif
 float importance_value(vec3 p, vec4 f) {
 #ifdef IMPORTANCE_VOLUME
-#ifdef INTERP_EXACT
-    return trilinear_exact(u_importance, p * u_field_inv_spacing, false).r;
-#else
-    return textureLod(u_importance, p * u_field_scale + u_field_offset, 0.0).r;
-#endif
+    return node_volume(u_importance, p).r;
 #else
     return f.a;
 #endif

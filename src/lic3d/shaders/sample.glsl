@@ -38,11 +38,7 @@ float color_value(vec3 p, vec4 f, float s_imp) {
 #elif defined(COLOR_COMPONENT)
     return f[COLOR_COMPONENT];
 #elif defined(COLOR_VOLUME)
-#ifdef INTERP_EXACT
-    return trilinear_exact(u_color_volume, p * u_field_inv_spacing, false).r;
-#else
-    return textureLod(u_color_volume, p * u_field_scale + u_field_offset, 0.0).r;
-#endif
+    return node_volume(u_color_volume, p).r;
 #else
     return s_imp;  // COLOR_IMPORTANCE_VALUE
 #endif
@@ -189,11 +185,7 @@ vec4 sample_color(Ray r, Sample s, vec3 p) {
 #endif
 #ifdef LIC_VOLUME
     // rho at the field's nodes, interpolated like the field (interpolation="exact" too)
-#ifdef INTERP_EXACT
-    float rho_p = trilinear_exact(u_lic_volume, p * u_field_inv_spacing, false).r;
-#else
-    float rho_p = textureLod(u_lic_volume, p * u_field_scale + u_field_offset, 0.0).r;
-#endif
+    float rho_p = node_volume(u_lic_volume, p).r;
     float z = rho_p * u_inv_rho_std;
 #else
     NOISE_T rho;

@@ -255,7 +255,7 @@ KERNEL_EXP = [
 ]
 NO_DOMAIN = [
     (
-        "if (!integrate(p, h, k, next) || !in_domain(next)) break;",
+        "if (!integrate(p, h, k, next) || !IN_FLOW(next)) break;",
         "if (!integrate(p, h, k, next)) break;",
     )
 ]
@@ -408,7 +408,9 @@ class EditedPrograms(ProgramCache):
             self.on_compile(program)
         return program
 
-    def compile(self, fragment: str, defines: dict[str, object]) -> moderngl.Program:
+    def compile(
+        self, fragment: str, defines: dict[str, object], *, vertex: str = ProgramCache.VERTEX
+    ) -> moderngl.Program:
         edited = fragment == self.EDITED
         if edited:
             defines = {**defines, **self.defines}
@@ -420,7 +422,7 @@ class EditedPrograms(ProgramCache):
         )
         try:
             program = self.ctx.program(
-                vertex_shader=preprocess(self.VERTEX, defines), fragment_shader=fs
+                vertex_shader=preprocess(vertex, defines), fragment_shader=fs
             )
         except Exception as exc:
             raise ShaderCompileError(f"lic_loop: {fragment}: {exc}\n{numbered(fs)}") from exc
@@ -483,8 +485,13 @@ def set_kernel_texture(ctx, scene, options):
     tex = ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
     tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     _KEEP.append(tex)
-    # the ray caster's unit of u_kernel: bound once, the renderer binds nothing else there
-    return lambda program: program.texture("u_kernel", tex)
+    # the ray caster's unit of u_kernel: bound once, the renderer binds nothing else there (the
+    # other programs compiled meanwhile, the brick passes, sample no texture)
+    def bind(program) -> None:
+        if program.variant.FRAGMENT == EditedPrograms.EDITED:
+            program.texture("u_kernel", tex)
+
+    return bind
 
 
 def set_kernel_uniform(ctx, scene, options):

@@ -485,6 +485,7 @@ def set_kernel_texture(ctx, scene, options):
     tex = ctx.texture((w.size, 1), 1, w.tobytes(), dtype="f4")
     tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     _KEEP.append(tex)
+
     # the ray caster's unit of u_kernel: bound once, the renderer binds nothing else there (the
     # other programs compiled meanwhile, the brick passes, sample no texture)
     def bind(program) -> None:

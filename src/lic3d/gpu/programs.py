@@ -457,11 +457,18 @@ class SlicingVariant(RaycastVariant):
     FRAGMENT: ClassVar[str] = "slicing.frag"
     VERTEX: ClassVar[str] = "slab.vert"
     POLYGONS: ClassVar[bool] = True
+    #: the ray caster's, less those of its passes and empty space (the mask's job here) and of
+    #: the LIC volume (slicing evaluates the LIC inline)
+    SAMPLERS: ClassVar[tuple[str, ...]] = tuple(
+        n
+        for n in RaycastVariant.SAMPLERS
+        if n not in ("u_previous", "u_bricks", "u_layers", "u_lic_volume")
+    )
     masked: bool  # a mask pass precedes each slab (culling "ert" or "full")
 
     @classmethod
-    def of(cls, opts: RenderOptions, *, lic_volume: bool = False) -> SlicingVariant:
-        base = RaycastVariant.of(opts, lic_volume=lic_volume)
+    def of(cls, opts: RenderOptions) -> SlicingVariant:
+        base = RaycastVariant.of(opts, lic_volume=False)
         fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
         fields.update(cull_ert=False, cull_importance=False, empty_space="none")
         return cls(**fields, masked=opts.culling != "none")

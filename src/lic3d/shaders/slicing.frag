@@ -77,7 +77,7 @@ void main() {
     Ray r = pixel_ray();
     frag_color = vec4(0.0);
     if (u_slab < 0) {
-#if defined(SLICES) && !defined(LIC_VOLUME)
+#ifdef SLICES
         if (r.slice >= 0) frag_color = vec4(slice_color(r), 1.0);
 #endif
         return;
